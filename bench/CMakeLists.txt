@@ -1,0 +1,1 @@
+# Benchmarks: not tests. Each prints `name: value` lines and accepts --json.

@@ -1,0 +1,1 @@
+# Examples: programs that use only the installed public API.

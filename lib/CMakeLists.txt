@@ -1,0 +1,81 @@
+find_package(Threads REQUIRED)
+
+set(AE_CORE_SOURCES
+  status.c
+  version.c
+  config_struct.c
+  parallel.c
+  quantize.c
+  envmap.c
+  tile_table.c
+  sampler.c
+)
+
+# One set of objects, compiled once, serves the shared and the static library.
+add_library(adaptenv_objects OBJECT ${AE_CORE_SOURCES})
+target_include_directories(adaptenv_objects PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+target_compile_definitions(adaptenv_objects PRIVATE AE_BUILDING_LIBRARY _POSIX_C_SOURCE=200809L)
+# The importance weights and quantization must be bit-identical on every
+# backend: no contracted multiply-adds.
+target_compile_options(adaptenv_objects PRIVATE ${AE_WARNINGS} -ffp-contract=off)
+set_target_properties(adaptenv_objects PROPERTIES
+  C_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+
+add_library(adaptenv SHARED $<TARGET_OBJECTS:adaptenv_objects>)
+add_library(adaptenv_static STATIC $<TARGET_OBJECTS:adaptenv_objects>)
+foreach(t adaptenv adaptenv_static)
+  target_include_directories(${t} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(${t} PRIVATE Threads::Threads m)
+endforeach()
+target_link_libraries(adaptenv_static INTERFACE Threads::Threads m)
+target_compile_definitions(adaptenv_static PUBLIC AE_STATIC_DEFINE)
+set_target_properties(adaptenv PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} EXPORT_NAME adaptenv)
+set_target_properties(adaptenv_static PROPERTIES OUTPUT_NAME adaptenv EXPORT_NAME adaptenv_static)
+add_library(adaptenv::adaptenv ALIAS adaptenv)
+add_library(adaptenv::adaptenv_static ALIAS adaptenv_static)
+
+set(AE_INSTALL_TARGETS adaptenv adaptenv_static)
+
+if(AE_WITH_OPENEXR)
+  add_library(adaptenv_exr SHARED envmap_exr.c)
+  target_include_directories(adaptenv_exr PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_compile_definitions(adaptenv_exr PRIVATE AE_BUILDING_LIBRARY)
+  target_compile_options(adaptenv_exr PRIVATE ${AE_WARNINGS})
+  target_link_libraries(adaptenv_exr PUBLIC adaptenv PRIVATE OpenEXR::OpenEXRCore)
+  set_target_properties(adaptenv_exr PROPERTIES
+    C_VISIBILITY_PRESET hidden VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+    EXPORT_NAME adaptenv_exr)
+  add_library(adaptenv::adaptenv_exr ALIAS adaptenv_exr)
+  list(APPEND AE_INSTALL_TARGETS adaptenv_exr)
+endif()
+
+# ---- install and export -------------------------------------------------
+include(CMakePackageConfigHelpers)
+set(AE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/adaptenv)
+install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h)
+if(AE_WITH_OPENEXR)
+  list(APPEND AE_INSTALL_HEADERS exr.h)
+endif()
+list(TRANSFORM AE_INSTALL_HEADERS PREPEND ${PROJECT_SOURCE_DIR}/include/adaptenv/)
+install(FILES ${AE_INSTALL_HEADERS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptenv)
+install(EXPORT adaptenvTargets NAMESPACE adaptenv:: DESTINATION ${AE_CMAKE_DIR})
+set(AE_CONFIG_WITH_OPENEXR ${AE_WITH_OPENEXR})
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/adaptenvConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfig.cmake INSTALL_DESTINATION ${AE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfigVersion.cmake DESTINATION ${AE_CMAKE_DIR})
+configure_file(${PROJECT_SOURCE_DIR}/cmake/adaptenv.pc.in ${CMAKE_CURRENT_BINARY_DIR}/adaptenv.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/adaptenv.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
