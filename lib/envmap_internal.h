@@ -1,0 +1,111 @@
+/* The environment map's internals, shared by the envmap and sampler code. */
+#ifndef AE_ENVMAP_INTERNAL_H
+#define AE_ENVMAP_INTERNAL_H
+
+#include <adaptenv/envmap.h>
+#include <math.h>
+
+#define AE_PI 3.14159265358979323846
+
+struct ae_envmap {
+  uint32_t width, height;
+  uint32_t channels;       /* stored: 1 or 3 */
+  float *pixels;           /* width * height * channels, packed */
+  double *row_omega;       /* solid angle of each pixel in row y */
+  double *cos_edge;        /* cos(pi * y / H) for y in [0, H] */
+  float world_to_map[9];
+  int rotated;             /* world_to_map is not the identity */
+  ae_importance importance;
+  uint32_t importance_channel;
+  ae_envmap_info info;
+};
+
+/* Importance of a stored pixel (already clamped and finite). Each product is
+   rounded separately (the library builds with -ffp-contract=off) so every
+   backend gets the same bits. */
+static inline double ae__importance(const ae_envmap *m, const float *px) {
+  if (m->channels == 1)
+    return (double)px[0];
+  if (m->importance == AE_IMPORTANCE_CHANNEL)
+    return (double)px[m->importance_channel];
+  double r = 0.2126 * (double)px[0];
+  double g = 0.7152 * (double)px[1];
+  double b = 0.0722 * (double)px[2];
+  return (r + g) + b;
+}
+
+static inline const float *ae__pixel(const ae_envmap *m, uint32_t x, uint32_t y) {
+  return m->pixels + ((size_t)y * m->width + x) * m->channels;
+}
+
+/* Map-space unit direction of continuous map coordinates (u, v) in [0,1]^2. */
+static inline void ae__uv_to_map_dir(double u, double v, double d[3]) {
+  double phi = AE_PI * (1.0 - 2.0 * u);
+  double theta = AE_PI * v;
+  double st = sin(theta);
+  d[0] = sin(phi) * st;
+  d[1] = cos(theta);
+  d[2] = cos(phi) * st;
+}
+
+/* Validates a caller's direction (finite, non-zero). */
+static inline int ae__direction_ok(const float d[3]) {
+  return isfinite(d[0]) && isfinite(d[1]) && isfinite(d[2]) &&
+         (d[0] != 0.0f || d[1] != 0.0f || d[2] != 0.0f);
+}
+
+static inline void ae__world_to_map(const ae_envmap *m, const float w[3], double d[3]) {
+  if (!m->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+    return;
+  }
+  const float *r = m->world_to_map;
+  for (int i = 0; i < 3; ++i)
+    d[i] = (double)r[3 * i] * w[0] + (double)r[3 * i + 1] * w[1] + (double)r[3 * i + 2] * w[2];
+}
+
+static inline void ae__map_to_world(const ae_envmap *m, const double d[3], float w[3]) {
+  if (!m->rotated) {
+    w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
+    return;
+  }
+  const float *r = m->world_to_map; /* the inverse of a rotation is its transpose */
+  for (int i = 0; i < 3; ++i)
+    w[i] = (float)((double)r[i] * d[0] + (double)r[3 + i] * d[1] + (double)r[6 + i] * d[2]);
+}
+
+/* Pixel of a map-space direction (any length > 0), by the documented cell
+   mapping: the seam (phi = +-pi) belongs to column 0. */
+static inline void ae__map_dir_to_pixel(const ae_envmap *m, const double d[3], uint32_t *x,
+                                        uint32_t *y) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * m->width), fy = floor(v * m->height);
+  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
+  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
+  *x = ix >= m->width ? 0u : ix;
+  *y = iy >= m->height ? m->height - 1 : iy;
+}
+
+static inline void ae__world_dir_to_pixel(const ae_envmap *m, const float w[3], uint32_t *x,
+                                          uint32_t *y) {
+  double d[3];
+  ae__world_to_map(m, w, d);
+  ae__map_dir_to_pixel(m, d, x, y);
+}
+
+/* World-space unit direction inside pixel (x, y) at fractions a (down the
+   row band, uniform in cos(theta)) and b (across, uniform in phi), in (0,1). */
+static inline void ae__pixel_point_dir(const ae_envmap *m, uint32_t x, uint32_t y, double a,
+                                       double b, float out[3]) {
+  double c0 = m->cos_edge[y], c1 = m->cos_edge[y + 1];
+  double z = c0 - a * (c0 - c1);
+  double s = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
+  double phi = AE_PI * (1.0 - 2.0 * (((double)x + b) / (double)m->width));
+  double d[3] = {sin(phi) * s, z, cos(phi) * s};
+  ae__map_to_world(m, d, out);
+}
+
+#endif

@@ -1,0 +1,151 @@
+#include "quantize.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#if !defined(__SIZEOF_INT128__)
+#error "adaptenv needs a compiler with unsigned __int128 (gcc, clang)"
+#endif
+typedef unsigned __int128 ae_u128;
+
+#define AE_DIGIT_BITS 12
+#define AE_DIGITS (1u << AE_DIGIT_BITS)
+#define AE_FEW_CANDIDATES 256u
+
+typedef struct {
+  uint64_t value;
+  uint32_t index;
+} ae_candidate;
+
+static int ae_candidate_desc(const void *a, const void *b) {
+  const ae_candidate *x = (const ae_candidate *)a, *y = (const ae_candidate *)b;
+  if (x->value != y->value)
+    return x->value > y->value ? -1 : 1;
+  return x->index < y->index ? -1 : (x->index > y->index);
+}
+
+/* Finds t, the rank-th largest of r[0..n) (rank >= 1), and how many of the
+   values equal to t (taken in index order) fall within the top `rank`. Radix
+   selection on 12-bit digits from the top: usually two passes over r. */
+static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
+                                uint64_t *out_t, uint32_t *out_need_eq) {
+  uint32_t hist[AE_DIGITS];
+  ae_candidate few[AE_FEW_CANDIDATES];
+  int bits = 64 - __builtin_clzll(bound);
+  int shift = bits > AE_DIGIT_BITS ? bits - AE_DIGIT_BITS : 0;
+  uint64_t prefix = 0, mask = 0;
+  for (;;) {
+    memset(hist, 0, sizeof hist);
+    for (uint32_t k = 0; k < n; ++k)
+      if ((r[k] & mask) == prefix)
+        ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
+    uint32_t d = AE_DIGITS - 1;
+    while (rank > hist[d]) {
+      rank -= hist[d];
+      --d;
+    }
+    prefix |= (uint64_t)d << shift;
+    mask |= (uint64_t)(AE_DIGITS - 1) << shift;
+    if (shift == 0) {
+      *out_t = prefix;
+      *out_need_eq = rank; /* all candidates equal t now */
+      return;
+    }
+    if (hist[d] <= AE_FEW_CANDIDATES) {
+      uint32_t c = 0;
+      for (uint32_t k = 0; k < n; ++k)
+        if ((r[k] & mask) == prefix) {
+          few[c].value = r[k];
+          few[c].index = k;
+          ++c;
+        }
+      qsort(few, c, sizeof few[0], ae_candidate_desc);
+      uint64_t t = few[rank - 1].value;
+      uint32_t greater = 0;
+      while (few[greater].value > t)
+        ++greater;
+      *out_t = t;
+      *out_need_eq = rank - greater;
+      return;
+    }
+    shift = shift > AE_DIGIT_BITS ? shift - AE_DIGIT_BITS : 0;
+  }
+}
+
+uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
+  uint64_t total = 0;
+  uint32_t positive = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    total += f[k];
+    positive += f[k] != 0;
+  }
+  if (total == 0) {
+    memset(q, 0, sizeof(uint32_t) * n);
+    return 0;
+  }
+  const uint64_t budget = 0xFFFFFFFFull - positive;
+  const double ratio = (double)budget / (double)total;
+  uint64_t floors = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    /* A double estimate, corrected to the exact floor and remainder. */
+    ae_u128 p = (ae_u128)f[k] * budget;
+    uint64_t qk = (uint64_t)((double)f[k] * ratio);
+    ae_u128 qf = (ae_u128)qk * total;
+    while (qf > p) {
+      --qk;
+      qf -= total;
+    }
+    ae_u128 rem = p - qf;
+    while (rem >= total) {
+      ++qk;
+      rem -= total;
+    }
+    q[k] = (uint32_t)qk;
+    f[k] = (uint64_t)rem;
+    floors += qk;
+  }
+  uint64_t deficit = budget - floors; /* < number of non-zero remainders */
+  uint64_t t = UINT64_MAX;
+  uint32_t need_eq = 0;
+  if (deficit)
+    ae_select_threshold(f, n, (uint32_t)deficit, total, &t, &need_eq);
+  uint32_t sum = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    uint32_t v = q[k];
+    if (deficit) {
+      if (f[k] > t)
+        ++v;
+      else if (f[k] == t && need_eq) {
+        ++v;
+        --need_eq;
+      }
+    }
+    if (v == 0 && f[k] != 0) /* positive weight that rounded to nothing */
+      v = 1;
+    q[k] = v;
+    sum += v;
+  }
+  return sum;
+}
+
+ae_status ae__quantize_weights(const double *w, uint32_t n, uint32_t *q, uint32_t *out_total) {
+  if (n > AE_MAX_QUANTIZE_COUNT)
+    return ae_report_error(AE_ERROR_TOO_LARGE, "quantize: %u weights exceed 2^31", n);
+  uint64_t *f = (uint64_t *)malloc(sizeof(uint64_t) * (n ? n : 1));
+  if (!f)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "quantize: out of memory for %u weights", n);
+  double max = 0.0;
+  for (uint32_t k = 0; k < n; ++k)
+    if (w[k] > max)
+      max = w[k];
+  if (max > 0.0) {
+    double scale = ae__fixed_scale(max, ae__fixed_bits(n));
+    for (uint32_t k = 0; k < n; ++k)
+      f[k] = ae__to_fixed(w[k], scale);
+  } else {
+    memset(f, 0, sizeof(uint64_t) * (n ? n : 1));
+  }
+  *out_total = ae__quantize_fixed(f, n, q);
+  free(f);
+  return AE_SUCCESS;
+}

@@ -1,0 +1,53 @@
+/* Deterministic quantization of non-negative weights onto 32-bit integer
+   units: the rule shared by the per-tile tables, the tile CDF and (later)
+   the light grid's cell distributions, on every backend.
+
+   Weights become fixed point relative to a power of two above their maximum
+   (exact scaling, independent of summation order), then
+     q_k = floor(f_k * B / F) plus one unit to the D = B - sum(q) pixels with
+   the largest remainders (ties: lower index first), with F = sum(f) exact and
+   B = 2^32 - 1 - (number of positive weights); finally every positive weight
+   that still has 0 units gets 1. So sum(q) <= 2^32 - 1, q > 0 exactly where
+   w > 0, and the result depends only on the weights, never on threads. */
+#ifndef AE_QUANTIZE_H
+#define AE_QUANTIZE_H
+
+#include <adaptenv/status.h>
+#include <math.h>
+#include <stdint.h>
+
+#define AE_FIXED_BITS 40u
+#define AE_MAX_QUANTIZE_COUNT (1u << 31)
+
+/* Fixed-point bits for n weights, so that n * 2^bits <= 2^63. */
+static inline uint32_t ae__fixed_bits(uint64_t n) {
+  uint32_t log2n = 0;
+  while (log2n < 63 && (1ull << log2n) < n)
+    ++log2n;
+  uint32_t room = 63u - log2n;
+  return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
+}
+
+/* 2^(bits - e) where max_weight = mantissa * 2^e, mantissa in [0.5, 1):
+   multiplying by it is exact and maps the maximum below 2^bits. */
+static inline double ae__fixed_scale(double max_weight, uint32_t bits) {
+  int e;
+  (void)frexp(max_weight, &e);
+  return ldexp(1.0, (int)bits - e);
+}
+
+static inline uint64_t ae__to_fixed(double w, double scale) {
+  if (!(w > 0.0))
+    return 0;
+  uint64_t f = (uint64_t)nearbyint(w * scale);
+  return f ? f : 1u; /* positive weights stay positive */
+}
+
+/* f: n fixed-point weights (sum < 2^63); overwritten with scratch values.
+   q: n output units. Returns sum(q). n <= AE_MAX_QUANTIZE_COUNT. */
+uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q);
+
+/* Convenience for small double arrays (tile energies, cell distributions). */
+ae_status ae__quantize_weights(const double *w, uint32_t n, uint32_t *q, uint32_t *out_total);
+
+#endif

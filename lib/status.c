@@ -1,0 +1,39 @@
+/* Status names and the per-thread error message. */
+#include <adaptenv/status.h>
+
+#include <stdarg.h>
+#include <stdio.h>
+
+/* Thread-local so that concurrent callers never see each other's messages;
+   this is the library's only static storage and it is not shared. */
+static _Thread_local char ae_message[512];
+
+const char *ae_status_string(ae_status status) {
+  switch (status) {
+  case AE_SUCCESS: return "AE_SUCCESS";
+  case AE_ERROR_INVALID_ARGUMENT: return "AE_ERROR_INVALID_ARGUMENT";
+  case AE_ERROR_OUT_OF_RANGE: return "AE_ERROR_OUT_OF_RANGE";
+  case AE_ERROR_TOO_LARGE: return "AE_ERROR_TOO_LARGE";
+  case AE_ERROR_OUT_OF_MEMORY: return "AE_ERROR_OUT_OF_MEMORY";
+  case AE_ERROR_INVALID_PIXEL: return "AE_ERROR_INVALID_PIXEL";
+  case AE_ERROR_ZERO_ENERGY: return "AE_ERROR_ZERO_ENERGY";
+  case AE_ERROR_IO: return "AE_ERROR_IO";
+  case AE_ERROR_CORRUPT_DATA: return "AE_ERROR_CORRUPT_DATA";
+  case AE_ERROR_UNSUPPORTED: return "AE_ERROR_UNSUPPORTED";
+  case AE_ERROR_MISMATCH: return "AE_ERROR_MISMATCH";
+  }
+  return "AE_ERROR_UNKNOWN_STATUS";
+}
+
+const char *ae_last_error_message(void) { return ae_message; }
+
+ae_status ae_report_error(ae_status status, const char *format, ...) {
+  va_list args;
+  va_start(args, format);
+  if (format)
+    vsnprintf(ae_message, sizeof ae_message, format, args);
+  else
+    snprintf(ae_message, sizeof ae_message, "%s", ae_status_string(status));
+  va_end(args);
+  return status;
+}

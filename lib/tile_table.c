@@ -1,0 +1,198 @@
+/* Building the tile-local integer summed-area tables (DESIGN.md §2): one
+   pass over the map's pixels, the rest inside a per-worker tile buffer. */
+#include "parallel.h"
+#include "quantize.h"
+#include "sampler_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+  ae_sampler *s;
+  uint64_t **scratch; /* per worker: one tile of fixed-point weights */
+} ae_build_job;
+
+static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
+  ae_build_job *job = (ae_build_job *)context;
+  ae_sampler *s = job->s;
+  const ae_envmap *m = s->map;
+  ae_tile *t = &s->tiles[index];
+  uint64_t *f = job->scratch[worker];
+  const uint32_t n = t->w * t->h;
+
+  /* Weights (their double bits parked in the buffer) and their maximum. */
+  double max = 0.0;
+  for (uint32_t y = 0; y < t->h; ++y) {
+    const double omega = m->row_omega[t->y0 + y];
+    const float *px = ae__pixel(m, t->x0, t->y0 + y);
+    uint64_t *row = f + (size_t)y * t->w;
+    for (uint32_t x = 0; x < t->w; ++x) {
+      double v = ae__importance(m, px + (size_t)x * m->channels) * omega;
+      memcpy(&row[x], &v, sizeof v);
+      if (v > max)
+        max = v;
+    }
+  }
+  uint32_t *q = s->table + t->offset;
+  uint32_t *rows = s->row_cdf + t->row_offset;
+  if (!(max > 0.0)) {
+    t->units = 0;
+    t->energy = 0.0;
+    memset(rows, 0, sizeof(uint32_t) * t->h);
+    return;
+  }
+  const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
+  uint64_t total = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    double v;
+    memcpy(&v, &f[k], sizeof v);
+    f[k] = ae__to_fixed(v, scale);
+    total += f[k];
+  }
+  /* E_t from the exact integer sum, so it does not depend on summation order. */
+  t->energy = (double)total / scale;
+  t->units = ae__quantize_fixed(f, n, q);
+
+  /* Units -> inclusive 2D prefix sums, in place. */
+  for (uint32_t y = 0; y < t->h; ++y) {
+    uint32_t *row = q + (size_t)y * t->w;
+    const uint32_t *above = y ? row - t->w : NULL;
+    uint32_t run = 0;
+    for (uint32_t x = 0; x < t->w; ++x) {
+      run += row[x];
+      row[x] = run + (above ? above[x] : 0u);
+    }
+    rows[y] = row[t->w - 1];
+  }
+}
+
+static void ae_layout_tiles(ae_sampler *s) {
+  const ae_envmap *m = s->map;
+  uint64_t offset = 0, row_offset = 0;
+  for (uint32_t r = 0; r < s->tile_rows; ++r) {
+    uint32_t y0 = (uint32_t)((uint64_t)r * m->height / s->tile_rows);
+    uint32_t y1 = (uint32_t)((uint64_t)(r + 1) * m->height / s->tile_rows);
+    for (uint32_t c = 0; c < s->tile_cols; ++c) {
+      uint32_t x0 = (uint32_t)((uint64_t)c * m->width / s->tile_cols);
+      uint32_t x1 = (uint32_t)((uint64_t)(c + 1) * m->width / s->tile_cols);
+      ae_tile *t = &s->tiles[r * s->tile_cols + c];
+      t->x0 = x0;
+      t->y0 = y0;
+      t->w = x1 - x0;
+      t->h = y1 - y0;
+      t->offset = offset;
+      t->row_offset = row_offset;
+      offset += (uint64_t)t->w * t->h;
+      row_offset += t->h;
+    }
+  }
+  s->table_entries = (size_t)offset;
+  s->row_entries = (size_t)row_offset;
+}
+
+/* Drops the storage of tiles without energy: they are never sampled. */
+static void ae_compact_tables(ae_sampler *s) {
+  uint64_t dst = 0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    ae_tile *t = &s->tiles[i];
+    if (t->units == 0) {
+      t->offset = AE_NO_TABLE;
+      continue;
+    }
+    uint64_t n = (uint64_t)t->w * t->h;
+    if (dst != t->offset)
+      memmove(s->table + dst, s->table + t->offset, sizeof(uint32_t) * n);
+    t->offset = dst;
+    dst += n;
+  }
+  if (dst != s->table_entries) {
+    uint32_t *shrunk = (uint32_t *)realloc(s->table, sizeof(uint32_t) * (dst ? dst : 1));
+    if (shrunk)
+      s->table = shrunk;
+    s->table_entries = (size_t)dst;
+  }
+}
+
+static ae_status ae_build_tile_cdf(ae_sampler *s) {
+  double *energy = (double *)malloc(sizeof(double) * s->num_tiles);
+  uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * s->num_tiles);
+  if (!energy || !units) {
+    free(energy);
+    free(units);
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
+  }
+  double total = 0.0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    energy[i] = s->tiles[i].energy;
+    total += energy[i];
+  }
+  uint32_t sum = 0;
+  ae_status st = ae__quantize_weights(energy, s->num_tiles, units, &sum);
+  if (st == AE_SUCCESS) {
+    s->tile_cdf[0] = 0;
+    for (uint32_t i = 0; i < s->num_tiles; ++i)
+      s->tile_cdf[i + 1] = s->tile_cdf[i] + units[i];
+    s->tile_total = sum;
+    s->total_energy = total;
+  }
+  free(energy);
+  free(units);
+  return st;
+}
+
+ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
+  const ae_envmap *m = s->map;
+  s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
+  s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
+  if (!s->tiles || !s->tile_cdf)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
+  ae_layout_tiles(s);
+
+  uint64_t largest = 0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    uint64_t n = (uint64_t)s->tiles[i].w * s->tiles[i].h;
+    if (n > largest)
+      largest = n;
+  }
+  if (largest > AE_MAX_QUANTIZE_COUNT)
+    return ae_report_error(AE_ERROR_TOO_LARGE,
+                           "ae_sampler_create: a tile of %llu pixels exceeds 2^31 pixels; use "
+                           "more tiles",
+                           (unsigned long long)largest);
+
+  if (m->info.is_constant) {
+    /* Uniform over the sphere: no table at all. */
+    s->constant = 1;
+    double value = ae__importance(m, m->pixels);
+    for (uint32_t i = 0; i < s->num_tiles; ++i) {
+      ae_tile *t = &s->tiles[i];
+      t->offset = AE_NO_TABLE;
+      t->energy = value * (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) *
+                  (2.0 * AE_PI * t->w / m->width);
+    }
+    s->table_entries = 0;
+    s->row_entries = 0;
+    return ae_build_tile_cdf(s);
+  }
+
+  s->table = (uint32_t *)malloc(sizeof(uint32_t) * s->table_entries);
+  s->row_cdf = (uint32_t *)malloc(sizeof(uint32_t) * s->row_entries);
+  uint32_t workers = ae__parallel_workers(num_threads, s->num_tiles);
+  uint64_t **scratch = (uint64_t **)calloc(workers, sizeof(uint64_t *));
+  int ok = s->table && s->row_cdf && scratch;
+  for (uint32_t w = 0; ok && w < workers; ++w)
+    ok = (scratch[w] = (uint64_t *)malloc(sizeof(uint64_t) * largest)) != NULL;
+  if (ok) {
+    ae_build_job job = {s, scratch};
+    ae__parallel_for(workers, s->num_tiles, ae_build_tile, &job);
+  }
+  for (uint32_t w = 0; scratch && w < workers; ++w)
+    free(scratch[w]);
+  free(scratch);
+  if (!ok)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                           "ae_sampler_create: out of memory for a %zu-entry table",
+                           s->table_entries);
+  ae_compact_tables(s);
+  return ae_build_tile_cdf(s);
+}
