@@ -24,21 +24,28 @@ static int ae_candidate_desc(const void *a, const void *b) {
   return x->index < y->index ? -1 : (x->index > y->index);
 }
 
+static int ae_top_digit_shift(uint64_t bound) {
+  int bits = 64 - __builtin_clzll(bound);
+  return bits > AE_DIGIT_BITS ? bits - AE_DIGIT_BITS : 0;
+}
+
 /* Finds t, the rank-th largest of r[0..n) (rank >= 1), and how many of the
    values equal to t (taken in index order) fall within the top `rank`. Radix
-   selection on 12-bit digits from the top: usually two passes over r. */
+   selection on 12-bit digits from the top, starting from the caller's
+   histogram of the top digit: usually one more pass over r. */
 static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
-                                uint64_t *out_t, uint32_t *out_need_eq) {
-  uint32_t hist[AE_DIGITS];
+                                uint32_t hist[AE_DIGITS], uint64_t *out_t,
+                                uint32_t *out_need_eq) {
   ae_candidate few[AE_FEW_CANDIDATES];
-  int bits = 64 - __builtin_clzll(bound);
-  int shift = bits > AE_DIGIT_BITS ? bits - AE_DIGIT_BITS : 0;
+  int shift = ae_top_digit_shift(bound);
   uint64_t prefix = 0, mask = 0;
-  for (;;) {
-    memset(hist, 0, sizeof hist);
-    for (uint32_t k = 0; k < n; ++k)
-      if ((r[k] & mask) == prefix)
-        ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
+  for (int first = 1;; first = 0) {
+    if (!first) {
+      memset(hist, 0, sizeof(uint32_t) * AE_DIGITS);
+      for (uint32_t k = 0; k < n; ++k)
+        if ((r[k] & mask) == prefix)
+          ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
+    }
     uint32_t d = AE_DIGITS - 1;
     while (rank > hist[d]) {
       rank -= hist[d];
@@ -85,11 +92,14 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
   }
   const uint64_t budget = 0xFFFFFFFFull - positive;
   const double ratio = (double)budget / (double)total;
+  const int shift = ae_top_digit_shift(total);
+  uint32_t hist[AE_DIGITS];
+  memset(hist, 0, sizeof hist);
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
     /* A double estimate, corrected to the exact floor and remainder. */
     ae_u128 p = (ae_u128)f[k] * budget;
-    uint64_t qk = (uint64_t)((double)f[k] * ratio);
+    uint64_t qk = (uint64_t)(int64_t)((double)(int64_t)f[k] * ratio); /* f < 2^63 */
     ae_u128 qf = (ae_u128)qk * total;
     while (qf > p) {
       --qk;
@@ -102,13 +112,14 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
     }
     q[k] = (uint32_t)qk;
     f[k] = (uint64_t)rem;
+    ++hist[((uint64_t)rem >> shift) & (AE_DIGITS - 1)];
     floors += qk;
   }
   uint64_t deficit = budget - floors; /* < number of non-zero remainders */
   uint64_t t = UINT64_MAX;
   uint32_t need_eq = 0;
   if (deficit)
-    ae_select_threshold(f, n, (uint32_t)deficit, total, &t, &need_eq);
+    ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &t, &need_eq);
   uint32_t sum = 0;
   for (uint32_t k = 0; k < n; ++k) {
     uint32_t v = q[k];

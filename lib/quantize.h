@@ -36,10 +36,15 @@ static inline double ae__fixed_scale(double max_weight, uint32_t bits) {
   return ldexp(1.0, (int)bits - e);
 }
 
+/* Round to nearest, ties to even, of w * scale < 2^52 by the add-and-subtract
+   trick: exact IEEE arithmetic, so every backend (rint in OpenCL) agrees, and
+   no libm call on the hot path. */
 static inline uint64_t ae__to_fixed(double w, double scale) {
   if (!(w > 0.0))
     return 0;
-  uint64_t f = (uint64_t)nearbyint(w * scale);
+  const double big = 0x1p52; /* not folded: compilers keep IEEE semantics by default */
+  double r = (w * scale + big) - big;
+  uint64_t f = (uint64_t)(int64_t)r; /* r < 2^52: the signed conversion is one instruction */
   return f ? f : 1u; /* positive weights stay positive */
 }
 
