@@ -10,6 +10,7 @@ option(AE_BUILD_EXAMPLES "Build the examples" ON)
 option(AE_WITH_OPENEXR "Build adaptenv_exr (EXR loading through OpenEXR)" ON)
 option(AE_SANITIZE "Build everything with ASan+UBSan" OFF)
 option(AE_TSAN "Build everything with ThreadSanitizer" OFF)
+option(AE_WERROR "Treat warnings as errors on our own targets" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -35,6 +36,10 @@ endif()
 # Warnings for our own targets only.
 set(AE_WARNINGS -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wno-unused-parameter)
 set(AE_CXX_WARNINGS -Wall -Wextra)
+if(AE_WERROR)
+  list(APPEND AE_WARNINGS -Werror)
+  list(APPEND AE_CXX_WARNINGS -Werror)
+endif()
 
 if(AE_WITH_OPENEXR)
   find_package(OpenEXR CONFIG)

@@ -77,5 +77,18 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfigVersi
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfig.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/adaptenvConfigVersion.cmake DESTINATION ${AE_CMAKE_DIR})
+# adaptenv.pc finds its prefix from its own place (${pcfiledir}), so that
+# `cmake --install BUILD --prefix DIR` gives a working file for any DIR.
+if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}" OR IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
+  set(AE_PC_PREFIX "${CMAKE_INSTALL_PREFIX}")
+  set(AE_PC_LIBDIR "${CMAKE_INSTALL_FULL_LIBDIR}")
+  set(AE_PC_INCLUDEDIR "${CMAKE_INSTALL_FULL_INCLUDEDIR}")
+else()
+  file(RELATIVE_PATH _ae_pc_up "/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/")
+  string(REGEX REPLACE "/$" "" _ae_pc_up "${_ae_pc_up}")
+  set(AE_PC_PREFIX "\${pcfiledir}/${_ae_pc_up}")
+  set(AE_PC_LIBDIR "\${prefix}/${CMAKE_INSTALL_LIBDIR}")
+  set(AE_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
+endif()
 configure_file(${PROJECT_SOURCE_DIR}/cmake/adaptenv.pc.in ${CMAKE_CURRENT_BINARY_DIR}/adaptenv.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/adaptenv.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

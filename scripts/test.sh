@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# THE one command that runs every test of adaptenv (and what CI runs, after
+# scripts/install-deps.sh). Exits non-zero on the first failure.
+#
+# Trees (all git-ignored, reused between runs so a second run is incremental):
+#   build/        gcc, Release: build everything, run ctest
+#   build-asan/   gcc, -DAE_SANITIZE=ON (ASan+UBSan), asserts on: build, run ctest
+#   build-clang/  clang, -DAE_WERROR=ON: build every target warning-free, NO tests.
+#                 The clang tree only builds: the tests already run twice with
+#                 gcc (optimised and sanitized); what clang adds is its warning
+#                 set, which is a compile-time property, so running the suite a
+#                 third time would cost minutes and find nothing new.
+#
+# Environment knobs (all optional):
+#   AE_TEST_BUILD_PREFIX=DIR  tree names become DIR, DIR-asan, DIR-clang
+#                             (default: <repo>/build)
+#   AE_TEST_QUICK=1           only the Release tree (for a fast local loop)
+#   AE_TEST_JOBS=N            parallel build/test jobs (default 2)
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+PREFIX="${AE_TEST_BUILD_PREFIX:-$ROOT/build}"
+JOBS="${AE_TEST_JOBS:-2}"
+
+# Sanitizer runtime settings: stop at the first report, with a stack trace.
+# (When the OpenCL tests arrive, add an LSan suppression file for libpocl and
+# libLLVM here: LSAN_OPTIONS=suppressions=...)
+export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}halt_on_error=1:print_stacktrace=1:detect_leaks=1"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:+$UBSAN_OPTIONS:}halt_on_error=1:print_stacktrace=1"
+
+START=$SECONDS
+SUMMARY=()
+
+# step NAME COMMAND...: runs one step, records its time; set -e stops on failure.
+step() {
+  local name="$1"; shift
+  local t0=$SECONDS
+  echo
+  echo "==== [test.sh] $name"
+  if "$@"; then
+    SUMMARY+=("ok    $(printf '%4d' $((SECONDS - t0)))s  $name")
+  else
+    local rc=$?
+    SUMMARY+=("FAIL  $(printf '%4d' $((SECONDS - t0)))s  $name")
+    print_summary
+    echo "[test.sh] FAILED at step: $name (exit $rc)" >&2
+    exit "$rc"
+  fi
+}
+
+print_summary() {
+  echo
+  echo "==== [test.sh] summary ($((SECONDS - START)) s in all)"
+  printf '  %s\n' "${SUMMARY[@]}"
+}
+
+# configure DIR ARGS...: (re)configure a Ninja tree. Every option is given
+# explicitly (ARGS override), so a tree reused with other cache values still
+# builds and tests everything.
+configure() {
+  local dir="$1"; shift
+  cmake -S "$ROOT" -B "$dir" -G Ninja \
+    -DAE_BUILD_TESTS=ON -DAE_BUILD_BENCH=ON -DAE_BUILD_EXAMPLES=ON \
+    -DAE_SANITIZE=OFF -DAE_TSAN=OFF -DAE_WERROR=OFF "$@"
+}
+build() { cmake --build "$1" --parallel "$JOBS"; }
+run_ctest() {
+  ctest --test-dir "$1" --output-on-failure --parallel "$JOBS" --no-tests=error
+}
+
+# ---- 1. gcc Release ---------------------------------------------------------
+REL="$PREFIX"
+step "configure gcc Release ($REL)" configure "$REL" \
+  -DCMAKE_BUILD_TYPE=Release -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++
+step "build gcc Release" build "$REL"
+step "ctest gcc Release" run_ctest "$REL"
+
+if [ "${AE_TEST_QUICK:-0}" != "1" ]; then
+  # ---- 2. gcc ASan+UBSan ------------------------------------------------------
+  # -O1 -g without NDEBUG: readable stack traces, assert() active, still fast.
+  ASAN="$PREFIX-asan"
+  step "configure gcc ASan+UBSan ($ASAN)" configure "$ASAN" \
+    -DAE_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++
+  step "build gcc ASan+UBSan" build "$ASAN"
+  step "ctest gcc ASan+UBSan" run_ctest "$ASAN"
+
+  # ---- 3. clang -Werror (build only, see the header) ---------------------------
+  CLANG="$PREFIX-clang"
+  step "configure clang -Werror ($CLANG)" configure "$CLANG" \
+    -DAE_WERROR=ON -DCMAKE_BUILD_TYPE=Release \
+    -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++
+  step "build clang -Werror (all targets)" build "$CLANG"
+fi
+
+# ---- 4. language bindings (later issues) --------------------------------------
+# Add each as one step against the Release tree, e.g.
+#   step "pytest bindings/python" env ADAPTENV_LIBRARY_DIR="$REL/lib" \
+#     python3 -m pytest -q "$ROOT/bindings/python/tests"
+#   step "cargo test bindings/rust" env ADAPTENV_BUILD_DIR="$REL" \
+#     cargo test --manifest-path "$ROOT/bindings/rust/Cargo.toml"
+
+print_summary
+echo "[test.sh] all steps passed"
