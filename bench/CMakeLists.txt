@@ -1,1 +1,9 @@
 # Benchmarks: not tests. Each prints `name: value` lines and accepts --json.
+
+find_package(Threads REQUIRED)
+
+# ae_bench_core: SAT build time against the memory-bound floor, memory per
+# pixel, and single-thread sample / pdf throughput on sun-and-sky maps.
+add_executable(ae_bench_core bench_core.c)
+target_link_libraries(ae_bench_core PRIVATE adaptenv ae_testmaps Threads::Threads m)
+target_compile_options(ae_bench_core PRIVATE ${AE_WARNINGS})
