@@ -5,10 +5,12 @@ set(AE_CORE_SOURCES
   version.c
   config_struct.c
   parallel.c
+  memory.c
   quantize.c
   envmap.c
   tile_table.c
   sampler.c
+  light_grid.c light_grid_learn.c light_grid_commit.c light_grid_query.c light_grid_blob.c
 )
 
 # One set of objects, compiled once, serves the shared and the static library.
@@ -63,7 +65,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()

@@ -2,6 +2,8 @@
    solid angles and importance weights. */
 #include "config_struct.h"
 #include "envmap_internal.h"
+#include "memory.h"
+#include "parallel.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -85,51 +87,92 @@ static void ae_compute_rows(ae_envmap *m) {
   }
 }
 
-/* Copies, clamps and validates the pixels; fills the info counters. */
+typedef struct {
+  uint64_t negatives, nonfinite, positive;
+  double sum;       /* importance summed along the row, in order */
+  double first;     /* importance of the row's first pixel */
+  int constant;     /* every pixel of the row has importance `first` */
+  uint32_t bad_x;   /* first non-finite pixel refused, or UINT32_MAX */
+  uint32_t bad_c;
+  float bad_value;
+} ae_row_stats;
+
+typedef struct {
+  ae_envmap *m;
+  const ae_image_view *image;
+  size_t stride;
+  ae_nonfinite_policy policy;
+  ae_row_stats *rows;
+} ae_copy_job;
+
+static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
+  ae_copy_job *job = (ae_copy_job *)context;
+  ae_envmap *m = job->m;
+  ae_row_stats *st = &job->rows[y];
+  const uint32_t in_ch = job->image->channels, out_ch = m->channels;
+  const float *src = (const float *)((const char *)job->image->pixels + job->stride * y);
+  float *dst = m->pixels + (size_t)y * m->width * out_ch;
+  memset(st, 0, sizeof *st);
+  st->bad_x = UINT32_MAX;
+  st->constant = 1;
+  for (uint32_t x = 0; x < m->width; ++x) {
+    for (uint32_t c = 0; c < out_ch; ++c) {
+      float v = src[(size_t)x * in_ch + c];
+      if (!isfinite(v)) {
+        if (job->policy == AE_NONFINITE_ERROR) {
+          st->bad_x = x;
+          st->bad_c = c;
+          st->bad_value = v;
+          return;
+        }
+        ++st->nonfinite;
+        v = 0.0f;
+      } else if (v < 0.0f) {
+        ++st->negatives;
+        v = 0.0f;
+      }
+      dst[(size_t)x * out_ch + c] = v;
+    }
+    double imp = ae__importance(m, dst + (size_t)x * out_ch);
+    st->positive += imp > 0.0;
+    if (x == 0)
+      st->first = imp;
+    else if (imp != st->first)
+      st->constant = 0;
+    st->sum += imp;
+  }
+}
+
+/* Copies, clamps and validates the pixels (rows in parallel); fills the info
+   counters, reduced in row order so they do not depend on threads. */
 static ae_status ae_copy_pixels(ae_envmap *m, const ae_image_view *image, size_t stride,
-                                ae_nonfinite_policy policy) {
-  const uint32_t in_ch = image->channels, out_ch = m->channels;
-  uint64_t negatives = 0, nonfinite = 0, positive = 0;
-  double first = -1.0;
+                                ae_nonfinite_policy policy, uint32_t num_threads) {
+  ae_row_stats *rows = (ae_row_stats *)malloc(sizeof(ae_row_stats) * m->height);
+  if (!rows)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_envmap_create: out of memory");
+  ae_copy_job job = {m, image, stride, policy, rows};
+  ae__parallel_for(ae__parallel_workers(num_threads, m->height), m->height, ae_copy_row, &job);
+  ae_envmap_info *info = &m->info;
   int constant = 1;
   double total = 0.0;
   for (uint32_t y = 0; y < m->height; ++y) {
-    const float *src = (const float *)((const char *)image->pixels + stride * y);
-    float *dst = m->pixels + (size_t)y * m->width * out_ch;
-    double row_sum = 0.0;
-    for (uint32_t x = 0; x < m->width; ++x) {
-      for (uint32_t c = 0; c < out_ch; ++c) {
-        float v = src[(size_t)x * in_ch + c];
-        if (!isfinite(v)) {
-          if (policy == AE_NONFINITE_ERROR)
-            return ae_report_error(AE_ERROR_INVALID_PIXEL,
-                                   "ae_envmap_create: pixel (%u, %u) channel %u is %s "
-                                   "(use AE_NONFINITE_ZERO to replace such values by 0)",
-                                   x, y, c, isnan(v) ? "NaN" : "infinite");
-          ++nonfinite;
-          v = 0.0f;
-        } else if (v < 0.0f) {
-          ++negatives;
-          v = 0.0f;
-        }
-        dst[(size_t)x * out_ch + c] = v;
-      }
-      double imp = ae__importance(m, dst + (size_t)x * out_ch);
-      if (imp > 0.0)
-        ++positive;
-      if (first < 0.0)
-        first = imp;
-      else if (imp != first)
-        constant = 0;
-      row_sum += imp;
+    const ae_row_stats *st = &rows[y];
+    if (st->bad_x != UINT32_MAX) {
+      free(rows);
+      return ae_report_error(AE_ERROR_INVALID_PIXEL,
+                             "ae_envmap_create: pixel (%u, %u) channel %u is %s "
+                             "(use AE_NONFINITE_ZERO to replace such values by 0)",
+                             st->bad_x, y, st->bad_c, isnan(st->bad_value) ? "NaN" : "infinite");
     }
-    total += row_sum * m->row_omega[y];
+    info->negative_clamped += st->negatives;
+    info->nonfinite_zeroed += st->nonfinite;
+    info->positive_pixels += st->positive;
+    constant = constant && st->constant && st->first == rows[0].first;
+    total += st->sum * m->row_omega[y];
   }
-  m->info.negative_clamped = negatives;
-  m->info.nonfinite_zeroed = nonfinite;
-  m->info.positive_pixels = positive;
-  m->info.is_constant = constant && first > 0.0;
-  m->info.total_weight = total;
+  info->is_constant = constant && rows[0].first > 0.0;
+  info->total_weight = total;
+  free(rows);
   return AE_SUCCESS;
 }
 
@@ -172,7 +215,7 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
   ae_envmap *m = (ae_envmap *)calloc(1, sizeof *m);
   size_t count = (size_t)image->width * image->height * kept;
   if (m) {
-    m->pixels = (float *)malloc(count * sizeof(float));
+    m->pixels = (float *)ae__alloc_large(count * sizeof(float));
     m->row_omega = (double *)malloc(sizeof(double) * image->height);
     m->cos_edge = (double *)malloc(sizeof(double) * ((size_t)image->height + 1));
   }
@@ -190,7 +233,7 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
   memcpy(m->world_to_map, opt.world_to_map, sizeof m->world_to_map);
   m->rotated = rotated;
   ae_compute_rows(m);
-  s = ae_copy_pixels(m, image, stride, opt.nonfinite);
+  s = ae_copy_pixels(m, image, stride, opt.nonfinite, opt.num_threads);
   if (s != AE_SUCCESS) {
     ae_envmap_release(m);
     return s;

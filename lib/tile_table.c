@@ -1,5 +1,6 @@
 /* Building the tile-local integer summed-area tables (DESIGN.md §2): one
    pass over the map's pixels, the rest inside a per-worker tile buffer. */
+#include "memory.h"
 #include "parallel.h"
 #include "quantize.h"
 #include "sampler_internal.h"
@@ -175,7 +176,7 @@ ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
     return ae_build_tile_cdf(s);
   }
 
-  s->table = (uint32_t *)malloc(sizeof(uint32_t) * s->table_entries);
+  s->table = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * s->table_entries);
   s->row_cdf = (uint32_t *)malloc(sizeof(uint32_t) * s->row_entries);
   uint32_t workers = ae__parallel_workers(num_threads, s->num_tiles);
   uint64_t **scratch = (uint64_t **)calloc(workers, sizeof(uint64_t *));

@@ -62,6 +62,8 @@ typedef struct ae_envmap_options {
   /* Rotation from world space to map space, row-major (map = R * world).
      Must be orthonormal with determinant +1 (tolerance 1e-4). Default identity. */
   float world_to_map[9];
+  /* Threads used to copy and check the pixels; 0 = all online cores. */
+  uint32_t num_threads;
 } ae_envmap_options;
 
 /* Fills defaults and struct_size. */
