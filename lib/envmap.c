@@ -158,11 +158,13 @@ static ae_status ae_copy_pixels(ae_envmap *m, const ae_image_view *image, size_t
   for (uint32_t y = 0; y < m->height; ++y) {
     const ae_row_stats *st = &rows[y];
     if (st->bad_x != UINT32_MAX) {
+      ae_status bad = ae_report_error(
+          AE_ERROR_INVALID_PIXEL,
+          "ae_envmap_create: pixel (%u, %u) channel %u is %s "
+          "(use AE_NONFINITE_ZERO to replace such values by 0)",
+          st->bad_x, y, st->bad_c, isnan(st->bad_value) ? "NaN" : "infinite");
       free(rows);
-      return ae_report_error(AE_ERROR_INVALID_PIXEL,
-                             "ae_envmap_create: pixel (%u, %u) channel %u is %s "
-                             "(use AE_NONFINITE_ZERO to replace such values by 0)",
-                             st->bad_x, y, st->bad_c, isnan(st->bad_value) ? "NaN" : "infinite");
+      return bad;
     }
     info->negative_clamped += st->negatives;
     info->nonfinite_zeroed += st->nonfinite;

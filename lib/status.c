@@ -3,6 +3,7 @@
 
 #include <stdarg.h>
 #include <stdio.h>
+#include <string.h>
 
 /* Thread-local so that concurrent callers never see each other's messages;
    this is the library's only static storage and it is not shared. */
@@ -28,12 +29,16 @@ const char *ae_status_string(ae_status status) {
 const char *ae_last_error_message(void) { return ae_message; }
 
 ae_status ae_report_error(ae_status status, const char *format, ...) {
+  /* Formatted into a local buffer first: callers may pass
+     ae_last_error_message() itself as an argument. */
+  char buffer[sizeof ae_message];
   va_list args;
   va_start(args, format);
   if (format)
-    vsnprintf(ae_message, sizeof ae_message, format, args);
+    vsnprintf(buffer, sizeof buffer, format, args);
   else
-    snprintf(ae_message, sizeof ae_message, "%s", ae_status_string(status));
+    snprintf(buffer, sizeof buffer, "%s", ae_status_string(status));
   va_end(args);
+  memcpy(ae_message, buffer, sizeof buffer);
   return status;
 }
