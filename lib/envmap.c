@@ -109,38 +109,71 @@ static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
   ae_copy_job *job = (ae_copy_job *)context;
   ae_envmap *m = job->m;
   ae_row_stats *st = &job->rows[y];
-  const uint32_t in_ch = job->image->channels, out_ch = m->channels;
+  const uint32_t in_ch = job->image->channels, out_ch = m->channels, w = m->width;
   const float *src = (const float *)((const char *)job->image->pixels + job->stride * y);
-  float *dst = m->pixels + (size_t)y * m->width * out_ch;
+  float *dst = m->pixels + (size_t)y * w * out_ch;
   memset(st, 0, sizeof *st);
   st->bad_x = UINT32_MAX;
   st->constant = 1;
-  for (uint32_t x = 0; x < m->width; ++x) {
-    for (uint32_t c = 0; c < out_ch; ++c) {
-      float v = src[(size_t)x * in_ch + c];
-      if (!isfinite(v)) {
-        if (job->policy == AE_NONFINITE_ERROR) {
+  /* Branch-free clamp and count (it vectorises); find the culprit only if
+     the row is refused. */
+  uint32_t negatives = 0, nonfinite = 0;
+  if (in_ch == out_ch) {
+    const uint32_t n = w * out_ch;
+    for (uint32_t i = 0; i < n; ++i) {
+      float v = src[i];
+      uint32_t bad = !(v - v == 0.0f), neg = v < 0.0f; /* v - v is NaN for NaN and +-Inf */
+      nonfinite += bad;
+      negatives += neg;
+      dst[i] = (bad | neg) ? 0.0f : v;
+    }
+  } else { /* RGBA -> RGB */
+    for (uint32_t x = 0; x < w; ++x)
+      for (uint32_t c = 0; c < 3; ++c) {
+        float v = src[(size_t)x * 4 + c];
+        uint32_t bad = !(v - v == 0.0f), neg = v < 0.0f;
+        nonfinite += bad;
+        negatives += neg;
+        dst[(size_t)x * 3 + c] = (bad | neg) ? 0.0f : v;
+      }
+  }
+  if (nonfinite && job->policy == AE_NONFINITE_ERROR) {
+    for (uint32_t x = 0; x < w && st->bad_x == UINT32_MAX; ++x)
+      for (uint32_t c = 0; c < out_ch; ++c) {
+        float v = src[(size_t)x * in_ch + c];
+        if (!isfinite(v)) {
           st->bad_x = x;
           st->bad_c = c;
           st->bad_value = v;
-          return;
+          break;
         }
-        ++st->nonfinite;
-        v = 0.0f;
-      } else if (v < 0.0f) {
-        ++st->negatives;
-        v = 0.0f;
       }
-      dst[(size_t)x * out_ch + c] = v;
-    }
-    double imp = ae__importance(m, dst + (size_t)x * out_ch);
-    st->positive += imp > 0.0;
-    if (x == 0)
-      st->first = imp;
-    else if (imp != st->first)
-      st->constant = 0;
-    st->sum += imp;
+    return;
   }
+  st->negatives = negatives;
+  st->nonfinite = nonfinite;
+  const double first = ae__importance(m, dst);
+  uint32_t positive = 0, differ = 0;
+  double sum = 0.0;
+  if (out_ch == 1) {
+    for (uint32_t x = 0; x < w; ++x) {
+      double imp = (double)dst[x];
+      positive += imp > 0.0;
+      differ += imp != first;
+      sum += imp;
+    }
+  } else {
+    for (uint32_t x = 0; x < w; ++x) {
+      double imp = ae__importance3(m->coeff, dst + (size_t)x * 3);
+      positive += imp > 0.0;
+      differ += imp != first;
+      sum += imp;
+    }
+  }
+  st->first = first;
+  st->constant = differ == 0;
+  st->positive = positive;
+  st->sum = sum;
 }
 
 /* Copies, clamps and validates the pixels (rows in parallel); fills the info
@@ -232,6 +265,14 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
   m->channels = kept;
   m->importance = kept == 1 ? AE_IMPORTANCE_LUMINANCE : opt.importance;
   m->importance_channel = opt.importance_channel;
+  if (m->importance == AE_IMPORTANCE_CHANNEL) {
+    m->coeff[0] = m->coeff[1] = m->coeff[2] = 0.0;
+    m->coeff[opt.importance_channel] = 1.0;
+  } else {
+    m->coeff[0] = 0.2126;
+    m->coeff[1] = 0.7152;
+    m->coeff[2] = 0.0722;
+  }
   memcpy(m->world_to_map, opt.world_to_map, sizeof m->world_to_map);
   m->rotated = rotated;
   ae_compute_rows(m);

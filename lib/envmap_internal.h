@@ -17,21 +17,21 @@ struct ae_envmap {
   int rotated;             /* world_to_map is not the identity */
   ae_importance importance;
   uint32_t importance_channel;
+  double coeff[3];         /* importance = (c0 R + c1 G) + c2 B for 3 channels */
   ae_envmap_info info;
 };
 
-/* Importance of a stored pixel (already clamped and finite). Each product is
-   rounded separately (the library builds with -ffp-contract=off) so every
-   backend gets the same bits. */
+/* Importance of a stored pixel (already clamped and finite): the weighted
+   sum (c0 R + c1 G) + c2 B with the map's coefficients (Rec.709 luminance, or
+   a 1 for the chosen channel: adding exact zeros changes nothing). Each
+   product is rounded separately (the library builds with -ffp-contract=off)
+   so every backend gets the same bits. */
+static inline double ae__importance3(const double c[3], const float *px) {
+  return (c[0] * (double)px[0] + c[1] * (double)px[1]) + c[2] * (double)px[2];
+}
+
 static inline double ae__importance(const ae_envmap *m, const float *px) {
-  if (m->channels == 1)
-    return (double)px[0];
-  if (m->importance == AE_IMPORTANCE_CHANNEL)
-    return (double)px[m->importance_channel];
-  double r = 0.2126 * (double)px[0];
-  double g = 0.7152 * (double)px[1];
-  double b = 0.0722 * (double)px[2];
-  return (r + g) + b;
+  return m->channels == 1 ? (double)px[0] : ae__importance3(m->coeff, px);
 }
 
 static inline const float *ae__pixel(const ae_envmap *m, uint32_t x, uint32_t y) {

@@ -3,11 +3,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#if !defined(__SIZEOF_INT128__)
-#error "adaptenv needs a compiler with unsigned __int128 (gcc, clang)"
-#endif
-typedef unsigned __int128 ae_u128;
-
 #define AE_DIGIT_BITS 12
 #define AE_DIGITS (1u << AE_DIGIT_BITS)
 #define AE_FEW_CANDIDATES 256u
@@ -79,6 +74,48 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
   }
 }
 
+void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
+                        ae_quant_adjust *adjust) {
+  adjust->active = 0;
+  adjust->threshold = UINT64_MAX;
+  adjust->need_eq = 0;
+  if (total == 0) {
+    memset(q, 0, sizeof(uint32_t) * n);
+    return;
+  }
+  const uint64_t budget = 0xFFFFFFFFull - positive;
+  const double ratio = (double)budget / (double)(int64_t)total;
+  const int64_t big = (int64_t)total;
+  const int shift = ae_top_digit_shift(total);
+  uint32_t hist[AE_DIGITS];
+  memset(hist, 0, sizeof hist);
+  uint64_t floors = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    /* floor(f * budget / total) from a double estimate that is off by at most
+       one; the remainder f * budget - q * total then lies in (-total, 2 total)
+       and total <= 2^62, so wrapping 64-bit arithmetic gives it exactly. */
+    int64_t qk = (int64_t)((double)(int64_t)f[k] * ratio);
+    int64_t rem = (int64_t)(f[k] * budget - (uint64_t)qk * total);
+    if (rem < 0) {
+      --qk;
+      rem += big;
+    } else if (rem >= big) {
+      ++qk;
+      rem -= big;
+    }
+    q[k] = (uint32_t)qk;
+    f[k] = (uint64_t)rem;
+    ++hist[((uint64_t)rem >> shift) & (AE_DIGITS - 1)];
+    floors += (uint64_t)qk;
+  }
+  uint64_t deficit = budget - floors; /* < number of non-zero remainders */
+  if (deficit) {
+    adjust->active = 1;
+    ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
+                        &adjust->need_eq);
+  }
+}
+
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
   uint64_t total = 0;
   uint32_t positive = 0;
@@ -86,55 +123,12 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
     total += f[k];
     positive += f[k] != 0;
   }
-  if (total == 0) {
-    memset(q, 0, sizeof(uint32_t) * n);
-    return 0;
-  }
-  const uint64_t budget = 0xFFFFFFFFull - positive;
-  const double ratio = (double)budget / (double)total;
-  const int shift = ae_top_digit_shift(total);
-  uint32_t hist[AE_DIGITS];
-  memset(hist, 0, sizeof hist);
-  uint64_t floors = 0;
-  for (uint32_t k = 0; k < n; ++k) {
-    /* A double estimate, corrected to the exact floor and remainder. */
-    ae_u128 p = (ae_u128)f[k] * budget;
-    uint64_t qk = (uint64_t)(int64_t)((double)(int64_t)f[k] * ratio); /* f < 2^63 */
-    ae_u128 qf = (ae_u128)qk * total;
-    while (qf > p) {
-      --qk;
-      qf -= total;
-    }
-    ae_u128 rem = p - qf;
-    while (rem >= total) {
-      ++qk;
-      rem -= total;
-    }
-    q[k] = (uint32_t)qk;
-    f[k] = (uint64_t)rem;
-    ++hist[((uint64_t)rem >> shift) & (AE_DIGITS - 1)];
-    floors += qk;
-  }
-  uint64_t deficit = budget - floors; /* < number of non-zero remainders */
-  uint64_t t = UINT64_MAX;
-  uint32_t need_eq = 0;
-  if (deficit)
-    ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &t, &need_eq);
+  ae_quant_adjust adjust;
+  ae__quantize_floor(f, n, total, positive, q, &adjust);
   uint32_t sum = 0;
   for (uint32_t k = 0; k < n; ++k) {
-    uint32_t v = q[k];
-    if (deficit) {
-      if (f[k] > t)
-        ++v;
-      else if (f[k] == t && need_eq) {
-        ++v;
-        --need_eq;
-      }
-    }
-    if (v == 0 && f[k] != 0) /* positive weight that rounded to nothing */
-      v = 1;
-    q[k] = v;
-    sum += v;
+    q[k] = ae__quantize_adjust(&adjust, q[k], f[k]);
+    sum += q[k];
   }
   return sum;
 }

@@ -19,12 +19,13 @@
 #define AE_FIXED_BITS 40u
 #define AE_MAX_QUANTIZE_COUNT (1u << 31)
 
-/* Fixed-point bits for n weights, so that n * 2^bits <= 2^63. */
+/* Fixed-point bits for n weights, so that n * 2^bits <= 2^62 (room for the
+   signed 64-bit remainder arithmetic in quantize.c). */
 static inline uint32_t ae__fixed_bits(uint64_t n) {
   uint32_t log2n = 0;
-  while (log2n < 63 && (1ull << log2n) < n)
+  while (log2n < 62 && (1ull << log2n) < n)
     ++log2n;
-  uint32_t room = 63u - log2n;
+  uint32_t room = 62u - log2n;
   return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
 }
 
@@ -48,8 +49,34 @@ static inline uint64_t ae__to_fixed(double w, double scale) {
   return f ? f : 1u; /* positive weights stay positive */
 }
 
-/* f: n fixed-point weights (sum < 2^63); overwritten with scratch values.
-   q: n output units. Returns sum(q). n <= AE_MAX_QUANTIZE_COUNT. */
+/* The rounding left to do after ae__quantize_floor: which remainders earn
+   one more unit. Apply it to every element in index order. */
+typedef struct ae_quant_adjust {
+  uint64_t threshold; /* remainders above it get +1 ... */
+  uint32_t need_eq;   /* ... and this many equal to it, lowest index first */
+  int active;         /* 0: no deficit to hand out */
+} ae_quant_adjust;
+
+/* Phase 1. f: n fixed-point weights with sum `total` (<= 2^62) of which
+   `positive` are non-zero; overwritten with the remainders. q: floors. */
+void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
+                        ae_quant_adjust *adjust);
+
+/* Phase 2 for one element (its floor and remainder), in index order. */
+static inline uint32_t ae__quantize_adjust(ae_quant_adjust *a, uint32_t q, uint64_t rem) {
+  if (a->active) {
+    if (rem > a->threshold) {
+      ++q;
+    } else if (rem == a->threshold && a->need_eq) {
+      ++q;
+      --a->need_eq;
+    }
+  }
+  /* A positive weight has a non-zero floor or remainder: keep it sampleable. */
+  return q == 0 && rem != 0 ? 1u : q;
+}
+
+/* Both phases over an array. Returns sum(q). n <= AE_MAX_QUANTIZE_COUNT. */
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q);
 
 /* Convenience for small double arrays (tile energies, cell distributions). */

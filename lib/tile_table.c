@@ -27,11 +27,18 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
     const double omega = m->row_omega[t->y0 + y];
     const float *px = ae__pixel(m, t->x0, t->y0 + y);
     uint64_t *row = f + (size_t)y * t->w;
-    for (uint32_t x = 0; x < t->w; ++x) {
-      double v = ae__importance(m, px + (size_t)x * m->channels) * omega;
-      memcpy(&row[x], &v, sizeof v);
-      if (v > max)
-        max = v;
+    if (m->channels == 1) {
+      for (uint32_t x = 0; x < t->w; ++x) {
+        double v = (double)px[x] * omega;
+        memcpy(&row[x], &v, sizeof v);
+        max = v > max ? v : max;
+      }
+    } else {
+      for (uint32_t x = 0; x < t->w; ++x) {
+        double v = ae__importance3(m->coeff, px + (size_t)x * 3) * omega;
+        memcpy(&row[x], &v, sizeof v);
+        max = v > max ? v : max;
+      }
     }
   }
   uint32_t *q = s->table + t->offset;
@@ -44,27 +51,41 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
   uint64_t total = 0;
+  uint32_t positive = 0;
   for (uint32_t k = 0; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     f[k] = ae__to_fixed(v, scale);
     total += f[k];
+    positive += f[k] != 0;
   }
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
-  t->units = ae__quantize_fixed(f, n, q);
+  ae_quant_adjust adjust;
+  ae__quantize_floor(f, n, total, positive, q, &adjust);
 
-  /* Units -> inclusive 2D prefix sums, in place. */
+  /* Final rounding and inclusive 2D prefix sums in one pass, in place. */
+  uint32_t units = 0;
   for (uint32_t y = 0; y < t->h; ++y) {
     uint32_t *row = q + (size_t)y * t->w;
-    const uint32_t *above = y ? row - t->w : NULL;
+    const uint64_t *rem = f + (size_t)y * t->w;
     uint32_t run = 0;
-    for (uint32_t x = 0; x < t->w; ++x) {
-      run += row[x];
-      row[x] = run + (above ? above[x] : 0u);
+    if (y == 0) {
+      for (uint32_t x = 0; x < t->w; ++x) {
+        run += ae__quantize_adjust(&adjust, row[x], rem[x]);
+        row[x] = run;
+      }
+    } else {
+      const uint32_t *above = row - t->w;
+      for (uint32_t x = 0; x < t->w; ++x) {
+        run += ae__quantize_adjust(&adjust, row[x], rem[x]);
+        row[x] = run + above[x];
+      }
     }
     rows[y] = row[t->w - 1];
+    units += run;
   }
+  t->units = units;
 }
 
 static void ae_layout_tiles(ae_sampler *s) {
