@@ -122,7 +122,8 @@ static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
     const uint32_t n = w * out_ch;
     for (uint32_t i = 0; i < n; ++i) {
       float v = src[i];
-      uint32_t bad = !(v - v == 0.0f), neg = v < 0.0f; /* v - v is NaN for NaN and +-Inf */
+      uint32_t bad = !(v - v == 0.0f); /* v - v is NaN for NaN and +-Inf */
+      uint32_t neg = (v < 0.0f) & !bad;
       nonfinite += bad;
       negatives += neg;
       dst[i] = (bad | neg) ? 0.0f : v;
@@ -131,7 +132,8 @@ static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
     for (uint32_t x = 0; x < w; ++x)
       for (uint32_t c = 0; c < 3; ++c) {
         float v = src[(size_t)x * 4 + c];
-        uint32_t bad = !(v - v == 0.0f), neg = v < 0.0f;
+        uint32_t bad = !(v - v == 0.0f);
+        uint32_t neg = (v < 0.0f) & !bad;
         nonfinite += bad;
         negatives += neg;
         dst[(size_t)x * 3 + c] = (bad | neg) ? 0.0f : v;

@@ -271,21 +271,40 @@ static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile,
   return tile_p * ((double)q / (double)t->units);
 }
 
-/* Uniform direction in the band of rows [y0, y1) and columns [x0, x1) at fractions (a, b). */
-static void ae_band_direction(const ae_envmap *m, uint32_t x0, uint32_t y0, uint32_t x1,
-                              uint32_t y1, double a, double b, float out[3]) {
+/* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
+   constant map (uniform in solid angle). The pixel is the one the continuous
+   position falls in; as in ae_pixel_direction, a direction that float
+   rounding moves out of it goes to the pixel centre, so the returned pixel
+   and tile always contain the returned direction. */
+static void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
+                           uint32_t y1, const uint32_t U[2], ae_sample *out) {
+  const ae_envmap *m = s->map;
   double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
-  double z = c0 - a * (c0 - c1);
-  double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
-  double u = ((double)x0 + b * (double)(x1 - x0)) / (double)m->width;
-  double phi = AE_PI * (1.0 - 2.0 * u);
-  double d[3] = {sin(phi) * st, z, cos(phi) * st};
-  ae__map_to_world(m, d, out);
-}
-
-static void ae_fill_from_direction(const ae_sampler *s, ae_sample *out) {
-  ae__world_dir_to_pixel(s->map, out->direction, &out->pixel_x, &out->pixel_y);
-  out->tile = ae__tile_of(s, out->pixel_x, out->pixel_y);
+  double z = c0 - ae_unit(U[0]) * (c0 - c1);
+  uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    if (m->cos_edge[mid + 1] < z)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  double col = (double)x0 + ae_unit(U[1]) * (double)(x1 - x0);
+  uint32_t x = (uint32_t)col;
+  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
+  uint32_t y = lo;
+  double a = (c0 == c1) ? 0.5 : (m->cos_edge[y] - z) / (m->cos_edge[y] - m->cos_edge[y + 1]);
+  a = a > 0.0 && a < 1.0 ? a : 0.5;
+  double b = col - (double)x;
+  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  ae__pixel_point_dir(m, x, y, a, b, out->direction);
+  uint32_t px, py;
+  ae__world_dir_to_pixel(m, out->direction, &px, &py);
+  if (px != x || py != y)
+    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out->direction);
+  out->pixel_x = x;
+  out->pixel_y = y;
+  out->tile = ae__tile_of(s, x, y);
 }
 
 ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2], ae_sample *out_sample) {
@@ -297,10 +316,8 @@ ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2], ae_samp
     return st;
   const ae_envmap *m = sampler->map;
   if (sampler->constant) {
-    ae_band_direction(m, 0, 0, m->width, m->height, ae_unit(U[0]), ae_unit(U[1]),
-                      out_sample->direction);
+    ae_band_sample(sampler, 0, 0, m->width, m->height, U, out_sample);
     out_sample->pdf = (float)AE_INV_4PI;
-    ae_fill_from_direction(sampler, out_sample);
     return AE_SUCCESS;
   }
   uint32_t rest;
@@ -357,11 +374,8 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
   const ae_envmap *m = sampler->map;
   const ae_tile *t = &sampler->tiles[tile];
   if (sampler->constant) {
-    ae_band_direction(m, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, ae_unit(U[0]), ae_unit(U[1]),
-                      out_sample->direction);
+    ae_band_sample(sampler, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, out_sample);
     out_sample->pdf = (float)(1.0 / ae_tile_solid_angle(m, t));
-    ae_fill_from_direction(sampler, out_sample);
-    out_sample->tile = tile; /* the direction may round onto a tile edge */
     return AE_SUCCESS;
   }
   if (t->units == 0)
@@ -382,12 +396,14 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
 
 static ae_status ae_check_rect(const ae_sampler *s, const ae_rect *r, const char *function) {
   const ae_envmap *m = s->map;
-  if (!(r->x0 < r->x1 && r->y0 < r->y1 && r->x1 <= m->width && r->y1 <= m->height))
+  if (!(r->x0 <= r->x1 && r->y0 <= r->y1 && r->x1 <= m->width && r->y1 <= m->height))
     return ae_report_error(AE_ERROR_OUT_OF_RANGE,
-                           "%s: rectangle [%u, %u) x [%u, %u) is empty or outside the %ux%u map",
+                           "%s: rectangle [%u, %u) x [%u, %u) is inverted or outside the %ux%u map",
                            function, r->x0, r->x1, r->y0, r->y1, m->width, m->height);
   return AE_SUCCESS;
 }
+
+static int ae_rect_empty(const ae_rect *r) { return r->x0 == r->x1 || r->y0 == r->y1; }
 
 /* Part of rect inside tile t, tile-local; returns 0 if they do not overlap. */
 static int ae_clip_to_tile(const ae_tile *t, const ae_rect *r, uint32_t *x0, uint32_t *y0,
@@ -432,6 +448,10 @@ ae_status ae_sampler_rect_weight(const ae_sampler *sampler, const ae_rect *rect,
   ae_status st = ae_check_rect(sampler, rect, "ae_sampler_rect_weight");
   if (st != AE_SUCCESS)
     return st;
+  if (ae_rect_empty(rect)) {
+    *out_weight = 0.0;
+    return AE_SUCCESS;
+  }
   if (sampler->constant) {
     *out_weight = ae__importance(sampler->map, sampler->map->pixels) *
                   ae_rect_solid_angle(sampler->map, rect);
@@ -459,11 +479,13 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   if (st != AE_SUCCESS)
     return st;
   const ae_envmap *m = sampler->map;
+  if (ae_rect_empty(rect))
+    return ae_report_error(AE_ERROR_ZERO_ENERGY,
+                           "ae_sampler_sample_rect: rectangle [%u, %u) x [%u, %u) is empty",
+                           rect->x0, rect->x1, rect->y0, rect->y1);
   if (sampler->constant) {
-    ae_band_direction(m, rect->x0, rect->y0, rect->x1, rect->y1, ae_unit(U[0]), ae_unit(U[1]),
-                      out_sample->direction);
+    ae_band_sample(sampler, rect->x0, rect->y0, rect->x1, rect->y1, U, out_sample);
     out_sample->pdf = (float)(1.0 / ae_rect_solid_angle(m, rect));
-    ae_fill_from_direction(sampler, out_sample);
     return AE_SUCCESS;
   }
   double total = 0.0;
@@ -551,6 +573,10 @@ ae_status ae_sampler_tile_rect_units(const ae_sampler *sampler, uint32_t tile, c
     return ae_report_error(AE_ERROR_UNSUPPORTED,
                            "ae_sampler_tile_rect_units: a constant map has no table");
   uint32_t units = 0;
+  if (ae_rect_empty(rect)) {
+    *out_units = 0;
+    return AE_SUCCESS;
+  }
   ae_piece_weight(sampler, tile, rect, &units);
   *out_units = units;
   return AE_SUCCESS;
