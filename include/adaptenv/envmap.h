@@ -39,7 +39,7 @@ typedef struct ae_image_view {
   uint32_t width;
   uint32_t height;
   uint32_t channels;      /* 1 (luminance), 3 (RGB) or 4 (RGBA; alpha ignored) */
-  size_t row_stride;      /* bytes between rows; 0 = width * channels * 4 */
+  size_t row_stride;      /* bytes between rows, a multiple of 4; 0 = width * channels * 4 */
 } ae_image_view;
 
 typedef enum ae_importance {

@@ -43,7 +43,9 @@ typedef struct ae_sampler_config {
 
 AE_API void ae_sampler_config_init(ae_sampler_config *config);
 
-/* Half-open pixel rectangle [x0, x1) x [y0, y1). */
+/* Half-open pixel rectangle [x0, x1) x [y0, y1). Functions taking one refuse
+   an inverted rectangle or one reaching outside the map with
+   AE_ERROR_OUT_OF_RANGE; an empty one has weight and units 0. */
 typedef struct ae_rect {
   uint32_t x0, y0, x1, y1;
 } ae_rect;
@@ -61,7 +63,8 @@ typedef struct ae_sampler_info {
   uint32_t tiles_with_energy;  /* tiles that can be sampled */
   uint32_t tiles_skipped;      /* zero-energy tiles: never sampled, hold no table */
   int table_skipped;           /* 1 for a constant map: uniform sphere, no table */
-  size_t table_bytes;          /* prefix-sum tables of all tiles */
+  size_t table_bytes;          /* prefix-sum tables (4 B/px of tiles with energy) plus the
+                                  cumulative row sums (4 B per tile row) */
   size_t bytes;                /* everything the sampler holds (map not included) */
   double build_seconds;        /* wall time of the table build */
 } ae_sampler_info;
@@ -70,7 +73,8 @@ typedef struct ae_tile_info {
   ae_rect rect;           /* pixels of the tile */
   double energy;          /* E_t: sum of the tile's importance weights */
   double probability;     /* P(tile) of the classical sampler, exactly as sampled */
-  uint32_t units;         /* Q_t: integer total of the tile's table (0: no energy) */
+  uint32_t units;         /* Q_t: integer total of the tile's table (0: no energy, or a
+                             constant map, which has no table) */
   double solid_angle;     /* of the whole tile */
 } ae_tile_info;
 
@@ -89,7 +93,7 @@ AE_API ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t ti
 /* Draws a direction from the whole map. u[0], u[1] in [0, 1]; 1 is treated as
    the largest float below 1 (so u = 1 and u = 1 - 2^-24 give the same sample);
    u[0] picks tile and row, u[1] column, and the rest of each is reused for the
-   position inside the pixel. u = (0, 0) gives the first pixel with q > 0 of the
+   position inside the pixel (-0 counts as 0). u = (0, 0) gives the first pixel with q > 0 of the
    first tile with energy. Negative, NaN or > 1 values: AE_ERROR_OUT_OF_RANGE. */
 AE_API ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2],
                                    ae_sample *out_sample);
