@@ -18,17 +18,25 @@
    - Tiled parts: level (0, 0) of mip- or rip-mapped files.
    - The map is the data window (the display window is ignored), top row
      (data window min.y) first.
-   - Every compression this OpenEXRCore build decodes; the decoding is the
-     library's own pipeline, one chunk at a time. OpenEXRCore decodes DWAA
-     and DWAB only from 3.1.10 on: with an older one (Debian 12 ships 3.1.5)
-     DWA-compressed chunks give AE_ERROR_UNSUPPORTED with a message naming
-     the version. */
+   - Every compression OpenEXR defines (NONE, RLE, ZIPS, ZIP, PIZ, PXR24,
+     B44, B44A, DWAA, DWAB). The decoding is OpenEXRCore's own pipeline, one
+     chunk at a time. What this OpenEXRCore cannot decode (it reports
+     EXR_ERR_FEATURE_NOT_IMPLEMENTED: DWAA and DWAB before 3.1.10, and Debian
+     12 ships 3.1.5) is decoded by the OpenEXR C++ library instead
+     (envmap_exr_cxx.cpp). The C code here still chooses the part and the
+     channels, checks the header and walks every chunk's table entry (a part
+     with chunks cut off is refused here, before the C++ library sees it); the
+     C++ side only decodes the part into the same buffer. DWA files are sent
+     there directly, from the Core's run-time version; any other
+     not-implemented report makes the load start over with it. */
 
 /* fseeko/ftello, and 64-bit file offsets on 32-bit hosts. */
 #define _POSIX_C_SOURCE 200809L
 #define _FILE_OFFSET_BITS 64
 
 #include <adaptenv/exr.h>
+
+#include "envmap_exr_internal.h"
 
 #include <openexr.h>
 
@@ -240,6 +248,10 @@ typedef struct exr_job {
   exr_attr_box2i_t window;
   float *pixels;
   exr_result_t (*decompress)(exr_decode_pipeline_t *); /* the chosen routine */
+  /* Only check each chunk's table entry and place; the C++ library decodes
+     the part afterwards (ae_exr_decode_part_cxx). */
+  int validate_only;
+  int core_lacks_codec; /* the Core reported EXR_ERR_FEATURE_NOT_IMPLEMENTED */
 } exr_job;
 
 /* Decodes one chunk whose top-left pixel is (x0, y0) of the map and which is
@@ -267,9 +279,11 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
                            "file size %lld)",
                            job->path, chunk_number, (unsigned long long)ci->packed_size,
                            (unsigned long long)ci->data_offset, (long long)job->src->size);
+  if (job->validate_only) return AE_SUCCESS;
 
   rv = *initialized ? exr_decoding_update(job->ctxt, job->part, ci, dec)
                     : exr_decoding_initialize(job->ctxt, job->part, ci, dec);
+  if (rv == EXR_ERR_FEATURE_NOT_IMPLEMENTED) job->core_lacks_codec = 1;
   if (rv != EXR_ERR_SUCCESS)
     return ae_report_error(status_from_exr(job->src, rv), FN ": '%s': chunk %d: %s", job->path,
                            chunk_number, exr_reason(job->src, rv));
@@ -307,6 +321,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
     /* The routines depend on the channel layout, which is the same for
        every chunk, so they are chosen once. */
     rv = exr_decoding_choose_default_routines(job->ctxt, job->part, dec);
+    if (rv == EXR_ERR_FEATURE_NOT_IMPLEMENTED) job->core_lacks_codec = 1;
     if (rv != EXR_ERR_SUCCESS)
       return ae_report_error(status_from_exr(job->src, rv), FN ": '%s': chunk %d: %s", job->path,
                              chunk_number, exr_reason(job->src, rv));
@@ -326,6 +341,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
     dec->decompress_fn = NULL;
 
   rv = exr_decoding_run(job->ctxt, job->part, dec);
+  if (rv == EXR_ERR_FEATURE_NOT_IMPLEMENTED) job->core_lacks_codec = 1;
   if (rv != EXR_ERR_SUCCESS) {
     ae_status st = status_from_exr(job->src, rv);
     if (st == AE_ERROR_UNSUPPORTED) {
@@ -419,6 +435,42 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
   }
   exr_decoding_destroy(job->ctxt, &dec);
   return st;
+}
+
+/* Whether this OpenEXRCore decodes the compression: DWAA/DWAB only from
+   3.1.10 on. The run-time version counts (the library may be newer than the
+   headers). */
+static int core_decodes(exr_compression_t c) {
+  int major = 0, minor = 0, patch = 0;
+  const char *extra = NULL;
+  if (c != EXR_COMPRESSION_DWAA && c != EXR_COMPRESSION_DWAB) return 1;
+  exr_get_library_version(&major, &minor, &patch, &extra);
+  return major * 10000 + minor * 100 + patch >= 30110;
+}
+
+/* The part, checked and walked by decode_part in validate_only mode, decoded
+   by the OpenEXR C++ library into job->pixels. */
+static ae_status decode_with_cxx(const exr_job *job, exr_storage_t storage) {
+  ae_exr_cxx_request req;
+  int k;
+  memset(&req, 0, sizeof req);
+  req.path = job->path;
+  req.file = job->src->file;
+  req.file_size = job->src->size;
+  req.part = job->part;
+  req.tiled = storage == EXR_STORAGE_TILED;
+  req.channel_count = job->set.count;
+  for (k = 0; k < job->set.count; ++k) {
+    const exr_attr_string_t *name = &job->list->entries[job->set.index[k]].name;
+    req.channel_names[k] = name->str;
+    req.channel_name_lengths[k] = name->length;
+  }
+  req.min_x = job->window.min.x;
+  req.min_y = job->window.min.y;
+  req.width = job->width;
+  req.height = job->height;
+  req.pixels = job->pixels;
+  return ae_exr_decode_part_cxx(&req);
 }
 
 /* Finds the part to read; reports the failure itself. */
@@ -575,7 +627,15 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
     goto done;
   }
 
+  job.validate_only = !core_decodes(job.compression);
   st = decode_part(&job, storage);
+  if (st == AE_ERROR_UNSUPPORTED && job.core_lacks_codec && !job.validate_only) {
+    /* Not foreseen by core_decodes: let the C++ library decode the part,
+       after checking every chunk as for DWA. */
+    job.validate_only = 1;
+    st = decode_part(&job, storage);
+  }
+  if (st == AE_SUCCESS && job.validate_only) st = decode_with_cxx(&job, storage);
   if (st == AE_SUCCESS) {
     ae_image_view view;
     view.pixels = job.pixels;

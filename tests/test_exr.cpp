@@ -3,6 +3,10 @@
 // OpenEXRCore decoder the loader uses; lossy files are also read back with the
 // C++ library, whose output the loader must reproduce pixel for pixel (this
 // catches misplaced pixels, which a loose tolerance alone would not).
+// DWAA/DWAB files the Core cannot decode (before 3.1.10) are decoded by the
+// loader's fallback with that same C++ library: for them the comparison with
+// the written values (lossy tolerance) is the independent check, the exact
+// one pins the fallback's part, channels and data-window placement.
 //
 // Usage: test_exr [scratch-dir]   (default: AE_TEST_EXR_DIR, under the build tree)
 
@@ -17,7 +21,9 @@
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
+#include <ImfInputPart.h>
 #include <ImfLineOrder.h>
+#include <ImfMultiPartInputFile.h>
 #include <ImfMultiPartOutputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfOutputPart.h>
@@ -25,10 +31,12 @@
 #include <ImfRgbaFile.h>
 #include <ImfTileDescription.h>
 #include <ImfTiledOutputFile.h>
+#include <ImfThreading.h>
 #include <ImfTiledOutputPart.h>
 #include <OpenEXRConfig.h>
 #include <half.h>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -40,6 +48,7 @@
 #include <fstream>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #ifndef AE_TEST_EXR_DIR
@@ -53,7 +62,7 @@ std::string g_dir;
 
 // OpenEXRCore decodes DWAA/DWAB from 3.1.10 on (the C++ library and the Core
 // come from the same package, so its version is the Core's). Before that the
-// loader must refuse DWA files with AE_ERROR_UNSUPPORTED and say why.
+// loader decodes DWA parts with the OpenEXR C++ library; either way they load.
 const bool kCoreHasDwa =
     OPENEXR_VERSION_MAJOR * 10000 + OPENEXR_VERSION_MINOR * 100 + OPENEXR_VERSION_PATCH >= 30110;
 
@@ -182,9 +191,12 @@ void write_file(const std::string &path, const WriteSpec &s, std::vector<Plane> 
   }
 }
 
-// The image as the C++ library decodes it (float RGB, or Y in all three).
-std::vector<float> read_reference(const std::string &path, const std::vector<std::string> &names) {
-  I::InputFile in(path.c_str());
+// The image of part `part` as the C++ library decodes it (float RGB, or Y in
+// all three). InputPart reads tiled parts too (level 0).
+std::vector<float> read_reference(const std::string &path, const std::vector<std::string> &names,
+                                  int part = 0) {
+  I::MultiPartInputFile file(path.c_str());
+  I::InputPart in(file, part);
   Imath::Box2i dw = in.header().dataWindow();
   int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
   std::vector<std::vector<float>> planes(names.size(), std::vector<float>((size_t)w * h));
@@ -231,6 +243,54 @@ ae_envmap *sentinel() {
   static char dummy;
   return reinterpret_cast<ae_envmap *>(&dummy);
 }
+
+// Everything written to file descriptor 2 while it lives goes to a scratch
+// file instead; bytes() says how much. The loader must never print (OpenEXR's
+// C++ library included).
+class StderrCapture {
+ public:
+  StderrCapture() {
+    std::fflush(stderr);
+    path_ = g_dir + "/stderr_capture.txt";
+    int fd = open(path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    saved_ = dup(2);
+    if (fd >= 0 && saved_ >= 0) {
+      dup2(fd, 2);
+      active_ = true;
+    }
+    if (fd >= 0) close(fd);
+  }
+  ~StderrCapture() { restore(); }
+  // Restores stderr; returns the number of bytes captured (-1: no capture).
+  long bytes() {
+    restore();
+    struct stat sb;
+    if (!captured_ || stat(path_.c_str(), &sb) != 0) return -1;
+    return (long)sb.st_size;
+  }
+  std::string text() {
+    bytes();
+    std::ifstream f(path_);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  }
+
+ private:
+  void restore() {
+    if (active_) {
+      std::fflush(stderr);
+      dup2(saved_, 2);
+      active_ = false;
+      captured_ = true;
+    }
+    if (saved_ >= 0) {
+      close(saved_);
+      saved_ = -1;
+    }
+  }
+  std::string path_;
+  int saved_ = -1;
+  bool active_ = false, captured_ = false;
+};
 
 // Loads `path` expecting failure with `want` (or `alt`, if not AE_SUCCESS).
 void expect_failure(const std::string &path, ae_status want, const char *what,
@@ -298,7 +358,7 @@ void test_matrix() {
   // Largest error seen per compression and type, for the report.
   double worst[10][2] = {{0}};
   int loaded[10][2] = {{0}};
-  int cases = 0, exact_cases = 0, dwa_refused = 0;
+  int cases = 0, exact_cases = 0, dwa_loaded = 0;
 
   for (I::Compression comp : comps) {
     for (int t = 0; t < 2; ++t) {
@@ -337,20 +397,18 @@ void test_matrix() {
           ++cases;
           const int failures_before = g_fail;
           ae_envmap *map = sentinel();
-          ae_status st = ae_envmap_load_exr(path.c_str(), nullptr, &map);
-          // Without DWA in the Core, a DWA file loads only if all its chunks
-          // were stored raw (small tiles do not compress); then it must be
-          // right like any other.
-          if (is_dwa(comp) && !kCoreHasDwa && st != AE_SUCCESS) {
-            CHECK(st == AE_ERROR_UNSUPPORTED && map == nullptr && message_ok(comp_name(comp)),
-                  "%s: OpenEXRCore %s cannot decode DWA; got %s", name, OPENEXR_VERSION_STRING,
-                  ae_status_string(st));
-            ++dwa_refused;
-            if (g_fail == failures_before) std::remove(path.c_str());
-            continue;
+          ae_status st;
+          {
+            StderrCapture quiet;
+            st = ae_envmap_load_exr(path.c_str(), nullptr, &map);
+            long printed = quiet.bytes();
+            CHECK(printed == 0, "%s: the load wrote %ld bytes to stderr", name, printed);
           }
+          // Every compression must load, DWAA/DWAB included (through the C++
+          // fallback when the Core predates DWA).
           CHECK(st == AE_SUCCESS, "%s: load returned %s", name, ae_status_string(st));
           if (st != AE_SUCCESS) continue;
+          if (is_dwa(comp)) ++dwa_loaded;
           ae_envmap_info info;
           std::memset(&info, 0, sizeof info);
           CHECK(ae_envmap_get_info(map, &info) == AE_SUCCESS && info.width == (uint32_t)W &&
@@ -407,10 +465,11 @@ void test_matrix() {
   }
   std::printf("matrix: %d files (%d compared exactly with the written values)\n", cases,
               exact_cases);
-  if (dwa_refused)
-    std::printf("NOTE: %d DWAA/DWAB files refused with AE_ERROR_UNSUPPORTED as expected: "
-                "OpenEXRCore %s predates DWA decoding (3.1.10)\n",
-                dwa_refused, OPENEXR_VERSION_STRING);
+  CHECK(dwa_loaded == 24, "%d of 24 DWAA/DWAB files loaded", dwa_loaded);
+  std::printf("%d DWAA/DWAB files loaded (%s)\n", dwa_loaded,
+              kCoreHasDwa ? "OpenEXRCore " OPENEXR_VERSION_STRING " decodes DWA"
+                          : "OpenEXRCore " OPENEXR_VERSION_STRING
+                            " predates DWA decoding (3.1.10): OpenEXR C++ fallback");
   std::printf("worst relative error vs written values, half / float (files loaded of 6):\n");
   for (int c = 0; c < 10; ++c)
     std::printf("  %-6s %-8.3g (%d) / %-8.3g (%d)\n", comp_name((I::Compression)c), worst[c][0],
@@ -567,6 +626,190 @@ void test_layouts() {
       p1.writeTiles(0, p1.numXTiles() - 1, 0, p1.numYTiles() - 1);
     }
     expect_image(path_for("multipart.exr"), W, H, 3, half_pattern, "multi-part, RGB in part 1");
+  }
+}
+
+// ---- DWA: the layouts again, through the C++ fallback -------------------------
+
+// The written values of the planes named `want` (R, G, B, or one Y), as RGB.
+std::vector<float> written_rgb(const std::vector<Plane> &planes,
+                               const std::vector<std::string> &want, int w, int h) {
+  std::vector<float> rgb((size_t)w * h * 3, -1.0f);
+  for (size_t i = 0; i < (size_t)w * h; ++i)
+    for (int k = 0; k < 3; ++k)
+      for (const Plane &p : planes)
+        if (p.name == want[want.size() == 1 ? 0 : (size_t)k]) rgb[i * 3 + k] = p.f[i];
+  return rgb;
+}
+
+// Loads a lossy file; every value must equal what the C++ library decodes
+// from part `part`, channels `ref_names`, and be within 3% of `written`.
+// Returns the loaded values (empty on failure).
+std::vector<float> expect_lossy(const std::string &path, int part,
+                                const std::vector<std::string> &ref_names, int w, int h,
+                                const std::vector<float> &written, const char *what) {
+  ae_envmap *map = nullptr;
+  ae_status st = ae_envmap_load_exr(path.c_str(), nullptr, &map);
+  CHECK(st == AE_SUCCESS, "%s: load returned %s", what, ae_status_string(st));
+  if (st != AE_SUCCESS) return {};
+  ae_envmap_info info;
+  std::memset(&info, 0, sizeof info);
+  ae_envmap_get_info(map, &info);
+  uint32_t kept = ref_names.size() == 1 ? 1u : 3u;
+  CHECK(info.width == (uint32_t)w && info.height == (uint32_t)h && info.channels == kept,
+        "%s: info %ux%u x%u", what, info.width, info.height, info.channels);
+  std::vector<float> got;
+  bool ok = sample_map(map, w, h, got);
+  ae_envmap_release(map);
+  CHECK(ok, "%s: sampling failed", what);
+  if (!ok) return {};
+  std::vector<float> ref = read_reference(path, ref_names, part);
+  size_t bad_ref = 0, bad_written = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    if (got[i] != ref[i]) ++bad_ref;
+    double rel = std::fabs((double)got[i] - written[i]) /
+                 std::max(1e-3, std::fabs((double)written[i]));
+    if (!(rel <= 0.03)) ++bad_written;
+  }
+  CHECK(bad_ref == 0, "%s: %zu values differ from the C++ decoder", what, bad_ref);
+  CHECK(bad_written == 0, "%s: %zu values exceed the 3%% tolerance", what, bad_written);
+  return got;
+}
+
+void test_dwa_layouts() {
+  std::vector<std::string> rgb = {"R", "G", "B"};
+  {  // a larger scanline file: several DWAB chunks (256 lines each)
+    WriteSpec s;
+    s.compression = I::DWAB_COMPRESSION;
+    s.w = 300;
+    s.h = 600;
+    std::vector<Plane> p = make_planes({"A", "B", "G", "R"}, I::HALF, s.w, s.h, pattern);
+    write_file(path_for("dwab_large.exr"), s, p);
+    expect_lossy(path_for("dwab_large.exr"), 0, rgb, s.w, s.h, written_rgb(p, rgb, s.w, s.h),
+                 "DWAB 300x600, 3 chunks");
+  }
+  {  // mip-mapped tiles: level 0 only (the other levels hold 99)
+    WriteSpec s;
+    s.tiled = true;
+    s.levels = I::MIPMAP_LEVELS;
+    s.compression = I::DWAB_COMPRESSION;
+    std::vector<Plane> p = make_planes(rgb, I::HALF, W, H, pattern);
+    write_file(path_for("dwab_mipmap.exr"), s, p);
+    expect_lossy(path_for("dwab_mipmap.exr"), 0, rgb, W, H, written_rgb(p, rgb, W, H),
+                 "DWAB mip-mapped tiles");
+  }
+  {  // decreasing line order
+    WriteSpec s;
+    s.order = I::DECREASING_Y;
+    s.compression = I::DWAA_COMPRESSION;
+    std::vector<Plane> p = make_planes(rgb, I::FLOAT, W, H, pattern);
+    write_file(path_for("dwaa_decreasing.exr"), s, p);
+    expect_lossy(path_for("dwaa_decreasing.exr"), 0, rgb, W, H, written_rgb(p, rgb, W, H),
+                 "DWAA DECREASING_Y scanlines");
+  }
+  {  // a layer prefix; the unprefixed Z and the layer's A are not read
+    WriteSpec s;
+    s.compression = I::DWAB_COMPRESSION;
+    std::vector<std::string> names = {"sky.R", "sky.G", "sky.B", "sky.A", "Z"};
+    std::vector<Plane> p = make_planes(names, I::FLOAT, W, H, pattern);
+    write_file(path_for("dwab_layer.exr"), s, p);
+    std::vector<std::string> want = {"sky.R", "sky.G", "sky.B"};
+    expect_lossy(path_for("dwab_layer.exr"), 0, want, W, H, written_rgb(p, want, W, H),
+                 "DWAB layer-prefixed RGB");
+  }
+  {  // nested layer prefix, Y only, tiled
+    WriteSpec s;
+    s.tiled = true;
+    s.compression = I::DWAB_COMPRESSION;
+    std::vector<Plane> p = make_planes({"env.lum.Y"}, I::HALF, W, H, pattern);
+    write_file(path_for("dwab_layer_y.exr"), s, p);
+    expect_lossy(path_for("dwab_layer_y.exr"), 0, {"env.lum.Y"}, W, H,
+                 written_rgb(p, {"env.lum.Y"}, W, H), "DWAB layer-prefixed Y, tiled");
+  }
+  // Multi-part: part 0 holds only depth, part 1 (scanline or tiled) the
+  // colours; part 2 other colours that must not be read.
+  for (int tiled = 0; tiled < 2; ++tiled) {
+    Imath::Box2i dw = window(W, H, OX, OY);
+    I::Header h0(dw, dw), h1(dw, dw), h2(dw, dw);
+    h0.setName("depth");
+    h0.setType(I::SCANLINEIMAGE);
+    h0.channels().insert("Z", I::Channel(I::FLOAT));
+    h1.setName("beauty");
+    h1.setType(tiled ? I::TILEDIMAGE : I::SCANLINEIMAGE);
+    if (tiled) h1.setTileDescription(I::TileDescription(32, 16));
+    h1.compression() = tiled ? I::DWAB_COMPRESSION : I::DWAA_COMPRESSION;
+    for (auto &n : rgb) h1.channels().insert(n, I::Channel(I::HALF));
+    h2.setName("other");
+    h2.setType(I::SCANLINEIMAGE);
+    h2.compression() = I::DWAB_COMPRESSION;
+    for (auto &n : rgb) h2.channels().insert(n, I::Channel(I::HALF));
+    std::vector<I::Header> headers = {h0, h1, h2};
+    std::vector<Plane> z = make_planes({"Z"}, I::FLOAT, W, H, [](int, int, int) { return 3.0f; });
+    std::vector<Plane> c = make_planes(rgb, I::HALF, W, H, pattern);
+    std::vector<Plane> o = make_planes(rgb, I::HALF, W, H, [](int, int, int) { return 40.0f; });
+    const char *name = tiled ? "dwa_multipart_tiled.exr" : "dwa_multipart_scan.exr";
+    {
+      I::MultiPartOutputFile mp(path_for(name).c_str(), headers.data(), 3);
+      I::OutputPart p0(mp, 0);
+      p0.setFrameBuffer(frame_buffer(z, dw));
+      p0.writePixels(H);
+      if (tiled) {
+        I::TiledOutputPart p1(mp, 1);
+        p1.setFrameBuffer(frame_buffer(c, dw));
+        p1.writeTiles(0, p1.numXTiles() - 1, 0, p1.numYTiles() - 1);
+      } else {
+        I::OutputPart p1(mp, 1);
+        p1.setFrameBuffer(frame_buffer(c, dw));
+        p1.writePixels(H);
+      }
+      I::OutputPart p2(mp, 2);
+      p2.setFrameBuffer(frame_buffer(o, dw));
+      p2.writePixels(H);
+    }
+    expect_lossy(path_for(name), 1, rgb, W, H, written_rgb(c, rgb, W, H),
+                 tiled ? "DWAB multi-part, tiled RGB in part 1"
+                       : "DWAA multi-part, scanline RGB in part 1");
+  }
+  {  // OpenEXR's global thread pool: the application's setting is used and
+     // left alone; the result is the same with worker threads, and with
+     // several loads at once.
+    WriteSpec s;
+    s.compression = I::DWAB_COMPRESSION;
+    s.w = 300;
+    s.h = 600;
+    std::vector<Plane> p = make_planes(rgb, I::FLOAT, s.w, s.h, pattern);
+    std::string path = path_for("dwab_threads.exr");
+    write_file(path, s, p);
+    std::vector<float> written = written_rgb(p, rgb, s.w, s.h);
+    const int before = I::globalThreadCount();
+    std::vector<float> serial = expect_lossy(path, 0, rgb, s.w, s.h, written, "DWAB, no workers");
+    CHECK(I::globalThreadCount() == before, "the load changed the global thread count %d -> %d",
+          before, I::globalThreadCount());
+    I::setGlobalThreadCount(3);
+    std::vector<float> pooled = expect_lossy(path, 0, rgb, s.w, s.h, written, "DWAB, 3 workers");
+    CHECK(I::globalThreadCount() == 3, "the load changed the global thread count 3 -> %d",
+          I::globalThreadCount());
+    CHECK(!serial.empty() && pooled == serial, "DWAB: different values with worker threads");
+    // Concurrent loads (the pool still has 3 threads).
+    const int kThreads = 4;
+    std::vector<std::vector<float>> results(kThreads);
+    std::vector<ae_status> status(kThreads, AE_ERROR_IO);
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kThreads; ++t)
+      threads.emplace_back([&, t]() {
+        ae_envmap *map = nullptr;
+        status[(size_t)t] = ae_envmap_load_exr(path.c_str(), nullptr, &map);
+        if (status[(size_t)t] == AE_SUCCESS) {
+          sample_map(map, s.w, s.h, results[(size_t)t]);
+          ae_envmap_release(map);
+        }
+      });
+    for (std::thread &th : threads) th.join();
+    I::setGlobalThreadCount(before);
+    for (int t = 0; t < kThreads; ++t)
+      CHECK(status[(size_t)t] == AE_SUCCESS && results[(size_t)t] == serial,
+            "concurrent DWAB load %d: %s, %s values", t, ae_status_string(status[(size_t)t]),
+            results[(size_t)t] == serial ? "same" : "different");
   }
 }
 
@@ -791,7 +1034,11 @@ void test_truncation_and_damage() {
               {"t_b44_tiled.exr", I::B44_COMPRESSION, true, I::HALF},
               {"t_pxr24_scan.exr", I::PXR24_COMPRESSION, false, I::FLOAT},
               {"t_dwaa_scan.exr", I::DWAA_COMPRESSION, false, I::HALF},
+              {"t_dwaa_tiled.exr", I::DWAA_COMPRESSION, true, I::FLOAT},
               {"t_dwab_tiled.exr", I::DWAB_COMPRESSION, true, I::HALF},
+              {"t_dwab_scan.exr", I::DWAB_COMPRESSION, false, I::HALF},
+              {"t_dwab_scan_float.exr", I::DWAB_COMPRESSION, false, I::FLOAT},
+              {"t_dwab_tiled_float.exr", I::DWAB_COMPRESSION, true, I::FLOAT},
               {"t_none_scan.exr", I::NO_COMPRESSION, false, I::HALF}};
   uint64_t seed = 0x9E3779B97F4A7C15ull;
   auto next = [&seed]() {
@@ -817,13 +1064,25 @@ void test_truncation_and_damage() {
     for (size_t n = 0; n < b.size() && n < hdr_end + 256; ++n) lengths.push_back(n);
     for (size_t n = hdr_end + 256; n < b.size(); n += 97) lengths.push_back(n);
     lengths.push_back(b.size() - 1);
-    size_t wrong = 0, silent = 0, not_null = 0;
+    // The intact file loads (DWA: through the C++ fallback, before 3.1.10).
+    {
+      ae_envmap *map = nullptr;
+      ae_status st = ae_envmap_load_exr(path.c_str(), nullptr, &map);
+      CHECK(st == AE_SUCCESS, "%s: the intact file: load returned %s", s.name,
+            ae_status_string(st));
+      if (st == AE_SUCCESS) ae_envmap_release(map);
+    }
+    size_t wrong = 0, silent = 0, not_null = 0, printed = 0;
     for (size_t n : lengths) {
       write_bytes(cut, b.data(), n);
       ae_envmap *map = sentinel();
-      ae_status st = ae_envmap_load_exr(cut.c_str(), nullptr, &map);
-      bool dwa_refusal = is_dwa(s.comp) && !kCoreHasDwa && st == AE_ERROR_UNSUPPORTED;
-      if (st != AE_ERROR_CORRUPT_DATA && st != AE_ERROR_IO && !dwa_refusal) {
+      ae_status st;
+      {
+        StderrCapture quiet;
+        st = ae_envmap_load_exr(cut.c_str(), nullptr, &map);
+        if (quiet.bytes() != 0) ++printed;
+      }
+      if (st != AE_ERROR_CORRUPT_DATA && st != AE_ERROR_IO) {
         if (wrong < 3)
           std::fprintf(stderr, "  %s cut at %zu of %zu: %s\n", s.name, n, b.size(),
                        ae_status_string(st));
@@ -833,14 +1092,15 @@ void test_truncation_and_damage() {
       if (st == AE_SUCCESS && map != sentinel()) ae_envmap_release(map);
       else if (map != nullptr) ++not_null;
     }
-    CHECK(wrong == 0 && silent == 0 && not_null == 0,
-          "%s: %zu truncated lengths: %zu wrong status, %zu without message, %zu handles not NULL",
-          s.name, lengths.size(), wrong, silent, not_null);
+    CHECK(wrong == 0 && silent == 0 && not_null == 0 && printed == 0,
+          "%s: %zu truncated lengths: %zu wrong status, %zu without message, %zu handles not "
+          "NULL, %zu printed to stderr",
+          s.name, lengths.size(), wrong, silent, not_null, printed);
 
     // Damaged chunks (and offset table): any status but a crash or a leak;
     // failures must say why. Only bytes after the header are changed, so
     // the data window (and the allocation) keeps its size.
-    size_t failed_silently = 0, loaded = 0, refused = 0;
+    size_t failed_silently = 0, loaded = 0, refused = 0, damaged_printed = 0;
     for (int trial = 0; trial < 60; ++trial) {
       std::vector<unsigned char> c = b;
       int flips = 1 + (int)(next() % 4);
@@ -850,7 +1110,12 @@ void test_truncation_and_damage() {
       }
       write_bytes(path_for("damaged.exr"), c.data(), c.size());
       ae_envmap *map = nullptr;
-      ae_status st = ae_envmap_load_exr(path_for("damaged.exr").c_str(), nullptr, &map);
+      ae_status st;
+      {
+        StderrCapture quiet;
+        st = ae_envmap_load_exr(path_for("damaged.exr").c_str(), nullptr, &map);
+        if (quiet.bytes() != 0) ++damaged_printed;
+      }
       if (st == AE_SUCCESS) {
         ++loaded;
         ae_envmap_release(map);
@@ -861,6 +1126,8 @@ void test_truncation_and_damage() {
     }
     CHECK(failed_silently == 0, "%s: %zu damaged files failed without a message", s.name,
           failed_silently);
+    CHECK(damaged_printed == 0, "%s: %zu damaged files printed to stderr", s.name,
+          damaged_printed);
     std::printf("%s: %zu truncations refused; 60 damaged copies: %zu loaded, %zu refused\n",
                 s.name, lengths.size(), loaded, refused);
     std::remove(path.c_str());
@@ -879,9 +1146,11 @@ int main(int argc, char **argv) {
     std::fprintf(stderr, "cannot create scratch directory %s\n", g_dir.c_str());
     return 2;
   }
+  g_created.push_back(g_dir + "/stderr_capture.txt");
   try {
     test_matrix();
     test_layouts();
+    test_dwa_layouts();
     test_pixel_policies();
     test_bad_input();
     test_truncation_and_damage();
