@@ -7,3 +7,10 @@ find_package(Threads REQUIRED)
 add_executable(ae_bench_core bench_core.c)
 target_link_libraries(ae_bench_core PRIVATE adaptenv ae_testmaps Threads::Threads m)
 target_compile_options(ae_bench_core PRIVATE ${AE_WARNINGS})
+
+# ae_bench_light_grid: adaptive light grid against classical (throughput, memory,
+# commit time) and the window-box learning-budget sweep that chose the defaults.
+add_executable(ae_bench_light_grid bench_light_grid.c)
+target_link_libraries(ae_bench_light_grid PRIVATE adaptenv ae_testmaps m)
+target_compile_options(ae_bench_light_grid PRIVATE ${AE_WARNINGS})
+

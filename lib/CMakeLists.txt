@@ -10,8 +10,18 @@ set(AE_CORE_SOURCES
   envmap.c
   tile_table.c
   sampler.c
-  light_grid.c light_grid_learn.c light_grid_commit.c light_grid_query.c light_grid_blob.c
+  batch.c cpu_features.c
+  light_grid.c light_grid_learn.c light_grid_commit.c light_grid_query.c light_grid_blob.c light_grid_mis.c
 )
+
+# Batch SIMD kernels (issue 5): one file per ISA, compiled with that ISA's
+# flags into the same baseline binary; cpu_features.c picks one at run time.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  list(APPEND AE_CORE_SOURCES simd_avx2.c simd_avx512.c)
+  set_source_files_properties(simd_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(simd_avx512.c PROPERTIES COMPILE_OPTIONS
+    "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-mavx2;-mfma")
+endif()
 
 # One set of objects, compiled once, serves the shared and the static library.
 add_library(adaptenv_objects OBJECT ${AE_CORE_SOURCES})
@@ -43,15 +53,28 @@ add_library(adaptenv::adaptenv_static ALIAS adaptenv_static)
 set(AE_INSTALL_TARGETS adaptenv adaptenv_static)
 
 if(AE_WITH_OPENEXR)
-  add_library(adaptenv_exr SHARED envmap_exr.c)
+  # What this OpenEXRCore cannot decode (DWAA/DWAB before 3.1.10) is decoded
+  # with OpenEXR's C++ library (envmap_exr_cxx.cpp). Its own object target
+  # gives it the C++ warnings and hidden visibility; the objects go into
+  # adaptenv_exr, which links OpenEXR privately (the core never does).
+  add_library(adaptenv_exr_cxx OBJECT envmap_exr_cxx.cpp)
+  target_include_directories(adaptenv_exr_cxx PRIVATE ${PROJECT_SOURCE_DIR}/include)
+  target_compile_definitions(adaptenv_exr_cxx PRIVATE AE_BUILDING_LIBRARY)
+  target_compile_options(adaptenv_exr_cxx PRIVATE ${AE_CXX_WARNINGS})
+  target_link_libraries(adaptenv_exr_cxx PRIVATE OpenEXR::OpenEXR)
+  set_target_properties(adaptenv_exr_cxx PROPERTIES
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+
+  add_library(adaptenv_exr SHARED envmap_exr.c $<TARGET_OBJECTS:adaptenv_exr_cxx>)
   target_include_directories(adaptenv_exr PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_compile_definitions(adaptenv_exr PRIVATE AE_BUILDING_LIBRARY)
   target_compile_options(adaptenv_exr PRIVATE ${AE_WARNINGS})
-  target_link_libraries(adaptenv_exr PUBLIC adaptenv PRIVATE OpenEXR::OpenEXRCore)
+  target_link_libraries(adaptenv_exr PUBLIC adaptenv PRIVATE OpenEXR::OpenEXRCore OpenEXR::OpenEXR)
   set_target_properties(adaptenv_exr PROPERTIES
-    C_VISIBILITY_PRESET hidden VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+    C_VISIBILITY_PRESET hidden LINKER_LANGUAGE CXX
+    VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
     EXPORT_NAME adaptenv_exr)
   add_library(adaptenv::adaptenv_exr ALIAS adaptenv_exr)
   list(APPEND AE_INSTALL_TARGETS adaptenv_exr)
@@ -65,7 +88,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()

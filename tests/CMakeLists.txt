@@ -11,3 +11,68 @@ function(ae_add_test)
 endfunction()
 
 # ---- tests (one line each; add yours with a targeted edit) ----
+
+# ---- package tests: public headers, exported symbols, installed package ----
+# Lists passed to the scripts use "|" as separator (a ";" would split the argument).
+set(_ae_pkg_exclude "")
+if(NOT AE_WITH_OPENEXR)
+  list(APPEND _ae_pkg_exclude exr.h)
+endif()
+string(REPLACE ";" "|" _ae_pkg_exclude "${_ae_pkg_exclude}")
+set(_ae_pkg_libs "$<TARGET_FILE:adaptenv>")
+if(TARGET adaptenv_exr)
+  string(APPEND _ae_pkg_libs "|$<TARGET_FILE:adaptenv_exr>")
+endif()
+set(_ae_pkg_flags "")
+if(AE_SANITIZE)
+  set(_ae_pkg_flags "-fsanitize=address,undefined")
+elseif(AE_TSAN)
+  set(_ae_pkg_flags "-fsanitize=thread")
+endif()
+find_program(AE_PKG_CONFIG NAMES pkg-config pkgconf)
+add_test(NAME package_headers COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package_headers
+  -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+  "-DEXCLUDE=${_ae_pkg_exclude}" -P ${CMAKE_CURRENT_SOURCE_DIR}/package/check_headers.cmake)
+add_test(NAME package_symbols COMMAND ${CMAKE_COMMAND}
+  -DNM=${CMAKE_NM} "-DLIBRARIES=${_ae_pkg_libs}" -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  "-DEXCLUDE=${_ae_pkg_exclude}" -DSANITIZED=$<BOOL:$<OR:$<BOOL:${AE_SANITIZE}>,$<BOOL:${AE_TSAN}>>>
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/package/check_symbols.cmake)
+add_test(NAME package_consumer COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/package_consumer
+  "-DGENERATOR=${CMAKE_GENERATOR}" "-DMAKE_PROGRAM=${CMAKE_MAKE_PROGRAM}"
+  -DC_COMPILER=${CMAKE_C_COMPILER} -DCONFIG=$<CONFIG> -DVERSION=${PROJECT_VERSION}
+  "-DEXCLUDE=${_ae_pkg_exclude}" "-DEXTRA_FLAGS=${_ae_pkg_flags}" -DPKG_CONFIG=${AE_PKG_CONFIG} -DREADELF=${CMAKE_READELF}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer.cmake)
+set_tests_properties(package_headers package_symbols package_consumer PROPERTIES
+  LABELS package TIMEOUT 300)
+
+# ---- EXR loading (adaptenv_exr); C++ so that the reference files can be
+# written with the OpenEXR C++ library, an encoder independent of the
+# OpenEXRCore decoder under test. Scratch files go under the build tree.
+if(AE_WITH_OPENEXR)
+  add_executable(test_exr test_exr.cpp)
+  target_link_libraries(test_exr PRIVATE adaptenv_exr adaptenv OpenEXR::OpenEXR)
+  target_compile_options(test_exr PRIVATE ${AE_CXX_WARNINGS})
+  target_compile_definitions(test_exr PRIVATE
+    AE_TEST_EXR_DIR="${CMAKE_CURRENT_BINARY_DIR}/test_exr_files")
+  add_test(NAME test_exr COMMAND test_exr WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(test_exr PROPERTIES LABELS exr)
+endif()
+
+# ---- light grid (issue 3) ----
+ae_add_test(NAME test_light_grid SOURCES test_light_grid.c)
+ae_add_test(NAME test_light_grid_window SOURCES test_light_grid_window.c)
+ae_add_test(NAME test_light_grid_threads SOURCES test_light_grid_threads.c LIBS pthread)
+ae_add_test(NAME test_light_grid_blob SOURCES test_light_grid_blob.c)
+
+# ---- core tests: envmap, SAT, sampler statistics, bad input ----
+find_package(Threads REQUIRED)
+ae_add_test(NAME test_envmap SOURCES test_envmap.c LABELS core)
+ae_add_test(NAME test_sat SOURCES test_sat.c LABELS core)
+ae_add_test(NAME test_sampler_stats SOURCES test_sampler_stats.c LIBS Threads::Threads LABELS core)
+ae_add_test(NAME test_bad_input SOURCES test_bad_input.c LIBS Threads::Threads LABELS core)
+
+# ---- numerical robustness (issue 9) ----
+# 32768x16384 one-channel map (about 4.3 GB peak, ~20 s): builds or fails cleanly.

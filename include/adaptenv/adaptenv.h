@@ -8,5 +8,7 @@
 #include <adaptenv/status.h>
 #include <adaptenv/envmap.h>
 #include <adaptenv/sampler.h>
+#include <adaptenv/batch.h>
+#include <adaptenv/light_grid.h>
 
 #endif

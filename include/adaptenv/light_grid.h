@@ -1,0 +1,235 @@
+/* adaptenv: the adaptive light grid (DESIGN.md §3, §4) — visibility learned
+   per camera-space cell, an unbiased tile distribution per cell.
+
+   Cells: a cells_x x cells_y latitude-longitude grid of camera-space
+   directions (cells_x = 2 * cells_y by default, 100 x 50). A camera-space
+   direction d (camera = world_to_camera * (world - camera_position)) lies in
+     column floor(cells_x * (0.5 - atan2(d.x, d.z) / (2 pi)))   (seam: column 0)
+     row    floor(cells_y * theta / pi), theta = atan2(hypot(d.x, d.z), d.y)
+   i.e. the envmap's own cell mapping, with camera +Y as "up" and camera +Z as
+   the centre of the grid; cell index = row * cells_x + column. A point at the
+   camera position belongs to the cell of camera +Z. Points behind the camera
+   and very far away are ordinary directions; non-finite input is refused.
+
+   Tiles are the sampler's (ae_sampler_config: 16 x 32 by default).
+
+   Learning (the default estimator, AE_LEARN_PER_TILE_ALL): for each learning
+   point the library hands the renderer one shadow ray into every tile with
+   energy (AE_LEARN_PER_TILE_BLOCKS: into one tile of each 2 x 4 block of
+   tiles, weighted by the block's number of tiles with energy), the direction
+   drawn inside the tile from its table. The renderer traces them
+   and reports, per ray, value = V * max(0, n . omega) (visibility times
+   cosine; volume points: V alone), each clamped to [0, 1]. The library
+   accumulates A[c][t] += E_t / sum(E) * block_weight * value in 32.32 fixed
+   point with atomic integer adds: reports may come from any number of threads
+   at once, without locks, and the sums do not depend on their order.
+   AE_LEARN_NAIVE draws directions from the classical distribution instead
+   (value * Y(L) / pdf), kept for comparison only.
+
+   Commit: A'[c] = A[c] + k * (sum of A over the 3 x 3 neighbourhood / number
+   of learning points there) (k = pool_points, 0 = no pooling; columns wrap
+   around, rows stop at the poles), then
+     P_c(t) = (1 - alpha) * A'[c][t] / sum A'[c] + alpha * E_t / sum E
+   quantized to 32-bit integer units with the tile tables' rule (every tile with
+   energy keeps P > 0), stored as an integer CDF. A cell with fewer than
+   min_points learning points, with no visible energy, or whose learned
+   distribution is not estimated at least min_gain better than the classical
+   one (second moment sum_t E_t A'_t / P(t)) shares the classical
+   distribution and holds no memory. Rendering: t ~ P_c, pixel ~ q inside t,
+   pdf(omega | c) = P_c(t) * q(pixel) / Q_t / Omega(pixel).
+
+   Thread safety: learning-ray generation, reports, sampling, pdf and every
+   query may run from any number of threads at once. commit, reset and load
+   change the grid: call them while no other call on the grid is running. */
+#ifndef ADAPTENV_LIGHT_GRID_H
+#define ADAPTENV_LIGHT_GRID_H
+
+#include <adaptenv/export.h>
+#include <adaptenv/sampler.h>
+#include <adaptenv/status.h>
+#include <stddef.h>
+#include <stdint.h>
+
+AE_EXTERN_C_BEGIN
+
+typedef struct ae_light_grid ae_light_grid;
+
+#define AE_DEFAULT_GRID_CELLS_X 100u
+#define AE_DEFAULT_GRID_CELLS_Y 50u
+#define AE_MAX_GRID_CELLS (1u << 24)
+
+typedef enum ae_learning_estimator {
+  AE_LEARN_PER_TILE_BLOCKS = 0, /* one ray into one tile of each 2 x 4 block */
+  AE_LEARN_PER_TILE_ALL = 1,    /* one ray into every tile with energy (default) */
+  AE_LEARN_NAIVE = 2            /* rays from the classical distribution (comparison only) */
+} ae_learning_estimator;
+
+typedef struct ae_light_grid_config {
+  size_t struct_size;          /* sizeof(ae_light_grid_config); set by ae_light_grid_config_init */
+  float camera_position[3];    /* world space; default (0, 0, 0) */
+  /* Rotation from world to camera space, row-major (camera = R * world).
+     Orthonormal with determinant +1 (tolerance 1e-4). Default identity. */
+  float world_to_camera[9];
+  uint32_t cells_x, cells_y;   /* default 100 x 50; each >= 1, product <= AE_MAX_GRID_CELLS */
+  /* Default AE_LEARN_PER_TILE_ALL: in bench_light_grid's window-box sweep
+     (pooling on, alpha 0.25) its geometric-mean variance reduction was 1.85x /
+     1.36x / 1.23x / 1.11x that of the 2 x 4 blocks and 1.58x / 1.29x / 1.18x /
+     1.10x that of naive at 512 / 2k / 8k / 32k rays per cell. */
+  ae_learning_estimator estimator;
+  uint32_t naive_rays_per_point;   /* AE_LEARN_NAIVE only; default 64 */
+  /* Defensive share of the classical distribution, in (0, 1]. Default 0.25:
+     in the window-box sweep (default estimator, pooling on) it is the best of
+     {0.1, 0.25, 0.5} at 512 rays per cell (6.05x vs 4.75x and 5.57x) and
+     within 21% of the best (0.1) from 2k to 32k rays, while its worst point
+     is 2.4x better than 0.1's at 512 and 2k rays; 0.5 loses 39-49% against
+     the best from 2k rays up. */
+  float alpha;
+  /* Pseudo-points k of 3 x 3 neighbour pooling; 0 disables it. Default 12
+     (window-box sweep: 6.5x / 3.3x / 1.5x lower variance than without
+     pooling at 512 / 2k / 8k rays per cell). */
+  float pool_points;
+  /* Learning points a cell needs of its own to adapt. Default 2 (with the
+     default estimator, 1024 rays when every tile has energy). */
+  uint32_t min_points;
+  /* Advice only: the learning budget in traced rays per active cell, from
+     which info.points_per_cell is derived (about 2k for previews, 8k-32k for
+     final frames). Default 8192. */
+  uint32_t rays_per_cell;
+  /* A learned distribution is kept only when its estimated second moment is
+     at most (1 - min_gain) times the classical one's. Default 0.02; in [0, 1). */
+  float min_gain;
+  /* Threads used by commit; 0 = all online cores. */
+  uint32_t num_threads;
+  /* MIS compensation (Karlik et al. 2019, as in pbrt-v4), for callers that
+     combine light and BSDF sampling with MIS: the grid samples (and learns
+     with) the map's importance minus its solid-angle mean, clamped at 0,
+     through its own copy of the map and tables (8 more bytes per pixel).
+     Directions below the mean then have pdf 0: use it only with MIS. A map
+     with nothing above its mean (a constant map) keeps the plain
+     distribution (info.mis_skipped). Default 0. */
+  int mis_compensation;
+} ae_light_grid_config;
+
+AE_API void ae_light_grid_config_init(ae_light_grid_config *config);
+
+/* One shadow ray of a learning point. Pass it back unchanged to report. */
+typedef struct ae_learning_ray {
+  float direction[3]; /* world space, unit length */
+  uint32_t tile;      /* tile the direction was drawn in */
+  float weight;       /* the library's contribution scale of this ray */
+} ae_learning_ray;
+
+/* Why a cell uses the classical distribution (or that it does not). */
+typedef enum ae_cell_state {
+  AE_CELL_ADAPTIVE = 0,    /* its own learned distribution */
+  AE_CELL_UNVISITED = 1,   /* no learning point */
+  AE_CELL_FEW_POINTS = 2,  /* fewer than min_points */
+  AE_CELL_OCCLUDED = 3,    /* learning found no visible energy (even pooled) */
+  AE_CELL_NO_GAIN = 4,     /* learned distribution not better than the classical one */
+  AE_CELL_UNCOMMITTED = 5  /* learning not committed yet */
+} ae_cell_state;
+
+typedef struct ae_light_grid_cell_info {
+  ae_cell_state state;
+  uint64_t points;          /* learning points reported for the cell */
+  uint64_t rays;            /* rays reported for the cell */
+  double estimated_gain;    /* classical / learned estimated second moment (1 if none) */
+} ae_light_grid_cell_info;
+
+typedef struct ae_light_grid_info {
+  uint32_t cells_x, cells_y, num_cells, num_tiles;
+  uint32_t rays_per_point;     /* at most this many rays per learning point */
+  uint32_t points_per_cell;    /* learning points per active cell for config.rays_per_cell */
+  int committed;               /* a commit (or load) has happened since the last reset */
+  uint32_t cells_adaptive;     /* cells with their own distribution */
+  uint32_t cells_unvisited, cells_few_points, cells_occluded, cells_no_gain;
+  uint32_t tiles_skipped;      /* zero-energy tiles: never handed out, never sampled */
+  uint64_t learning_points, learning_rays;
+  size_t committed_bytes;      /* per-cell CDFs and their index */
+  size_t learning_bytes;       /* learning accumulators (visited cells only) */
+  size_t bytes;                /* everything the grid holds (sampler and map not included) */
+  double commit_seconds;
+  int mis_compensated;         /* the grid samples the MIS-compensated distribution */
+  int mis_skipped;             /* compensation requested, map has nothing above its mean */
+} ae_light_grid_info;
+
+/* The grid keeps a reference to `sampler` (and so its map), which must
+   outlive it. config may be NULL for defaults. */
+AE_API ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_config *config,
+                                      ae_light_grid **out_grid);
+/* Accepts NULL. */
+AE_API void ae_light_grid_release(ae_light_grid *grid);
+
+AE_API ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *out_info);
+AE_API ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
+                                             ae_light_grid_cell_info *out_info);
+
+/* Cell of a world-space point (finite). */
+AE_API ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float point[3],
+                                             uint32_t *out_cell);
+/* Cell of a camera-space direction (finite, non-zero). */
+AE_API ae_status ae_light_grid_cell_of_direction(const ae_light_grid *grid, const float dir[3],
+                                                 uint32_t *out_cell);
+
+/* The shadow rays of one learning point, drawn from `seed` alone (a
+   counter-based hash: the same seed gives the same rays on any thread).
+   Writes at most `capacity` rays (capacity >= rays_per_point never truncates;
+   less gives AE_ERROR_INVALID_ARGUMENT) and their number to *out_count. */
+AE_API ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
+                                             ae_learning_ray *out_rays, uint32_t capacity,
+                                             uint32_t *out_count);
+
+/* Progressive passes: the shadow rays of one learning point of `cell`,
+   drawn from the cell's committed distribution (the classical one if it has
+   none): rays_per_point rays, each weighted E_t / (sum E * P_c(t) *
+   rays_per_point), so that one point's reports estimate the same per-tile
+   quantity as one point of the estimator, and both kinds can be mixed in the
+   same accumulators. Report them with ae_light_grid_report as usual, then
+   commit again. Same seed, same rays. */
+AE_API ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_t cell,
+                                                     uint64_t seed, ae_learning_ray *out_rays,
+                                                     uint32_t capacity, uint32_t *out_count);
+
+/* Reports one learning point of `cell`: its rays and, per ray, V * max(0, cos)
+   (volume points: V), clamped to [0, 1]; NaN is refused. count may be 0 (a
+   point whose rays were all skipped still counts as a point). Lock-free. */
+AE_API ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell,
+                                      const ae_learning_ray *rays, const float *values,
+                                      uint32_t count);
+
+/* Builds the per-cell distributions from everything reported so far
+   (learning may continue afterwards and be committed again). */
+AE_API ae_status ae_light_grid_commit(ae_light_grid *grid);
+
+/* Forgets everything learned and committed: every cell is classical again. */
+AE_API ae_status ae_light_grid_reset(ae_light_grid *grid);
+
+/* Draws a direction for a shading point in `cell`; u as in ae_sampler_sample
+   (u[0] picks tile and row, u[1] column). Cells without their own distribution
+   sample exactly like ae_sampler_sample. */
+AE_API ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const float u[2],
+                                      ae_sample *out_sample);
+
+/* Solid-angle pdf of the cell's distribution for any world-space direction;
+   pdf(sample.direction) == sample.pdf bit for bit. */
+AE_API ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const float dir[3],
+                                   float *out_pdf);
+
+/* The cell's tile probabilities exactly as sampled (count >= num_tiles). */
+AE_API ae_status ae_light_grid_tile_probabilities(const ae_light_grid *grid, uint32_t cell,
+                                                  double *out_probabilities, uint32_t count);
+
+/* Versioned, checksummed blob of the committed grid. buffer NULL (or capacity
+   too small, AE_ERROR_INVALID_ARGUMENT) only reports the size in *out_size. */
+AE_API ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t capacity,
+                                    size_t *out_size);
+
+/* Replaces the committed distributions with a blob's. A broken or truncated
+   blob gives AE_ERROR_CORRUPT_DATA; one made for another map, tiling, grid,
+   camera or format version gives AE_ERROR_MISMATCH. The grid is unchanged on
+   failure. Learning accumulators are not part of the blob and are kept. */
+AE_API ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size);
+
+AE_EXTERN_C_END
+
+#endif

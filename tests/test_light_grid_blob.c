@@ -1,0 +1,163 @@
+/* Light grid save / load: a round trip reproduces every sample bit for bit;
+   corrupt, truncated and mismatched blobs (other map, other grid size, other
+   camera, other format version) are refused with the documented status and
+   leave the grid unchanged. */
+#include "test_light_grid_common.h"
+
+#define CAP 1024
+
+static ae_learning_ray g_rays[CAP];
+static float g_values[CAP];
+
+static uint64_t fnv(const unsigned char *p, size_t n) {
+  uint64_t h = 0xCBF29CE484222325ull;
+  for (size_t i = 0; i < n; ++i) {
+    h ^= p[i];
+    h *= 0x100000001B3ull;
+  }
+  return h;
+}
+
+static void reseal(unsigned char *b, size_t n) {
+  uint64_t h = fnv(b, n - 8);
+  for (int i = 0; i < 8; ++i)
+    b[n - 8 + i] = (unsigned char)(h >> (8 * i));
+}
+
+static ae_light_grid *make_grid(const tg_env *e, uint32_t cx, uint32_t cy, float cam_y) {
+  ae_light_grid_config c;
+  ae_light_grid_config_init(&c);
+  c.cells_x = cx;
+  c.cells_y = cy;
+  c.camera_position[1] = cam_y;
+  ae_light_grid *g = NULL;
+  if (ae_light_grid_create(e->sampler, &c, &g) != AE_SUCCESS)
+    return NULL;
+  return g;
+}
+
+static int same_cells(const ae_light_grid *a, const ae_light_grid *b, uint32_t cells) {
+  aet_rng rng;
+  aet_rng_seed(&rng, 3);
+  for (int i = 0; i < 4000; ++i) {
+    uint32_t cell = (uint32_t)(aet_rng_next_u64(&rng) % cells);
+    float u[2] = {aet_rng_float(&rng), aet_rng_float(&rng)};
+    ae_sample x, y;
+    if (ae_light_grid_sample(a, cell, u, &x) != AE_SUCCESS ||
+        ae_light_grid_sample(b, cell, u, &y) != AE_SUCCESS ||
+        memcmp(x.direction, y.direction, sizeof x.direction) != 0 || !tu_same_float(x.pdf, y.pdf))
+      return 0;
+  }
+  return 1;
+}
+
+int main(void) {
+  tg_env e, other;
+  if (!tg_env_create(&e, 128, 64, 0) || !tg_env_create(&other, 128, 64, 1)) {
+    TU_CHECK(0, "environment");
+    return tu_finish();
+  }
+  ae_light_grid *g = make_grid(&e, 8, 4, 0.0f);
+  TU_CHECK(g != NULL, "grid");
+  size_t size = 0;
+  TU_STATUS(ae_light_grid_save(g, NULL, 0, &size), AE_ERROR_INVALID_ARGUMENT); /* not committed */
+  int ok = 1;
+  for (uint32_t cell = 4; cell < 28; ++cell)
+    ok &= tg_learn_cell(g, cell, 20, 1.0f, 1, g_rays, g_values, CAP);
+  TU_CHECK(ok, "learning");
+  TU_OK(ae_light_grid_commit(g));
+  TU_OK(ae_light_grid_save(g, NULL, 0, &size));
+  ae_light_grid_info info;
+  ae_light_grid_get_info(g, &info);
+  TU_CHECK(size == 48 + 32 * 5 + (size_t)info.cells_adaptive * (4 + 512 * 4) + 8,
+           "blob size %zu for %u adaptive cells", size, info.cells_adaptive);
+  unsigned char *blob = (unsigned char *)malloc(size);
+  unsigned char *bad = (unsigned char *)malloc(size + 16);
+  TU_STATUS(ae_light_grid_save(g, blob, size - 1, &size), AE_ERROR_INVALID_ARGUMENT);
+  TU_OK(ae_light_grid_save(g, blob, size, &size));
+  TU_STATUS(ae_light_grid_save(NULL, blob, size, &size), AE_ERROR_INVALID_ARGUMENT);
+
+  /* Round trip. */
+  ae_light_grid *h = make_grid(&e, 8, 4, 0.0f);
+  TU_OK(ae_light_grid_load(h, blob, size));
+  TU_CHECK(same_cells(g, h, 32), "loaded grid samples bit for bit like the saved one");
+  ae_light_grid_info hi;
+  ae_light_grid_get_info(h, &hi);
+  TU_CHECK(hi.committed && hi.cells_adaptive == info.cells_adaptive &&
+               hi.cells_unvisited == info.cells_unvisited && hi.committed_bytes == info.committed_bytes,
+           "loaded statistics match");
+  size_t size2 = 0;
+  unsigned char *again = (unsigned char *)malloc(size);
+  TU_OK(ae_light_grid_save(h, again, size, &size2));
+  TU_CHECK(size2 == size && memcmp(again, blob, size) == 0, "save(load(blob)) == blob");
+  free(again);
+
+  /* Refusals leave the target grid as it was: use a fresh (uncommitted) one. */
+  ae_light_grid *f = make_grid(&e, 8, 4, 0.0f);
+  TU_STATUS(ae_light_grid_load(f, NULL, size), AE_ERROR_INVALID_ARGUMENT);
+  TU_STATUS(ae_light_grid_load(NULL, blob, size), AE_ERROR_INVALID_ARGUMENT);
+  TU_STATUS(ae_light_grid_load(f, blob, 10), AE_ERROR_CORRUPT_DATA);
+  TU_STATUS(ae_light_grid_load(f, blob, size - 1), AE_ERROR_CORRUPT_DATA);
+  TU_STATUS(ae_light_grid_load(f, blob, size / 2), AE_ERROR_CORRUPT_DATA);
+  memcpy(bad, blob, size);
+  memset(bad + size, 0, 16);
+  TU_STATUS(ae_light_grid_load(f, bad, size + 16), AE_ERROR_CORRUPT_DATA);
+  int all_flips_refused = 1;
+  for (size_t i = 0; i < size; i += 97) {
+    memcpy(bad, blob, size);
+    bad[i] ^= 0x10;
+    ae_status st = ae_light_grid_load(f, bad, size);
+    if (st != AE_ERROR_CORRUPT_DATA && st != AE_ERROR_MISMATCH)
+      all_flips_refused = 0;
+  }
+  TU_CHECK(all_flips_refused, "every flipped byte is refused");
+  memcpy(bad, blob, size);
+  bad[0] = 'X';
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  memcpy(bad, blob, size);
+  bad[8] = 2; /* format version 2 */
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_MISMATCH);
+  memcpy(bad, blob, size);
+  bad[size / 2] ^= 1;
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  /* Resealed but inconsistent: the last tile of the first adaptive cell loses its units. */
+  memcpy(bad, blob, size);
+  {
+    size_t first = 48 + 32 * 5; /* first adaptive cell: index then 512 cumulative units */
+    size_t last = first + 4 + 511 * 4, prev = first + 4 + 510 * 4;
+    memcpy(bad + last, bad + prev, 4);
+    reseal(bad, size);
+  }
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  memcpy(bad, blob, size);
+  bad[48] = 9; /* bad cell state */
+  reseal(bad, size);
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  ae_light_grid_info fi;
+  ae_light_grid_get_info(f, &fi);
+  TU_CHECK(!fi.committed, "refused blobs left the grid uncommitted");
+  ae_light_grid_release(f);
+
+  /* Mismatches: other grid size, other camera, other map. */
+  ae_light_grid *m1 = make_grid(&e, 10, 5, 0.0f);
+  TU_STATUS(ae_light_grid_load(m1, blob, size), AE_ERROR_MISMATCH);
+  ae_light_grid *m2 = make_grid(&e, 8, 4, 1.0f);
+  TU_STATUS(ae_light_grid_load(m2, blob, size), AE_ERROR_MISMATCH);
+  ae_light_grid *m3 = make_grid(&other, 8, 4, 0.0f);
+  TU_STATUS(ae_light_grid_load(m3, blob, size), AE_ERROR_MISMATCH);
+  ae_light_grid_release(m1);
+  ae_light_grid_release(m2);
+  ae_light_grid_release(m3);
+
+  /* Loading over a committed grid replaces it; a refused load keeps it. */
+  TU_STATUS(ae_light_grid_load(h, bad, size), AE_ERROR_CORRUPT_DATA);
+  TU_CHECK(same_cells(g, h, 32), "refused load kept the committed grid");
+
+  free(blob);
+  free(bad);
+  ae_light_grid_release(g);
+  ae_light_grid_release(h);
+  tg_env_destroy(&e);
+  tg_env_destroy(&other);
+  return tu_finish();
+}
