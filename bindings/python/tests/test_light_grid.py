@@ -1,0 +1,245 @@
+"""LightGrid: cells, learning from synthetic occluders, commit, sampling and
+pdf per cell, statistics, save/load, refused input."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import adaptenv as ae
+from conftest import chi2_z, luminance, map_directions, uniforms
+
+CELLS_X, CELLS_Y = 8, 4
+LEARNED = range(8, 24)  # rows 1-2 of the 8 x 4 grid
+POINTS = 40
+
+
+def visibility(cell: int, d: np.ndarray) -> np.ndarray:
+    """Synthetic occluder of a learning point in `cell` (normal +Y): a wall
+    hides every direction with x below a per-cell threshold."""
+    threshold = -0.6 + 0.15 * (cell % 9)
+    return np.where(d[:, 0] < threshold, 0.0, np.maximum(d[:, 1], 0.0)).astype(np.float32)
+
+
+def learn(grid: ae.LightGrid, cells=LEARNED, points=POINTS, seed_base=7) -> None:
+    for cell in cells:
+        for p in range(points):
+            grid.learn_point(cell, seed_base + cell * 1000003 + p, lambda d, c=cell: visibility(c, d))
+
+
+def make_grid(sampler, **kw) -> ae.LightGrid:
+    return ae.LightGrid(sampler, cells_x=CELLS_X, cells_y=CELLS_Y, num_threads=2, **kw)
+
+
+@pytest.fixture(scope="module")
+def learned(sky_sampler) -> ae.LightGrid:
+    g = make_grid(sky_sampler)
+    learn(g)
+    learn(g, cells=[0], points=1)  # fewer than min_points
+    g.commit()
+    return g
+
+
+def test_defaults_come_from_c(sky_sampler):
+    d = ae.LIGHT_GRID_DEFAULTS
+    assert d["cells_x"] == ae.lib.AE_DEFAULT_GRID_CELLS_X and d["cells_y"] == ae.lib.AE_DEFAULT_GRID_CELLS_Y
+    assert d["estimator"] == ae.LearningEstimator.PER_TILE_ALL
+    g = ae.LightGrid(sky_sampler)
+    info = g.info
+    assert (info.cells_x, info.cells_y) == (d["cells_x"], d["cells_y"])
+    assert info.num_cells == g.num_cells == d["cells_x"] * d["cells_y"]
+    assert info.num_tiles == sky_sampler.num_tiles and not info.committed
+    assert info.cells_unvisited == g.num_cells
+    assert g.cell_info(0).state == ae.CellState.UNCOMMITTED
+
+
+def test_cell_mapping(sky_sampler):
+    g = make_grid(sky_sampler)
+    d = map_directions(CELLS_X, CELLS_Y).reshape(-1, 3)  # cell centres, in cell order
+    np.testing.assert_array_equal(g.cell_of_direction(d), np.arange(CELLS_X * CELLS_Y))
+    assert g.cell_of_direction([0.0, 0.0, 1.0]) == (CELLS_Y // 2) * CELLS_X + CELLS_X // 2
+    cam = np.array([1.0, 2.0, 3.0])
+    g2 = make_grid(sky_sampler, camera_position=cam)
+    np.testing.assert_array_equal(g2.cell_of_point(cam + 5 * d), g.cell_of_direction(d))
+    assert g2.cell_of_point(cam) == g.cell_of_direction([0, 0, 1])  # the camera itself: +Z
+    with pytest.raises(ae.AdaptenvError):
+        g.cell_of_direction([[0.0, 0.0, 0.0]])
+    with pytest.raises(ae.AdaptenvError):
+        g.cell_of_point([[np.nan, 0.0, 0.0]])
+
+
+def test_learning_rays(sky_sampler):
+    g = make_grid(sky_sampler)
+    r = g.learning_rays(42)
+    assert r.dtype == ae.LEARNING_RAY_DTYPE and 0 < r.size <= g.rays_per_point
+    np.testing.assert_array_equal(r, g.learning_rays(42))  # same seed, same rays
+    assert not np.array_equal(r["direction"], g.learning_rays(43)["direction"])
+    np.testing.assert_allclose(np.linalg.norm(r["direction"], axis=1), 1, atol=1e-6)
+    # the default estimator sends one ray into every tile with energy
+    assert sorted(r["tile"].tolist()) == list(range(sky_sampler.info.tiles_with_energy))
+
+
+def test_learn_commit_statistics(sky_sampler, learned):
+    info = learned.info
+    assert info.committed
+    assert info.cells_adaptive >= 12, info
+    assert info.cells_unvisited == CELLS_X * CELLS_Y - len(LEARNED) - 1 and info.cells_few_points == 1
+    assert info.learning_points == len(LEARNED) * POINTS + 1
+    assert info.committed_bytes > 0 and info.bytes >= info.committed_bytes
+    ci = learned.cell_info(0)
+    assert ci.state == ae.CellState.FEW_POINTS and ci.points == 1
+    assert learned.cell_info(30).state == ae.CellState.UNVISITED
+    states = learned.cell_states()
+    assert np.count_nonzero(states == ae.CellState.ADAPTIVE) == info.cells_adaptive
+    assert "adaptive" in repr(learned)
+
+
+def adaptive_cells(grid):
+    return [c for c in LEARNED if grid.cell_info(c).state == ae.CellState.ADAPTIVE]
+
+
+def test_cell_distributions(sky_sampler, learned):
+    classical = sky_sampler.tile_probabilities()
+    energy = np.array([t.energy for t in sky_sampler.tile_infos()])
+    centres = np.array([[(r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2] for r in (t.rect for t in sky_sampler.tile_infos())])
+    tile_dir = sky_sampler.envmap.pixel_to_direction(centres[:, 0], centres[:, 1])
+    for cell in adaptive_cells(learned)[:4]:
+        tp = learned.tile_probabilities(cell)
+        assert tp.sum() == pytest.approx(1.0, abs=1e-9)
+        assert np.all(tp[energy > 0] > 0), "defensive share keeps every tile with energy"
+        assert np.max(np.abs(tp - classical) / classical) > 0.1, "learned something"
+        hidden = (visibility(cell, tile_dir) == 0) & (tile_dir[:, 1] > 0.2)
+        if hidden.any():
+            assert tp[hidden].sum() < classical[hidden].sum(), "occluded tiles lose probability"
+    for cell in (0, 30):  # fallbacks share the classical distribution
+        np.testing.assert_array_equal(learned.tile_probabilities(cell), classical)
+
+
+def test_sample_pdf_consistency_and_chi_square(sky_map, sky_sampler, learned):
+    cell = adaptive_cells(learned)[0]
+    n = 100_000
+    s = learned.sample(cell, uniforms(n, 21))
+    np.testing.assert_array_equal(learned.pdf(cell, s["direction"]), s["pdf"])
+    # per-element cells
+    cells = np.array([cell, 0, 30, cell] * 5)
+    s2 = learned.sample(cells, uniforms(20, 22))
+    np.testing.assert_array_equal(learned.pdf(cells, s2["direction"]), s2["pdf"])
+    # tile frequencies against the cell's distribution
+    counts = np.bincount(s["tile"], minlength=learned.num_tiles)
+    z = chi2_z(counts, learned.tile_probabilities(cell) * n)
+    assert abs(z) < 4.5, f"tile chi-square z = {z:.2f}"
+    # the pdf integrates to 1
+    h, w = sky_map.shape
+    pdf = learned.pdf(cell, map_directions(w, h)).reshape(h, w)
+    omega = sky_map.row_solid_angle(np.arange(h))[:, None]
+    assert float((pdf * omega).sum()) == pytest.approx(1.0, abs=2e-4)
+
+
+def test_unbiased_and_better_than_classical(sky_map, sky_sampler, learned):
+    """Both distributions estimate the same occluded, cosine-weighted
+    integral; the learned one with less variance."""
+    cell = max(adaptive_cells(learned), key=lambda c: learned.cell_info(c).estimated_gain)
+    assert learned.cell_info(cell).estimated_gain > 1.0
+    n = 100_000
+
+    def estimate(s):
+        f = luminance(sky_map.eval(s["direction"]).astype(np.float64)) * visibility(cell, s["direction"])
+        return f / s["pdf"]
+
+    a = estimate(learned.sample(cell, uniforms(n, 23)))
+    b = estimate(sky_sampler.sample(uniforms(n, 24)))
+    sigma = math.sqrt(a.var() / n + b.var() / n)
+    assert abs(a.mean() - b.mean()) < 4.5 * sigma
+    assert a.var() < b.var()
+
+
+def test_unvisited_cell_samples_like_classical(sky_sampler, learned):
+    u = uniforms(2000, 25)
+    a, b = learned.sample(30, u), sky_sampler.sample(u)
+    np.testing.assert_array_equal(a["pdf"], b["pdf"])
+    np.testing.assert_array_equal(a["pixel_x"], b["pixel_x"])
+    np.testing.assert_array_equal(a["tile"], b["tile"])
+
+
+def test_progressive_pass(sky_sampler):
+    g = make_grid(sky_sampler)
+    learn(g, cells=[9, 10], points=10)
+    g.commit()
+    before = g.tile_probabilities(9)
+    for p in range(10):
+        g.learn_point(9, 900 + p, lambda d: visibility(9, d), progressive=True)
+    g.commit()
+    assert g.info.learning_points == 30
+    assert g.tile_probabilities(9).sum() == pytest.approx(1.0, abs=1e-9)
+    assert not np.array_equal(before, g.tile_probabilities(9))
+
+
+def test_save_load_round_trip(sky_sampler, learned):
+    blob = learned.save()
+    assert isinstance(blob, bytes) and len(blob) > 0
+    g = make_grid(sky_sampler)
+    g.load(blob)
+    assert g.info.committed and g.info.cells_adaptive == learned.info.cells_adaptive
+    u = uniforms(1000, 26)
+    for cell in (0, 9, 15, 30):
+        np.testing.assert_array_equal(g.tile_probabilities(cell), learned.tile_probabilities(cell))
+        np.testing.assert_array_equal(g.sample(cell, u), learned.sample(cell, u))
+    assert g.save() == blob
+    g.load(bytearray(blob))
+    g.load(memoryview(blob))
+
+
+def test_corrupt_and_mismatched_blobs(sky_sampler, learned):
+    blob = learned.save()
+    g = make_grid(sky_sampler)
+    flipped = bytearray(blob)
+    flipped[len(blob) // 2] ^= 0x40
+    for bad in (bytes(flipped), blob[:-7], blob[: len(blob) // 3], b"", b"\0" * 64):
+        with pytest.raises(ae.CorruptDataError) as e:
+            g.load(bad)
+        assert e.value.status == ae.Status.CORRUPT_DATA and e.value.message
+    assert not g.info.committed, "a failed load leaves the grid unchanged"
+    other = ae.LightGrid(sky_sampler, cells_x=16, cells_y=8)
+    with pytest.raises(ae.MismatchError):
+        other.load(blob)
+    with pytest.raises(ae.InvalidArgumentError):
+        g.load("not bytes")
+
+
+def test_reset(sky_sampler):
+    g = make_grid(sky_sampler)
+    learn(g, cells=[9], points=5)
+    g.commit()
+    g.reset()
+    info = g.info
+    assert not info.committed and info.learning_points == 0 and info.learning_bytes == 0
+    assert g.cell_info(9).state == ae.CellState.UNCOMMITTED
+
+
+def test_bad_reports(sky_sampler):
+    g = make_grid(sky_sampler)
+    rays = g.learning_rays(1)
+    values = np.full(rays.size, 0.5, np.float32)
+    with pytest.raises(ae.OutOfRangeError):
+        g.report(g.num_cells, rays, values)
+    bad = values.copy()
+    bad[3] = np.nan
+    with pytest.raises(ae.AdaptenvError):
+        g.report(1, rays, bad)
+    with pytest.raises(ae.InvalidArgumentError):
+        g.report(1, rays, values[:-1])
+    with pytest.raises(ae.InvalidArgumentError):
+        g.report(1, rays["direction"], values)
+    g.report(1, rays[:0], values[:0])  # a point whose rays were all skipped
+    assert g.info.learning_points == 1
+    with pytest.raises(ae.OutOfRangeError):
+        g.sample(g.num_cells, [[0.5, 0.5]])
+    with pytest.raises(ae.OutOfRangeError):
+        g.tile_probabilities(-1)
+    with pytest.raises(ae.InvalidArgumentError):
+        ae.LightGrid(sky_sampler, alpha=0.0)
+    with pytest.raises(ae.InvalidArgumentError):
+        ae.LightGrid(sky_sampler, estimator="psychic")
+    with pytest.raises(ae.AdaptenvError):
+        ae.LightGrid(sky_sampler, cells_x=0)
