@@ -30,6 +30,7 @@ EXTRA_PACKAGES=(
   opencl-headers
   clinfo
   libtinyobjloader-dev # OBJ scenes for the examples
+  libclang-dev         # bindings/rust: bindgen regenerates adaptenv-sys's bindings in its test
 )
 
 PACKAGES=("${CORE_PACKAGES[@]}" "${EXTRA_PACKAGES[@]}")
@@ -63,3 +64,20 @@ fi
 # HOOK: the Python binding's tooling (e.g. `python3 -m pip install cffi pytest
 # numpy`) and the Rust binding's (cargo via rustup, already on the machine) go
 # here, each guarded so that a second run is fast.
+#
+# Python: scripts/test.sh makes its own venv (build/venv) and pip-installs
+# cffi, numpy, pytest and matplotlib there; only the venv module is needed
+# (Debian's python3 keeps it in python3-venv; pyenv's python3 has it).
+if command -v python3 >/dev/null 2>&1 && ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
+  echo "install-deps: installing python3-venv (for scripts/test.sh's Python venv)"
+  SUDO=()
+  if [ "$(id -u)" -ne 0 ] && command -v sudo >/dev/null 2>&1; then SUDO=(sudo -E); fi
+  "${SUDO[@]}" apt-get update -q
+  "${SUDO[@]}" apt-get install -y -q --no-install-recommends python3-venv python3-pip </dev/null
+fi
+#
+# Rust: cargo (rustup) is preinstalled on the machines; bindings/rust needs
+# only cargo's own package registry, which cargo reaches by itself. Say so early when it is missing.
+if ! command -v cargo >/dev/null 2>&1; then
+  echo "install-deps: cargo not found: scripts/test.sh's Rust steps need a Rust toolchain (rustup)" >&2
+fi

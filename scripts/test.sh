@@ -10,6 +10,10 @@
 #                 gcc (optimised and sanitized); what clang adds is its warning
 #                 set, which is a compile-time property, so running the suite a
 #                 third time would cost minutes and find nothing new.
+#   build/venv/   the Python bindings: venv, pip install (bundled C build in
+#                 build/python-lib), pytest, the example (also with AE_TEST_QUICK=1)
+#   bindings/rust/target/  the Rust bindings: cargo test, cargo doc, the example
+#                 (also with AE_TEST_QUICK=1)
 #
 # Environment knobs (all optional):
 #   AE_TEST_BUILD_PREFIX=DIR  tree names become DIR, DIR-asan, DIR-clang
@@ -95,11 +99,58 @@ if [ "${AE_TEST_QUICK:-0}" != "1" ]; then
 fi
 
 # ---- 4. language bindings (later issues) --------------------------------------
-# Add each as one step against the Release tree, e.g.
-#   step "pytest bindings/python" env ADAPTENV_LIBRARY_DIR="$REL/lib" \
-#     python3 -m pytest -q "$ROOT/bindings/python/tests"
-#   step "cargo test bindings/rust" env ADAPTENV_BUILD_DIR="$REL" \
-#     cargo test --manifest-path "$ROOT/bindings/rust/Cargo.toml"
+# Python (bindings/python, cffi): a virtual environment under the Release tree
+# ($REL/venv) gets cffi, numpy, pytest and matplotlib; `pip install` of the
+# package builds the C library itself (bundled CMake build, in
+# $REL/python-lib), exactly as a user's `pip install ./bindings/python` does;
+# then pytest (its exit code 5, no test collected, fails the step) and the
+# example script (PNG into $REL/python-out).
+PY_VENV="$REL/venv"
+py_venv() {
+  [ -x "$PY_VENV/bin/python" ] || python3 -m venv "$PY_VENV"
+  "$PY_VENV/bin/python" -m pip install -q --disable-pip-version-check \
+    cffi numpy pytest matplotlib setuptools wheel
+}
+py_install() {
+  ADAPTENV_BUILD_DIR="$REL/python-lib" "$PY_VENV/bin/python" -m pip install -q \
+    --disable-pip-version-check --no-build-isolation --no-deps "$ROOT/bindings/python"
+}
+py_test() {
+  local rc=0
+  (cd "$ROOT/bindings/python" && "$PY_VENV/bin/python" -m pytest -q -p no:cacheprovider tests) || rc=$?
+  if [ "$rc" -eq 5 ]; then echo "[test.sh] pytest collected no tests" >&2; return 1; fi
+  return "$rc"
+}
+py_example() {
+  "$PY_VENV/bin/python" "$ROOT/bindings/python/examples/light_grid_demo.py" "$REL/python-out"
+}
+step "python venv ($PY_VENV)" py_venv
+step "pip install bindings/python" py_install
+step "pytest bindings/python" py_test
+step "python example light_grid_demo" py_example
+#
+# Rust (bindings/rust, a cargo workspace with its Cargo.lock): adaptenv-sys
+# builds the C library itself through the CMake project (cmake crate, Release,
+# static) into bindings/rust/target/, exactly as a user's `cargo build` does.
+# ADAPTENV_REQUIRE_BINDGEN=1: the test that regenerates src/bindings.rs with
+# bindgen and compares must run (libclang-dev is in install-deps.sh), never skip.
+RUST_WS="$ROOT/bindings/rust"
+# rustup's default place, for shells that did not source its profile.
+if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
+  export PATH="$HOME/.cargo/bin:$PATH"
+fi
+cargo_ws() {
+  local sub="$1"; shift
+  (cd "$RUST_WS" && ADAPTENV_REQUIRE_BINDGEN=1 cargo "$sub" "$@")
+}
+rust_doc() {
+  (cd "$RUST_WS" && RUSTDOCFLAGS="${RUSTDOCFLAGS:+$RUSTDOCFLAGS }-D warnings" \
+    cargo doc --workspace --no-deps)
+}
+step "cargo test bindings/rust" cargo_ws test --workspace
+step "cargo test bindings/rust (exr feature)" cargo_ws test -p adaptenv --features exr --test exr
+step "cargo doc bindings/rust" rust_doc
+step "cargo run --example sky_light" cargo_ws run -p adaptenv --example sky_light -- --samples 20000
 
 print_summary
 echo "[test.sh] all steps passed"
