@@ -16,7 +16,10 @@
    Solid angle of every pixel in row y:
      Omega(y) = (2 pi / W) * (cos(pi y / H) - cos(pi (y + 1) / H)).
    Importance weight of pixel (x, y): w = max(0, I(x, y)) * Omega(y), with I the
-   Rec.709 luminance 0.2126 R + 0.7152 G + 0.0722 B (or one chosen channel). */
+   Rec.709 luminance 0.2126 R + 0.7152 G + 0.0722 B (or one chosen channel).
+
+   Thread safety: a map is immutable after creation; every query may be called
+   from any number of threads at once. */
 #ifndef ADAPTENV_ENVMAP_H
 #define ADAPTENV_ENVMAP_H
 
