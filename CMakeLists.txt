@@ -65,3 +65,5 @@ endif()
 if(AE_BUILD_EXAMPLES)
   add_subdirectory(examples)
 endif()
+# Fuzz targets (AE_BUILD_FUZZERS, clang) and their corpus replay tests.
+add_subdirectory(fuzz)

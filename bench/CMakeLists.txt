@@ -14,3 +14,14 @@ add_executable(ae_bench_light_grid bench_light_grid.c)
 target_link_libraries(ae_bench_light_grid PRIVATE adaptenv ae_testmaps m)
 target_compile_options(ae_bench_light_grid PRIVATE ${AE_WARNINGS})
 
+# ae_sat_precision (issue 9): the supplement's Table 2 / Figure 2 — float32,
+# double, global uint32 and the library's tile-local SAT errors, difference
+# images as PNG (stb_image_write, when libstb-dev is installed). docs/precision.md.
+add_executable(ae_sat_precision sat_precision.c)
+target_link_libraries(ae_sat_precision PRIVATE adaptenv ae_testmaps m)
+target_compile_options(ae_sat_precision PRIVATE ${AE_WARNINGS})
+find_path(AE_STB_INCLUDE_DIR stb/stb_image_write.h)
+if(AE_STB_INCLUDE_DIR)
+  target_include_directories(ae_sat_precision SYSTEM PRIVATE ${AE_STB_INCLUDE_DIR})
+  target_compile_definitions(ae_sat_precision PRIVATE AE_HAVE_STB_IMAGE_WRITE)
+endif()

@@ -568,6 +568,30 @@ static ae_status check_part(exr_job *job) {
   return AE_SUCCESS;
 }
 
+/* A header can claim any data window: before allocating the image, check
+   that the file could hold it. Every chunk needs its 8-byte offset-table entry
+   and at least an 8-byte chunk header, and no codec expands data by more than
+   AE_EXR_MAX_EXPANSION (deflate's limit is about 1032:1, DWA's far below this
+   bound), so a 300-byte file claiming 17 GB of pixels is corrupt. */
+#define AE_EXR_MAX_EXPANSION ((uint64_t)1 << 20)
+
+static ae_status check_plausible_size(const exr_job *job) {
+  int32_t chunks = 0;
+  exr_result_t rv = exr_get_chunk_count(job->ctxt, job->part, &chunks);
+  if (rv != EXR_ERR_SUCCESS || chunks <= 0)
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': cannot count the chunks: %s",
+                           job->path, exr_reason(job->src, rv));
+  uint64_t size = (uint64_t)job->src->size;
+  uint64_t bytes = (uint64_t)job->width * (uint64_t)job->height * (uint64_t)job->set.count * 2u;
+  if ((uint64_t)chunks * 16u > size || bytes / AE_EXR_MAX_EXPANSION > size)
+    return ae_report_error(AE_ERROR_CORRUPT_DATA,
+                           FN ": '%s': a %lld x %lld image in %d chunks cannot fit in a file of "
+                           "%llu bytes",
+                           job->path, (long long)job->width, (long long)job->height, (int)chunks,
+                           (unsigned long long)size);
+  return AE_SUCCESS;
+}
+
 AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *options,
                                     ae_envmap **out_map) {
   exr_source src;
@@ -616,6 +640,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
 
   st = choose_part(&job, &storage);
   if (st == AE_SUCCESS) st = check_part(&job);
+  if (st == AE_SUCCESS) st = check_plausible_size(&job);
   if (st != AE_SUCCESS) goto done;
 
   job.pixels = (float *)malloc((size_t)job.width * (size_t)job.height *

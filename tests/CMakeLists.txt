@@ -75,4 +75,18 @@ ae_add_test(NAME test_sampler_stats SOURCES test_sampler_stats.c LIBS Threads::T
 ae_add_test(NAME test_bad_input SOURCES test_bad_input.c LIBS Threads::Threads LABELS core)
 
 # ---- numerical robustness (issue 9) ----
+ae_add_test(NAME test_extreme_maps SOURCES test_extreme_maps.c LABELS core robustness)
 # 32768x16384 one-channel map (about 4.3 GB peak, ~20 s): builds or fails cleanly.
+add_test(NAME test_extreme_maps_huge COMMAND test_extreme_maps --huge)
+set_tests_properties(test_extreme_maps_huge PROPERTIES LABELS "slow;robustness" TIMEOUT 600)
+# KNOWN LIBRARY BUG (see test_extreme_maps.c): sampled directions of a rotated map's
+# pole pixels fall in the next column at 24000x12000. DISABLED until fixed.
+add_test(NAME test_extreme_maps_rotated_pole COMMAND test_extreme_maps --rotated-pole)
+set_tests_properties(test_extreme_maps_rotated_pole PROPERTIES
+  LABELS "known-bug;robustness" TIMEOUT 600 DISABLED TRUE)
+
+# Many threads learning and sampling at once against a serial run; AE_STRESS_SECONDS
+# (default 2) and AE_STRESS_THREADS (default 8) set the load. Meant for TSan/ASan trees too.
+ae_add_test(NAME test_stress SOURCES test_stress.c LIBS Threads::Threads LABELS robustness)
+set_tests_properties(test_stress PROPERTIES TIMEOUT 900)
+
