@@ -25,3 +25,9 @@ if(AE_STB_INCLUDE_DIR)
   target_include_directories(ae_sat_precision SYSTEM PRIVATE ${AE_STB_INCLUDE_DIR})
   target_compile_definitions(ae_sat_precision PRIVATE AE_HAVE_STB_IMAGE_WRITE)
 endif()
+
+# ae_bench_simd: batch sample / pdf on every ISA against the scalar path in
+# the same run, one thread and all cores, and the SAT build against the floor.
+add_executable(ae_bench_simd bench_simd.c)
+target_link_libraries(ae_bench_simd PRIVATE adaptenv ae_testmaps Threads::Threads m)
+target_compile_options(ae_bench_simd PRIVATE ${AE_WARNINGS})

@@ -17,9 +17,9 @@ set(AE_CORE_SOURCES
 # Batch SIMD kernels (issue 5): one file per ISA, compiled with that ISA's
 # flags into the same baseline binary; cpu_features.c picks one at run time.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  list(APPEND AE_CORE_SOURCES simd_avx2.c simd_avx512.c)
-  set_source_files_properties(simd_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-  set_source_files_properties(simd_avx512.c PROPERTIES COMPILE_OPTIONS
+  list(APPEND AE_CORE_SOURCES simd_avx2.c simd_avx512.c simd_sat_avx2.c simd_sat_avx512.c)
+  set_source_files_properties(simd_avx2.c simd_sat_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(simd_avx512.c simd_sat_avx512.c PROPERTIES COMPILE_OPTIONS
     "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-mavx2;-mfma")
 endif()
 

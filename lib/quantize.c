@@ -28,10 +28,23 @@ static int ae_top_digit_shift(uint64_t bound) {
    values equal to t (taken in index order) fall within the top `rank`. Radix
    selection on 12-bit digits from the top, starting from the caller's
    histogram of the top digit: usually one more pass over r. */
+static uint32_t ae_match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                                uint32_t *idx, uint32_t max) {
+  uint32_t c = 0;
+  for (uint32_t k = 0; k < n; ++k)
+    if ((r[k] & mask) == prefix) {
+      if (c < max)
+        idx[c] = k;
+      ++c;
+    }
+  return c;
+}
+
 static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
                                 uint32_t hist[AE_DIGITS], uint64_t *out_t,
-                                uint32_t *out_need_eq) {
+                                uint32_t *out_need_eq, ae_quantize_match_fn match) {
   ae_candidate few[AE_FEW_CANDIDATES];
+  uint32_t idx[AE_FEW_CANDIDATES];
   int shift = ae_top_digit_shift(bound);
   uint64_t prefix = 0, mask = 0;
   for (int first = 1;; first = 0) {
@@ -54,13 +67,11 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
       return;
     }
     if (hist[d] <= AE_FEW_CANDIDATES) {
-      uint32_t c = 0;
-      for (uint32_t k = 0; k < n; ++k)
-        if ((r[k] & mask) == prefix) {
-          few[c].value = r[k];
-          few[c].index = k;
-          ++c;
-        }
+      uint32_t c = match(r, n, mask, prefix, idx, AE_FEW_CANDIDATES);
+      for (uint32_t i = 0; i < c; ++i) {
+        few[i].value = r[idx[i]];
+        few[i].index = idx[i];
+      }
       qsort(few, c, sizeof few[0], ae_candidate_desc);
       uint64_t t = few[rank - 1].value;
       uint32_t greater = 0;
@@ -74,21 +85,9 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
   }
 }
 
-void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
-                        ae_quant_adjust *adjust) {
-  adjust->active = 0;
-  adjust->threshold = UINT64_MAX;
-  adjust->need_eq = 0;
-  if (total == 0) {
-    memset(q, 0, sizeof(uint32_t) * n);
-    return;
-  }
-  const uint64_t budget = 0xFFFFFFFFull - positive;
-  const double ratio = (double)budget / (double)(int64_t)total;
+static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
+                                     double ratio, int shift, uint32_t *q, uint32_t *hist) {
   const int64_t big = (int64_t)total;
-  const int shift = ae_top_digit_shift(total);
-  uint32_t hist[AE_DIGITS];
-  memset(hist, 0, sizeof hist);
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
     /* floor(f * budget / total) from a double estimate that is off by at most
@@ -108,12 +107,38 @@ void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positi
     ++hist[((uint64_t)rem >> shift) & (AE_DIGITS - 1)];
     floors += (uint64_t)qk;
   }
+  return floors;
+}
+
+void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
+                             uint32_t *q, ae_quant_adjust *adjust, const ae_quantize_kernels *k) {
+  ae_quantize_floor_loop loop = k && k->floor_loop ? k->floor_loop : ae_floor_loop_scalar;
+  ae_quantize_match_fn match = k && k->match ? k->match : ae_match_scalar;
+  adjust->active = 0;
+  adjust->threshold = UINT64_MAX;
+  adjust->need_eq = 0;
+  if (total == 0) {
+    memset(q, 0, sizeof(uint32_t) * n);
+    return;
+  }
+  const uint64_t budget = 0xFFFFFFFFull - positive;
+  const double ratio = (double)budget / (double)(int64_t)total;
+  const int shift = ae_top_digit_shift(total);
+  uint32_t hist[AE_DIGITS];
+  memset(hist, 0, sizeof hist);
+  const uint64_t floors =
+      loop(f, n, total, budget, ratio, shift, q, hist);
   uint64_t deficit = budget - floors; /* < number of non-zero remainders */
   if (deficit) {
     adjust->active = 1;
     ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
-                        &adjust->need_eq);
+                        &adjust->need_eq, match);
   }
+}
+
+void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
+                        ae_quant_adjust *adjust) {
+  ae__quantize_floor_with(f, n, total, positive, q, adjust, NULL);
 }
 
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {

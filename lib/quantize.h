@@ -62,6 +62,29 @@ typedef struct ae_quant_adjust {
 void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
                         ae_quant_adjust *adjust);
 
+/* The per-element loop of phase 1: q[k] = floor(f[k] * budget / total)
+   (ratio = budget / total in double, a first estimate), f[k] = the exact
+   remainder, hist[(rem >> shift) & 4095] counted; returns sum(q). The SAT
+   build passes SIMD versions of it (sat_kernels.h). */
+typedef uint64_t (*ae_quantize_floor_loop)(uint64_t *f, uint32_t n, uint64_t total,
+                                           uint64_t budget, double ratio, int shift, uint32_t *q,
+                                           uint32_t *hist);
+
+/* The indices k (ascending) with (r[k] & mask) == prefix: writes the first
+   `max` of them to idx and returns how many there are. */
+typedef uint32_t (*ae_quantize_match_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
+                                         uint64_t prefix, uint32_t *idx, uint32_t max);
+
+/* Loops phase 1 may run with other ISAs; NULL members: the scalar ones. */
+typedef struct ae_quantize_kernels {
+  ae_quantize_floor_loop floor_loop;
+  ae_quantize_match_fn match;
+} ae_quantize_kernels;
+
+/* Phase 1 with given loops (k NULL: the scalar ones). Same results. */
+void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
+                             uint32_t *q, ae_quant_adjust *adjust, const ae_quantize_kernels *k);
+
 /* Phase 2 for one element (its floor and remainder), in index order. */
 static inline uint32_t ae__quantize_adjust(ae_quant_adjust *a, uint32_t q, uint64_t rem) {
   if (a->active) {

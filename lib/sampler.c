@@ -4,15 +4,12 @@
 #include "config_struct.h"
 #include "quantize.h"
 #include "sampler_internal.h"
+#include "sampler_kernels.h"
+#include "sat_kernels.h"
 
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-
-#define AE_TWO_POW_32 4294967296.0
-#define AE_INV_TWO_POW_32 (1.0 / 4294967296.0)
-#define AE_ONE_MINUS_ULP 0x1.fffffep-1f
-#define AE_INV_4PI (1.0 / (4.0 * AE_PI))
 
 void ae_sampler_config_init(ae_sampler_config *config) {
   if (!config)
@@ -57,8 +54,30 @@ static ae_status ae_choose_tiles(const ae_envmap *m, const ae_sampler_config *c,
   return AE_SUCCESS;
 }
 
+static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_config *config,
+                                        ae_isa isa, ae_sampler **out_sampler);
+
 ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *config,
                             ae_sampler **out_sampler) {
+  return ae_sampler_create_impl(map, config, AE_ISA_AUTO, out_sampler);
+}
+
+ae_status ae_sampler_create_isa(const ae_envmap *map, const ae_sampler_config *config,
+                                ae_isa isa, ae_sampler **out_sampler) {
+  if (out_sampler)
+    *out_sampler = NULL;
+  if ((int)isa < (int)AE_ISA_AUTO || (int)isa > (int)AE_ISA_AVX512)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_create_isa: unknown ISA %d",
+                           (int)isa);
+  if (!ae_isa_supported(isa))
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "ae_sampler_create_isa: this CPU or build cannot run %s",
+                           ae_isa_name(isa));
+  return ae_sampler_create_impl(map, config, isa, out_sampler);
+}
+
+static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_config *config,
+                                        ae_isa isa, ae_sampler **out_sampler) {
   if (!out_sampler)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_create: out_sampler is NULL");
   *out_sampler = NULL;
@@ -89,7 +108,7 @@ ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *confi
   s->tile_cols = cols;
   s->num_tiles = rows * cols;
   double start = ae_now();
-  st = ae__build_tables(s, cfg.num_threads);
+  st = ae__build_tables_isa(s, cfg.num_threads, isa);
   if (st != AE_SUCCESS) {
     ae_sampler_release(s);
     return st;
@@ -154,157 +173,9 @@ static ae_status ae_read_u(const float u[2], uint32_t U[2], const char *function
     if (!(v >= 0.0f && v <= 1.0f))
       return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%d] = %g is outside [0, 1]", function,
                              i, (double)v);
-    if (v == 1.0f)
-      v = AE_ONE_MINUS_ULP;
-    U[i] = (uint32_t)((double)v * AE_TWO_POW_32);
+    U[i] = ae__u_bits(v);
   }
   return AE_SUCCESS;
-}
-
-/* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
-   that X / 2^32 fell in: a fresh uniform for the next choice. */
-static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
-  return (uint32_t)((X - ((uint64_t)lower << 32)) / width);
-}
-
-static inline double ae_unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
-
-static uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
-  const uint32_t *cdf = s->tile_cdf;
-  uint64_t X = (uint64_t)U * s->tile_total;
-  uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = 0, hi = s->num_tiles; /* cdf[lo] <= target < cdf[hi] */
-  while (hi - lo > 1) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    if (cdf[mid] <= target)
-      lo = mid;
-    else
-      hi = mid;
-  }
-  *rest = ae_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
-  return lo;
-}
-
-typedef struct {
-  uint32_t x, y; /* tile-local pixel */
-  uint32_t q;    /* its units */
-  uint32_t ua, ub;
-} ae_pick;
-
-/* Picks a pixel inside the tile-local rectangle [x0,x1) x [y0,y1) whose units
-   `units` are > 0: a row by its cumulative sums, then a column of that row. */
-static void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
-                          uint32_t x1, uint32_t y1, uint32_t units, uint32_t U0, uint32_t U1,
-                          ae_pick *out) {
-  const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
-  const uint32_t *rows = s->row_cdf + t->row_offset;
-  const uint32_t corner_a = ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
-  const uint32_t corner_b = ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
-
-  uint64_t X = (uint64_t)U0 * units;
-  uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = y0, hi = y1 - 1; /* smallest y with R(y) > target */
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    uint32_t r = whole ? rows[mid]
-                       : ae__prefix(s, t, (int64_t)x1 - 1, mid) -
-                             ae__prefix(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
-    if (r > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  const uint32_t y = lo;
-  uint32_t below = 0;
-  if (y > y0)
-    below = whole ? rows[y - 1]
-                  : ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
-                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
-  uint32_t at = whole ? rows[y]
-                      : ae__prefix(s, t, (int64_t)x1 - 1, y) - ae__prefix(s, t, (int64_t)x0 - 1, y) -
-                            corner_a + corner_b;
-  const uint32_t row_units = at - below;
-  out->ua = ae_remap(X, below, row_units);
-
-  /* Cumulative units of row y from column x0: C(x). */
-  const uint32_t left = ae__prefix(s, t, (int64_t)x0 - 1, y) -
-                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
-  X = (uint64_t)U1 * row_units;
-  target = (uint32_t)(X >> 32);
-  lo = x0;
-  hi = x1 - 1;
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    uint32_t c = ae__prefix(s, t, mid, y) - ae__prefix(s, t, mid, (int64_t)y - 1) - left;
-    if (c > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  const uint32_t x = lo;
-  uint32_t cbelow = 0;
-  if (x > x0)
-    cbelow = ae__prefix(s, t, (int64_t)x - 1, y) - ae__prefix(s, t, (int64_t)x - 1, (int64_t)y - 1) -
-             left;
-  uint32_t cat = ae__prefix(s, t, x, y) - ae__prefix(s, t, x, (int64_t)y - 1) - left;
-  out->x = x;
-  out->y = y;
-  out->q = cat - cbelow;
-  out->ub = ae_remap(X, cbelow, out->q);
-}
-
-/* Direction inside pixel (x, y); if float rounding puts it in a neighbouring
-   pixel (a direction on a pixel edge), it moves to the pixel centre, so that
-   the pdf of the returned direction is always the pdf of the pixel chosen. */
-static void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
-                               uint32_t ub, float out[3]) {
-  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
-  uint32_t px, py;
-  ae__world_dir_to_pixel(m, out, &px, &py);
-  if (px != x || py != y)
-    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out);
-}
-
-static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint32_t q) {
-  const ae_tile *t = &s->tiles[tile];
-  double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
-  return tile_p * ((double)q / (double)t->units);
-}
-
-/* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
-   constant map (uniform in solid angle). The pixel is the one the continuous
-   position falls in; as in ae_pixel_direction, a direction that float
-   rounding moves out of it goes to the pixel centre, so the returned pixel
-   and tile always contain the returned direction. */
-static void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
-                           uint32_t y1, const uint32_t U[2], ae_sample *out) {
-  const ae_envmap *m = s->map;
-  double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
-  double z = c0 - ae_unit(U[0]) * (c0 - c1);
-  uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    if (m->cos_edge[mid + 1] < z)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  double col = (double)x0 + ae_unit(U[1]) * (double)(x1 - x0);
-  uint32_t x = (uint32_t)col;
-  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
-  uint32_t y = lo;
-  double a = (c0 == c1) ? 0.5 : (m->cos_edge[y] - z) / (m->cos_edge[y] - m->cos_edge[y + 1]);
-  a = a > 0.0 && a < 1.0 ? a : 0.5;
-  double b = col - (double)x;
-  b = b > 0.0 && b < 1.0 ? b : 0.5;
-  ae__pixel_point_dir(m, x, y, a, b, out->direction);
-  uint32_t px, py;
-  ae__world_dir_to_pixel(m, out->direction, &px, &py);
-  if (px != x || py != y)
-    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out->direction);
-  out->pixel_x = x;
-  out->pixel_y = y;
-  out->tile = ae__tile_of(s, x, y);
 }
 
 ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2], ae_sample *out_sample) {
@@ -314,23 +185,7 @@ ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2], ae_samp
   ae_status st = ae_read_u(u, U, "ae_sampler_sample");
   if (st != AE_SUCCESS)
     return st;
-  const ae_envmap *m = sampler->map;
-  if (sampler->constant) {
-    ae_band_sample(sampler, 0, 0, m->width, m->height, U, out_sample);
-    out_sample->pdf = (float)AE_INV_4PI;
-    return AE_SUCCESS;
-  }
-  uint32_t rest;
-  uint32_t tile = ae_pick_tile(sampler, U[0], &rest);
-  const ae_tile *t = &sampler->tiles[tile];
-  ae_pick p;
-  ae_pick_pixel(sampler, t, 0, 0, t->w, t->h, t->units, rest, U[1], &p);
-  uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
-  ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
-  out_sample->pdf = (float)(ae_pixel_probability_of(sampler, tile, p.q) / m->row_omega[y]);
-  out_sample->tile = tile;
-  out_sample->pixel_x = x;
-  out_sample->pixel_y = y;
+  ae__sample_bits(sampler, U[0], U[1], out_sample);
   return AE_SUCCESS;
 }
 
@@ -341,22 +196,7 @@ ae_status ae_sampler_pdf(const ae_sampler *sampler, const float dir[3], float *o
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_sampler_pdf: direction (%g, %g, %g) is zero or not finite",
                            (double)dir[0], (double)dir[1], (double)dir[2]);
-  if (sampler->constant) {
-    *out_pdf = (float)AE_INV_4PI;
-    return AE_SUCCESS;
-  }
-  const ae_envmap *m = sampler->map;
-  uint32_t x, y;
-  ae__world_dir_to_pixel(m, dir, &x, &y);
-  uint32_t tile = ae__tile_of(sampler, x, y);
-  const ae_tile *t = &sampler->tiles[tile];
-  if (t->units == 0) {
-    *out_pdf = 0.0f;
-    return AE_SUCCESS;
-  }
-  uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint32_t q = ae__rect_units(sampler, t, lx, ly, lx + 1, ly + 1);
-  *out_pdf = (float)(ae_pixel_probability_of(sampler, tile, q) / m->row_omega[y]);
+  *out_pdf = ae__pdf_of(sampler, dir);
   return AE_SUCCESS;
 }
 

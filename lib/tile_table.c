@@ -4,6 +4,7 @@
 #include "parallel.h"
 #include "quantize.h"
 #include "sampler_internal.h"
+#include "sat_kernels.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -11,7 +12,64 @@
 typedef struct {
   ae_sampler *s;
   uint64_t **scratch; /* per worker: one tile of fixed-point weights */
+  const ae_sat_kernels *k;
 } ae_build_job;
+
+/* ---- the scalar kernels (the reference; see sat_kernels.h) ---- */
+
+static double ae_weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
+                                    const double coeff[3], double omega, uint64_t *row,
+                                    double max) {
+  if (channels == 1) {
+    for (uint32_t x = 0; x < w; ++x) {
+      double v = (double)px[x] * omega;
+      memcpy(&row[x], &v, sizeof v);
+      max = v > max ? v : max;
+    }
+  } else {
+    for (uint32_t x = 0; x < w; ++x) {
+      double v = ae__importance3(coeff, px + (size_t)x * 3) * omega;
+      memcpy(&row[x], &v, sizeof v);
+      max = v > max ? v : max;
+    }
+  }
+  return max;
+}
+
+static uint64_t ae_fixed_scalar(uint64_t *f, uint32_t n, double scale, uint32_t *positive) {
+  uint64_t total = 0;
+  uint32_t pos = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    double v;
+    memcpy(&v, &f[k], sizeof v);
+    f[k] = ae__to_fixed(v, scale);
+    total += f[k];
+    pos += f[k] != 0;
+  }
+  *positive = pos;
+  return total;
+}
+
+static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
+                                          const uint32_t *above, uint32_t w,
+                                          ae_quant_adjust *a) {
+  uint32_t run = 0;
+  if (!above) {
+    for (uint32_t x = 0; x < w; ++x) {
+      run += ae__quantize_adjust(a, row[x], rem[x]);
+      row[x] = run;
+    }
+  } else {
+    for (uint32_t x = 0; x < w; ++x) {
+      run += ae__quantize_adjust(a, row[x], rem[x]);
+      row[x] = run + above[x];
+    }
+  }
+  return run;
+}
+
+static const ae_sat_kernels ae_sat_kernels_scalar = {ae_weights_row_scalar, ae_fixed_scalar,
+                                                     {NULL, NULL}, ae_adjust_scan_row_scalar};
 
 static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   ae_build_job *job = (ae_build_job *)context;
@@ -21,26 +79,12 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   uint64_t *f = job->scratch[worker];
   const uint32_t n = t->w * t->h;
 
+  const ae_sat_kernels *K = job->k;
   /* Weights (their double bits parked in the buffer) and their maximum. */
   double max = 0.0;
-  for (uint32_t y = 0; y < t->h; ++y) {
-    const double omega = m->row_omega[t->y0 + y];
-    const float *px = ae__pixel(m, t->x0, t->y0 + y);
-    uint64_t *row = f + (size_t)y * t->w;
-    if (m->channels == 1) {
-      for (uint32_t x = 0; x < t->w; ++x) {
-        double v = (double)px[x] * omega;
-        memcpy(&row[x], &v, sizeof v);
-        max = v > max ? v : max;
-      }
-    } else {
-      for (uint32_t x = 0; x < t->w; ++x) {
-        double v = ae__importance3(m->coeff, px + (size_t)x * 3) * omega;
-        memcpy(&row[x], &v, sizeof v);
-        max = v > max ? v : max;
-      }
-    }
-  }
+  for (uint32_t y = 0; y < t->h; ++y)
+    max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), t->w, m->channels, m->coeff,
+                         m->row_omega[t->y0 + y], f + (size_t)y * t->w, max);
   uint32_t *q = s->table + t->offset;
   uint32_t *rows = s->row_cdf + t->row_offset;
   if (!(max > 0.0)) {
@@ -50,38 +94,19 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
     return;
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
-  uint64_t total = 0;
   uint32_t positive = 0;
-  for (uint32_t k = 0; k < n; ++k) {
-    double v;
-    memcpy(&v, &f[k], sizeof v);
-    f[k] = ae__to_fixed(v, scale);
-    total += f[k];
-    positive += f[k] != 0;
-  }
+  const uint64_t total = K->fixed(f, n, scale, &positive);
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
   ae_quant_adjust adjust;
-  ae__quantize_floor(f, n, total, positive, q, &adjust);
+  ae__quantize_floor_with(f, n, total, positive, q, &adjust, &K->quant);
 
-  /* Final rounding and inclusive 2D prefix sums in one pass, in place. */
+  /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
   uint32_t units = 0;
   for (uint32_t y = 0; y < t->h; ++y) {
     uint32_t *row = q + (size_t)y * t->w;
     const uint64_t *rem = f + (size_t)y * t->w;
-    uint32_t run = 0;
-    if (y == 0) {
-      for (uint32_t x = 0; x < t->w; ++x) {
-        run += ae__quantize_adjust(&adjust, row[x], rem[x]);
-        row[x] = run;
-      }
-    } else {
-      const uint32_t *above = row - t->w;
-      for (uint32_t x = 0; x < t->w; ++x) {
-        run += ae__quantize_adjust(&adjust, row[x], rem[x]);
-        row[x] = run + above[x];
-      }
-    }
+    const uint32_t run = K->adjust_scan_row(row, rem, y ? row - t->w : NULL, t->w, &adjust);
     rows[y] = row[t->w - 1];
     units += run;
   }
@@ -163,6 +188,10 @@ static ae_status ae_build_tile_cdf(ae_sampler *s) {
 }
 
 ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
+  return ae__build_tables_isa(s, num_threads, AE_ISA_AUTO);
+}
+
+ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) {
   const ae_envmap *m = s->map;
   s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
   s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
@@ -205,7 +234,16 @@ ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
   for (uint32_t w = 0; ok && w < workers; ++w)
     ok = (scratch[w] = (uint64_t *)malloc(sizeof(uint64_t) * largest)) != NULL;
   if (ok) {
-    ae_build_job job = {s, scratch};
+    if (isa == AE_ISA_AUTO)
+      isa = ae_batch_isa();
+    const ae_sat_kernels *k = &ae_sat_kernels_scalar;
+#if defined(__x86_64__) || defined(_M_X64)
+    if (isa == AE_ISA_AVX2)
+      k = &ae__sat_kernels_avx2;
+    else if (isa == AE_ISA_AVX512)
+      k = &ae__sat_kernels_avx512;
+#endif
+    ae_build_job job = {s, scratch, k};
     ae__parallel_for(workers, s->num_tiles, ae_build_tile, &job);
   }
   for (uint32_t w = 0; scratch && w < workers; ++w)

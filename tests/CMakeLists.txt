@@ -85,6 +85,14 @@ add_test(NAME test_extreme_maps_rotated_pole COMMAND test_extreme_maps --rotated
 set_tests_properties(test_extreme_maps_rotated_pole PROPERTIES
   LABELS "known-bug;robustness" TIMEOUT 600 DISABLED TRUE)
 
+# ---- batch API and SIMD kernels (issue 5): the default run, then one run
+# per ISA (AE_ISA); an ISA this CPU lacks exits 77, which ctest reports as skipped.
+ae_add_test(NAME test_batch SOURCES test_batch.c LIBS Threads::Threads LABELS core batch)
+foreach(_ae_isa scalar avx2 avx512)
+  add_test(NAME test_batch_${_ae_isa} COMMAND test_batch)
+  set_tests_properties(test_batch_${_ae_isa} PROPERTIES ENVIRONMENT "AE_ISA=${_ae_isa}"
+    SKIP_RETURN_CODE 77 LABELS "core;batch")
+endforeach()
 # Many threads learning and sampling at once against a serial run; AE_STRESS_SECONDS
 # (default 2) and AE_STRESS_THREADS (default 8) set the load. Meant for TSan/ASan trees too.
 ae_add_test(NAME test_stress SOURCES test_stress.c LIBS Threads::Threads LABELS robustness)

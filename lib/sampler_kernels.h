@@ -1,0 +1,213 @@
+/* The scalar kernels of the classical sampler, shared by the single-sample
+   API (sampler.c), the scalar batch path and the SIMD batch paths' per-lane
+   fallbacks (batch*.c, simd_*.c): one definition of the arithmetic, so that
+   every path returns the same integers. Everything here is static inline;
+   the library builds with -ffp-contract=off, so these are the same IEEE
+   operations in every translation unit, whatever its target ISA. */
+#ifndef AE_SAMPLER_KERNELS_H
+#define AE_SAMPLER_KERNELS_H
+
+#include "sampler_internal.h"
+
+#define AE_TWO_POW_32 4294967296.0
+#define AE_INV_TWO_POW_32 (1.0 / 4294967296.0)
+#define AE_ONE_MINUS_ULP 0x1.fffffep-1f
+#define AE_INV_4PI (1.0 / (4.0 * AE_PI))
+
+/* u in [0, 1] (already checked) -> 32-bit uniform; 1 acts as 1 - 2^-24. */
+static inline uint32_t ae__u_bits(float v) {
+  if (v == 1.0f)
+    v = AE_ONE_MINUS_ULP;
+  return (uint32_t)((double)v * AE_TWO_POW_32);
+}
+
+/* Whether a u value is accepted (in [0, 1], not NaN). */
+static inline int ae__u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
+
+/* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
+   that X / 2^32 fell in: a fresh uniform for the next choice. */
+static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
+  return (uint32_t)((X - ((uint64_t)lower << 32)) / width);
+}
+
+static inline double ae_unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
+
+static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
+  const uint32_t *cdf = s->tile_cdf;
+  uint64_t X = (uint64_t)U * s->tile_total;
+  uint32_t target = (uint32_t)(X >> 32);
+  uint32_t lo = 0, hi = s->num_tiles; /* cdf[lo] <= target < cdf[hi] */
+  while (hi - lo > 1) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    if (cdf[mid] <= target)
+      lo = mid;
+    else
+      hi = mid;
+  }
+  *rest = ae_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
+  return lo;
+}
+
+typedef struct {
+  uint32_t x, y; /* tile-local pixel */
+  uint32_t q;    /* its units */
+  uint32_t ua, ub;
+} ae_pick;
+
+/* Picks a pixel inside the tile-local rectangle [x0,x1) x [y0,y1) whose units
+   `units` are > 0: a row by its cumulative sums, then a column of that row. */
+static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
+                          uint32_t x1, uint32_t y1, uint32_t units, uint32_t U0, uint32_t U1,
+                          ae_pick *out) {
+  const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
+  const uint32_t *rows = s->row_cdf + t->row_offset;
+  const uint32_t corner_a = ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint32_t corner_b = ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+
+  uint64_t X = (uint64_t)U0 * units;
+  uint32_t target = (uint32_t)(X >> 32);
+  uint32_t lo = y0, hi = y1 - 1; /* smallest y with R(y) > target */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    uint32_t r = whole ? rows[mid]
+                       : ae__prefix(s, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+    if (r > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint32_t y = lo;
+  uint32_t below = 0;
+  if (y > y0)
+    below = whole ? rows[y - 1]
+                  : ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
+  uint32_t at = whole ? rows[y]
+                      : ae__prefix(s, t, (int64_t)x1 - 1, y) - ae__prefix(s, t, (int64_t)x0 - 1, y) -
+                            corner_a + corner_b;
+  const uint32_t row_units = at - below;
+  out->ua = ae_remap(X, below, row_units);
+
+  /* Cumulative units of row y from column x0: C(x). */
+  const uint32_t left = ae__prefix(s, t, (int64_t)x0 - 1, y) -
+                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  X = (uint64_t)U1 * row_units;
+  target = (uint32_t)(X >> 32);
+  lo = x0;
+  hi = x1 - 1;
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    uint32_t c = ae__prefix(s, t, mid, y) - ae__prefix(s, t, mid, (int64_t)y - 1) - left;
+    if (c > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint32_t x = lo;
+  uint32_t cbelow = 0;
+  if (x > x0)
+    cbelow = ae__prefix(s, t, (int64_t)x - 1, y) - ae__prefix(s, t, (int64_t)x - 1, (int64_t)y - 1) -
+             left;
+  uint32_t cat = ae__prefix(s, t, x, y) - ae__prefix(s, t, x, (int64_t)y - 1) - left;
+  out->x = x;
+  out->y = y;
+  out->q = cat - cbelow;
+  out->ub = ae_remap(X, cbelow, out->q);
+}
+
+/* Direction inside pixel (x, y); if float rounding puts it in a neighbouring
+   pixel (a direction on a pixel edge), it moves to the pixel centre, so that
+   the pdf of the returned direction is always the pdf of the pixel chosen. */
+static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
+                               uint32_t ub, float out[3]) {
+  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
+  uint32_t px, py;
+  ae__world_dir_to_pixel(m, out, &px, &py);
+  if (px != x || py != y)
+    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out);
+}
+
+static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint32_t q) {
+  const ae_tile *t = &s->tiles[tile];
+  double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
+  return tile_p * ((double)q / (double)t->units);
+}
+
+/* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
+   constant map (uniform in solid angle). The pixel is the one the continuous
+   position falls in; as in ae_pixel_direction, a direction that float
+   rounding moves out of it goes to the pixel centre, so the returned pixel
+   and tile always contain the returned direction. */
+static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
+                           uint32_t y1, const uint32_t U[2], ae_sample *out) {
+  const ae_envmap *m = s->map;
+  double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
+  double z = c0 - ae_unit(U[0]) * (c0 - c1);
+  uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    if (m->cos_edge[mid + 1] < z)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  double col = (double)x0 + ae_unit(U[1]) * (double)(x1 - x0);
+  uint32_t x = (uint32_t)col;
+  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
+  uint32_t y = lo;
+  double a = (c0 == c1) ? 0.5 : (m->cos_edge[y] - z) / (m->cos_edge[y] - m->cos_edge[y + 1]);
+  a = a > 0.0 && a < 1.0 ? a : 0.5;
+  double b = col - (double)x;
+  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  ae__pixel_point_dir(m, x, y, a, b, out->direction);
+  uint32_t px, py;
+  ae__world_dir_to_pixel(m, out->direction, &px, &py);
+  if (px != x || py != y)
+    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out->direction);
+  out->pixel_x = x;
+  out->pixel_y = y;
+  out->tile = ae__tile_of(s, x, y);
+}
+
+
+/* The whole of ae_sampler_sample after its argument checks. */
+static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1,
+                                   ae_sample *out) {
+  const ae_envmap *m = s->map;
+  if (s->constant) {
+    const uint32_t U[2] = {U0, U1};
+    ae_band_sample(s, 0, 0, m->width, m->height, U, out);
+    out->pdf = (float)AE_INV_4PI;
+    return;
+  }
+  uint32_t rest;
+  uint32_t tile = ae_pick_tile(s, U0, &rest);
+  const ae_tile *t = &s->tiles[tile];
+  ae_pick p;
+  ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);
+  uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
+  ae_pixel_direction(m, x, y, p.ua, p.ub, out->direction);
+  out->pdf = (float)(ae_pixel_probability_of(s, tile, p.q) / m->row_omega[y]);
+  out->tile = tile;
+  out->pixel_x = x;
+  out->pixel_y = y;
+}
+
+/* The whole of ae_sampler_pdf after its argument checks (dir finite, non-zero). */
+static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
+  if (s->constant)
+    return (float)AE_INV_4PI;
+  const ae_envmap *m = s->map;
+  uint32_t x, y;
+  ae__world_dir_to_pixel(m, dir, &x, &y);
+  uint32_t tile = ae__tile_of(s, x, y);
+  const ae_tile *t = &s->tiles[tile];
+  if (t->units == 0)
+    return 0.0f;
+  uint32_t lx = x - t->x0, ly = y - t->y0;
+  uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  return (float)(ae_pixel_probability_of(s, tile, q) / m->row_omega[y]);
+}
+
+#endif

@@ -1,0 +1,436 @@
+/* The batch sampling and pdf kernels, written once against a small set of
+   vector primitives that simd_avx2.c and simd_avx512.c define before
+   including this file (it is not a header of its own: no include guard).
+
+   Required from the includer:
+     AE_SIMD_FN(name)   the ISA's name for a kernel function
+     NLV, VI, MI        32-bit integer vector of NLV lanes and its mask, with
+                        vi_set1 vi_load vi_store vi_add vi_sub vi_mullo vi_mulhi
+                        vi_le vi_gt (unsigned) vi_sel vi_and_m vi_gather
+                        vi_max vi_div_hilo
+     DLV, VD, MD        double vector of DLV lanes and its mask, with
+                        vd_set1 vd_from_u32 vd_gather vd_add vd_sub vd_mul
+                        vd_div vd_sqrt vd_fma vd_floor vd_nearest vd_min vd_max
+                        vd_abs vd_neg vd_gt vd_lt vd_sel md_and md_or md_bits
+                        vd_sign_bits vd_store_f vd_store_u32 vd_store
+     AE_SIMD_VECTORS    integer vectors processed in lockstep per block
+
+   Integer choices (tile, row, column, the remapped uniforms) are exact: the
+   same unique answers as the scalar searches in sampler_kernels.h. Directions
+   use polynomial sin/cos (FMA allowed here only); pdfs use the scalar path's
+   IEEE operations. See batch.h for the stated bounds. */
+
+#include <stddef.h>
+#include <string.h>
+
+#define AE_NL (NLV * AE_SIMD_VECTORS) /* lanes per block */
+
+/* Margin (radians, and units of cos(theta)) that float rounding of a unit
+   direction cannot cross: lanes closer to a pixel edge take the scalar path. */
+#define AE_EDGE_MARGIN 1e-6
+/* Margin in pixels for the pdf's direction -> pixel mapping (the vector atan2
+   is within ~1e-15 rad of libm's; this leaves 4 orders of magnitude). */
+#define AE_PIXEL_MARGIN 1e-7
+
+/* Per-lane state of a block between the stages: tile choice (tile, rest,
+   tw = the tile's units in the distribution over tiles, whose total the
+   caller knows), then the pixel inside the tile (px, py, q, ua, ub). A
+   light-grid variant only needs its own tile stage (a per-lane CDF). */
+typedef struct {
+  uint32_t tile[AE_NL], rest[AE_NL], tw[AE_NL];
+  uint32_t px[AE_NL], py[AE_NL], q[AE_NL], ua[AE_NL], ub[AE_NL], units[AE_NL];
+} AE_SIMD_FN(lanes);
+
+static int AE_SIMD_FN(steps)(uint32_t n) {
+  int k = 0;
+  while (n > 1) {
+    n -= n >> 1;
+    ++k;
+  }
+  return k;
+}
+
+/* ---- sin and cos of phi in [-pi, pi] (fdlibm kernels, Cody-Waite) ---- */
+static inline void AE_SIMD_FN(sincos)(VD phi, VD *out_sin, VD *out_cos) {
+  const VD n = vd_nearest(vd_mul(phi, vd_set1(6.36619772367581382433e-01)));
+  VD r = vd_sub(vd_sub(phi, vd_mul(n, vd_set1(1.57079632673412561417e+00))),
+                vd_mul(n, vd_set1(6.07710050650619224932e-11)));
+  const VD z = vd_mul(r, r);
+  /* sin(r) = r + r z (S1 + z (S2 + ...)) */
+  VD ps = vd_fma(z, vd_set1(1.58969099521155010221e-10), vd_set1(-2.50507602534068634195e-08));
+  ps = vd_fma(z, ps, vd_set1(2.75573137070700676789e-06));
+  ps = vd_fma(z, ps, vd_set1(-1.98412698298579493134e-04));
+  ps = vd_fma(z, ps, vd_set1(8.33333333332248946124e-03));
+  const VD v = vd_mul(z, r);
+  const VD sr = vd_add(r, vd_mul(v, vd_fma(z, ps, vd_set1(-1.66666666666666324348e-01))));
+  /* cos(r) = w + (((1 - w) - z/2) + z^2 C(z)), w = 1 - z/2 */
+  VD pc = vd_fma(z, vd_set1(-1.13596475577881948265e-11), vd_set1(2.08757232129817482790e-09));
+  pc = vd_fma(z, pc, vd_set1(-2.75573143513906633035e-07));
+  pc = vd_fma(z, pc, vd_set1(2.48015872894767294178e-05));
+  pc = vd_fma(z, pc, vd_set1(-1.38888888888741095749e-03));
+  pc = vd_fma(z, pc, vd_set1(4.16666666666666019037e-02));
+  const VD hz = vd_mul(vd_set1(0.5), z);
+  const VD w = vd_sub(vd_set1(1.0), hz);
+  const VD cr = vd_add(w, vd_add(vd_sub(vd_sub(vd_set1(1.0), w), hz), vd_mul(vd_mul(z, z), pc)));
+  /* quadrant n in {-2, ..., 2} */
+  const VD an = vd_abs(n);
+  const MD odd = md_and(vd_gt(an, vd_set1(0.5)), vd_lt(an, vd_set1(1.5)));
+  const MD two = vd_gt(an, vd_set1(1.5));
+  VD sv = vd_sel(odd, cr, sr), cv = vd_sel(odd, sr, cr);
+  const MD sneg = md_or(two, vd_lt(n, vd_set1(-0.5)));
+  const MD cneg = md_or(two, md_and(odd, vd_gt(n, vd_set1(0.5))));
+  *out_sin = vd_sel(sneg, vd_neg(sv), sv);
+  *out_cos = vd_sel(cneg, vd_neg(cv), cv);
+}
+
+/* ---- atan2(y, x) (Cephes atan on [0, 1]), within ~1e-15 rad ---- */
+static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
+  const VD ax = vd_abs(x), ay = vd_abs(y);
+  const MD swap = vd_gt(ay, ax);
+  const VD num = vd_sel(swap, ax, ay), den = vd_sel(swap, ay, ax); /* num / den in [0, 1] */
+  /* ratio > 0.66: atan(r) = pi/4 + atan((r - 1) / (r + 1)), one division either way */
+  const MD big = vd_gt(num, vd_mul(vd_set1(0.66), den));
+  const VD xr = vd_div(vd_sel(big, vd_sub(num, den), num), vd_sel(big, vd_add(num, den), den));
+  const VD z = vd_mul(xr, xr);
+  VD p = vd_fma(z, vd_set1(-8.750608600031904122785e-01), vd_set1(-1.615753718733365076637e+01));
+  p = vd_fma(z, p, vd_set1(-7.500855792314704667340e+01));
+  p = vd_fma(z, p, vd_set1(-1.228866684490136173410e+02));
+  p = vd_fma(z, p, vd_set1(-6.485021904942025371773e+01));
+  VD q = vd_add(z, vd_set1(2.485846490142306297962e+01));
+  q = vd_fma(z, q, vd_set1(1.650270098316988542046e+02));
+  q = vd_fma(z, q, vd_set1(4.328810604912902668951e+02));
+  q = vd_fma(z, q, vd_set1(4.853903996359136964868e+02));
+  q = vd_fma(z, q, vd_set1(1.945506571482613964425e+02));
+  const VD t = vd_div(vd_mul(z, p), q);
+  VD a = vd_fma(xr, t, xr);
+  a = vd_add(vd_sel(big, vd_set1(7.853981633974483096157e-01), vd_set1(0.0)),
+             vd_add(a, vd_sel(big, vd_set1(3.061616997868382943065e-17), vd_set1(0.0))));
+  a = vd_sel(swap, vd_add(vd_sub(vd_set1(1.57079632679489655800e+00), a),
+                          vd_set1(6.12323399573676603587e-17)), a);
+  a = vd_sel(vd_sign_bits(x), vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
+                                     vd_set1(1.22464679914735317723e-16)), a);
+  return vd_sel(vd_sign_bits(y), vd_neg(a), a);
+}
+
+/* floor(a / n) for integers 0 <= a < 2^40, 1 <= n <= 2^20 (exact). */
+static inline VD AE_SIMD_FN(idiv)(VD a, double n, double inv_n) {
+  VD q = vd_floor(vd_mul(a, vd_set1(inv_n)));
+  const VD N = vd_set1(n);
+  q = vd_sel(vd_gt(vd_mul(q, N), a), vd_sub(q, vd_set1(1.0)), q);
+  q = vd_sel(vd_gt(vd_mul(vd_add(q, vd_set1(1.0)), N), a), q, vd_add(q, vd_set1(1.0)));
+  return q;
+}
+
+/* ---- sampling ---- */
+
+/* Tile stage of a block: the classical distribution over tiles (the
+   sampler's exclusive CDF), by a lockstep branch-free search. */
+static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
+                                   AE_SIMD_FN(lanes) *L) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t *cdf = s->tile_cdf;
+  const VI one = vi_set1(1), total = vi_set1(s->tile_total);
+  VI tgt[V], xlo[V], lo[V];
+  for (int v = 0; v < V; ++v) {
+    const VI U0 = vi_load(U0a + v * NLV);
+    tgt[v] = vi_mulhi(U0, total);
+    xlo[v] = vi_mullo(U0, total);
+    lo[v] = vi_set1(0);
+  }
+  /* the largest k in [0, num_tiles) with cdf[k] <= target */
+  for (uint32_t len = s->num_tiles; len > 1;) {
+    const uint32_t half = len >> 1;
+    const VI h = vi_set1(half);
+    for (int v = 0; v < V; ++v) {
+      VI val = vi_gather(cdf, vi_add(lo[v], h));
+      lo[v] = vi_sel(vi_le(val, tgt[v]), vi_add(lo[v], h), lo[v]);
+    }
+    len -= half;
+  }
+  for (int v = 0; v < V; ++v) {
+    const VI lower = vi_gather(cdf, lo[v]), upper = vi_gather(cdf, vi_add(lo[v], one));
+    const VI width = vi_sub(upper, lower);
+    vi_store(L->tile + v * NLV, lo[v]);
+    vi_store(L->tw + v * NLV, width);
+    vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower), xlo[v], width));
+  }
+}
+
+/* Pixel stage of a block: inside each lane's tile (with units > 0), a row by
+   the tile's cumulative row sums, then a column of that row, by lockstep
+   branch-free searches (all lanes take the same number of steps, so their
+   cache misses overlap). */
+static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_steps,
+                                    const uint32_t *U1a, AE_SIMD_FN(lanes) *L) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t *rowc = s->row_cdf, *tab = s->table;
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
+  const uint32_t TS = (uint32_t)(sizeof(ae_tile) / 4);
+  const VI zero = vi_set1(0), one = vi_set1(1);
+  VI tgt[V], xlo[V], lo[V], n[V], off[V], w[V], ymask[V], U1[V], roff[V];
+  for (int v = 0; v < V; ++v) {
+    U1[v] = vi_load(U1a + v * NLV);
+    const VI t = vi_load(L->tile + v * NLV), rest = vi_load(L->rest + v * NLV);
+    const VI ti = vi_mullo(t, vi_set1(TS));
+    const VI units = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+    vi_store(L->units + v * NLV, units);
+    vi_store(L->px + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4)))));
+    vi_store(L->py + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4)))));
+    w[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+    n[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, h) / 4))));
+    /* low halves of the 64-bit offsets (tables < 2^31 entries) */
+    off[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+    roff[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, row_offset) / 4))));
+    tgt[v] = vi_mulhi(rest, units);
+    xlo[v] = vi_mullo(rest, units);
+    lo[v] = zero;
+  }
+  /* row: the smallest y in [0, h) with rows[y] > target */
+  for (int k = 0; k < row_steps; ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(n[v]);
+      const VI idx = vi_sub(vi_add(vi_add(roff[v], lo[v]), vi_max(half, one)), one);
+      const VI val = vi_gather(rowc, idx);
+      const MI go = vi_and_m(vi_gt(half, zero), vi_le(val, tgt[v]));
+      lo[v] = vi_sel(go, vi_add(lo[v], half), lo[v]);
+      n[v] = vi_sub(n[v], half);
+    }
+  }
+  VI rb[V], rbu[V];
+  for (int v = 0; v < V; ++v) {
+    const VI y = lo[v];
+    const MI ypos = vi_gt(y, zero);
+    const VI below =
+        vi_sel(ypos, vi_gather(rowc, vi_sub(vi_add(roff[v], vi_max(y, one)), one)), zero);
+    const VI at = vi_gather(rowc, vi_add(roff[v], y));
+    const VI ru = vi_sub(at, below);
+    vi_store(L->ua + v * NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], ru));
+    vi_store(L->py + v * NLV, vi_add(vi_load(L->py + v * NLV), y));
+    tgt[v] = vi_mulhi(U1[v], ru);
+    xlo[v] = vi_mullo(U1[v], ru);
+    rb[v] = vi_add(off[v], vi_mullo(y, w[v]));
+    rbu[v] = vi_sel(ypos, vi_sub(rb[v], w[v]), rb[v]);
+    ymask[v] = vi_sel(ypos, vi_set1(0xFFFFFFFFu), zero);
+    lo[v] = zero;
+    n[v] = w[v];
+  }
+  /* column: the smallest x in [0, w) with C(x) = P(x, y) - P(x, y - 1) > target */
+  for (int k = 0; k < col_steps; ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(n[v]);
+      const VI kk = vi_sub(vi_add(lo[v], vi_max(half, one)), one);
+      const VI c = vi_sub(vi_gather(tab, vi_add(rb[v], kk)),
+                          vi_andv(vi_gather(tab, vi_add(rbu[v], kk)), ymask[v]));
+      const MI go = vi_and_m(vi_gt(half, zero), vi_le(c, tgt[v]));
+      lo[v] = vi_sel(go, vi_add(lo[v], half), lo[v]);
+      n[v] = vi_sub(n[v], half);
+    }
+  }
+  for (int v = 0; v < V; ++v) {
+    const VI x = lo[v];
+    const MI xpos = vi_gt(x, zero);
+    const VI km = vi_sub(vi_max(x, one), one);
+    const VI cb = vi_sel(xpos,
+                         vi_sub(vi_gather(tab, vi_add(rb[v], km)),
+                                vi_andv(vi_gather(tab, vi_add(rbu[v], km)), ymask[v])),
+                         zero);
+    const VI ca = vi_sub(vi_gather(tab, vi_add(rb[v], x)),
+                         vi_andv(vi_gather(tab, vi_add(rbu[v], x)), ymask[v]));
+    const VI q = vi_sub(ca, cb);
+    vi_store(L->q + v * NLV, q);
+    vi_store(L->ub + v * NLV, vi_div_hilo(vi_sub(tgt[v], cb), xlo[v], q));
+    vi_store(L->px + v * NLV, vi_add(vi_load(L->px + v * NLV), x));
+  }
+}
+
+void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
+                                  const ae_batch_uniforms *u, const ae_batch_samples *out) {
+  const ae_envmap *m = s->map;
+  const size_t us = u->stride ? u->stride : 1;
+  const int row_steps = AE_SIMD_FN(steps)((m->height + s->tile_rows - 1) / s->tile_rows);
+  const int col_steps = AE_SIMD_FN(steps)((m->width + s->tile_cols - 1) / s->tile_cols);
+  const double W = (double)m->width;
+  const double total = (double)s->tile_total;
+  const float *R = m->world_to_map;
+  const int rotated = m->rotated;
+  const int want_dir = out->dir_x != NULL;
+  uint32_t U0[AE_NL], U1[AE_NL];
+  AE_SIMD_FN(lanes) L;
+  float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL];
+  unsigned safe[AE_NL / DLV];
+  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    for (size_t k = 0; k < AE_NL; ++k) {
+      size_t i = i0 + (k < cnt ? k : 0);
+      U0[k] = ae__u_bits(u->u0[i * us]);
+      U1[k] = ae__u_bits(u->u1[i * us]);
+    }
+    AE_SIMD_FN(pick_tiles)(s, U0, &L);
+    AE_SIMD_FN(pick_pixels)(s, row_steps, col_steps, U1, &L);
+    for (int c = 0; c < AE_NL; c += DLV) {
+      const VD y = vd_from_u32(L.py + c);
+      const VD omega = vd_gather(m->row_omega, L.py + c);
+      const VD tp = vd_div(vd_from_u32(L.tw + c), vd_set1(total));
+      const VD pq = vd_div(vd_from_u32(L.q + c), vd_from_u32(L.units + c));
+      vd_store_f(pdf + c, vd_div(vd_mul(tp, pq), omega));
+      (void)y;
+      if (!want_dir)
+        continue;
+      const VD a = vd_mul(vd_add(vd_from_u32(L.ua + c), vd_set1(0.5)), vd_set1(AE_INV_TWO_POW_32));
+      const VD b = vd_mul(vd_add(vd_from_u32(L.ub + c), vd_set1(0.5)), vd_set1(AE_INV_TWO_POW_32));
+      const VD c0 = vd_gather(m->cos_edge, L.py + c), c1 = vd_gather(m->cos_edge + 1, L.py + c);
+      const VD z = vd_sub(c0, vd_mul(a, vd_sub(c0, c1)));
+      const VD st = vd_sqrt(vd_max(vd_set1(0.0), vd_mul(vd_sub(vd_set1(1.0), z),
+                                                       vd_add(vd_set1(1.0), z))));
+      const VD phi = vd_mul(vd_set1(AE_PI),
+                            vd_sub(vd_set1(1.0), vd_mul(vd_set1(2.0),
+                                                        vd_div(vd_add(vd_from_u32(L.px + c), b),
+                                                               vd_set1(W)))));
+      VD sn, cs;
+      AE_SIMD_FN(sincos)(phi, &sn, &cs);
+      const VD d0 = vd_mul(sn, st), d2 = vd_mul(cs, st);
+      if (!rotated) {
+        vd_store_f(dx + c, d0);
+        vd_store_f(dy + c, z);
+        vd_store_f(dz + c, d2);
+      } else {
+        float *o[3] = {dx + c, dy + c, dz + c};
+        for (int k = 0; k < 3; ++k)
+          vd_store_f(o[k], vd_add(vd_add(vd_mul(vd_set1((double)R[k]), d0),
+                                         vd_mul(vd_set1((double)R[3 + k]), z)),
+                                  vd_mul(vd_set1((double)R[6 + k]), d2)));
+      }
+      const VD M = vd_set1(AE_EDGE_MARGIN);
+      const VD arc = vd_mul(vd_min(b, vd_sub(vd_set1(1.0), b)),
+                            vd_mul(vd_set1(2.0 * AE_PI / W), st));
+      const MD ok = md_and(md_and(vd_gt(vd_sub(c0, z), M), vd_gt(vd_sub(z, c1), M)),
+                           vd_gt(arc, M));
+      safe[c / DLV] = md_bits(ok);
+    }
+    for (size_t k = 0; k < cnt; ++k) {
+      float dir[3] = {0.0f, 0.0f, 0.0f};
+      if (want_dir) {
+        if ((safe[k / DLV] >> (k % DLV)) & 1u) {
+          dir[0] = dx[k];
+          dir[1] = dy[k];
+          dir[2] = dz[k];
+        } else {
+          ae_pixel_direction(m, L.px[k], L.py[k], L.ua[k], L.ub[k], dir);
+        }
+      }
+      ae__batch_store(out, i0 + k, dir, pdf[k], L.tile[k], L.px[k], L.py[k]);
+    }
+  }
+}
+
+/* ---- pdf ---- */
+
+void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
+                               const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  const ae_envmap *m = s->map;
+  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
+  const double W = (double)m->width, H = (double)m->height;
+  const double TR = (double)s->tile_rows, TC = (double)s->tile_cols;
+  const float *R = m->world_to_map;
+  const int rotated = m->rotated;
+  double w0[AE_NL], w1[AE_NL], w2[AE_NL];
+  uint32_t px[AE_NL], py[AE_NL], pt[AE_NL];
+  unsigned okb[AE_NL / DLV];
+  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    for (size_t k = 0; k < AE_NL; ++k) {
+      size_t i = (i0 + (k < cnt ? k : 0)) * ds;
+      w0[k] = (double)d->x[i];
+      w1[k] = (double)d->y[i];
+      w2[k] = (double)d->z[i];
+    }
+    for (int c = 0; c < AE_NL; c += DLV) {
+      VD a0 = vd_load(w0 + c), a1 = vd_load(w1 + c), a2 = vd_load(w2 + c);
+      if (rotated) {
+        VD b[3];
+        for (int k = 0; k < 3; ++k)
+          b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
+                               vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
+                        vd_mul(vd_set1((double)R[3 * k + 2]), a2));
+        a0 = b[0];
+        a1 = b[1];
+        a2 = b[2];
+      }
+      const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+      const VD hyp = vd_sqrt(vd_add(vd_mul(a0, a0), vd_mul(a2, a2)));
+      const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+      /* multiplications by the reciprocals: lanes this could move across a
+         pixel edge fail the margin test below and take the scalar path */
+      const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+      const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+      const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
+      const VD fx = vd_floor(fu), fy = vd_floor(fv);
+      const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+      const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+      const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                  md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                           vd_gt(hyp, vd_set1(1e-300)));
+      okb[c / DLV] = md_bits(ok);
+      /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
+      VD x = vd_max(fx, vd_set1(0.0));
+      x = vd_sel(vd_lt(x, vd_set1(W)), x, vd_set1(0.0));
+      VD y = vd_max(fy, vd_set1(0.0));
+      y = vd_min(y, vd_set1(H - 1.0));
+      x = vd_sel(ok, x, vd_set1(0.0));
+      y = vd_sel(ok, y, vd_set1(0.0));
+      /* tile_of: floor(a / n) for integers a, n < 2^53, by a reciprocal
+         estimate corrected to the exact quotient (all products exact) */
+      const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
+                                            vd_set1(1.0)), H, 1.0 / H);
+      const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
+                                            vd_set1(1.0)), W, 1.0 / W);
+      vd_store_u32(px + c, x);
+      vd_store_u32(py + c, y);
+      vd_store_u32(pt + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
+    }
+    /* units of each pixel from the four corners of its tile's table, by
+       gathers (lanes without a table read entry 0 and are zeroed) */
+    uint32_t q[AE_NL], units[AE_NL], tw[AE_NL];
+    {
+      const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles, *tab = s->table;
+      const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
+      for (int v = 0; v < AE_NL; v += NLV) {
+        const VI t = vi_load(pt + v), x = vi_load(px + v), y = vi_load(py + v);
+        const VI ti = vi_mullo(t, TS);
+        const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+        const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4))));
+        const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4))));
+        const VI w = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+        const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+        const MI has = vi_gt(un, zero);
+        const VI lx = vi_sub(x, x0), ly = vi_sub(y, y0);
+        const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, w), lx)), zero);
+        const MI left = vi_and_m(has, vi_gt(lx, zero)), up = vi_and_m(has, vi_gt(ly, zero));
+        const MI diag = vi_and_m(left, up);
+        const VI A = vi_gather(tab, base);
+        const VI B = vi_sel(left, vi_gather(tab, vi_sel(left, vi_sub(base, one), base)), zero);
+        const VI C = vi_sel(up, vi_gather(tab, vi_sel(up, vi_sub(base, w), base)), zero);
+        const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(vi_sub(base, w), one), base)), zero);
+        vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, B), C), D), zero));
+        vi_store(units + v, vi_sel(has, un, one));
+        vi_store(tw + v, vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t)));
+      }
+    }
+    float pf[AE_NL];
+    for (int c = 0; c < AE_NL; c += DLV) {
+      const VD tp = vd_div(vd_from_u32(tw + c), vd_set1((double)s->tile_total));
+      const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
+      vd_store_f(pf + c, vd_div(vd_mul(tp, pq), vd_gather(m->row_omega, py + c)));
+    }
+    for (size_t k = 0; k < cnt; ++k) {
+      float p = pf[k];
+      if (!((okb[k / DLV] >> (k % DLV)) & 1u)) {
+        const float dir[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};
+        p = ae__pdf_of(s, dir);
+      }
+      pdf[(i0 + k) * ps] = p;
+    }
+  }
+}
+
+#undef AE_NL
