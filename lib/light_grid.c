@@ -179,7 +179,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
     /* A constant map is sampled uniformly over the sphere: P(t) = Omega_t / 4 pi. */
     g->base_prob[t] =
         sampler->constant
-            ? ae__lg_tile_solid_angle(sampler->map, &sampler->tiles[t]) * AE_LG_INV_4PI
+            ? ae__tile_solid_angle(sampler->map, &sampler->tiles[t]) * AE_INV_4PI
             : (double)units / (double)sampler->tile_total;
     g->tiles_with_energy += units > 0;
   }

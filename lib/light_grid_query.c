@@ -21,7 +21,7 @@ ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const f
   if (!cdf)
     return ae_sampler_sample(grid->sampler, u, out_sample);
   uint32_t U[2] = {0, 0};
-  ae_status st = ae__lg_read_u(u, U, "ae_light_grid_sample");
+  ae_status st = ae__read_u(u, U, "ae_light_grid_sample");
   if (st != AE_SUCCESS)
     return st;
   const ae_sampler *s = grid->sampler;

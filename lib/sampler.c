@@ -137,10 +137,6 @@ ae_status ae_sampler_get_info(const ae_sampler *sampler, ae_sampler_info *out_in
   return AE_SUCCESS;
 }
 
-static double ae_tile_solid_angle(const ae_envmap *m, const ae_tile *t) {
-  return (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) * (2.0 * AE_PI * t->w / m->width);
-}
-
 ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
                                    ae_tile_info *out_info) {
   if (!sampler || !out_info)
@@ -156,7 +152,7 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
   info.rect.y1 = t->y0 + t->h;
   info.energy = t->energy;
   info.units = t->units;
-  info.solid_angle = ae_tile_solid_angle(sampler->map, t);
+  info.solid_angle = ae__tile_solid_angle(sampler->map, t);
   info.probability = sampler->constant
                          ? info.solid_angle * AE_INV_4PI
                          : (double)(sampler->tile_cdf[tile + 1] - sampler->tile_cdf[tile]) /
@@ -167,22 +163,11 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
 
 /* ---- sampling ---------------------------------------------------------- */
 
-static ae_status ae_read_u(const float u[2], uint32_t U[2], const char *function) {
-  for (int i = 0; i < 2; ++i) {
-    float v = u[i];
-    if (!(v >= 0.0f && v <= 1.0f))
-      return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%d] = %g is outside [0, 1]", function,
-                             i, (double)v);
-    U[i] = ae__u_bits(v);
-  }
-  return AE_SUCCESS;
-}
-
 ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2], ae_sample *out_sample) {
   if (!sampler || !u || !out_sample)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_sample: NULL argument");
   uint32_t U[2] = {0, 0};
-  ae_status st = ae_read_u(u, U, "ae_sampler_sample");
+  ae_status st = ae__read_u(u, U, "ae_sampler_sample");
   if (st != AE_SUCCESS)
     return st;
   ae__sample_bits(sampler, U[0], U[1], out_sample);
@@ -208,14 +193,14 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_sample_tile: tile %u >= %u", tile,
                            sampler->num_tiles);
   uint32_t U[2] = {0, 0};
-  ae_status st = ae_read_u(u, U, "ae_sampler_sample_tile");
+  ae_status st = ae__read_u(u, U, "ae_sampler_sample_tile");
   if (st != AE_SUCCESS)
     return st;
   const ae_envmap *m = sampler->map;
   const ae_tile *t = &sampler->tiles[tile];
   if (sampler->constant) {
     ae_band_sample(sampler, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, out_sample);
-    out_sample->pdf = (float)(1.0 / ae_tile_solid_angle(m, t));
+    out_sample->pdf = (float)(1.0 / ae__tile_solid_angle(m, t));
     return AE_SUCCESS;
   }
   if (t->units == 0)
@@ -315,7 +300,7 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   if (st != AE_SUCCESS)
     return st;
   uint32_t U[2] = {0, 0};
-  st = ae_read_u(u, U, "ae_sampler_sample_rect");
+  st = ae__read_u(u, U, "ae_sampler_sample_rect");
   if (st != AE_SUCCESS)
     return st;
   const ae_envmap *m = sampler->map;

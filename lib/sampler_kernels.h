@@ -24,6 +24,22 @@ static inline uint32_t ae__u_bits(float v) {
 /* Whether a u value is accepted (in [0, 1], not NaN). */
 static inline int ae__u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
 
+/* Checks and converts a caller's u pair (the single-sample entry points). */
+static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *function) {
+  for (int i = 0; i < 2; ++i) {
+    float v = u[i];
+    if (!ae__u_ok(v))
+      return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%d] = %g is outside [0, 1]", function,
+                             i, (double)v);
+    U[i] = ae__u_bits(v);
+  }
+  return AE_SUCCESS;
+}
+
+static inline double ae__tile_solid_angle(const ae_envmap *m, const ae_tile *t) {
+  return (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) * (2.0 * AE_PI * t->w / m->width);
+}
+
 /* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
    that X / 2^32 fell in: a fresh uniform for the next choice. */
 static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
