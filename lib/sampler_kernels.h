@@ -132,16 +132,39 @@ static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t
   out->ub = ae_remap(X, cbelow, out->q);
 }
 
-/* Direction inside pixel (x, y); if float rounding puts it in a neighbouring
-   pixel (a direction on a pixel edge), it moves to the pixel centre, so that
-   the pdf of the returned direction is always the pdf of the pixel chosen. */
-static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
-                               uint32_t ub, float out[3]) {
-  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
+static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint32_t x,
+                                   uint32_t y) {
   uint32_t px, py;
-  ae__world_dir_to_pixel(m, out, &px, &py);
-  if (px != x || py != y)
-    ae__pixel_point_dir(m, x, y, 0.5, 0.5, out);
+  ae__world_dir_to_pixel(m, dir, &px, &py);
+  return px == x && py == y;
+}
+
+/* Direction inside pixel (x, y). If float rounding puts it in a neighbouring
+   pixel (a direction on a pixel edge), it moves to the pixel centre, so that
+   the pdf of the returned direction is always the pdf of the pixel chosen.
+   A pixel can be narrower than the spacing of float directions (the pole rows
+   of a rotated map wider than about 16k pixels: 4e-8 rad across); then the
+   centre may round out too, and other points along the pixel are tried, in a
+   fixed order, until one's float direction lies inside. */
+static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
+                                      uint32_t ub, float out[3]) {
+  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
+  if (ae__dir_in_pixel(m, out, x, y))
+    return;
+  for (int k = 0; k < 64; ++k) {
+    /* a: 0.5, then outwards in steps of 1/64; b: centre, then quarters. */
+    int step = (k + 1) / 2 * (k % 2 ? 1 : -1);
+    double a = 0.5 + step / 64.0;
+    for (int j = 0; j < 3; ++j) {
+      double b = j == 0 ? 0.5 : (j == 1 ? 0.25 : 0.75);
+      if (a <= 0.0 || a >= 1.0)
+        continue;
+      ae__pixel_point_dir(m, x, y, a, b, out);
+      if (ae__dir_in_pixel(m, out, x, y))
+        return;
+    }
+  }
+  ae__pixel_point_dir(m, x, y, 0.5, 0.5, out);
 }
 
 static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint32_t q) {

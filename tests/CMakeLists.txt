@@ -79,11 +79,10 @@ ae_add_test(NAME test_extreme_maps SOURCES test_extreme_maps.c LABELS core robus
 # 32768x16384 one-channel map (about 4.3 GB peak, ~20 s): builds or fails cleanly.
 add_test(NAME test_extreme_maps_huge COMMAND test_extreme_maps --huge)
 set_tests_properties(test_extreme_maps_huge PROPERTIES LABELS "slow;robustness" TIMEOUT 600)
-# KNOWN LIBRARY BUG (see test_extreme_maps.c): sampled directions of a rotated map's
-# pole pixels fall in the next column at 24000x12000. DISABLED until fixed.
+# Rotated map, pole pixels narrower than the spacing of float directions.
 add_test(NAME test_extreme_maps_rotated_pole COMMAND test_extreme_maps --rotated-pole)
 set_tests_properties(test_extreme_maps_rotated_pole PROPERTIES
-  LABELS "known-bug;robustness" TIMEOUT 600 DISABLED TRUE)
+  LABELS "slow;robustness" TIMEOUT 600)
 
 # ---- batch API and SIMD kernels (issue 5): the default run, then one run
 # per ISA (AE_ISA); an ISA this CPU lacks exits 77, which ctest reports as skipped.

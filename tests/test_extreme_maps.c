@@ -13,15 +13,13 @@
    is available.
 
    `test_extreme_maps --rotated-pole` (ctest test_extreme_maps_rotated_pole,
-   DISABLED, label known-bug): KNOWN LIBRARY BUG. On a rotated 24000x12000
-   map whose only light is the top (pole) row, alternating 0 / 1, about 4% of
-   the samples come back with a float world direction that lies in the
-   neighbouring column: pdf(sample.direction) != sample.pdf, and the pdf (and
-   ae_envmap_eval) of that sampled direction is 0. Pole pixels there are
-   narrower (theta * dphi ~ 1.1e-8 rad at row 0) than the spacing of float
-   directions after the rotation (~6e-8), so even the pixel-centre fallback of
-   the sampler cannot land inside them; unrotated maps keep the horizontal
-   components apart and pass at 32768x16384. About 1.2 GB, 10 s. */
+   label "slow"): a rotated 24000x12000 map whose only light is the top (pole)
+   row, alternating 0 / 1. Pole pixels there are narrower (theta * dphi ~
+   1.1e-8 rad at row 0) than the spacing of float directions after the
+   rotation (~6e-8): the pixel centre's float direction can fall in the next
+   column, and the sampler must find another point of the pixel whose float
+   direction lies inside (4% of the samples failed before it did). About
+   1.2 GB, 5 s. */
 #define _POSIX_C_SOURCE 200809L
 #include "test_util.h"
 #include "testmaps.h"
@@ -539,7 +537,7 @@ static void test_huge(void) {
   ae_envmap_release(m);
 }
 
-/* The known bug described at the top. */
+/* Pole pixels narrower than float directions can resolve (see the top). */
 static void test_rotated_pole(void) {
   const uint32_t W = 24000, H = 12000;
   float *px = (float *)calloc((size_t)W * H, sizeof(float));
