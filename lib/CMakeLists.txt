@@ -80,6 +80,16 @@ if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_TARGETS adaptenv_exr)
 endif()
 
+# GNU-style linkers: export exactly the ae_ API (see exports.map).
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  foreach(t adaptenv adaptenv_exr)
+    if(TARGET ${t})
+      target_link_options(${t} PRIVATE "LINKER:--version-script=${CMAKE_CURRENT_SOURCE_DIR}/exports.map")
+      set_property(TARGET ${t} APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/exports.map)
+    endif()
+  endforeach()
+endif()
+
 # ---- install and export -------------------------------------------------
 include(CMakePackageConfigHelpers)
 set(AE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/adaptenv)
@@ -88,7 +98,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h cl_layout.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()
