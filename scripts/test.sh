@@ -10,6 +10,9 @@
 #                 gcc (optimised and sanitized); what clang adds is its warning
 #                 set, which is a compile-time property, so running the suite a
 #                 third time would cost minutes and find nothing new.
+#   build-tsan/   gcc, -DAE_TSAN=ON: the concurrent-learning and stress tests only
+#   build-fuzz/   clang libFuzzer+ASan+UBSan: scripts/fuzz.sh, every target for
+#                 AE_FUZZ_SECONDS (default 60) seconds
 #   build/venv/   the Python bindings: venv, pip install (bundled C build in
 #                 build/python-lib), pytest, the example (also with AE_TEST_QUICK=1)
 #   bindings/rust/target/  the Rust bindings: cargo test, cargo doc, the example
@@ -96,9 +99,27 @@ if [ "${AE_TEST_QUICK:-0}" != "1" ]; then
     -DAE_WERROR=ON -DCMAKE_BUILD_TYPE=Release \
     -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++
   step "build clang -Werror (all targets)" build "$CLANG"
+
+  # ---- 4. ThreadSanitizer: concurrent learning and the stress test -------------
+  # Only the tests that run many threads at once (the rest run in the trees above).
+  TSAN="$PREFIX-tsan"
+  step "configure gcc TSan ($TSAN)" configure "$TSAN" \
+    -DAE_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAE_WITH_OPENEXR=OFF \
+    -DAE_BUILD_EXAMPLES=OFF -DAE_BUILD_BENCH=OFF \
+    -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++
+  step "build TSan tests" cmake --build "$TSAN" --parallel "$JOBS" \
+    --target test_light_grid_threads test_stress
+  step "ctest TSan (concurrent learning, stress)" env TSAN_OPTIONS=halt_on_error=1 \
+    ctest --test-dir "$TSAN" -R '^(test_light_grid_threads|test_stress)$' \
+    --output-on-failure --no-tests=error
+
+  # ---- 5. fuzzing: every libFuzzer target for a bounded time (clang) -----------
+  # The corpora also replay as ordinary ctest tests in the trees above.
+  step "fuzz (${AE_FUZZ_SECONDS:-60} s per target)" \
+    env AE_FUZZ_BUILD="$PREFIX-fuzz" "$ROOT/scripts/fuzz.sh"
 fi
 
-# ---- 4. language bindings (later issues) --------------------------------------
+# ---- 6. language bindings --------------------------------------
 # Python (bindings/python, cffi): a virtual environment under the Release tree
 # ($REL/venv) gets cffi, numpy, pytest and matplotlib; `pip install` of the
 # package builds the C library itself (bundled CMake build, in
