@@ -31,3 +31,29 @@ endif()
 add_executable(ae_bench_simd bench_simd.c)
 target_link_libraries(ae_bench_simd PRIVATE adaptenv ae_testmaps Threads::Threads m)
 target_compile_options(ae_bench_simd PRIVATE ${AE_WARNINGS})
+
+# time_vs_error (issue 4): a Python driver (numpy, matplotlib) around
+# examples' ae_render; `cmake --build <dir> --target time_vs_error` runs its
+# default configuration (outputs in out/time_vs_error). Only where the
+# renderer is built (Embree, tinyobjloader, OpenEXR).
+find_package(embree 3 QUIET)
+find_package(tinyobjloader QUIET)
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(AE_BUILD_EXAMPLES AND embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEXR AND Python3_FOUND
+   AND EXISTS /usr/include/stb/stb_image_write.h)
+  add_custom_target(time_vs_error
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/time_vs_error/time_vs_error.py
+            --build ${PROJECT_BINARY_DIR} --out ${PROJECT_SOURCE_DIR}/out/time_vs_error
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} USES_TERMINAL)
+  add_dependencies(time_vs_error ae_render)
+endif()
+
+# ae_bench_opencl (issue 6): the OpenCL batch kernels and device SAT build
+# against the CPU SIMD batch path in the same run; prints the device name.
+if(TARGET adaptenv_opencl)
+  find_package(OpenCL REQUIRED)
+  add_executable(ae_bench_opencl bench_opencl.c)
+  target_link_libraries(ae_bench_opencl PRIVATE adaptenv_opencl adaptenv ae_testmaps OpenCL::OpenCL
+    Threads::Threads m)
+  target_compile_options(ae_bench_opencl PRIVATE ${AE_WARNINGS})
+endif()

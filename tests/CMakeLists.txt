@@ -18,10 +18,16 @@ set(_ae_pkg_exclude "")
 if(NOT AE_WITH_OPENEXR)
   list(APPEND _ae_pkg_exclude exr.h)
 endif()
+if(NOT TARGET adaptenv_opencl)
+  list(APPEND _ae_pkg_exclude opencl.h)
+endif()
 string(REPLACE ";" "|" _ae_pkg_exclude "${_ae_pkg_exclude}")
 set(_ae_pkg_libs "$<TARGET_FILE:adaptenv>")
 if(TARGET adaptenv_exr)
   string(APPEND _ae_pkg_libs "|$<TARGET_FILE:adaptenv_exr>")
+endif()
+if(TARGET adaptenv_opencl)
+  string(APPEND _ae_pkg_libs "|$<TARGET_FILE:adaptenv_opencl>")
 endif()
 set(_ae_pkg_flags "")
 if(AE_SANITIZE)
@@ -97,3 +103,32 @@ endforeach()
 ae_add_test(NAME test_stress SOURCES test_stress.c LIBS Threads::Threads LABELS robustness)
 set_tests_properties(test_stress PROPERTIES TIMEOUT 900)
 
+# ---- example renderer (issue 4): analytic plane and occluded scene in every
+# sampling mode; only where the renderer is built (Embree, tinyobjloader, OpenEXR).
+find_package(embree 3 QUIET)
+find_package(tinyobjloader QUIET)
+if(AE_BUILD_EXAMPLES AND embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEXR
+   AND EXISTS /usr/include/stb/stb_image_write.h)
+  ae_add_test(NAME test_render SOURCES test_render.c LIBS ae_rt ae_sky LABELS render)
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/test_render_files)
+  target_compile_definitions(test_render PRIVATE
+    AE_TEST_RENDER_DIR="${CMAKE_CURRENT_BINARY_DIR}/test_render_files")
+  set_tests_properties(test_render PROPERTIES TIMEOUT 300)
+endif()
+
+
+# ---- OpenCL (issue 6): adaptenv_opencl against the core on PoCL (or any
+# OpenCL device). Exit 77 = skipped, only when no OpenCL platform exists.
+if(TARGET adaptenv_opencl)
+  find_package(OpenCL REQUIRED)
+  set(AE_POCL_CACHE_DIR ${CMAKE_CURRENT_BINARY_DIR}/pocl_cache)
+  file(MAKE_DIRECTORY ${AE_POCL_CACHE_DIR})
+  ae_add_test(NAME test_opencl SOURCES test_opencl.c LIBS adaptenv_opencl OpenCL::OpenCL LABELS opencl)
+  set_tests_properties(test_opencl PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
+    ENVIRONMENT "POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+  # The same with 32-wide table-build work-groups (more work-groups per tile
+  # row than one vector: exercises the kernel's barriers differently on PoCL).
+  add_test(NAME test_opencl_wg32 COMMAND test_opencl)
+  set_tests_properties(test_opencl_wg32 PROPERTIES LABELS opencl SKIP_RETURN_CODE 77 TIMEOUT 600
+    ENVIRONMENT "AE_OPENCL_SAT_WG=32;POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+endif()

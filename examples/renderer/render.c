@@ -1,0 +1,646 @@
+#define _DEFAULT_SOURCE
+/* The example path tracer (see render.h). */
+#include "render.h"
+
+#include <embree3/rtcore.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#define TILE 16
+#define EPS 1e-4f
+
+void rt_settings_init(rt_settings *s) {
+  memset(s, 0, sizeof *s);
+  s->width = 640;
+  s->height = 360;
+  s->spp = 16;
+  s->max_depth = 3;
+  s->seed = 1;
+  s->progress = 1;
+  s->learn_rays_per_cell = 4096.0;
+  s->learn_spp = 0.125;
+  s->learn_secondary_points = 2;
+}
+
+struct rt_renderer {
+  RTCDevice device;
+  RTCScene scene;
+  rt_scene_desc desc; /* shallow copy: the mesh stays the caller's */
+  vec3 *normals;      /* geometric normal per triangle */
+  env_light *env;
+  rt_settings s;
+  vec3 cam_o, cam_fwd, cam_right, cam_up;
+  float tan_half;
+};
+
+static double now_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double cpu_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+void rt_camera_frame(const rt_camera *c, float m[9]) {
+  vec3 f = v_norm(v_sub(c->target, c->eye));
+  vec3 r = v_norm(v_cross(f, c->up));
+  vec3 u = v_cross(r, f);
+  vec3 rows[3] = {v_scale(r, -1.0f), u, f};
+  for (int i = 0; i < 3; ++i) {
+    m[3 * i] = rows[i].x;
+    m[3 * i + 1] = rows[i].y;
+    m[3 * i + 2] = rows[i].z;
+  }
+}
+
+rt_renderer *rt_renderer_create(const rt_scene_desc *scene, env_light *env, const rt_settings *s, char *err,
+                                size_t err_size) {
+  rt_renderer *r = (rt_renderer *)calloc(1, sizeof *r);
+  if (!r) return NULL;
+  r->desc = *scene;
+  r->env = env;
+  r->s = *s;
+  if (!r->s.threads) {
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    r->s.threads = n > 0 ? (uint32_t)n : 1u;
+  }
+  char cfg[64];
+  snprintf(cfg, sizeof cfg, "threads=%u", r->s.threads);
+  r->device = rtcNewDevice(cfg);
+  if (!r->device) {
+    snprintf(err, err_size, "rtcNewDevice failed");
+    free(r);
+    return NULL;
+  }
+  const rt_mesh *m = &scene->mesh;
+  r->scene = rtcNewScene(r->device);
+  rtcSetSceneFlags(r->scene, RTC_SCENE_FLAG_ROBUST);
+  RTCGeometry g = rtcNewGeometry(r->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  float *vb = (float *)rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                               m->num_vertices);
+  unsigned *ib = (unsigned *)rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                     3 * sizeof(unsigned), m->num_triangles);
+  memcpy(vb, m->positions, (size_t)m->num_vertices * 3 * sizeof(float));
+  memcpy(ib, m->indices, (size_t)m->num_triangles * 3 * sizeof(unsigned));
+  rtcCommitGeometry(g);
+  rtcAttachGeometry(r->scene, g);
+  rtcReleaseGeometry(g);
+  rtcCommitScene(r->scene);
+  r->normals = (vec3 *)malloc((size_t)m->num_triangles * sizeof(vec3));
+  for (uint32_t t = 0; t < m->num_triangles; ++t) {
+    const float *a = m->positions + 3 * (size_t)m->indices[3 * t], *b = m->positions + 3 * (size_t)m->indices[3 * t + 1],
+                *c = m->positions + 3 * (size_t)m->indices[3 * t + 2];
+    vec3 e1 = v3(b[0] - a[0], b[1] - a[1], b[2] - a[2]), e2 = v3(c[0] - a[0], c[1] - a[1], c[2] - a[2]);
+    r->normals[t] = v_norm(v_cross(e1, e2));
+  }
+  const rt_camera *c = &scene->camera;
+  r->cam_o = c->eye;
+  r->cam_fwd = v_norm(v_sub(c->target, c->eye));
+  r->cam_right = v_norm(v_cross(r->cam_fwd, c->up));
+  r->cam_up = v_cross(r->cam_right, r->cam_fwd);
+  r->tan_half = tanf(0.5f * c->vfov_deg * RT_PI / 180.0f);
+  return r;
+}
+
+void rt_renderer_release(rt_renderer *r) {
+  if (!r) return;
+  rtcReleaseScene(r->scene);
+  rtcReleaseDevice(r->device);
+  free(r->normals);
+  free(r);
+}
+
+/* ---- rays ---- */
+
+typedef struct hit {
+  int valid;
+  float t;
+  vec3 p, n; /* n faces the incoming ray */
+  uint32_t prim;
+} hit;
+
+static hit intersect(const rt_renderer *r, vec3 o, vec3 d) {
+  struct RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  struct RTCRayHit rh;
+  rh.ray.org_x = o.x;
+  rh.ray.org_y = o.y;
+  rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x;
+  rh.ray.dir_y = d.y;
+  rh.ray.dir_z = d.z;
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = INFINITY;
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.ray.flags = 0;
+  rh.ray.time = 0.0f;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(r->scene, &ctx, &rh);
+  hit h;
+  memset(&h, 0, sizeof h);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+    h.t = INFINITY;
+    return h;
+  }
+  h.valid = 1;
+  h.t = rh.ray.tfar;
+  h.prim = rh.hit.primID;
+  h.p = v_add(o, v_scale(d, h.t));
+  vec3 n = r->normals[h.prim];
+  h.n = v_dot(n, d) > 0.0f ? v_scale(n, -1.0f) : n;
+  return h;
+}
+
+static int occluded(const rt_renderer *r, vec3 o, vec3 d) {
+  struct RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  struct RTCRay ray;
+  ray.org_x = o.x;
+  ray.org_y = o.y;
+  ray.org_z = o.z;
+  ray.dir_x = d.x;
+  ray.dir_y = d.y;
+  ray.dir_z = d.z;
+  ray.tnear = 0.0f;
+  ray.tfar = INFINITY;
+  ray.mask = 0xFFFFFFFFu;
+  ray.flags = 0;
+  ray.time = 0.0f;
+  rtcOccluded1(r->scene, &ctx, &ray);
+  return ray.tfar < 0.0f;
+}
+
+/* Medium interval of the ray inside the fog sphere, clipped to [0, tmax]. */
+static int fog_interval(const rt_renderer *r, vec3 o, vec3 d, float tmax, float *t0, float *t1) {
+  const rt_fog *f = &r->desc.fog;
+  if (!f->enabled) return 0;
+  vec3 oc = v_sub(o, f->center);
+  float b = v_dot(oc, d), c = v_dot(oc, oc) - f->radius * f->radius, disc = b * b - c;
+  if (disc <= 0.0f) return 0;
+  float sq = sqrtf(disc), a0 = -b - sq, a1 = -b + sq;
+  if (a0 < 0.0f) a0 = 0.0f;
+  if (a1 > tmax) a1 = tmax;
+  if (a1 <= a0) return 0;
+  *t0 = a0;
+  *t1 = a1;
+  return 1;
+}
+
+/* Transmittance towards the environment from o along d (0 if blocked). */
+static float env_transmittance(const rt_renderer *r, vec3 o, vec3 d) {
+  if (occluded(r, o, d)) return 0.0f;
+  float t0, t1;
+  if (!fog_interval(r, o, d, INFINITY, &t0, &t1)) return 1.0f;
+  return expf(-(r->desc.fog.sigma_s + r->desc.fog.sigma_a) * (t1 - t0));
+}
+
+/* ---- BSDF: diffuse kd / pi + modified Phong ks (n + 2) / (2 pi) cos^n ---- */
+
+static float glossy_prob(const rt_material *m) {
+  float ld = v_lum(m->kd), lg = v_lum(m->ks);
+  return lg > 0.0f ? lg / (ld + lg) : 0.0f;
+}
+
+static vec3 reflect_dir(vec3 wo, vec3 n) { return v_sub(v_scale(n, 2.0f * v_dot(n, wo)), wo); }
+
+static void bsdf_eval(const rt_material *m, vec3 n, vec3 wo, vec3 wi, vec3 *f, float *pdf) {
+  float cosi = v_dot(n, wi);
+  if (cosi <= 0.0f) {
+    *f = v3(0, 0, 0);
+    *pdf = 0.0f;
+    return;
+  }
+  float pg = glossy_prob(m);
+  *f = v_scale(m->kd, 1.0f / RT_PI);
+  *pdf = (1.0f - pg) * cosi / RT_PI;
+  if (pg > 0.0f) {
+    float ca = v_dot(reflect_dir(wo, n), wi);
+    if (ca > 0.0f) {
+      float p = powf(ca, m->exponent);
+      *f = v_add(*f, v_scale(m->ks, (m->exponent + 2.0f) / (2.0f * RT_PI) * p));
+      *pdf += pg * (m->exponent + 1.0f) / (2.0f * RT_PI) * p;
+    }
+  }
+}
+
+/* Samples wi; returns 0 when the sample is below the surface. */
+static int bsdf_sample(const rt_material *m, vec3 n, vec3 wo, rt_rng *rng, vec3 *wi) {
+  float pg = glossy_prob(m), us = rt_rng_float(rng), u1 = rt_rng_float(rng), u2 = rt_rng_float(rng);
+  vec3 axis = n;
+  float ct;
+  if (us < pg) {
+    axis = reflect_dir(wo, n);
+    ct = powf(u1, 1.0f / (m->exponent + 1.0f));
+  } else {
+    ct = sqrtf(u1);
+  }
+  float st = sqrtf(fmaxf(0.0f, 1.0f - ct * ct)), ph = 2.0f * RT_PI * u2;
+  vec3 t, b;
+  v_basis(axis, &t, &b);
+  *wi = v_norm(v_add(v_add(v_scale(t, st * cosf(ph)), v_scale(b, st * sinf(ph))), v_scale(axis, ct)));
+  return v_dot(*wi, n) > 0.0f;
+}
+
+static float mis(float a, float b) {
+  a *= a;
+  b *= b;
+  return a + b > 0.0f ? a / (a + b) : 0.0f;
+}
+
+static vec3 uniform_sphere(float u0, float u1) {
+  float z = 1.0f - 2.0f * u0, r = sqrtf(fmaxf(0.0f, 1.0f - z * z)), ph = 2.0f * RT_PI * u1;
+  return v3(r * cosf(ph), z, r * sinf(ph));
+}
+
+typedef struct counters {
+  uint64_t camera, shadow, learning;
+} counters;
+
+static void camera_ray(const rt_renderer *r, uint32_t x, uint32_t y, rt_rng *rng, vec3 *d) {
+  float sx = ((float)x + rt_rng_float(rng)) / (float)r->s.width * 2.0f - 1.0f;
+  float sy = 1.0f - ((float)y + rt_rng_float(rng)) / (float)r->s.height * 2.0f;
+  float aspect = (float)r->s.width / (float)r->s.height;
+  *d = v_norm(v_add(r->cam_fwd, v_add(v_scale(r->cam_right, sx * aspect * r->tan_half),
+                                      v_scale(r->cam_up, sy * r->tan_half))));
+}
+
+/* One path sample. */
+static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters *cnt) {
+  vec3 L = v3(0, 0, 0), beta = v3(1, 1, 1);
+  float prev_pdf = 0.0f; /* BSDF/phase pdf of the direction that led here; 0 = camera */
+  uint32_t prev_cell = 0;
+  const rt_fog *fog = &r->desc.fog;
+  float sigma_t = fog->sigma_s + fog->sigma_a;
+  for (uint32_t depth = 0;; ++depth) {
+    hit h = intersect(r, o, d);
+    cnt->camera++;
+    float t0, t1;
+    if (fog_interval(r, o, d, h.t, &t0, &t1)) {
+      /* free-flight distance sampling inside the medium interval; passing
+         through has probability T, which cancels the transmittance */
+      float t = t0 - logf(1.0f - rt_rng_float(rng)) / sigma_t;
+      if (t < t1) {
+        /* volume scattering event */
+        beta = v_scale(beta, fog->sigma_s / sigma_t);
+        if (depth >= r->s.max_depth) break;
+        vec3 p = v_add(o, v_scale(d, t));
+        uint32_t cell = env_light_cell(r->env, p);
+        const float phase = 1.0f / (4.0f * RT_PI);
+        vec3 wl;
+        float pl;
+        float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
+        if (env_light_sample(r->env, cell, u0, u1, &wl, &pl)) {
+          float tr = env_transmittance(r, p, wl);
+          cnt->shadow++;
+          if (tr > 0.0f) {
+            vec3 Le = env_light_eval(r->env, wl);
+            L = v_add(L, v_scale(v_mul(beta, Le), phase * tr / pl * mis(pl, phase)));
+          }
+        }
+        o = p;
+        d = uniform_sphere(rt_rng_float(rng), rt_rng_float(rng));
+        prev_pdf = phase;
+        prev_cell = cell;
+        continue;
+      }
+    }
+    if (!h.valid) {
+      vec3 Le = env_light_eval(r->env, d);
+      float w = 1.0f;
+      if (prev_pdf > 0.0f) w = mis(prev_pdf, env_light_pdf(r->env, prev_cell, d));
+      L = v_add(L, v_scale(v_mul(beta, Le), w));
+      break;
+    }
+    if (depth >= r->s.max_depth) break;
+    const rt_material *m = &r->desc.mesh.mats[r->desc.mesh.materials[h.prim]];
+    vec3 wo = v_scale(d, -1.0f);
+    vec3 p = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
+    uint32_t cell = env_light_cell(r->env, h.p);
+    /* next-event estimation */
+    vec3 wl;
+    float pl;
+    float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
+    if (env_light_sample(r->env, cell, u0, u1, &wl, &pl)) {
+      vec3 f;
+      float pb;
+      bsdf_eval(m, h.n, wo, wl, &f, &pb);
+      if (pb > 0.0f) {
+        float tr = env_transmittance(r, p, wl);
+        cnt->shadow++;
+        if (tr > 0.0f) {
+          vec3 Le = env_light_eval(r->env, wl);
+          float cosl = v_dot(h.n, wl);
+          L = v_add(L, v_scale(v_mul(v_mul(beta, f), Le), cosl * tr / pl * mis(pl, pb)));
+        }
+      }
+    }
+    /* BSDF sampling */
+    vec3 wi;
+    if (!bsdf_sample(m, h.n, wo, rng, &wi)) break;
+    vec3 f;
+    float pb;
+    bsdf_eval(m, h.n, wo, wi, &f, &pb);
+    if (!(pb > 0.0f)) break;
+    beta = v_mul(beta, v_scale(f, v_dot(h.n, wi) / pb));
+    o = p;
+    d = wi;
+    prev_pdf = pb;
+    prev_cell = cell;
+  }
+  return L;
+}
+
+/* ---- learning ---- */
+
+typedef struct vis_ctx {
+  const rt_renderer *r;
+  vec3 p, n;
+  int volume;
+  uint64_t rays;
+} vis_ctx;
+
+static float learning_visibility(void *vctx, const float dir[3]) {
+  vis_ctx *c = (vis_ctx *)vctx;
+  vec3 d = v3(dir[0], dir[1], dir[2]);
+  float cosv = 1.0f;
+  if (!c->volume) {
+    cosv = v_dot(c->n, d);
+    if (cosv <= 0.0f) return 0.0f; /* no ray needed */
+  }
+  c->rays++;
+  return cosv * env_transmittance(c->r, c->p, d);
+}
+
+/* Learning runs in three steps so that the result does not depend on thread
+   interleaving: (1) trace the learning paths and record their vertices,
+   (2) keep, per cell, the first cell_cap vertices in path order, (3) trace
+   the library's learning rays of the kept vertices (the library's sums do not
+   depend on the order of the reports). */
+typedef struct learn_vertex {
+  vec3 p, n;
+  uint32_t cell;
+  int volume; /* -1: no vertex */
+  uint64_t seed;
+} learn_vertex;
+
+static void learning_path(const rt_renderer *r, uint64_t index, learn_vertex *out, counters *cnt) {
+  uint64_t npix = (uint64_t)r->s.width * r->s.height;
+  rt_rng rng = rt_rng_make(r->s.seed ^ 0x6c6561726eull, index, 7);
+  uint64_t pix = rt_rng_u64(&rng) % npix;
+  vec3 o = r->cam_o, d;
+  camera_ray(r, (uint32_t)(pix % r->s.width), (uint32_t)(pix / r->s.width), &rng, &d);
+  const rt_fog *fog = &r->desc.fog;
+  float sigma_t = fog->sigma_s + fog->sigma_a;
+  for (uint32_t depth = 0; depth < r->s.max_depth; ++depth) out[depth].volume = -1;
+  for (uint32_t depth = 0; depth < r->s.max_depth; ++depth) {
+    hit h = intersect(r, o, d);
+    cnt->camera++;
+    learn_vertex *v = &out[depth];
+    v->seed = rt_mix64(index * 8 + depth + (r->s.seed << 40));
+    float t0, t1;
+    if (fog_interval(r, o, d, h.t, &t0, &t1)) {
+      float t = t0 - logf(1.0f - rt_rng_float(&rng)) / sigma_t;
+      if (t < t1) {
+        vec3 p = v_add(o, v_scale(d, t));
+        v->p = p;
+        v->n = v3(0, 1, 0);
+        v->volume = 1;
+        v->cell = env_light_cell(r->env, p);
+        o = p;
+        d = uniform_sphere(rt_rng_float(&rng), rt_rng_float(&rng));
+        continue;
+      }
+    }
+    if (!h.valid) break;
+    vec3 p = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
+    v->p = p;
+    v->n = h.n;
+    v->volume = 0;
+    v->cell = env_light_cell(r->env, h.p);
+    const rt_material *m = &r->desc.mesh.mats[r->desc.mesh.materials[h.prim]];
+    vec3 wi, wo = v_scale(d, -1.0f);
+    if (!bsdf_sample(m, h.n, wo, &rng, &wi)) break;
+    o = p;
+    d = wi;
+  }
+}
+
+static void learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
+  vis_ctx c = {r, v->p, v->n, v->volume, 0};
+  env_light_learn_point(r->env, v->cell, v->seed, learning_visibility, &c);
+  cnt->learning += c.rays;
+}
+
+/* ---- threads ---- */
+
+typedef struct job {
+  rt_renderer *r;
+  float *accum; /* sums over passes */
+  uint32_t pass, passes_total;
+  uint32_t tiles_x, tiles_y;
+  _Atomic uint32_t next;
+  _Atomic uint64_t done_units;
+  uint64_t learn_paths;
+  int learning; /* 1: trace learning paths, 2: trace learning rays of kept vertices */
+  learn_vertex *verts;
+  uint64_t *kept;
+  uint64_t num_kept;
+  counters cnt[64];
+} job;
+
+static void *worker(void *arg) {
+  job *j = (job *)((void **)arg)[0];
+  uint32_t tid = (uint32_t)(uintptr_t)((void **)arg)[1];
+  rt_renderer *r = j->r;
+  counters *cnt = &j->cnt[tid % 64];
+  if (j->learning) {
+    const uint32_t chunk = j->learning == 1 ? 256 : 16;
+    uint64_t total = j->learning == 1 ? j->learn_paths : j->num_kept;
+    for (;;) {
+      uint64_t b = (uint64_t)atomic_fetch_add(&j->next, 1u) * chunk;
+      if (b >= total) break;
+      uint64_t e = b + chunk < total ? b + chunk : total;
+      for (uint64_t i = b; i < e; ++i) {
+        if (j->learning == 1)
+          learning_path(r, i, j->verts + i * r->s.max_depth, cnt);
+        else
+          learn_vertex_rays(r, &j->verts[j->kept[i]], cnt);
+      }
+      atomic_fetch_add(&j->done_units, 1u);
+    }
+    return NULL;
+  }
+  uint32_t ntiles = j->tiles_x * j->tiles_y;
+  for (;;) {
+    uint32_t t = atomic_fetch_add(&j->next, 1u);
+    if (t >= ntiles) break;
+    uint32_t x0 = (t % j->tiles_x) * TILE, y0 = (t / j->tiles_x) * TILE;
+    for (uint32_t y = y0; y < y0 + TILE && y < r->s.height; ++y)
+      for (uint32_t x = x0; x < x0 + TILE && x < r->s.width; ++x) {
+        uint64_t pix = (uint64_t)y * r->s.width + x;
+        rt_rng rng = rt_rng_make(r->s.seed, pix, j->pass);
+        vec3 d;
+        camera_ray(r, x, y, &rng, &d);
+        vec3 L = radiance(r, r->cam_o, d, &rng, cnt);
+        if (!(L.x == L.x && L.y == L.y && L.z == L.z)) L = v3(0, 0, 0);
+        float *a = j->accum + 3 * pix;
+        a[0] += L.x;
+        a[1] += L.y;
+        a[2] += L.z;
+      }
+    atomic_fetch_add(&j->done_units, 1u);
+  }
+  return NULL;
+}
+
+static void progress_bar(const char *what, double frac, double elapsed) {
+  int w = 40, n = (int)(frac * w + 0.5);
+  if (n > w) n = w;
+  char bar[64];
+  for (int i = 0; i < w; ++i) bar[i] = i < n ? '#' : '.';
+  bar[w] = 0;
+  fprintf(stderr, "\r%-9s [%s] %5.1f%% %6.1fs", what, bar, 100.0 * frac, elapsed);
+  fflush(stderr);
+}
+
+/* Runs the job on all threads; the calling thread shows progress. */
+static void run_job(job *j, const char *what, uint64_t units, double t_start, double frac0, double frac_span) {
+  uint32_t nt = j->r->s.threads > 64 ? 64 : j->r->s.threads;
+  pthread_t th[64];
+  void *args[64][2];
+  atomic_store(&j->next, 0u);
+  atomic_store(&j->done_units, 0u);
+  for (uint32_t i = 0; i < nt; ++i) {
+    args[i][0] = j;
+    args[i][1] = (void *)(uintptr_t)i;
+    pthread_create(&th[i], NULL, worker, args[i]);
+  }
+  if (j->r->s.progress) {
+    while (atomic_load(&j->done_units) < units) {
+      progress_bar(what, frac0 + frac_span * (double)atomic_load(&j->done_units) / (double)units, now_s() - t_start);
+      usleep(100000);
+    }
+  }
+  for (uint32_t i = 0; i < nt; ++i) pthread_join(th[i], NULL);
+}
+
+int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t err_size) {
+  memset(st, 0, sizeof *st);
+  size_t npix = (size_t)r->s.width * r->s.height;
+  job *j = (job *)calloc(1, sizeof *j);
+  float *accum = (float *)calloc(npix * 3, sizeof(float));
+  if (!j || !accum) {
+    free(j);
+    free(accum);
+    snprintf(err, err_size, "out of memory");
+    return -1;
+  }
+  j->r = r;
+  j->accum = accum;
+  j->tiles_x = (r->s.width + TILE - 1) / TILE;
+  j->tiles_y = (r->s.height + TILE - 1) / TILE;
+  double t0 = now_s(), c0 = cpu_s();
+  if (env_light_wants_learning(r->env) && r->s.max_depth > 0) {
+    env_light_stats es;
+    env_light_get_stats(r->env, &es);
+    uint32_t *cell_points = (uint32_t *)calloc(es.cells_total ? es.cells_total : 1, sizeof(uint32_t));
+    double capd = es.rays_per_point ? r->s.learn_rays_per_cell / es.rays_per_point : 0.0;
+    uint32_t cap = (uint32_t)(capd + 0.999);
+    if (cap < 2) cap = 2;
+    j->learn_paths = (uint64_t)(r->s.learn_spp * (double)npix + 0.5);
+    if (j->learn_paths < 1) j->learn_paths = 1;
+    uint64_t nv = j->learn_paths * r->s.max_depth;
+    j->verts = (learn_vertex *)malloc(nv * sizeof *j->verts);
+    j->kept = (uint64_t *)malloc(nv * sizeof *j->kept);
+    if (!cell_points || !j->verts || !j->kept) {
+      free(cell_points);
+      free(j->verts);
+      free(j->kept);
+      free(j);
+      free(accum);
+      snprintf(err, err_size, "out of memory");
+      return -1;
+    }
+    j->learning = 1;
+    run_job(j, "learning", (j->learn_paths + 255) / 256, t0, 0.0, 0.2);
+    /* keep the first `cap` vertices of each cell, primary vertices first;
+       later vertices only fill cells up to learn_secondary_points (cells that
+       only bounces reach matter less and are many) */
+    j->num_kept = 0;
+    for (uint32_t depth = 0; depth < r->s.max_depth; ++depth)
+      for (uint64_t i = 0; i < j->learn_paths; ++i) {
+        uint64_t k = i * r->s.max_depth + depth;
+        const learn_vertex *v = &j->verts[k];
+        if (v->volume < 0 || v->cell >= es.cells_total) continue;
+        uint32_t c = depth == 0 ? cap : (r->s.learn_secondary_points < cap ? r->s.learn_secondary_points : cap);
+        if (cell_points[v->cell] >= c) continue;
+        cell_points[v->cell]++;
+        j->kept[j->num_kept++] = k;
+      }
+    free(cell_points);
+    j->learning = 2;
+    run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.8);
+    free(j->verts);
+    free(j->kept);
+    j->verts = NULL;
+    j->kept = NULL;
+    if (env_light_commit(r->env, err, err_size)) {
+      free(j);
+      free(accum);
+      return -1;
+    }
+    j->learning = 0;
+    st->learn_paths = j->learn_paths;
+  }
+  double t1 = now_s(), c1 = cpu_s();
+  st->learn_seconds = t1 - t0;
+  st->learn_cpu_seconds = c1 - c0;
+  uint32_t ntiles = j->tiles_x * j->tiles_y, passes = 0;
+  for (;;) {
+    if (r->s.time_budget > 0.0) {
+      if (passes > 0 && now_s() - t0 >= r->s.time_budget) break;
+    } else if (passes >= r->s.spp) {
+      break;
+    }
+    j->pass = passes;
+    double frac0, span;
+    if (r->s.time_budget > 0.0) {
+      frac0 = (now_s() - t0) / r->s.time_budget;
+      span = 0.0;
+    } else {
+      frac0 = (double)passes / r->s.spp;
+      span = 1.0 / r->s.spp;
+    }
+    run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
+    ++passes;
+  }
+  double t2 = now_s();
+  st->render_cpu_seconds = cpu_s() - c1;
+  if (r->s.progress) {
+    progress_bar("done", 1.0, t2 - t0);
+    fprintf(stderr, "\n");
+  }
+  for (size_t i = 0; i < npix * 3; ++i) rgb[i] = accum[i] / (float)passes;
+  st->spp = passes;
+  st->render_seconds = t2 - t1;
+  st->total_seconds = t2 - t0;
+  for (int i = 0; i < 64; ++i) {
+    st->camera_rays += j->cnt[i].camera;
+    st->shadow_rays += j->cnt[i].shadow;
+    st->learning_rays += j->cnt[i].learning;
+  }
+  env_light_get_stats(r->env, &st->env);
+  free(j);
+  free(accum);
+  return 0;
+}

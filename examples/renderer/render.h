@@ -1,0 +1,54 @@
+/* The example path tracer: Embree 3 for rays, diffuse + one glossy lobe,
+   next-event estimation of the environment with MIS against BSDF (or phase
+   function) sampling, optional homogeneous fog, multithreaded over tiles,
+   deterministic for a seed. */
+#ifndef AE_RT_RENDER_H
+#define AE_RT_RENDER_H
+
+#include <stdint.h>
+
+#include "env_light.h"
+#include "scene.h"
+
+typedef struct rt_settings {
+  uint32_t width, height;
+  uint32_t spp;          /* samples per pixel (ignored when time_budget > 0) */
+  double time_budget;    /* > 0: render 1-spp passes until learning + render >= this (s) */
+  uint32_t max_depth;    /* bounces with light gathered: 1 = direct light only; default 3 */
+  uint64_t seed;
+  uint32_t threads;      /* 0 = all cores */
+  int progress;          /* progress bar on stderr */
+  /* learning (adaptive mode) */
+  double learn_rays_per_cell; /* learning rays per cell at most (primary vertices); default 4096 */
+  uint32_t learn_secondary_points; /* per-cell cap for vertices after the first; default 2 */
+  double learn_spp;           /* learning paths per pixel (each vertex a learning point, capped per cell); default 0.125 */
+} rt_settings;
+
+void rt_settings_init(rt_settings *s);
+
+typedef struct rt_renderer rt_renderer;
+
+typedef struct rt_render_stats {
+  uint32_t spp;
+  double learn_seconds;   /* learning paths and rays, plus commit */
+  double render_seconds;
+  double total_seconds;   /* learn + render (what the benchmark compares) */
+  /* CPU time of the process over the same phases: steadier than the wall
+     clock on a shared machine */
+  double learn_cpu_seconds, render_cpu_seconds;
+  uint64_t learn_paths;
+  uint64_t camera_rays, shadow_rays, learning_rays;
+  env_light_stats env;
+} rt_render_stats;
+
+rt_renderer *rt_renderer_create(const rt_scene_desc *scene, env_light *env, const rt_settings *s, char *err,
+                                size_t err_size);
+void rt_renderer_release(rt_renderer *r);
+/* Learning (if the light wants it) then rendering; rgb gets width x height x 3
+   floats (top row first). */
+int rt_render(rt_renderer *r, float *rgb, rt_render_stats *stats, char *err, size_t err_size);
+
+/* World-to-camera rotation (rows: -right, up, forward; det +1) of a camera. */
+void rt_camera_frame(const rt_camera *c, float out_rows[9]);
+
+#endif

@@ -1,0 +1,227 @@
+/* Issue 4, point 6: the example renderer against analytic radiance and across
+   sampling modes.
+   1. A white diffuse plane (albedo 0.8) under a constant map (radiance 1) has
+      radiance 0.8 everywhere: every mode (uniform, classical, classical with
+      MIS compensation — whose compensated map is all zero —, adaptive,
+      adaptive with compensation) must give it within error bars.
+   2. A plane under a roof with one opening, lit by a sun-and-sky map:
+      classical and adaptive agree within error bars over image blocks.
+   The scenes go through OBJ (written, then loaded by tinyobjloader). */
+#include <adaptenv/adaptenv.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../examples/renderer/render.h"
+#include "../examples/renderer/scene.h"
+#include "../examples/sky/sky.h"
+
+static int failures = 0;
+#define CHECK(c, ...)                      \
+  do {                                     \
+    if (!(c)) {                            \
+      fprintf(stderr, "FAIL: " __VA_ARGS__); \
+      fprintf(stderr, "\n");               \
+      ++failures;                          \
+    }                                      \
+  } while (0)
+
+static const char *mode_names[5] = {"uniform", "classical", "classical-comp", "adaptive", "adaptive-comp"};
+
+static void mode_config(int m, env_light_config *ec, const rt_scene_desc *sc) {
+  env_light_config_init(ec);
+  ec->mode = m == 0 ? ENV_UNIFORM : m <= 2 ? ENV_CLASSICAL : ENV_ADAPTIVE;
+  ec->mis_compensation = m == 2 || m == 4;
+  ec->camera_position = sc->camera.eye;
+  rt_camera_frame(&sc->camera, ec->world_to_camera);
+  ec->threads = 2;
+}
+
+static int load_scene(const char *name, rt_scene_desc *sc) {
+  rt_scene_desc gen;
+  if (rt_scene_preset(name, &gen)) return -1;
+  char base[512], obj[600], err[512];
+  snprintf(base, sizeof base, "%s/%s", AE_TEST_RENDER_DIR, name);
+  if (rt_scene_write(&gen, base)) return -1;
+  *sc = gen;
+  memset(&sc->mesh, 0, sizeof sc->mesh);
+  rt_mesh_free(&gen.mesh);
+  snprintf(obj, sizeof obj, "%s.obj", base);
+  if (rt_load_obj(obj, &sc->mesh, err, sizeof err)) {
+    fprintf(stderr, "%s\n", err);
+    return -1;
+  }
+  return 0;
+}
+
+/* Renders `images` independent images; per block of bs x bs pixels, the mean
+   over images of the block's mean luminance and its standard error. */
+static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h, uint32_t spp,
+                         int images, uint32_t bs, double *mean, double *se) {
+  env_light_config ec;
+  mode_config(mode, &ec, sc);
+  char err[512];
+  env_light *env = env_light_create(map, &ec, err, sizeof err);
+  if (!env) {
+    fprintf(stderr, "%s\n", err);
+    return -1;
+  }
+  uint32_t bx = w / bs, by = h / bs, nb = bx * by;
+  double *s1 = calloc(nb, sizeof(double)), *s2 = calloc(nb, sizeof(double));
+  float *rgb = malloc((size_t)w * h * 3 * sizeof(float));
+  for (int k = 0; k < images; ++k) {
+    rt_settings s;
+    rt_settings_init(&s);
+    s.width = w;
+    s.height = h;
+    s.spp = spp;
+    s.seed = 1000 + (uint64_t)k;
+    s.threads = 2;
+    s.progress = 0;
+    s.learn_spp = 0.5;
+    rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
+    rt_render_stats st;
+    if (!r || rt_render(r, rgb, &st, err, sizeof err)) {
+      fprintf(stderr, "render: %s\n", err);
+      return -1;
+    }
+    rt_renderer_release(r);
+    for (uint32_t b = 0; b < nb; ++b) {
+      double m = 0.0;
+      uint32_t x0 = (b % bx) * bs, y0 = (b / bx) * bs;
+      for (uint32_t y = y0; y < y0 + bs; ++y)
+        for (uint32_t x = x0; x < x0 + bs; ++x) {
+          const float *p = rgb + 3 * ((size_t)y * w + x);
+          m += 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+        }
+      m /= (double)bs * bs;
+      s1[b] += m;
+      s2[b] += m * m;
+    }
+  }
+  for (uint32_t b = 0; b < nb; ++b) {
+    mean[b] = s1[b] / images;
+    double var = (s2[b] - images * mean[b] * mean[b]) / (images - 1);
+    se[b] = sqrt(fmax(var, 0.0) / images);
+  }
+  free(s1);
+  free(s2);
+  free(rgb);
+  env_light_release(env);
+  return 0;
+}
+
+/* One adaptive render of the scene with `threads` threads. */
+static float *render_once(const rt_scene_desc *sc, const ae_envmap *map, uint32_t threads) {
+  env_light_config ec;
+  mode_config(3, &ec, sc);
+  ec.threads = threads;
+  char err[512];
+  env_light *env = env_light_create(map, &ec, err, sizeof err);
+  if (!env) return NULL;
+  rt_settings s;
+  rt_settings_init(&s);
+  s.width = 48;
+  s.height = 32;
+  s.spp = 2;
+  s.seed = 7;
+  s.threads = threads;
+  s.progress = 0;
+  s.learn_spp = 1.0;
+  float *rgb = malloc((size_t)s.width * s.height * 3 * sizeof(float));
+  rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
+  rt_render_stats st;
+  if (!r || rt_render(r, rgb, &st, err, sizeof err)) {
+    free(rgb);
+    rgb = NULL;
+  }
+  rt_renderer_release(r);
+  env_light_release(env);
+  return rgb;
+}
+
+int main(void) {
+  /* ---- 1: analytic radiance of a white diffuse plane under a constant map ---- */
+  rt_scene_desc plane;
+  if (load_scene("plane", &plane)) {
+    fprintf(stderr, "FAIL: cannot load the plane scene\n");
+    return 1;
+  }
+  {
+    uint32_t mw = 64, mh = 32;
+    float *c = malloc((size_t)mw * mh * 3 * sizeof(float));
+    for (size_t i = 0; i < (size_t)mw * mh * 3; ++i) c[i] = 1.0f;
+    ae_image_view view = {c, mw, mh, 3, 0};
+    ae_envmap *map = NULL;
+    CHECK(ae_envmap_create(&view, NULL, &map) == AE_SUCCESS, "constant map");
+    free(c);
+    for (int m = 0; m < 5 && map; ++m) {
+      double mean[16], se[16];
+      if (render_blocks(&plane, map, m, 64, 64, 2, 16, 16, mean, se)) {
+        CHECK(0, "render %s", mode_names[m]);
+        continue;
+      }
+      double worst = 0.0;
+      for (int b = 0; b < 16; ++b) {
+        double z = fabs(mean[b] - 0.8) / fmax(se[b], 1e-4);
+        if (z > worst) worst = z;
+        CHECK(z < 5.0, "plane %s block %d: %.5f +- %.5f, expected 0.8", mode_names[m], b, mean[b], se[b]);
+      }
+      printf("plane under constant map, %-14s: block 0 %.5f +- %.5f (expected 0.8), worst |z| %.2f\n",
+             mode_names[m], mean[0], se[0], worst);
+    }
+    ae_envmap_release(map);
+  }
+  rt_mesh_free(&plane.mesh);
+
+  /* ---- 2: occluded scene, classical against adaptive ---- */
+  rt_scene_desc occ;
+  if (load_scene("occluded", &occ)) {
+    fprintf(stderr, "FAIL: cannot load the occluded scene\n");
+    return 1;
+  }
+  {
+    ae_sky_params sp;
+    ae_sky_params_init(&sp);
+    sp.sun_dir[0] = occ.sun_dir.x;
+    sp.sun_dir[1] = occ.sun_dir.y;
+    sp.sun_dir[2] = occ.sun_dir.z;
+    sp.sun_ratio = 1e5f;
+    float *sky = ae_sky_make(256, 128, &sp);
+    ae_image_view view = {sky, 256, 128, 3, 0};
+    ae_envmap *map = NULL;
+    CHECK(ae_envmap_create(&view, NULL, &map) == AE_SUCCESS, "sky map");
+    free(sky);
+    double mc[16], sc[16], ma[16], sa[16], mac[16], sac[16];
+    int ok = map && !render_blocks(&occ, map, 1, 64, 64, 16, 8, 16, mc, sc) &&
+             !render_blocks(&occ, map, 3, 64, 64, 16, 8, 16, ma, sa) &&
+             !render_blocks(&occ, map, 4, 64, 64, 16, 8, 16, mac, sac);
+    CHECK(ok, "occluded renders");
+    double worst = 0.0, worst_c = 0.0, vr = 0.0;
+    for (int b = 0; ok && b < 16; ++b) {
+      double z = fabs(mc[b] - ma[b]) / sqrt(sc[b] * sc[b] + sa[b] * sa[b] + 1e-12);
+      double zc = fabs(mc[b] - mac[b]) / sqrt(sc[b] * sc[b] + sac[b] * sac[b] + 1e-12);
+      worst = fmax(worst, z);
+      worst_c = fmax(worst_c, zc);
+      vr += (sc[b] * sc[b]) / fmax(sa[b] * sa[b], 1e-30) / 16.0;
+      CHECK(z < 4.5, "occluded block %d: classical %.5f +- %.5f, adaptive %.5f +- %.5f", b, mc[b], sc[b], ma[b], sa[b]);
+      CHECK(zc < 4.5, "occluded block %d: classical %.5f +- %.5f, adaptive-comp %.5f +- %.5f", b, mc[b], sc[b],
+            mac[b], sac[b]);
+    }
+    printf("occluded scene: classical vs adaptive worst |z| %.2f, vs adaptive-comp %.2f; mean block variance "
+           "ratio classical/adaptive %.2f\n",
+           worst, worst_c, vr);
+    /* deterministic for a seed, whatever the number of threads (learning included) */
+    float *a = map ? render_once(&occ, map, 1) : NULL, *b = map ? render_once(&occ, map, 3) : NULL;
+    CHECK(a && b && !memcmp(a, b, 48 * 32 * 3 * sizeof(float)), "adaptive render differs between 1 and 3 threads");
+    if (a && b) printf("adaptive render with 1 and 3 threads: %s\n", memcmp(a, b, 48 * 32 * 3 * sizeof(float)) ? "differ" : "identical");
+    free(a);
+    free(b);
+    ae_envmap_release(map);
+  }
+  rt_mesh_free(&occ.mesh);
+  if (failures) fprintf(stderr, "%d failures\n", failures);
+  else printf("test_render: all passed\n");
+  return failures ? 1 : 0;
+}
