@@ -2,7 +2,7 @@
    path, measured in the same run (issue 5). A benchmark, not a test: one
    `name: value` line per figure, or with --json one JSON object.
 
-     ae_bench_simd [--size WxH] [--samples N] [--repeat N] [--json [PATH]]
+     ae_bench_simd [--size WxH] [--samples N] [--repeat N] [--no-build] [--json [PATH]]
 
    Figures (M/s = million queries per second, median of --repeat):
    - sample_<isa>_1t_mps / _2t_mps: ae_sampler_sample_batch on pre-generated
@@ -14,6 +14,11 @@
      (CLOCK_THREAD_CPUTIME_ID), far less disturbed on a shared machine; the
      build figures also come as build_<isa>_1t_cpu_ms / _over_floor_1t_cpu;
    - sample_single_1t_mps, pdf_single_1t_mps: the one-at-a-time API;
+   - grid_sample_*, grid_pdf_*, cell_lookup_*: the light grid's batch calls
+     (ae_light_grid_sample_batch / _pdf_batch on uniformly random cells of a
+     100 x 50 grid whose every other cell learned its own distribution, and
+     ae_light_grid_cell_of_point_batch on random points), same figures and
+     ratios as above; grid_*_single_1t_mps: the one-at-a-time calls;
    - build_<isa>_<1t|2t>_ms, build_<isa>_over_floor_<1t|2t>: the SAT build
      (ae_sampler_create_isa) against the memory-bound floor of bench_core.c (a
      pass reading the RGB image and writing 4 bytes per pixel into a fresh
@@ -26,6 +31,7 @@
 #include "testmaps.h"
 
 #include <errno.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -177,7 +183,9 @@ static double floor_pass(const float *rgb, size_t n, uint32_t threads) {
 /* ---- batch runs split over threads ---- */
 typedef struct {
   const ae_sampler *s;
-  int pdf; /* 0: sample, 1: pdf */
+  const ae_light_grid *g;
+  const uint32_t *cells;
+  int pdf; /* 0: sample, 1: pdf, 2: grid sample, 3: grid pdf, 4: cell of point */
   size_t begin, end;
   const float *u0, *u1;
   float *dir, *pdfs;
@@ -188,6 +196,32 @@ typedef struct {
 static void run_range(run_job *j) {
   size_t n = j->end - j->begin;
   ae_status st;
+  if (j->pdf >= 2) {
+    if (j->pdf == 2) {
+      ae_batch_uniforms u = {j->u0 + j->begin, j->u1 + j->begin, 1};
+      ae_batch_samples o;
+      memset(&o, 0, sizeof o);
+      o.dir_x = j->dir + 3 * j->begin;
+      o.dir_y = o.dir_x + 1;
+      o.dir_z = o.dir_x + 2;
+      o.dir_stride = 3;
+      o.pdf = j->pdfs + j->begin;
+      o.tile = j->tile + j->begin;
+      o.pixel_x = j->px + j->begin;
+      o.pixel_y = j->py + j->begin;
+      st = ae_light_grid_sample_batch(j->g, n, j->cells + j->begin, 1, &u, &o, &j->opt);
+    } else {
+      const float *d = j->dir + 3 * j->begin;
+      ae_batch_directions dd = {d, d + 1, d + 2, 3};
+      if (j->pdf == 3)
+        st = ae_light_grid_pdf_batch(j->g, n, j->cells + j->begin, 1, &dd, j->pdfs + j->begin, 1,
+                                     &j->opt);
+      else
+        st = ae_light_grid_cell_of_point_batch(j->g, n, &dd, j->tile + j->begin, 1, &j->opt);
+    }
+    if (st != AE_SUCCESS) die_status("light grid batch call", st);
+    return;
+  }
   if (!j->pdf) {
     ae_batch_uniforms u = {j->u0 + j->begin, j->u1 + j->begin, 1};
     ae_batch_samples o;
@@ -250,6 +284,7 @@ int main(int argc, char **argv) {
   size_t n = 1u << 20;
   int repeat = 5;
   const char *json_path = NULL;
+  int no_build = 0;
   for (int i = 1; i < argc; ++i) {
     const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
     if (!strcmp(a, "--size") && v) {
@@ -266,6 +301,8 @@ int main(int argc, char **argv) {
       repeat = atoi(v);
       if (repeat < 1 || repeat > 1000) repeat = 5;
       ++i;
+    } else if (!strcmp(a, "--no-build")) {
+      no_build = 1;
     } else if (!strcmp(a, "--json")) {
       if (v && v[0] != '-') {
         json_path = v;
@@ -309,7 +346,7 @@ int main(int argc, char **argv) {
 
   /* ---- SAT build on each ISA against the floor, interleaved ---- */
   for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
-    if (!ae_isa_supported((ae_isa)isa)) continue;
+    if (!ae_isa_supported((ae_isa)isa) || no_build) continue;
     double *b = (double *)xmalloc(sizeof(double) * (size_t)repeat * 6);
     double *b1 = b + repeat, *f = b + 2 * repeat, *f1 = b + 3 * repeat;
     double *b1c = b + 4 * repeat, *f1c = b + 5 * repeat;
@@ -408,8 +445,82 @@ int main(int argc, char **argv) {
     if (sink < 0.0) printf("impossible\n");
   }
 
-  static const char *qname[2] = {"sample", "pdf"};
-  double scalar_mps[2][3] = {{0, 0, 0}, {0, 0, 0}};
+  /* the light grid: 100 x 50 cells, every other cell learned (a synthetic
+     visibility per cell), uniformly random cells */
+  ae_light_grid *grid = NULL;
+  uint32_t *cells = (uint32_t *)xmalloc(n * sizeof(uint32_t));
+  float *points = (float *)xmalloc(3 * n * sizeof(float));
+  {
+    if ((st = ae_light_grid_create(s, NULL, &grid)) != AE_SUCCESS)
+      die_status("ae_light_grid_create", st);
+    ae_light_grid_info gi;
+    ae_light_grid_get_info(grid, &gi);
+    ae_learning_ray *rays = (ae_learning_ray *)xmalloc(sizeof *rays * gi.rays_per_point);
+    float *vals = (float *)xmalloc(sizeof(float) * gi.rays_per_point);
+    for (uint32_t c = 0; c < gi.num_cells; c += 2)
+      for (uint32_t p = 0; p < 2; ++p) {
+        uint32_t cnt = 0;
+        if ((st = ae_light_grid_learning_rays(grid, (uint64_t)c * 7 + p, rays, gi.rays_per_point,
+                                              &cnt)) != AE_SUCCESS)
+          die_status("ae_light_grid_learning_rays", st);
+        const double thr = -0.6 + 0.15 * (double)(c % 9);
+        for (uint32_t k = 0; k < cnt; ++k)
+          vals[k] = rays[k].direction[0] < thr ? 0.0f
+                                                : (rays[k].direction[1] > 0.0f ? rays[k].direction[1] : 0.0f);
+        if ((st = ae_light_grid_report(grid, c, rays, vals, cnt)) != AE_SUCCESS)
+          die_status("ae_light_grid_report", st);
+      }
+    if ((st = ae_light_grid_commit(grid)) != AE_SUCCESS) die_status("ae_light_grid_commit", st);
+    ae_light_grid_get_info(grid, &gi);
+    fig_add("grid_cells_adaptive", (double)gi.cells_adaptive, 0);
+    fig_add("grid_cells", (double)gi.num_cells, 0);
+    free(rays);
+    free(vals);
+    for (size_t i = 0; i < n; ++i) {
+      cells[i] = (uint32_t)(aet_rng_next_u64(&rng) % gi.num_cells);
+      double zz = 2.0 * aet_rng_double(&rng) - 1.0, ph = 6.283185307179586 * aet_rng_double(&rng);
+      double r = sqrt(1.0 - zz * zz), sc = 1.0 + 100.0 * aet_rng_double(&rng);
+      points[3 * i] = (float)(sc * r * cos(ph));
+      points[3 * i + 1] = (float)(sc * zz);
+      points[3 * i + 2] = (float)(sc * r * sin(ph));
+    }
+    double sink = 0.0;
+    for (int r = 0; r < repeat; ++r) {
+      double c0 = cpu_seconds();
+      for (size_t i = 0; i < n; ++i) {
+        float uu[2] = {u0[i], u1[i]};
+        ae_sample smp;
+        ae_light_grid_sample(grid, cells[i], uu, &smp);
+        memcpy(dir + 3 * i, smp.direction, sizeof smp.direction);
+      }
+      t[r] = cpu_seconds() - c0;
+    }
+    fig_add("grid_sample_single_1t_cpu_mps", (double)n / median(t, repeat) * 1e-6, 2);
+    for (int r = 0; r < repeat; ++r) {
+      double c0 = cpu_seconds();
+      for (size_t i = 0; i < n; ++i) {
+        float p = 0.0f;
+        ae_light_grid_pdf(grid, cells[i], dir + 3 * i, &p);
+        sink += p;
+      }
+      t[r] = cpu_seconds() - c0;
+    }
+    fig_add("grid_pdf_single_1t_cpu_mps", (double)n / median(t, repeat) * 1e-6, 2);
+    for (int r = 0; r < repeat; ++r) {
+      double c0 = cpu_seconds();
+      for (size_t i = 0; i < n; ++i) {
+        uint32_t c = 0;
+        ae_light_grid_cell_of_point(grid, points + 3 * i, &c);
+        sink += c;
+      }
+      t[r] = cpu_seconds() - c0;
+    }
+    fig_add("cell_lookup_single_1t_cpu_mps", (double)n / median(t, repeat) * 1e-6, 2);
+    if (sink < 0.0) printf("impossible\n");
+  }
+
+  static const char *qname[5] = {"sample", "pdf", "grid_sample", "grid_pdf", "cell_lookup"};
+  double scalar_mps[5][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
   double *tc = (double *)xmalloc(sizeof(double) * (size_t)repeat);
   for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
     if (!ae_isa_supported((ae_isa)isa)) {
@@ -418,10 +529,12 @@ int main(int argc, char **argv) {
       fig_text(nm, "no");
       continue;
     }
-    for (int q = 0; q < 2; ++q) {
+    for (int q = 0; q < 5; ++q) {
       run_job job;
       memset(&job, 0, sizeof job);
       job.s = s;
+      job.g = grid;
+      job.cells = cells;
       job.pdf = q;
       job.u0 = u0;
       job.u1 = u1;
@@ -432,10 +545,15 @@ int main(int argc, char **argv) {
       job.py = tile + 2 * n;
       ae_batch_options_init(&job.opt);
       job.opt.isa = (ae_isa)isa;
-      if (q == 1) /* pdf on directions sampled by this ISA */
-        run_batch(&(run_job){.s = s, .pdf = 0, .u0 = u0, .u1 = u1, .dir = dir, .pdfs = pdfs,
-                             .tile = tile, .px = tile + n, .py = tile + 2 * n, .opt = job.opt},
+      if (q == 1 || q == 3) /* pdf on directions sampled by this ISA */
+        run_batch(&(run_job){.s = s, .g = grid, .cells = cells, .pdf = q - 1, .u0 = u0, .u1 = u1,
+                             .dir = dir, .pdfs = pdfs, .tile = tile, .px = tile + n,
+                             .py = tile + 2 * n, .opt = job.opt},
                   n, 1);
+      if (q == 4) { /* the points, in the direction buffer */
+        memcpy(dir, points, 3 * n * sizeof(float));
+        job.tile = tile + n; /* keep tiles apart from cells written */
+      }
       /* th: 0 = one thread (wall), 1 = all cores (wall), 2 = one thread (CPU time) */
       for (int th = 0; th < 3; ++th) {
         uint32_t threads = th == 1 ? cores : 1;
@@ -465,6 +583,9 @@ int main(int argc, char **argv) {
   }
   free(tc);
   free(t);
+  free(cells);
+  free(points);
+  ae_light_grid_release(grid);
   free(u0);
   free(u1);
   free(dir);

@@ -4,6 +4,7 @@
 
 #include <adaptenv/batch.h>
 
+#include "light_grid_internal.h"
 #include "sampler_kernels.h"
 
 #include <stddef.h>
@@ -13,6 +14,26 @@
 #  define AE_HAVE_X86_KERNELS 1
 #else
 #  define AE_HAVE_X86_KERNELS 0
+/* Light-grid kernels: [begin, end) of a checked batch (cells in range), the
+   grid's sampler not constant. cells_batch: points != 0 for world-space
+   points (finite), 0 for camera-space directions (finite, non-zero). */
+void ae__lg_sample_batch_avx2(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                              size_t begin, size_t end, const ae_batch_uniforms *u,
+                              const ae_batch_samples *out);
+void ae__lg_pdf_batch_avx2(const ae_light_grid *g, const uint32_t *cells, size_t cs, size_t begin,
+                           size_t end, const ae_batch_directions *d, float *pdf,
+                           size_t pdf_stride);
+void ae__lg_cells_batch_avx2(const ae_light_grid *g, int points, size_t begin, size_t end,
+                             const ae_batch_directions *p, uint32_t *cells, size_t cs);
+void ae__lg_sample_batch_avx512(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                size_t begin, size_t end, const ae_batch_uniforms *u,
+                                const ae_batch_samples *out);
+void ae__lg_pdf_batch_avx512(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                             size_t begin, size_t end, const ae_batch_directions *d, float *pdf,
+                             size_t pdf_stride);
+void ae__lg_cells_batch_avx512(const ae_light_grid *g, int points, size_t begin, size_t end,
+                               const ae_batch_directions *p, uint32_t *cells, size_t cs);
+
 #endif
 
 /* Largest table (entries) the SIMD kernels index with 32-bit gathers. */
@@ -50,5 +71,25 @@ void ae__sample_batch_avx512(const ae_sampler *s, size_t begin, size_t end,
                              const ae_batch_uniforms *u, const ae_batch_samples *out);
 void ae__pdf_batch_avx512(const ae_sampler *s, size_t begin, size_t end,
                           const ae_batch_directions *d, float *pdf, size_t pdf_stride);
+
+/* Light-grid kernels: [begin, end) of a checked batch (cells in range), the
+   grid's sampler not constant. cells_batch: points != 0 for world-space
+   points (finite), 0 for camera-space directions (finite, non-zero). */
+void ae__lg_sample_batch_avx2(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                              size_t begin, size_t end, const ae_batch_uniforms *u,
+                              const ae_batch_samples *out);
+void ae__lg_pdf_batch_avx2(const ae_light_grid *g, const uint32_t *cells, size_t cs, size_t begin,
+                           size_t end, const ae_batch_directions *d, float *pdf,
+                           size_t pdf_stride);
+void ae__lg_cells_batch_avx2(const ae_light_grid *g, int points, size_t begin, size_t end,
+                             const ae_batch_directions *p, uint32_t *cells, size_t cs);
+void ae__lg_sample_batch_avx512(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                size_t begin, size_t end, const ae_batch_uniforms *u,
+                                const ae_batch_samples *out);
+void ae__lg_pdf_batch_avx512(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                             size_t begin, size_t end, const ae_batch_directions *d, float *pdf,
+                             size_t pdf_stride);
+void ae__lg_cells_batch_avx512(const ae_light_grid *g, int points, size_t begin, size_t end,
+                               const ae_batch_directions *p, uint32_t *cells, size_t cs);
 
 #endif

@@ -172,6 +172,90 @@ static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t c
   return slot == AE_LG_NO_SLOT ? NULL : g->cdf + (size_t)slot * g->num_tiles;
 }
 
+/* P_c(t) of a cell's layout, exactly as ae_light_grid_sample and
+   ae_light_grid_pdf compute it (shared with the batch paths). */
+static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
+  uint32_t below = t ? ae__lg_cum(L, n, t - 1) : 0u;
+  return (double)(ae__lg_cum(L, n, t) - below) / (double)L[ae__lg_nblocks(n) - 1];
+}
+
+/* Cell of a camera-space direction (the arithmetic of light_grid.c's cell
+   lookup, for the batch paths: same IEEE operations, same answer). */
+static inline uint32_t ae__lg_cell_of_camera_dir(const ae_light_grid *g, const double d[3]) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * g->cells_x), fy = floor(v * g->cells_y);
+  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
+  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
+  ix = ix >= g->cells_x ? 0u : ix;
+  iy = iy >= g->cells_y ? g->cells_y - 1 : iy;
+  return iy * g->cells_x + ix;
+}
+
+/* Cell of a finite world-space point, as ae_light_grid_cell_of_point. */
+static inline uint32_t ae__lg_cell_of_world_point(const ae_light_grid *g, const float p[3]) {
+  double w[3], d[3];
+  for (int i = 0; i < 3; ++i)
+    w[i] = (double)p[i] - (double)g->cfg.camera_position[i];
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
+  } else if (!g->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+  } else {
+    for (int i = 0; i < 3; ++i)
+      d[i] = g->w2c[3 * i] * w[0] + g->w2c[3 * i + 1] * w[1] + g->w2c[3 * i + 2] * w[2];
+  }
+  return ae__lg_cell_of_camera_dir(g, d);
+}
+
+/* ae_light_grid_sample after its checks (cell in range, U from valid u). */
+static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uint32_t U0,
+                                      uint32_t U1, ae_sample *out) {
+  const uint32_t *cdf = ae__lg_cell_cdf(g, cell);
+  const ae_sampler *s = g->sampler;
+  if (!cdf) {
+    ae__sample_bits(s, U0, U1, out);
+    return;
+  }
+  uint32_t rest;
+  uint32_t tile = ae__lg_pick_layout(cdf, g->num_tiles, U0, &rest);
+  uint32_t x, y, q;
+  ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
+  if (s->constant) {
+    uint32_t in = ae__tile_of(s, x, y);
+    out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, in) * ae__lg_in_tile_density(s, in, 0, y));
+    tile = in;
+  } else {
+    out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, tile) *
+                       ae__lg_in_tile_density(s, tile, q, y));
+  }
+  out->tile = tile;
+  out->pixel_x = x;
+  out->pixel_y = y;
+}
+
+/* ae_light_grid_pdf after its checks (cell in range, dir finite, non-zero). */
+static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const float dir[3]) {
+  const uint32_t *cdf = ae__lg_cell_cdf(g, cell);
+  const ae_sampler *s = g->sampler;
+  if (!cdf)
+    return ae__pdf_of(s, dir);
+  uint32_t x, y;
+  ae__world_dir_to_pixel(s->map, dir, &x, &y);
+  uint32_t tile = ae__tile_of(s, x, y);
+  double p = ae__lg_tile_prob(cdf, g->num_tiles, tile);
+  if (s->constant)
+    return (float)(p * ae__lg_in_tile_density(s, tile, 0, y));
+  const ae_tile *t = &s->tiles[tile];
+  if (t->units == 0 || !(p > 0.0))
+    return 0.0f;
+  uint32_t lx = x - t->x0, ly = y - t->y0;
+  uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
+}
+
 /* Internal entry points shared between the files. */
 ae_status ae__lg_build_compensated(ae_light_grid *g);
 void ae__lg_free_committed(ae_light_grid *g);

@@ -26,6 +26,7 @@ static inline VI vi_mulhi(VI a, VI b) {
   return _mm256_blend_epi32(even, odd, 0xAA);
 }
 static inline VI vi_srl1(VI a) { return _mm256_srli_epi32(a, 1); }
+static inline VI vi_srl4(VI a) { return _mm256_srli_epi32(a, 4); }
 static inline VI vi_andv(VI a, VI b) { return _mm256_and_si256(a, b); }
 static inline MI vi_le(VI a, VI b) { return _mm256_cmpeq_epi32(_mm256_min_epu32(a, b), a); }
 static inline MI vi_gt(VI a, VI b) { return _mm256_xor_si256(vi_le(a, b), _mm256_set1_epi32(-1)); }
@@ -88,6 +89,24 @@ static inline VD vd_sub(VD a, VD b) { return _mm256_sub_pd(a, b); }
 static inline VD vd_mul(VD a, VD b) { return _mm256_mul_pd(a, b); }
 static inline VD vd_div(VD a, VD b) { return _mm256_div_pd(a, b); }
 static inline VD vd_sqrt(VD a) { return _mm256_sqrt_pd(a); }
+/* Approximations for the pixel lookup only (its edge margin guards them):
+   1/a and 1/sqrt(a) from the float estimates (12 bits) and three Newton
+   steps (about 2^-50 relative). Outside the float range the estimate is 0 or
+   inf and the result NaN or 0, which fails the margin tests. */
+static inline VD vd_rcp(VD a) {
+  const VD one = _mm256_set1_pd(1.0);
+  VD r = _mm256_cvtps_pd(_mm_rcp_ps(_mm256_cvtpd_ps(a)));
+  for (int k = 0; k < 3; ++k)
+    r = _mm256_fmadd_pd(r, _mm256_fnmadd_pd(a, r, one), r);
+  return r;
+}
+static inline VD vd_rsqrt(VD a) {
+  VD r = _mm256_cvtps_pd(_mm_rsqrt_ps(_mm256_cvtpd_ps(a)));
+  const VD h = _mm256_mul_pd(_mm256_set1_pd(0.5), a), th = _mm256_set1_pd(1.5);
+  for (int k = 0; k < 3; ++k)
+    r = _mm256_mul_pd(r, _mm256_fnmadd_pd(h, _mm256_mul_pd(r, r), th));
+  return r;
+}
 static inline VD vd_fma(VD a, VD b, VD c) { return _mm256_fmadd_pd(a, b, c); }
 static inline VD vd_floor(VD a) { return _mm256_floor_pd(a); }
 static inline VD vd_nearest(VD a) { return _mm256_round_pd(a, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }

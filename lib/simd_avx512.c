@@ -27,6 +27,7 @@ static inline VI vi_mulhi(VI a, VI b) {
   return _mm512_mask_blend_epi32((__mmask16)0xAAAA, even, odd);
 }
 static inline VI vi_srl1(VI a) { return _mm512_srli_epi32(a, 1); }
+static inline VI vi_srl4(VI a) { return _mm512_srli_epi32(a, 4); }
 static inline VI vi_andv(VI a, VI b) { return _mm512_and_si512(a, b); }
 static inline MI vi_le(VI a, VI b) { return _mm512_cmple_epu32_mask(a, b); }
 static inline MI vi_gt(VI a, VI b) { return _mm512_cmpgt_epu32_mask(a, b); }
@@ -85,6 +86,23 @@ static inline VD vd_sub(VD a, VD b) { return _mm512_sub_pd(a, b); }
 static inline VD vd_mul(VD a, VD b) { return _mm512_mul_pd(a, b); }
 static inline VD vd_div(VD a, VD b) { return _mm512_div_pd(a, b); }
 static inline VD vd_sqrt(VD a) { return _mm512_sqrt_pd(a); }
+/* Approximations for the pixel lookup only (its edge margin guards them):
+   1/a and 1/sqrt(a) from the 14-bit estimates and two Newton steps (about
+   2^-52 relative). */
+static inline VD vd_rcp(VD a) {
+  const VD one = _mm512_set1_pd(1.0);
+  VD r = _mm512_rcp14_pd(a);
+  for (int k = 0; k < 2; ++k)
+    r = _mm512_fmadd_pd(r, _mm512_fnmadd_pd(a, r, one), r);
+  return r;
+}
+static inline VD vd_rsqrt(VD a) {
+  VD r = _mm512_rsqrt14_pd(a);
+  const VD h = _mm512_mul_pd(_mm512_set1_pd(0.5), a), th = _mm512_set1_pd(1.5);
+  for (int k = 0; k < 2; ++k)
+    r = _mm512_mul_pd(r, _mm512_fnmadd_pd(h, _mm512_mul_pd(r, r), th));
+  return r;
+}
 static inline VD vd_fma(VD a, VD b, VD c) { return _mm512_fmadd_pd(a, b, c); }
 static inline VD vd_floor(VD a) { return _mm512_roundscale_pd(a, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC); }
 static inline VD vd_nearest(VD a) { return _mm512_roundscale_pd(a, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC); }

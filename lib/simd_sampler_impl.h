@@ -12,7 +12,9 @@
                         vd_set1 vd_from_u32 vd_gather vd_add vd_sub vd_mul
                         vd_div vd_sqrt vd_fma vd_floor vd_nearest vd_min vd_max
                         vd_abs vd_neg vd_gt vd_lt vd_sel md_and md_or md_bits
-                        vd_sign_bits vd_store_f vd_store_u32 vd_store
+                        vd_sign_bits vd_store_f vd_store_u32 vd_store, and
+                        vi_srl4, vd_rcp, vd_rsqrt (estimates refined by
+                        Newton steps, for the pixel and cell lookups only)
      AE_SIMD_VECTORS    integer vectors processed in lockstep per block
 
    Integer choices (tile, row, column, the remapped uniforms) are exact: the
@@ -24,6 +26,7 @@
 #include <string.h>
 
 #define AE_NL (NLV * AE_SIMD_VECTORS) /* lanes per block */
+_Static_assert(AE_LG_BLOCK == 16, "vi_srl4 divides by the light grid's block size");
 
 /* Margin (radians, and units of cos(theta)) that float rounding of a unit
    direction cannot cross: lanes closer to a pixel edge take the scalar path. */
@@ -90,7 +93,9 @@ static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   const VD num = vd_sel(swap, ax, ay), den = vd_sel(swap, ay, ax); /* num / den in [0, 1] */
   /* ratio > 0.66: atan(r) = pi/4 + atan((r - 1) / (r + 1)), one division either way */
   const MD big = vd_gt(num, vd_mul(vd_set1(0.66), den));
-  const VD xr = vd_div(vd_sel(big, vd_sub(num, den), num), vd_sel(big, vd_add(num, den), den));
+  /* reciprocal estimates instead of divisions: the callers' edge margins
+     cover their error (see vd_rcp) */
+  const VD xr = vd_mul(vd_sel(big, vd_sub(num, den), num), vd_rcp(vd_sel(big, vd_add(num, den), den)));
   const VD z = vd_mul(xr, xr);
   VD p = vd_fma(z, vd_set1(-8.750608600031904122785e-01), vd_set1(-1.615753718733365076637e+01));
   p = vd_fma(z, p, vd_set1(-7.500855792314704667340e+01));
@@ -101,7 +106,7 @@ static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   q = vd_fma(z, q, vd_set1(4.328810604912902668951e+02));
   q = vd_fma(z, q, vd_set1(4.853903996359136964868e+02));
   q = vd_fma(z, q, vd_set1(1.945506571482613964425e+02));
-  const VD t = vd_div(vd_mul(z, p), q);
+  const VD t = vd_mul(vd_mul(z, p), vd_rcp(q));
   VD a = vd_fma(xr, t, xr);
   a = vd_add(vd_sel(big, vd_set1(7.853981633974483096157e-01), vd_set1(0.0)),
              vd_add(a, vd_sel(big, vd_set1(3.061616997868382943065e-17), vd_set1(0.0))));
@@ -110,6 +115,15 @@ static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   a = vd_sel(vd_sign_bits(x), vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
                                      vd_set1(1.22464679914735317723e-16)), a);
   return vd_sel(vd_sign_bits(y), vd_neg(a), a);
+}
+
+/* Lanes whose largest component lies in (2^-60, 2^60): there the float
+   reciprocal estimates of atan2 neither overflow nor lose their precision
+   (smaller ratios give NaN, which fails the margin tests). Others take the
+   scalar path. */
+static inline MD AE_SIMD_FN(in_range)(VD a0, VD a1, VD a2) {
+  const VD mx = vd_max(vd_max(vd_abs(a0), vd_abs(a1)), vd_abs(a2));
+  return md_and(vd_gt(mx, vd_set1(0x1p-60)), vd_lt(mx, vd_set1(0x1p60)));
 }
 
 /* floor(a / n) for integers 0 <= a < 2^40, 1 <= n <= 2^20 (exact). */
@@ -153,6 +167,74 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
     vi_store(L->tile + v * NLV, lo[v]);
     vi_store(L->tw + v * NLV, width);
     vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower), xlo[v], width));
+  }
+}
+
+/* Tile stage of a block for the light grid: each lane searches its own
+   cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
+   base[k] = slot * n: a lockstep search over the block tops, then one over
+   the block's inner entries. Writes tile, rest, tw (the tile's units) and
+   tot (the layout's total). */
+static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const uint32_t *basea,
+                                        const uint32_t *U0a, uint32_t *tile_o, uint32_t *rest_o,
+                                        uint32_t *tw_o, uint32_t *tot_o) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t nb = ae__lg_nblocks(n);
+  const VI zero = vi_set1(0), one = vi_set1(1), BL = vi_set1(AE_LG_BLOCK);
+  VI base[V], tgt[V], xlo[V], lo[V];
+  for (int v = 0; v < V; ++v) {
+    base[v] = vi_load(basea + v * NLV);
+    const VI U0 = vi_load(U0a + v * NLV);
+    const VI tot = vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
+    vi_store(tot_o + v * NLV, tot);
+    tgt[v] = vi_mulhi(U0, tot);
+    xlo[v] = vi_mullo(U0, tot);
+    lo[v] = zero;
+  }
+  /* the smallest block b with top[b] > target */
+  for (uint32_t len = nb; len > 1;) {
+    const uint32_t half = len >> 1;
+    const VI h = vi_set1(half), hm = vi_set1(half - 1);
+    for (int v = 0; v < V; ++v) {
+      const VI val = vi_gather(cdf, vi_add(vi_add(base[v], lo[v]), hm));
+      lo[v] = vi_sel(vi_le(val, tgt[v]), vi_add(lo[v], h), lo[v]);
+    }
+    len -= half;
+  }
+  VI b[V], ib[V], j[V], nn[V], blen[V];
+  for (int v = 0; v < V; ++v) {
+    b[v] = lo[v];
+    const VI rem = vi_sub(vi_set1(n), vi_mullo(b[v], BL));
+    blen[v] = vi_sel(vi_le(rem, BL), rem, BL);
+    ib[v] = vi_add(vi_add(base[v], vi_set1(nb)), vi_mullo(b[v], vi_set1(AE_LG_BLOCK - 1)));
+    j[v] = zero;
+    nn[v] = blen[v];
+  }
+  /* inside the block: the smallest j in [0, len) whose cumulative units
+     exceed the target (entry len - 1, the block's top, is never probed) */
+  for (int k = 0; k < AE_SIMD_FN(steps)(AE_LG_BLOCK); ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(nn[v]);
+      const MI has = vi_gt(half, zero);
+      const VI idx = vi_sel(has, vi_sub(vi_add(vi_add(ib[v], j[v]), half), one), base[v]);
+      const VI val = vi_gather(cdf, idx);
+      const MI go = vi_and_m(has, vi_le(val, tgt[v]));
+      j[v] = vi_sel(go, vi_add(j[v], half), j[v]);
+      nn[v] = vi_sub(nn[v], half);
+    }
+  }
+  for (int v = 0; v < V; ++v) {
+    const MI last = vi_le(vi_sub(blen[v], one), j[v]);
+    const MI jpos = vi_gt(j[v], zero), bpos = vi_gt(b[v], zero);
+    const VI at = vi_sel(last, vi_gather(cdf, vi_add(base[v], b[v])),
+                         vi_gather(cdf, vi_sel(last, base[v], vi_add(ib[v], j[v]))));
+    const VI bin = vi_gather(cdf, vi_sel(jpos, vi_sub(vi_add(ib[v], j[v]), one), base[v]));
+    const VI btop = vi_gather(cdf, vi_sel(bpos, vi_sub(vi_add(base[v], b[v]), one), base[v]));
+    const VI below = vi_sel(jpos, bin, vi_sel(bpos, btop, zero));
+    const VI width = vi_sub(at, below);
+    vi_store(tile_o + v * NLV, vi_add(vi_mullo(b[v], BL), j[v]));
+    vi_store(tw_o + v * NLV, width);
+    vi_store(rest_o + v * NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], width));
   }
 }
 
@@ -243,8 +325,31 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
   }
 }
 
-void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
-                                  const ae_batch_uniforms *u, const ae_batch_samples *out) {
+/* Cells of a light-grid block: per lane 1 where the cell has its own layout
+   (base = slot * num_tiles), 0 where it uses the classical distribution.
+   Returns bit 0: some lane classical, bit 1: some lane adaptive. */
+static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                  size_t i0, size_t cnt, uint32_t *isg, uint32_t *base) {
+  int any = 0;
+  for (size_t k = 0; k < AE_NL; ++k) {
+    const uint32_t cell = cells[(i0 + (k < cnt ? k : 0)) * cs];
+    const uint32_t slot = g->committed ? g->slot[cell] : AE_LG_NO_SLOT;
+    if (slot == AE_LG_NO_SLOT) {
+      isg[k] = 0;
+      base[k] = 0;
+      any |= 1;
+    } else {
+      isg[k] = 1;
+      base[k] = slot * g->num_tiles;
+      any |= 2;
+    }
+  }
+  return any;
+}
+
+static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
+                                    const uint32_t *cells, size_t cs, size_t begin, size_t end,
+                                    const ae_batch_uniforms *u, const ae_batch_samples *out) {
   const ae_envmap *m = s->map;
   const size_t us = u->stride ? u->stride : 1;
   const int row_steps = AE_SIMD_FN(steps)((m->height + s->tile_rows - 1) / s->tile_rows);
@@ -256,8 +361,9 @@ void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
   const int want_dir = out->dir_x != NULL;
   uint32_t U0[AE_NL], U1[AE_NL];
   AE_SIMD_FN(lanes) L;
-  float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL];
+  float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
   unsigned safe[AE_NL / DLV];
+  uint32_t isg[AE_NL], gbase[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
@@ -265,15 +371,32 @@ void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
       U0[k] = ae__u_bits(u->u0[i * us]);
       U1[k] = ae__u_bits(u->u1[i * us]);
     }
-    AE_SIMD_FN(pick_tiles)(s, U0, &L);
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase) : 1;
+    if (any & 1)
+      AE_SIMD_FN(pick_tiles)(s, U0, &L);
+    for (size_t k = 0; k < AE_NL; ++k)
+      ttot[k] = s->tile_total;
+    if (any & 2) {
+      AE_SIMD_FN(pick_tiles_grid)(g->cdf, g->num_tiles, gbase, U0, gt, gr, gw, ttot);
+      for (size_t k = 0; k < AE_NL; ++k)
+        if (isg[k]) {
+          L.tile[k] = gt[k];
+          L.rest[k] = gr[k];
+          L.tw[k] = gw[k];
+        } else {
+          ttot[k] = s->tile_total;
+        }
+    }
     AE_SIMD_FN(pick_pixels)(s, row_steps, col_steps, U1, &L);
     for (int c = 0; c < AE_NL; c += DLV) {
-      const VD y = vd_from_u32(L.py + c);
       const VD omega = vd_gather(m->row_omega, L.py + c);
-      const VD tp = vd_div(vd_from_u32(L.tw + c), vd_set1(total));
+      const VD tp = vd_div(vd_from_u32(L.tw + c), (any & 2) ? vd_from_u32(ttot + c) : vd_set1(total));
       const VD pq = vd_div(vd_from_u32(L.q + c), vd_from_u32(L.units + c));
-      vd_store_f(pdf + c, vd_div(vd_mul(tp, pq), omega));
-      (void)y;
+      /* classical: P(t) * (q / Q) / Omega; light grid: P_c(t) * ((q / Q) / Omega) */
+      if (any & 1)
+        vd_store_f(pdf + c, vd_div(vd_mul(tp, pq), omega));
+      if (any & 2)
+        vd_store_f(pdfg + c, vd_mul(tp, vd_div(pq, omega)));
       if (!want_dir)
         continue;
       const VD a = vd_mul(vd_add(vd_from_u32(L.ua + c), vd_set1(0.5)), vd_set1(AE_INV_TWO_POW_32));
@@ -286,9 +409,9 @@ void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
                             vd_sub(vd_set1(1.0), vd_mul(vd_set1(2.0),
                                                         vd_div(vd_add(vd_from_u32(L.px + c), b),
                                                                vd_set1(W)))));
-      VD sn, cs;
-      AE_SIMD_FN(sincos)(phi, &sn, &cs);
-      const VD d0 = vd_mul(sn, st), d2 = vd_mul(cs, st);
+      VD sn, cn;
+      AE_SIMD_FN(sincos)(phi, &sn, &cn);
+      const VD d0 = vd_mul(sn, st), d2 = vd_mul(cn, st);
       if (!rotated) {
         vd_store_f(dx + c, d0);
         vd_store_f(dy + c, z);
@@ -318,26 +441,50 @@ void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
           ae_pixel_direction(m, L.px[k], L.py[k], L.ua[k], L.ub[k], dir);
         }
       }
-      ae__batch_store(out, i0 + k, dir, pdf[k], L.tile[k], L.px[k], L.py[k]);
+      ae__batch_store(out, i0 + k, dir, (any & 2) && isg[k] ? pdfg[k] : pdf[k], L.tile[k],
+                      L.px[k], L.py[k]);
     }
   }
 }
 
+void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
+                                  const ae_batch_uniforms *u, const ae_batch_samples *out) {
+  AE_SIMD_FN(sample_impl)(s, NULL, NULL, 0, begin, end, u, out);
+}
+
+void AE_SIMD_FN(ae__lg_sample_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                     size_t begin, size_t end, const ae_batch_uniforms *u,
+                                     const ae_batch_samples *out) {
+  AE_SIMD_FN(sample_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, u, out);
+}
+
 /* ---- pdf ---- */
 
-void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
-                               const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
+                                 const uint32_t *cells, size_t cs, size_t begin, size_t end,
+                                 const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const ae_envmap *m = s->map;
+  uint32_t isg[AE_NL], gbase[AE_NL];
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   const double W = (double)m->width, H = (double)m->height;
   const double TR = (double)s->tile_rows, TC = (double)s->tile_cols;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
-  double w0[AE_NL], w1[AE_NL], w2[AE_NL];
-  uint32_t px[AE_NL], py[AE_NL], pt[AE_NL];
-  unsigned okb[AE_NL / DLV];
-  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+  /* two blocks in flight: the direction -> pixel stage of block k + 1 runs
+     before the table reads of block k and prefetches their cache lines, so
+     that those misses overlap with arithmetic instead of stalling it */
+  double wb[2][3][AE_NL];
+  uint32_t pb[2][3][AE_NL];
+  unsigned ob[2][AE_NL / DLV];
+  size_t step = 0;
+  for (size_t f0 = begin; f0 < end + AE_NL; f0 += AE_NL, ++step) {
+   const int fbuf = (int)(step & 1);
+   if (f0 < end) {
+    const size_t i0 = f0;
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    double *w0 = wb[fbuf][0], *w1 = wb[fbuf][1], *w2 = wb[fbuf][2];
+    uint32_t *px = pb[fbuf][0], *py = pb[fbuf][1], *pt = pb[fbuf][2];
+    unsigned *okb = ob[fbuf];
     for (size_t k = 0; k < AE_NL; ++k) {
       size_t i = (i0 + (k < cnt ? k : 0)) * ds;
       w0[k] = (double)d->x[i];
@@ -357,7 +504,8 @@ void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
         a2 = b[2];
       }
       const VD phi = AE_SIMD_FN(atan2)(a0, a2);
-      const VD hyp = vd_sqrt(vd_add(vd_mul(a0, a0), vd_mul(a2, a2)));
+      const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+      const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
       const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
       /* multiplications by the reciprocals: lanes this could move across a
          pixel edge fail the margin test below and take the scalar path */
@@ -369,7 +517,7 @@ void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
       const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
       const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
                                   md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
-                           vd_gt(hyp, vd_set1(1e-300)));
+                           md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
       okb[c / DLV] = md_bits(ok);
       /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
       VD x = vd_max(fx, vd_set1(0.0));
@@ -388,9 +536,31 @@ void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
       vd_store_u32(py + c, y);
       vd_store_u32(pt + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
     }
+    for (size_t k = 0; k < cnt; ++k) {
+      if (!((okb[k / DLV] >> (k % DLV)) & 1u))
+        continue;
+      const ae_tile *tt = &s->tiles[pt[k]];
+      if (!tt->units)
+        continue;
+      const uint32_t *e = s->table + tt->offset + (size_t)(py[k] - tt->y0) * tt->w + (px[k] - tt->x0);
+      __builtin_prefetch(e);
+      if (py[k] > tt->y0)
+        __builtin_prefetch(e - tt->w);
+    }
+   }
+   if (f0 == begin)
+     continue;
+   {
+    const size_t i0 = f0 - AE_NL;
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    const int bb = fbuf ^ 1;
+    const double *w0 = wb[bb][0], *w1 = wb[bb][1], *w2 = wb[bb][2];
+    const uint32_t *px = pb[bb][0], *py = pb[bb][1], *pt = pb[bb][2];
+    const unsigned *okb = ob[bb];
     /* units of each pixel from the four corners of its tile's table, by
        gathers (lanes without a table read entry 0 and are zeroed) */
-    uint32_t q[AE_NL], units[AE_NL], tw[AE_NL];
+    uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase) : 1;
     {
       const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles, *tab = s->table;
       const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
@@ -413,22 +583,138 @@ void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
         const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(vi_sub(base, w), one), base)), zero);
         vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, B), C), D), zero));
         vi_store(units + v, vi_sel(has, un, one));
-        vi_store(tw + v, vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t)));
+        const VI cw = vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t));
+        if (!(any & 2)) {
+          vi_store(tw + v, cw);
+          continue;
+        }
+        /* the tile's units in its cell's layout: cum(t) - cum(t - 1) */
+        const uint32_t n = g->num_tiles, nb = ae__lg_nblocks(n);
+        const VI isgv = vi_load(isg + v), gb = vi_load(gbase + v);
+        const MI gm = vi_gt(isgv, zero);
+        const VI BL = vi_set1(AE_LG_BLOCK);
+        VI cum[2];
+        for (int h = 0; h < 2; ++h) {
+          const VI tt = h ? vi_sub(vi_max(t, one), one) : t;
+          const VI b = vi_srl4(tt), jj = vi_andv(tt, vi_set1(AE_LG_BLOCK - 1));
+          const VI rem = vi_sub(vi_set1(n), vi_mullo(b, BL));
+          const VI len = vi_sel(vi_le(rem, BL), rem, BL);
+          const MI last = vi_le(vi_sub(len, one), jj);
+          const VI pos = vi_sel(last, b, vi_add(vi_add(vi_set1(nb), vi_mullo(b, vi_set1(AE_LG_BLOCK - 1))), jj));
+          cum[h] = vi_gather(g->cdf, vi_add(gb, pos));
+        }
+        const VI below = vi_sel(vi_gt(t, zero), cum[1], zero);
+        vi_store(tw + v, vi_sel(gm, vi_sub(cum[0], below), cw));
+        vi_store(ttot + v, vi_sel(gm, vi_gather(g->cdf, vi_add(gb, vi_set1(nb - 1))),
+                                  vi_set1(s->tile_total)));
       }
     }
-    float pf[AE_NL];
+    float pf[AE_NL], pg[AE_NL];
     for (int c = 0; c < AE_NL; c += DLV) {
-      const VD tp = vd_div(vd_from_u32(tw + c), vd_set1((double)s->tile_total));
+      const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
+                                                          : vd_set1((double)s->tile_total));
       const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
-      vd_store_f(pf + c, vd_div(vd_mul(tp, pq), vd_gather(m->row_omega, py + c)));
+      const VD omega = vd_gather(m->row_omega, py + c);
+      if (any & 1)
+        vd_store_f(pf + c, vd_div(vd_mul(tp, pq), omega));
+      if (any & 2)
+        vd_store_f(pg + c, vd_mul(tp, vd_div(pq, omega)));
     }
     for (size_t k = 0; k < cnt; ++k) {
-      float p = pf[k];
+      float p = (any & 2) && isg[k] ? pg[k] : pf[k];
       if (!((okb[k / DLV] >> (k % DLV)) & 1u)) {
         const float dir[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};
-        p = ae__pdf_of(s, dir);
+        p = g ? ae__lg_pdf_of(g, cells[(i0 + k) * cs], dir) : ae__pdf_of(s, dir);
       }
       pdf[(i0 + k) * ps] = p;
+    }
+   }
+  }
+}
+
+void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
+                               const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  AE_SIMD_FN(pdf_impl)(s, NULL, NULL, 0, begin, end, d, pdf, pdf_stride);
+}
+
+void AE_SIMD_FN(ae__lg_pdf_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                  size_t begin, size_t end, const ae_batch_directions *d,
+                                  float *pdf, size_t pdf_stride) {
+  AE_SIMD_FN(pdf_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, d, pdf, pdf_stride);
+}
+
+/* ---- cell lookup ---- */
+
+void AE_SIMD_FN(ae__lg_cells_batch)(const ae_light_grid *g, int points, size_t begin, size_t end,
+                                    const ae_batch_directions *p, uint32_t *cells, size_t cs) {
+  const size_t ps = p->stride ? p->stride : 1;
+  cs = cs ? cs : 1;
+  const double CX = (double)g->cells_x, CY = (double)g->cells_y;
+  const double cam[3] = {(double)g->cfg.camera_position[0], (double)g->cfg.camera_position[1],
+                         (double)g->cfg.camera_position[2]};
+  const int rotated = points && g->rotated;
+  double w0[AE_NL], w1[AE_NL], w2[AE_NL];
+  uint32_t cx[AE_NL], cy[AE_NL];
+  unsigned okb[AE_NL / DLV];
+  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    for (size_t k = 0; k < AE_NL; ++k) {
+      size_t i = (i0 + (k < cnt ? k : 0)) * ps;
+      w0[k] = (double)p->x[i];
+      w1[k] = (double)p->y[i];
+      w2[k] = (double)p->z[i];
+    }
+    for (int c = 0; c < AE_NL; c += DLV) {
+      VD a0 = vd_load(w0 + c), a1 = vd_load(w1 + c), a2 = vd_load(w2 + c);
+      if (points) {
+        a0 = vd_sub(a0, vd_set1(cam[0]));
+        a1 = vd_sub(a1, vd_set1(cam[1]));
+        a2 = vd_sub(a2, vd_set1(cam[2]));
+      }
+      if (rotated) {
+        VD b[3];
+        for (int k = 0; k < 3; ++k)
+          b[k] = vd_add(vd_add(vd_mul(vd_set1(g->w2c[3 * k]), a0),
+                               vd_mul(vd_set1(g->w2c[3 * k + 1]), a1)),
+                        vd_mul(vd_set1(g->w2c[3 * k + 2]), a2));
+        a0 = b[0];
+        a1 = b[1];
+        a2 = b[2];
+      }
+      const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+      const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+      const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
+      const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+      const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+      const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+      const VD fu = vd_mul(uu, vd_set1(CX)), fv = vd_mul(vv, vd_set1(CY));
+      const VD fx = vd_floor(fu), fy = vd_floor(fv);
+      const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+      const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+      /* hyp > 0 also sends the camera position itself (all zero) to the scalar path */
+      const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                  md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                           md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
+      okb[c / DLV] = md_bits(ok);
+      VD x = vd_max(fx, vd_set1(0.0));
+      x = vd_sel(vd_lt(x, vd_set1(CX)), x, vd_set1(0.0));
+      VD y = vd_max(fy, vd_set1(0.0));
+      y = vd_min(y, vd_set1(CY - 1.0));
+      vd_store_u32(cx + c, vd_sel(ok, x, vd_set1(0.0)));
+      vd_store_u32(cy + c, vd_sel(ok, y, vd_set1(0.0)));
+    }
+    for (size_t k = 0; k < cnt; ++k) {
+      uint32_t cell;
+      if ((okb[k / DLV] >> (k % DLV)) & 1u) {
+        cell = cy[k] * g->cells_x + cx[k];
+      } else if (points) {
+        const float pt[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};
+        cell = ae__lg_cell_of_world_point(g, pt);
+      } else {
+        const double dd[3] = {w0[k], w1[k], w2[k]};
+        cell = ae__lg_cell_of_camera_dir(g, dd);
+      }
+      cells[(i0 + k) * cs] = cell;
     }
   }
 }

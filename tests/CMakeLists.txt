@@ -116,6 +116,13 @@ if(AE_BUILD_EXAMPLES AND embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEX
   set_tests_properties(test_render PROPERTIES TIMEOUT 300)
 endif()
 
+# ---- light-grid batch queries (issue 5): the default run, then one per ISA.
+ae_add_test(NAME test_batch_grid SOURCES test_batch_grid.c LIBS Threads::Threads LABELS core batch)
+foreach(_ae_isa scalar avx2 avx512)
+  add_test(NAME test_batch_grid_${_ae_isa} COMMAND test_batch_grid)
+  set_tests_properties(test_batch_grid_${_ae_isa} PROPERTIES ENVIRONMENT "AE_ISA=${_ae_isa}"
+    SKIP_RETURN_CODE 77 LABELS "core;batch")
+endforeach()
 
 # ---- OpenCL (issue 6): adaptenv_opencl against the core on PoCL (or any
 # OpenCL device). Exit 77 = skipped, only when no OpenCL platform exists.

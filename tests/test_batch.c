@@ -210,6 +210,10 @@ static void check_isa(const char *label, ae_sampler *s, const ae_envmap *m, ae_i
   for (; k < n; ++k) {
     double zz = 2.0 * aet_rng_double(&rng) - 1.0, ph = 2.0 * TU_PI * aet_rng_double(&rng);
     double r = sqrt(1.0 - zz * zz), scale = 0.25 + 4.0 * aet_rng_double(&rng);
+    /* extreme lengths: the reciprocal estimates' range guard */
+    static const double extreme[] = {3.3e38, 1.5e38, 0x1p60, 0x1p-60, 1e-30, 1e-38, 1e-42};
+    if (k % 61 < 7)
+      scale = extreme[k % 61];
     rx[k] = (float)(scale * r * cos(ph));
     ry[k] = (float)(scale * zz);
     rz[k] = (float)(scale * r * sin(ph));

@@ -24,9 +24,11 @@
      rotation can cancel); in the tests (millions of samples) none differed at
      all. The SIMD kernels evaluate sin and cos of the longitude with their
      own polynomials (fdlibm's; FMA allowed there and in the vector atan2 that
-     maps a direction to its pixel, and nowhere else; a lane whose pixel
-     coordinate lies within 1e-7 pixel of an edge is recomputed by the scalar
-     path, so the pixel, and hence the pdf, is always the scalar one);
+     maps a direction to its pixel, which also uses reciprocal and
+     square-root estimates refined by Newton steps, and nowhere else); a lane
+     whose pixel coordinate lies within 1e-7 pixel of an edge, or whose
+     largest component lies outside (2^-60, 2^60), is recomputed by the
+     scalar path, so the pixel, and hence the pdf, is always the scalar one;
      a lane whose direction lies so close to a pixel edge that float rounding
      could move it to a neighbour takes the scalar path, so the direction
      returned always lies in the pixel returned, as in ae_sampler_sample.
@@ -37,14 +39,21 @@
    The SIMD kernels need a table of fewer than 2^31 entries (maps up to about
    2^31 pixels); larger samplers use the scalar path on every ISA.
 
-   Planned: the light grid's batch queries (ae_light_grid_sample_batch with a
-   cell array beside the uniforms, ae_light_grid_pdf_batch with cells beside
-   the directions, ae_light_grid_cell_of_point_batch) take the same
-   descriptors; inside, only the tile choice differs (the cell's CDF per lane). */
+   The light grid's batch queries (ae_light_grid_sample_batch with a cell
+   array beside the uniforms, ae_light_grid_pdf_batch with cells beside the
+   directions, ae_light_grid_cell_of_point_batch and
+   ae_light_grid_cell_of_direction_batch) take the same descriptors and give
+   the same guarantees against the single-sample light-grid calls: cells,
+   tiles, pixels and pdfs bit-identical, directions within the bound above.
+   Inside, only the tile choice differs (each lane searches its cell's CDF;
+   cells without their own distribution use the classical one). The cell
+   lookup's SIMD atan2 is guarded like the pdf's: a lane within 1e-7 cell of
+   a cell edge (or on the grid's axis) is recomputed by the scalar path. */
 #ifndef ADAPTENV_BATCH_H
 #define ADAPTENV_BATCH_H
 
 #include <adaptenv/export.h>
+#include <adaptenv/light_grid.h>
 #include <adaptenv/sampler.h>
 #include <adaptenv/status.h>
 #include <stddef.h>
@@ -124,6 +133,42 @@ AE_API ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
    AE_ERROR_UNSUPPORTED if this CPU or build lacks `isa`. */
 AE_API ae_status ae_sampler_create_isa(const ae_envmap *map, const ae_sampler_config *config,
                                        ae_isa isa, ae_sampler **out_sampler);
+
+/* N samples of the light grid: element i is exactly what ae_light_grid_sample
+   gives for (cells[i * cell_stride], u0[i], u1[i]) (cell_stride 0 means 1;
+   directions within the bound above). A cell >= num_cells:
+   AE_ERROR_OUT_OF_RANGE; a u outside [0, 1] or NaN: AE_ERROR_OUT_OF_RANGE;
+   nothing written on error. options may be NULL. */
+AE_API ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
+                                            const uint32_t *cells, size_t cell_stride,
+                                            const ae_batch_uniforms *u,
+                                            const ae_batch_samples *out,
+                                            const ae_batch_options *options);
+
+/* N pdfs, pdf[i * pdf_stride]: exactly ae_light_grid_pdf of
+   (cells[i * cell_stride], direction i). A cell >= num_cells:
+   AE_ERROR_OUT_OF_RANGE; a zero or non-finite direction:
+   AE_ERROR_INVALID_ARGUMENT; nothing written on error. */
+AE_API ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count,
+                                         const uint32_t *cells, size_t cell_stride,
+                                         const ae_batch_directions *dirs, float *pdf,
+                                         size_t pdf_stride, const ae_batch_options *options);
+
+/* N cells, cells[i * cell_stride]: exactly ae_light_grid_cell_of_point of
+   world-space point i (given through the x/y/z descriptor of directions).
+   A non-finite point: AE_ERROR_INVALID_ARGUMENT, nothing written. */
+AE_API ae_status ae_light_grid_cell_of_point_batch(const ae_light_grid *grid, size_t count,
+                                                   const ae_batch_directions *points,
+                                                   uint32_t *cells, size_t cell_stride,
+                                                   const ae_batch_options *options);
+
+/* N cells: exactly ae_light_grid_cell_of_direction of camera-space direction
+   i. A zero or non-finite direction: AE_ERROR_INVALID_ARGUMENT, nothing
+   written. */
+AE_API ae_status ae_light_grid_cell_of_direction_batch(const ae_light_grid *grid, size_t count,
+                                                       const ae_batch_directions *dirs,
+                                                       uint32_t *cells, size_t cell_stride,
+                                                       const ae_batch_options *options);
 
 AE_EXTERN_C_END
 

@@ -461,172 +461,6 @@ unsafe extern "C" {
         out_weight: *mut f64,
     ) -> ae_status;
 }
-impl ae_isa {
-    pub const AE_ISA_AUTO: ae_isa = ae_isa(0);
-    pub const AE_ISA_SCALAR: ae_isa = ae_isa(1);
-    pub const AE_ISA_AVX2: ae_isa = ae_isa(2);
-    pub const AE_ISA_AVX512: ae_isa = ae_isa(3);
-}
-#[repr(transparent)]
-#[derive(Debug, Copy, Clone, Hash, PartialEq, Eq)]
-pub struct ae_isa(pub ::core::ffi::c_uint);
-unsafe extern "C" {
-    pub fn ae_batch_isa() -> ae_isa;
-}
-unsafe extern "C" {
-    pub fn ae_isa_supported(isa: ae_isa) -> ::core::ffi::c_int;
-}
-unsafe extern "C" {
-    pub fn ae_isa_name(isa: ae_isa) -> *const ::core::ffi::c_char;
-}
-#[repr(C)]
-#[derive(Debug, Copy, Clone)]
-pub struct ae_batch_options {
-    pub struct_size: usize,
-    pub isa: ae_isa,
-}
-#[allow(clippy::unnecessary_operation, clippy::identity_op)]
-const _: () = {
-    ["Size of ae_batch_options"][::core::mem::size_of::<ae_batch_options>() - 16usize];
-    [
-        "Alignment of ae_batch_options",
-    ][::core::mem::align_of::<ae_batch_options>() - 8usize];
-    [
-        "Offset of field: ae_batch_options::struct_size",
-    ][::core::mem::offset_of!(ae_batch_options, struct_size) - 0usize];
-    [
-        "Offset of field: ae_batch_options::isa",
-    ][::core::mem::offset_of!(ae_batch_options, isa) - 8usize];
-};
-unsafe extern "C" {
-    pub fn ae_batch_options_init(options: *mut ae_batch_options);
-}
-#[repr(C)]
-#[derive(Debug, Copy, Clone)]
-pub struct ae_batch_uniforms {
-    pub u0: *const f32,
-    pub u1: *const f32,
-    pub stride: usize,
-}
-#[allow(clippy::unnecessary_operation, clippy::identity_op)]
-const _: () = {
-    ["Size of ae_batch_uniforms"][::core::mem::size_of::<ae_batch_uniforms>() - 24usize];
-    [
-        "Alignment of ae_batch_uniforms",
-    ][::core::mem::align_of::<ae_batch_uniforms>() - 8usize];
-    [
-        "Offset of field: ae_batch_uniforms::u0",
-    ][::core::mem::offset_of!(ae_batch_uniforms, u0) - 0usize];
-    [
-        "Offset of field: ae_batch_uniforms::u1",
-    ][::core::mem::offset_of!(ae_batch_uniforms, u1) - 8usize];
-    [
-        "Offset of field: ae_batch_uniforms::stride",
-    ][::core::mem::offset_of!(ae_batch_uniforms, stride) - 16usize];
-};
-#[repr(C)]
-#[derive(Debug, Copy, Clone)]
-pub struct ae_batch_directions {
-    pub x: *const f32,
-    pub y: *const f32,
-    pub z: *const f32,
-    pub stride: usize,
-}
-#[allow(clippy::unnecessary_operation, clippy::identity_op)]
-const _: () = {
-    [
-        "Size of ae_batch_directions",
-    ][::core::mem::size_of::<ae_batch_directions>() - 32usize];
-    [
-        "Alignment of ae_batch_directions",
-    ][::core::mem::align_of::<ae_batch_directions>() - 8usize];
-    [
-        "Offset of field: ae_batch_directions::x",
-    ][::core::mem::offset_of!(ae_batch_directions, x) - 0usize];
-    [
-        "Offset of field: ae_batch_directions::y",
-    ][::core::mem::offset_of!(ae_batch_directions, y) - 8usize];
-    [
-        "Offset of field: ae_batch_directions::z",
-    ][::core::mem::offset_of!(ae_batch_directions, z) - 16usize];
-    [
-        "Offset of field: ae_batch_directions::stride",
-    ][::core::mem::offset_of!(ae_batch_directions, stride) - 24usize];
-};
-#[repr(C)]
-#[derive(Debug, Copy, Clone)]
-pub struct ae_batch_samples {
-    pub dir_x: *mut f32,
-    pub dir_y: *mut f32,
-    pub dir_z: *mut f32,
-    pub dir_stride: usize,
-    pub pdf: *mut f32,
-    pub tile: *mut u32,
-    pub pixel_x: *mut u32,
-    pub pixel_y: *mut u32,
-    pub stride: usize,
-}
-#[allow(clippy::unnecessary_operation, clippy::identity_op)]
-const _: () = {
-    ["Size of ae_batch_samples"][::core::mem::size_of::<ae_batch_samples>() - 72usize];
-    [
-        "Alignment of ae_batch_samples",
-    ][::core::mem::align_of::<ae_batch_samples>() - 8usize];
-    [
-        "Offset of field: ae_batch_samples::dir_x",
-    ][::core::mem::offset_of!(ae_batch_samples, dir_x) - 0usize];
-    [
-        "Offset of field: ae_batch_samples::dir_y",
-    ][::core::mem::offset_of!(ae_batch_samples, dir_y) - 8usize];
-    [
-        "Offset of field: ae_batch_samples::dir_z",
-    ][::core::mem::offset_of!(ae_batch_samples, dir_z) - 16usize];
-    [
-        "Offset of field: ae_batch_samples::dir_stride",
-    ][::core::mem::offset_of!(ae_batch_samples, dir_stride) - 24usize];
-    [
-        "Offset of field: ae_batch_samples::pdf",
-    ][::core::mem::offset_of!(ae_batch_samples, pdf) - 32usize];
-    [
-        "Offset of field: ae_batch_samples::tile",
-    ][::core::mem::offset_of!(ae_batch_samples, tile) - 40usize];
-    [
-        "Offset of field: ae_batch_samples::pixel_x",
-    ][::core::mem::offset_of!(ae_batch_samples, pixel_x) - 48usize];
-    [
-        "Offset of field: ae_batch_samples::pixel_y",
-    ][::core::mem::offset_of!(ae_batch_samples, pixel_y) - 56usize];
-    [
-        "Offset of field: ae_batch_samples::stride",
-    ][::core::mem::offset_of!(ae_batch_samples, stride) - 64usize];
-};
-unsafe extern "C" {
-    pub fn ae_sampler_sample_batch(
-        sampler: *const ae_sampler,
-        count: usize,
-        u: *const ae_batch_uniforms,
-        out: *const ae_batch_samples,
-        options: *const ae_batch_options,
-    ) -> ae_status;
-}
-unsafe extern "C" {
-    pub fn ae_sampler_pdf_batch(
-        sampler: *const ae_sampler,
-        count: usize,
-        dirs: *const ae_batch_directions,
-        pdf: *mut f32,
-        pdf_stride: usize,
-        options: *const ae_batch_options,
-    ) -> ae_status;
-}
-unsafe extern "C" {
-    pub fn ae_sampler_create_isa(
-        map: *const ae_envmap,
-        config: *const ae_sampler_config,
-        isa: ae_isa,
-        out_sampler: *mut *mut ae_sampler,
-    ) -> ae_status;
-}
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
 pub struct ae_light_grid {
@@ -980,6 +814,215 @@ unsafe extern "C" {
         grid: *mut ae_light_grid,
         blob: *const ::core::ffi::c_void,
         size: usize,
+    ) -> ae_status;
+}
+impl ae_isa {
+    pub const AE_ISA_AUTO: ae_isa = ae_isa(0);
+    pub const AE_ISA_SCALAR: ae_isa = ae_isa(1);
+    pub const AE_ISA_AVX2: ae_isa = ae_isa(2);
+    pub const AE_ISA_AVX512: ae_isa = ae_isa(3);
+}
+#[repr(transparent)]
+#[derive(Debug, Copy, Clone, Hash, PartialEq, Eq)]
+pub struct ae_isa(pub ::core::ffi::c_uint);
+unsafe extern "C" {
+    pub fn ae_batch_isa() -> ae_isa;
+}
+unsafe extern "C" {
+    pub fn ae_isa_supported(isa: ae_isa) -> ::core::ffi::c_int;
+}
+unsafe extern "C" {
+    pub fn ae_isa_name(isa: ae_isa) -> *const ::core::ffi::c_char;
+}
+#[repr(C)]
+#[derive(Debug, Copy, Clone)]
+pub struct ae_batch_options {
+    pub struct_size: usize,
+    pub isa: ae_isa,
+}
+#[allow(clippy::unnecessary_operation, clippy::identity_op)]
+const _: () = {
+    ["Size of ae_batch_options"][::core::mem::size_of::<ae_batch_options>() - 16usize];
+    [
+        "Alignment of ae_batch_options",
+    ][::core::mem::align_of::<ae_batch_options>() - 8usize];
+    [
+        "Offset of field: ae_batch_options::struct_size",
+    ][::core::mem::offset_of!(ae_batch_options, struct_size) - 0usize];
+    [
+        "Offset of field: ae_batch_options::isa",
+    ][::core::mem::offset_of!(ae_batch_options, isa) - 8usize];
+};
+unsafe extern "C" {
+    pub fn ae_batch_options_init(options: *mut ae_batch_options);
+}
+#[repr(C)]
+#[derive(Debug, Copy, Clone)]
+pub struct ae_batch_uniforms {
+    pub u0: *const f32,
+    pub u1: *const f32,
+    pub stride: usize,
+}
+#[allow(clippy::unnecessary_operation, clippy::identity_op)]
+const _: () = {
+    ["Size of ae_batch_uniforms"][::core::mem::size_of::<ae_batch_uniforms>() - 24usize];
+    [
+        "Alignment of ae_batch_uniforms",
+    ][::core::mem::align_of::<ae_batch_uniforms>() - 8usize];
+    [
+        "Offset of field: ae_batch_uniforms::u0",
+    ][::core::mem::offset_of!(ae_batch_uniforms, u0) - 0usize];
+    [
+        "Offset of field: ae_batch_uniforms::u1",
+    ][::core::mem::offset_of!(ae_batch_uniforms, u1) - 8usize];
+    [
+        "Offset of field: ae_batch_uniforms::stride",
+    ][::core::mem::offset_of!(ae_batch_uniforms, stride) - 16usize];
+};
+#[repr(C)]
+#[derive(Debug, Copy, Clone)]
+pub struct ae_batch_directions {
+    pub x: *const f32,
+    pub y: *const f32,
+    pub z: *const f32,
+    pub stride: usize,
+}
+#[allow(clippy::unnecessary_operation, clippy::identity_op)]
+const _: () = {
+    [
+        "Size of ae_batch_directions",
+    ][::core::mem::size_of::<ae_batch_directions>() - 32usize];
+    [
+        "Alignment of ae_batch_directions",
+    ][::core::mem::align_of::<ae_batch_directions>() - 8usize];
+    [
+        "Offset of field: ae_batch_directions::x",
+    ][::core::mem::offset_of!(ae_batch_directions, x) - 0usize];
+    [
+        "Offset of field: ae_batch_directions::y",
+    ][::core::mem::offset_of!(ae_batch_directions, y) - 8usize];
+    [
+        "Offset of field: ae_batch_directions::z",
+    ][::core::mem::offset_of!(ae_batch_directions, z) - 16usize];
+    [
+        "Offset of field: ae_batch_directions::stride",
+    ][::core::mem::offset_of!(ae_batch_directions, stride) - 24usize];
+};
+#[repr(C)]
+#[derive(Debug, Copy, Clone)]
+pub struct ae_batch_samples {
+    pub dir_x: *mut f32,
+    pub dir_y: *mut f32,
+    pub dir_z: *mut f32,
+    pub dir_stride: usize,
+    pub pdf: *mut f32,
+    pub tile: *mut u32,
+    pub pixel_x: *mut u32,
+    pub pixel_y: *mut u32,
+    pub stride: usize,
+}
+#[allow(clippy::unnecessary_operation, clippy::identity_op)]
+const _: () = {
+    ["Size of ae_batch_samples"][::core::mem::size_of::<ae_batch_samples>() - 72usize];
+    [
+        "Alignment of ae_batch_samples",
+    ][::core::mem::align_of::<ae_batch_samples>() - 8usize];
+    [
+        "Offset of field: ae_batch_samples::dir_x",
+    ][::core::mem::offset_of!(ae_batch_samples, dir_x) - 0usize];
+    [
+        "Offset of field: ae_batch_samples::dir_y",
+    ][::core::mem::offset_of!(ae_batch_samples, dir_y) - 8usize];
+    [
+        "Offset of field: ae_batch_samples::dir_z",
+    ][::core::mem::offset_of!(ae_batch_samples, dir_z) - 16usize];
+    [
+        "Offset of field: ae_batch_samples::dir_stride",
+    ][::core::mem::offset_of!(ae_batch_samples, dir_stride) - 24usize];
+    [
+        "Offset of field: ae_batch_samples::pdf",
+    ][::core::mem::offset_of!(ae_batch_samples, pdf) - 32usize];
+    [
+        "Offset of field: ae_batch_samples::tile",
+    ][::core::mem::offset_of!(ae_batch_samples, tile) - 40usize];
+    [
+        "Offset of field: ae_batch_samples::pixel_x",
+    ][::core::mem::offset_of!(ae_batch_samples, pixel_x) - 48usize];
+    [
+        "Offset of field: ae_batch_samples::pixel_y",
+    ][::core::mem::offset_of!(ae_batch_samples, pixel_y) - 56usize];
+    [
+        "Offset of field: ae_batch_samples::stride",
+    ][::core::mem::offset_of!(ae_batch_samples, stride) - 64usize];
+};
+unsafe extern "C" {
+    pub fn ae_sampler_sample_batch(
+        sampler: *const ae_sampler,
+        count: usize,
+        u: *const ae_batch_uniforms,
+        out: *const ae_batch_samples,
+        options: *const ae_batch_options,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_sampler_pdf_batch(
+        sampler: *const ae_sampler,
+        count: usize,
+        dirs: *const ae_batch_directions,
+        pdf: *mut f32,
+        pdf_stride: usize,
+        options: *const ae_batch_options,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_sampler_create_isa(
+        map: *const ae_envmap,
+        config: *const ae_sampler_config,
+        isa: ae_isa,
+        out_sampler: *mut *mut ae_sampler,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_light_grid_sample_batch(
+        grid: *const ae_light_grid,
+        count: usize,
+        cells: *const u32,
+        cell_stride: usize,
+        u: *const ae_batch_uniforms,
+        out: *const ae_batch_samples,
+        options: *const ae_batch_options,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_light_grid_pdf_batch(
+        grid: *const ae_light_grid,
+        count: usize,
+        cells: *const u32,
+        cell_stride: usize,
+        dirs: *const ae_batch_directions,
+        pdf: *mut f32,
+        pdf_stride: usize,
+        options: *const ae_batch_options,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_light_grid_cell_of_point_batch(
+        grid: *const ae_light_grid,
+        count: usize,
+        points: *const ae_batch_directions,
+        cells: *mut u32,
+        cell_stride: usize,
+        options: *const ae_batch_options,
+    ) -> ae_status;
+}
+unsafe extern "C" {
+    pub fn ae_light_grid_cell_of_direction_batch(
+        grid: *const ae_light_grid,
+        count: usize,
+        dirs: *const ae_batch_directions,
+        cells: *mut u32,
+        cell_stride: usize,
+        options: *const ae_batch_options,
     ) -> ae_status;
 }
 unsafe extern "C" {
