@@ -174,13 +174,24 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
   return AE_SUCCESS;
 }
 
-ae_status ae_light_grid_reset(ae_light_grid *grid) {
-  if (!grid)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_reset: grid is NULL");
+static void ae_lg_free_accumulators(ae_light_grid *grid) {
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
     free(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
     atomic_store_explicit(&grid->acc[c], NULL, memory_order_release);
   }
+}
+
+ae_status ae_light_grid_drop_learning(ae_light_grid *grid) {
+  if (!grid)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_drop_learning: grid is NULL");
+  ae_lg_free_accumulators(grid);
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_reset(ae_light_grid *grid) {
+  if (!grid)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_reset: grid is NULL");
+  ae_lg_free_accumulators(grid);
   ae__lg_free_committed(grid);
   grid->commit_seconds = 0.0;
   return AE_SUCCESS;

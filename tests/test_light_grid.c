@@ -380,6 +380,34 @@ static void test_learned(const tg_env *e, int constant) {
   TU_OK(ae_light_grid_commit(g));
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_adaptive >= 12, "relearned grid adapts again (%u)", info.cells_adaptive);
+
+  /* Dropping the accumulators keeps the committed distributions bit for bit. */
+  size_t before = 0, after = 0;
+  TU_OK(ae_light_grid_save(g, NULL, 0, &before));
+  unsigned char *blob_a = (unsigned char *)malloc(before), *blob_b = (unsigned char *)malloc(before);
+  TU_OK(ae_light_grid_save(g, blob_a, before, &before));
+  ae_sample s_before, s_after;
+  TU_OK(ae_light_grid_sample(g, 9, u, &s_before));
+  TU_STATUS(ae_light_grid_drop_learning(NULL), AE_ERROR_INVALID_ARGUMENT);
+  TU_OK(ae_light_grid_drop_learning(g));
+  ae_light_grid_info dropped;
+  TU_OK(ae_light_grid_get_info(g, &dropped));
+  TU_CHECK(dropped.learning_bytes == 0 && dropped.committed &&
+               dropped.cells_adaptive == info.cells_adaptive &&
+               dropped.committed_bytes == info.committed_bytes,
+           "drop_learning frees the accumulators (%zu bytes left) and keeps the commit",
+           dropped.learning_bytes);
+  TU_OK(ae_light_grid_save(g, blob_b, before, &after));
+  TU_CHECK(after == before && memcmp(blob_a, blob_b, before) == 0,
+           "the saved grid is unchanged by drop_learning");
+  TU_OK(ae_light_grid_sample(g, 9, u, &s_after));
+  TU_CHECK(memcmp(&s_before, &s_after, sizeof s_before) == 0, "samples unchanged by drop_learning");
+  free(blob_a);
+  free(blob_b);
+  /* Learning can start again afterwards. */
+  TU_CHECK(tg_learn_cell(g, 9, 10, 1.0f, 11, g_rays, g_values, CAP), "learning after drop");
+  TU_OK(ae_light_grid_get_info(g, &dropped));
+  TU_CHECK(dropped.learning_bytes > 0, "new accumulators after drop_learning");
   ae_light_grid_release(g);
 }
 

@@ -204,6 +204,13 @@ AE_API ae_status ae_light_grid_commit(ae_light_grid *grid);
 /* Forgets everything learned and committed: every cell is classical again. */
 AE_API ae_status ae_light_grid_reset(ae_light_grid *grid);
 
+/* Frees the learning accumulators (8 B per tile of every visited cell: about
+   20 MB for a full default grid) and keeps the committed distributions: call
+   it once learning is over. Reports made afterwards start new accumulators,
+   as after a reset, and a later commit uses only those. Like commit, call it
+   while no other call on the grid is running. */
+AE_API ae_status ae_light_grid_drop_learning(ae_light_grid *grid);
+
 /* Draws a direction for a shading point in `cell`; u as in ae_sampler_sample
    (u[0] picks tile and row, u[1] column). Cells without their own distribution
    sample exactly like ae_sampler_sample. */

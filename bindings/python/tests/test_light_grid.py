@@ -217,6 +217,18 @@ def test_reset(sky_sampler):
     assert g.cell_info(9).state == ae.CellState.UNCOMMITTED
 
 
+def test_drop_learning(sky_sampler):
+    g = make_grid(sky_sampler)
+    learn(g, cells=[9], points=5)
+    g.commit()
+    blob = g.save()
+    assert g.info.learning_bytes > 0
+    g.drop_learning()
+    info = g.info
+    assert info.committed and info.learning_bytes == 0
+    assert g.save() == blob
+
+
 def test_bad_reports(sky_sampler):
     g = make_grid(sky_sampler)
     rays = g.learning_rays(1)

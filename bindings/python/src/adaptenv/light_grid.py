@@ -268,6 +268,11 @@ class LightGrid(c.Owned):
         """Forgets everything learned and committed (every cell classical)."""
         c.check(lib.ae_light_grid_reset(self._h()))
 
+    def drop_learning(self) -> None:
+        """Frees the learning accumulators, keeping the committed distributions
+        (call it once learning is over). Later reports start afresh."""
+        c.check(lib.ae_light_grid_drop_learning(self._h()))
+
     # ---- rendering -------------------------------------------------------------
 
     def sample(self, cell: Any, u: Any) -> np.ndarray:

@@ -778,6 +778,9 @@ unsafe extern "C" {
     pub fn ae_light_grid_reset(grid: *mut ae_light_grid) -> ae_status;
 }
 unsafe extern "C" {
+    pub fn ae_light_grid_drop_learning(grid: *mut ae_light_grid) -> ae_status;
+}
+unsafe extern "C" {
     pub fn ae_light_grid_sample(
         grid: *const ae_light_grid,
         cell: u32,

@@ -424,6 +424,13 @@ impl<'a> LightGrid<'a> {
         check(unsafe { sys::ae_light_grid_reset(self.raw.as_ptr()) })
     }
 
+    /// Frees the learning accumulators and keeps the committed distributions
+    /// (call it once learning is over); later reports start afresh.
+    pub fn drop_learning(&mut self) -> Result<()> {
+        // SAFETY: &mut self: no other call on the grid runs.
+        check(unsafe { sys::ae_light_grid_drop_learning(self.raw.as_ptr()) })
+    }
+
     /// Draws a direction for a shading point in `cell`.
     pub fn sample(&self, cell: u32, u: [f32; 2]) -> Result<Sample> {
         let mut s = Sample::default();

@@ -110,6 +110,10 @@ fn save_and_load_round_trip() {
             assert_eq!(grid.sample(cell, u).unwrap(), loaded.sample(cell, u).unwrap());
         }
     }
+    // Dropping the accumulators keeps the committed grid.
+    grid.drop_learning().unwrap();
+    assert_eq!(grid.info().unwrap().learning_bytes, 0);
+    assert_eq!(grid.save().unwrap(), blob, "drop_learning keeps the committed grid");
     // Reset forgets; loading again restores.
     loaded.reset().unwrap();
     assert!(!loaded.info().unwrap().committed);
