@@ -98,7 +98,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h cl_layout.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()
