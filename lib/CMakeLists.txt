@@ -90,6 +90,47 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
   endforeach()
 endif()
 
+
+# ---- OpenCL (issue 6): optional adaptenv_opencl; the core never links OpenCL.
+find_package(OpenCL QUIET)
+option(AE_WITH_OPENCL "Build adaptenv_opencl (OpenCL device code and host library)" ${OpenCL_FOUND})
+if(AE_WITH_OPENCL AND NOT OpenCL_FOUND)
+  message(WARNING "AE_WITH_OPENCL: OpenCL not found (ocl-icd-opencl-dev, opencl-headers); switched off")
+  set(AE_WITH_OPENCL OFF CACHE BOOL "Build adaptenv_opencl" FORCE)
+endif()
+if(AE_WITH_OPENCL)
+  set(_ae_cl_src ${CMAKE_CURRENT_BINARY_DIR}/ae_cl_source.c)
+  add_custom_command(OUTPUT ${_ae_cl_src}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${_ae_cl_src}
+      -DLAYOUT=${PROJECT_SOURCE_DIR}/include/adaptenv/cl_layout.h
+      -DDEVICE=${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
+      -DKERNELS=${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl
+      -P ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
+    DEPENDS ${PROJECT_SOURCE_DIR}/include/adaptenv/cl_layout.h ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
+      ${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
+    COMMENT "Embedding the OpenCL device code")
+  add_library(adaptenv_opencl SHARED opencl/opencl.c ${_ae_cl_src})
+  target_include_directories(adaptenv_opencl PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_compile_definitions(adaptenv_opencl PRIVATE AE_BUILDING_LIBRARY _POSIX_C_SOURCE=200809L
+    PUBLIC CL_TARGET_OPENCL_VERSION=300)
+  target_compile_options(adaptenv_opencl PRIVATE ${AE_WARNINGS} -ffp-contract=off)
+  target_link_libraries(adaptenv_opencl PUBLIC adaptenv PRIVATE OpenCL::OpenCL m)
+  set_target_properties(adaptenv_opencl PROPERTIES
+    C_VISIBILITY_PRESET hidden VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+    EXPORT_NAME adaptenv_opencl)
+  add_library(adaptenv::adaptenv_opencl ALIAS adaptenv_opencl)
+  install(TARGETS adaptenv_opencl EXPORT adaptenvTargets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES ${PROJECT_SOURCE_DIR}/include/adaptenv/opencl.h
+    DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptenv)
+  # The device code for renderers that #include it: -I<prefix>/include -I<prefix>/share/adaptenv/opencl
+  install(FILES ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
+    DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptenv/opencl)
+endif()
+
 # ---- install and export -------------------------------------------------
 include(CMakePackageConfigHelpers)
 set(AE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/adaptenv)
@@ -98,7 +139,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h cl_layout.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()

@@ -12,12 +12,11 @@
 #ifndef AE_QUANTIZE_H
 #define AE_QUANTIZE_H
 
+#include <adaptenv/cl_layout.h> /* AE_FIXED_BITS, AE_MAX_QUANTIZE_COUNT: shared with OpenCL */
 #include <adaptenv/status.h>
 #include <math.h>
 #include <stdint.h>
 
-#define AE_FIXED_BITS 40u
-#define AE_MAX_QUANTIZE_COUNT (1u << 31)
 
 /* Fixed-point bits for n weights, so that n * 2^bits <= 2^62 (room for the
    signed 64-bit remainder arithmetic in quantize.c). */

@@ -5,6 +5,8 @@
 #include <adaptenv/sampler.h>
 
 #include "envmap_internal.h"
+/* Constants and device buffer layouts shared with the OpenCL code. */
+#include <adaptenv/cl_layout.h>
 
 #define AE_NO_TABLE UINT64_MAX
 

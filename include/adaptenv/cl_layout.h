@@ -1,0 +1,102 @@
+/* adaptenv: constants and buffer layouts shared by the C core and the OpenCL
+   device code (opencl/adaptenv.cl). Written in the common subset of C99, C++
+   and OpenCL C, so that one file is the single source of truth for both
+   sides: the core includes it (lib/sampler_internal.h, lib/quantize.h) and so
+   does the device code (ae_opencl_device_source() embeds it first).
+
+   Everything here is plain data: no functions, no allocation. The structs
+   are laid out with 4- and 8-byte members only, every 8-byte member on an
+   8-byte boundary, so the host (C, x86-64 / AArch64 ABI) and OpenCL C agree
+   on their layout; lib/opencl checks the sizes with static assertions. */
+#ifndef ADAPTENV_CL_LAYOUT_H
+#define ADAPTENV_CL_LAYOUT_H
+
+#if defined(__OPENCL_C_VERSION__) || defined(__OPENCL_VERSION__)
+typedef uint ae_cl_u32;
+typedef ulong ae_cl_u64;
+typedef float ae_cl_f32;
+typedef double ae_cl_f64;
+#else
+#include <stdint.h>
+typedef uint32_t ae_cl_u32;
+typedef uint64_t ae_cl_u64;
+typedef float ae_cl_f32;
+typedef double ae_cl_f64;
+#endif
+
+/* ---- numeric constants of the sampling arithmetic ----------------------
+   The same token sequences as the core's definitions, so that a second
+   (identical) definition elsewhere is accepted and a diverging one is a
+   compiler diagnostic. */
+#define AE_PI 3.14159265358979323846
+#define AE_TWO_POW_32 4294967296.0
+#define AE_INV_TWO_POW_32 (1.0 / 4294967296.0)
+/* u = 1 is treated as the largest float below 1. */
+#define AE_ONE_MINUS_ULP 0x1.fffffep-1f
+#define AE_INV_4PI (1.0 / (4.0 * AE_PI))
+
+/* ---- quantization (lib/quantize.h) ---- */
+#define AE_FIXED_BITS 40u
+#define AE_MAX_QUANTIZE_COUNT (1u << 31)
+
+/* ---- light grid (lib/light_grid_internal.h) ----
+   Cell CDF layout: blocks of AE_LG_BLOCK tiles (see ae__lg_pos). Learning
+   accumulators: 32.32 fixed point, ray weights at most AE_LG_MAX_WEIGHT. */
+#define AE_LG_BLOCK 16u
+#define AE_LG_FIXED_SCALE 4294967296.0
+#define AE_LG_MAX_WEIGHT 32.0f
+#define AE_CL_NO_SLOT 0xFFFFFFFFu /* = the core's AE_LG_NO_SLOT (UINT32_MAX) */
+
+/* ---- device buffers -----------------------------------------------------
+   A sampler on the device is these buffers:
+     map       1 x ae_cl_map
+     tiles     num_tiles x ae_cl_tile (row-major tile index)
+     tile_cdf  num_tiles + 1 x u32: exclusive-to-inclusive tile CDF,
+               tile_cdf[0] = 0, tile_cdf[num_tiles] = total units
+     table     u32: per tile (at tiles[t].offset, row-major inside the tile,
+               tiles[t].w entries a row) the inclusive 2D prefix sums of the
+               tile's integer units
+     row_cdf   u32: per tile (at tiles[t].row_offset, tiles[t].h entries) the
+               inclusive cumulative row sums (the table's last column)
+     cos_edge  H + 1 x f64: cos(pi y / H)
+     row_omega H x f64: solid angle of a pixel in row y
+   A light grid adds:
+     grid      1 x ae_cl_grid
+     slot      num_cells x u32: index of the cell's CDF, AE_CL_NO_SLOT for a
+               cell that samples the classical distribution (AE_CL_NO_SLOT)
+     cell_cdf  num_active x num_tiles u32 in the two-level block layout
+   Learning accumulators (device learning, ae_cl_learn_report):
+     acc       num_cells x AE_CL_ACC_STRIDE(num_tiles) u64:
+               [points, rays, a[0 .. num_tiles - 1]] (a in 32.32 fixed point) */
+#define AE_CL_ACC_STRIDE(num_tiles) ((num_tiles) + 2u)
+
+typedef struct ae_cl_tile {
+  ae_cl_u32 x0, y0, w, h; /* pixels of the tile */
+  ae_cl_u32 units;        /* Q_t; 0: no energy (never sampled, table unused) */
+  ae_cl_u32 reserved;
+  ae_cl_u64 offset;       /* first entry of its table */
+  ae_cl_u64 row_offset;   /* first entry of its row sums */
+} ae_cl_tile;             /* 40 bytes */
+
+typedef struct ae_cl_map {
+  ae_cl_u32 width, height;
+  ae_cl_u32 tile_rows, tile_cols;
+  ae_cl_u32 num_tiles;
+  ae_cl_u32 is_constant;      /* 1: constant map, uniform sphere, no table */
+  ae_cl_u32 rotated;          /* world_to_map is not the identity */
+  ae_cl_u32 channels;         /* of the uploaded pixels (device SAT build) */
+  ae_cl_f32 world_to_map[9];  /* row-major, map = R * world */
+  ae_cl_u32 reserved[3];
+} ae_cl_map;                  /* 80 bytes */
+
+typedef struct ae_cl_grid {
+  ae_cl_f64 world_to_camera[9]; /* row-major, as doubles (the core's w2c) */
+  ae_cl_f64 camera_position[3];
+  ae_cl_u32 cells_x, cells_y, num_cells, num_tiles;
+  ae_cl_u32 rotated;            /* world_to_camera is not the identity */
+  ae_cl_u32 committed;          /* 0: every cell samples the classical distribution */
+  ae_cl_u32 num_active;         /* cells with their own CDF */
+  ae_cl_u32 reserved;
+} ae_cl_grid;                   /* 128 bytes */
+
+#endif

@@ -1,0 +1,618 @@
+/* adaptenv device code (OpenCL C 1.2 or later).
+
+   A renderer's kernel includes this file (after adaptenv/cl_layout.h, or with
+   the include path set so that <adaptenv/cl_layout.h> resolves; the string
+   from ae_opencl_device_source() holds both, ready to prepend to a kernel)
+   and calls the ae_cl_* functions on the buffers the host library exports
+   (ae_opencl_sampler_buffers, ae_opencl_grid_buffers; layouts in
+   cl_layout.h).
+
+   Requirements: cl_khr_fp64 (the pdfs and directions are computed in double,
+   as in the C core); cl_khr_int64_base_atomics only for the learning
+   accumulators (define AE_CL_NO_LEARNING before including to leave them
+   out). Build without -cl-fast-relaxed-math / -cl-mad-enable: the quantization
+   and the weights rely on IEEE double operations without contraction.
+
+   Same answers as the C core (lib/sampler_kernels.h, lib/light_grid_query.c):
+   every choice (tile, row, column, cell) is the same integer search on the
+   same integers, so tiles and pixels are identical; the pdf of a sample is the
+   same sequence of IEEE double operations and is bit-identical. Directions use
+   the device's double sin / cos / atan2 (OpenCL allows 4 ulp in double; PoCL
+   uses SLEEF's 1-ulp functions), so each float component is within 1 ulp of the
+   CPU's, or within 2^-40 absolute for components that small; in the rare case
+   where that difference moves a direction across a pixel edge, the direction
+   is pulled to the pixel centre on one side only (the tests count these). The
+   pdf of an arbitrary direction is bit-identical whenever the device's atan2
+   finds the same pixel, i.e. except within ~1e-15 rad of a pixel edge. */
+#ifndef ADAPTENV_CL
+#define ADAPTENV_CL
+
+#ifndef ADAPTENV_CL_LAYOUT_H
+#include <adaptenv/cl_layout.h>
+#endif
+
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#pragma OPENCL FP_CONTRACT OFF
+#ifndef AE_CL_NO_LEARNING
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#endif
+
+/* The sampler's buffers, as one value to pass around in private memory. */
+typedef struct ae_cl_sampler {
+  __global const ae_cl_map *map;
+  __global const ae_cl_tile *tiles;
+  __global const uint *tile_cdf;
+  __global const uint *table;
+  __global const uint *row_cdf;
+  __global const double *cos_edge;
+  __global const double *row_omega;
+} ae_cl_sampler;
+
+typedef struct ae_cl_light_grid {
+  __global const ae_cl_grid *grid;
+  __global const uint *slot;
+  __global const uint *cell_cdf;
+} ae_cl_light_grid;
+
+typedef struct ae_cl_result {
+  float dir[3];  /* world space, unit length */
+  float pdf;     /* solid angle */
+  uint tile, pixel_x, pixel_y;
+} ae_cl_result;
+
+/* ---- uniforms ----------------------------------------------------------- */
+
+/* Whether a u value is accepted (in [0, 1], not NaN). */
+inline int ae_cl_u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
+
+/* u in [0, 1] -> 32-bit uniform; 1 acts as 1 - 2^-24. */
+inline uint ae_cl_u_bits(float v) {
+  if (v == 1.0f)
+    v = AE_ONE_MINUS_ULP;
+  return (uint)((double)v * AE_TWO_POW_32);
+}
+
+inline uint ae_cl_remap(ulong X, uint lower, uint width) {
+  return (uint)((X - ((ulong)lower << 32)) / width);
+}
+
+inline double ae_cl_unit(uint U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
+
+/* ---- fast sin / cos / atan2 ------------------------------------------------
+   PoCL's double sin, cos and atan2 cost ~100 ns each. These are the CPU SIMD
+   path's (lib/simd_sampler_impl.h): fdlibm's sin / cos kernels with
+   Cody-Waite reduction for phi in [-pi, pi] (within 1 double ulp), and
+   Cephes' atan on [0, 1] (within ~1e-15 rad). A direction -> pixel mapping
+   whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge (or whose
+   components are tiny, huge or on the axis) is recomputed with the builtin
+   atan2, so the pixel found is always the one the builtin mapping gives. */
+#define AE_CL_PIXEL_MARGIN 1e-7
+
+inline void ae_cl_sincos(double phi, double *out_sin, double *out_cos) {
+  const double n = rint(phi * 6.36619772367581382433e-01);
+  const double r = (phi - n * 1.57079632673412561417e+00) - n * 6.07710050650619224932e-11;
+  const double z = r * r;
+  double ps = fma(z, 1.58969099521155010221e-10, -2.50507602534068634195e-08);
+  ps = fma(z, ps, 2.75573137070700676789e-06);
+  ps = fma(z, ps, -1.98412698298579493134e-04);
+  ps = fma(z, ps, 8.33333333332248946124e-03);
+  const double v = z * r;
+  const double sr = r + v * fma(z, ps, -1.66666666666666324348e-01);
+  double pc = fma(z, -1.13596475577881948265e-11, 2.08757232129817482790e-09);
+  pc = fma(z, pc, -2.75573143513906633035e-07);
+  pc = fma(z, pc, 2.48015872894767294178e-05);
+  pc = fma(z, pc, -1.38888888888741095749e-03);
+  pc = fma(z, pc, 4.16666666666666019037e-02);
+  const double hz = 0.5 * z;
+  const double w = 1.0 - hz;
+  const double cr = w + (((1.0 - w) - hz) + (z * z) * pc);
+  const double an = fabs(n);
+  const int odd = an > 0.5 && an < 1.5, two = an > 1.5;
+  double sv = odd ? cr : sr, cv = odd ? sr : cr;
+  *out_sin = (two || n < -0.5) ? -sv : sv;
+  *out_cos = (two || (odd && n > 0.5)) ? -cv : cv;
+}
+
+inline double ae_cl_atan2_fast(double y, double x) {
+  const double ax = fabs(x), ay = fabs(y);
+  const int swap = ay > ax;
+  const double num = swap ? ax : ay, den = swap ? ay : ax;
+  const int big = num > 0.66 * den;
+  const double xr = (big ? num - den : num) / (big ? num + den : den);
+  const double z = xr * xr;
+  double p = fma(z, -8.750608600031904122785e-01, -1.615753718733365076637e+01);
+  p = fma(z, p, -7.500855792314704667340e+01);
+  p = fma(z, p, -1.228866684490136173410e+02);
+  p = fma(z, p, -6.485021904942025371773e+01);
+  double q = z + 2.485846490142306297962e+01;
+  q = fma(z, q, 1.650270098316988542046e+02);
+  q = fma(z, q, 4.328810604912902668951e+02);
+  q = fma(z, q, 4.853903996359136964868e+02);
+  q = fma(z, q, 1.945506571482613964425e+02);
+  double a = fma(xr, (z * p) / q, xr);
+  if (big)
+    a = 7.853981633974483096157e-01 + (a + 3.061616997868382943065e-17);
+  if (swap)
+    a = (1.57079632679489655800e+00 - a) + 6.12323399573676603587e-17;
+  if (signbit(x))
+    a = (3.14159265358979311600e+00 - a) + 1.22464679914735317723e-16;
+  return signbit(y) ? -a : a;
+}
+
+/* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
+   the coordinate lies within AE_CL_PIXEL_MARGIN of a cell edge, or the
+   components are tiny, huge or on the Y axis. */
+inline int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, uint *y) {
+  const double m = fmax(fabs(d[0]), fmax(fabs(d[1]), fabs(d[2])));
+  const double rxz = sqrt(d[0] * d[0] + d[2] * d[2]);
+  if (!(m > 0x1p-60 && m < 0x1p60 && rxz > 0.0))
+    return 0;
+  double u = 0.5 - ae_cl_atan2_fast(d[0], d[2]) / (2.0 * AE_PI);
+  double v = ae_cl_atan2_fast(rxz, d[1]) / AE_PI;
+  double fx = u * W, fy = v * H;
+  double gx = fx - floor(fx), gy = fy - floor(fy);
+  if (!(gx > AE_CL_PIXEL_MARGIN && gx < 1.0 - AE_CL_PIXEL_MARGIN && gy > AE_CL_PIXEL_MARGIN &&
+        gy < 1.0 - AE_CL_PIXEL_MARGIN && fx > 0.0 && fy > 0.0))
+    return 0;
+  uint ix = (uint)fx, iy = (uint)fy;
+  *x = ix >= W ? 0u : ix;
+  *y = iy >= H ? H - 1 : iy;
+  return 1;
+}
+
+/* The reference mapping (the C core's, with the builtin atan2). */
+inline void ae_cl_dir_to_cell_exact(const double d[3], uint W, uint H, uint *x, uint *y) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * W), fy = floor(v * H);
+  uint ix = fx <= 0.0 ? 0u : (uint)fx;
+  uint iy = fy <= 0.0 ? 0u : (uint)fy;
+  *x = ix >= W ? 0u : ix;
+  *y = iy >= H ? H - 1 : iy;
+}
+
+/* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
+   with the core's rule (seam: column 0; poles: rows 0 and H - 1). */
+inline void ae_cl_dir_to_cell(const double d[3], uint W, uint H, uint *x, uint *y) {
+  if (!ae_cl_dir_to_cell_fast(d, W, H, x, y))
+    ae_cl_dir_to_cell_exact(d, W, H, x, y);
+}
+
+/* ---- map geometry ------------------------------------------------------- */
+
+inline uint ae_cl_tile_of(const ae_cl_sampler *s, uint x, uint y) {
+  __global const ae_cl_map *m = s->map;
+  uint tr = (uint)((((ulong)y + 1) * m->tile_rows - 1) / m->height);
+  uint tc = (uint)((((ulong)x + 1) * m->tile_cols - 1) / m->width);
+  return tr * m->tile_cols + tc;
+}
+
+inline void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double d[3]) {
+  __global const ae_cl_map *m = s->map;
+  if (!m->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+    return;
+  }
+  for (int i = 0; i < 3; ++i)
+    d[i] = (double)m->world_to_map[3 * i] * w[0] + (double)m->world_to_map[3 * i + 1] * w[1] +
+           (double)m->world_to_map[3 * i + 2] * w[2];
+}
+
+inline void ae_cl_map_to_world(const ae_cl_sampler *s, const double d[3], float w[3]) {
+  __global const ae_cl_map *m = s->map;
+  if (!m->rotated) {
+    w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
+    return;
+  }
+  for (int i = 0; i < 3; ++i)
+    w[i] = (float)((double)m->world_to_map[i] * d[0] + (double)m->world_to_map[3 + i] * d[1] +
+                   (double)m->world_to_map[6 + i] * d[2]);
+}
+
+/* Pixel of a map-space direction (any length > 0); the seam belongs to column 0. */
+inline void ae_cl_map_dir_to_pixel(const ae_cl_sampler *s, const double d[3], uint *x, uint *y) {
+  ae_cl_dir_to_cell(d, s->map->width, s->map->height, x, y);
+}
+
+inline void ae_cl_world_dir_to_pixel(const ae_cl_sampler *s, const float w[3], uint *x, uint *y) {
+  double d[3];
+  ae_cl_world_to_map(s, w, d);
+  ae_cl_map_dir_to_pixel(s, d, x, y);
+}
+
+/* Direction inside pixel (x, y) at fractions a (down, uniform in cos theta)
+   and b (across, uniform in phi). */
+inline void ae_cl_pixel_point_dir(const ae_cl_sampler *s, uint x, uint y, double a, double b,
+                                  float out[3]) {
+  double c0 = s->cos_edge[y], c1 = s->cos_edge[y + 1];
+  double z = c0 - a * (c0 - c1);
+  double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
+  double phi = AE_PI * (1.0 - 2.0 * (((double)x + b) / (double)s->map->width));
+  double d[3], sp, cp;
+  ae_cl_sincos(phi, &sp, &cp);
+  d[0] = sp * st;
+  d[1] = z;
+  d[2] = cp * st;
+  ae_cl_map_to_world(s, d, out);
+}
+
+/* Direction inside pixel (x, y); moved to the pixel centre if float rounding
+   puts it in a neighbour. */
+inline void ae_cl_pixel_direction(const ae_cl_sampler *s, uint x, uint y, uint ua, uint ub,
+                                  float out[3]) {
+  ae_cl_pixel_point_dir(s, x, y, ae_cl_unit(ua), ae_cl_unit(ub), out);
+  uint px, py;
+  ae_cl_world_dir_to_pixel(s, out, &px, &py);
+  if (px != x || py != y)
+    ae_cl_pixel_point_dir(s, x, y, 0.5, 0.5, out);
+}
+
+inline double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  return (s->cos_edge[t->y0] - s->cos_edge[t->y0 + t->h]) *
+         (2.0 * AE_PI * t->w / s->map->width);
+}
+
+/* ---- tables ------------------------------------------------------------- */
+
+/* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile. */
+inline uint ae_cl_prefix(const ae_cl_sampler *s, __global const ae_cl_tile *t, long x, long y) {
+  if (x < 0 || y < 0)
+    return 0;
+  return s->table[t->offset + (ulong)y * t->w + (ulong)x];
+}
+
+inline uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint lx,
+                              uint ly) {
+  return ae_cl_prefix(s, t, lx, ly) - ae_cl_prefix(s, t, (long)lx - 1, ly) -
+         ae_cl_prefix(s, t, lx, (long)ly - 1) + ae_cl_prefix(s, t, (long)lx - 1, (long)ly - 1);
+}
+
+/* Tile by the classical integer tile CDF; *rest the fresh uniform left. */
+inline uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
+  __global const uint *cdf = s->tile_cdf;
+  const uint n = s->map->num_tiles;
+  ulong X = (ulong)U * cdf[n];
+  uint target = (uint)(X >> 32);
+  uint lo = 0, hi = n; /* cdf[lo] <= target < cdf[hi] */
+  while (hi - lo > 1) {
+    uint mid = lo + (hi - lo) / 2;
+    if (cdf[mid] <= target)
+      lo = mid;
+    else
+      hi = mid;
+  }
+  *rest = ae_cl_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
+  return lo;
+}
+
+/* A pixel of a whole tile (units > 0): row by the row sums, then column.
+   Tile-local x, y; q its units; ua, ub the uniforms left for the position. */
+inline void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
+                             uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
+  __global const uint *rows = s->row_cdf + t->row_offset;
+  ulong X = (ulong)U0 * t->units;
+  uint target = (uint)(X >> 32);
+  uint lo = 0, hi = t->h - 1; /* smallest y with R(y) > target */
+  while (lo < hi) {
+    uint mid = lo + (hi - lo) / 2;
+    if (rows[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint y = lo;
+  const uint below = y ? rows[y - 1] : 0u;
+  const uint row_units = rows[y] - below;
+  *oua = ae_cl_remap(X, below, row_units);
+  X = (ulong)U1 * row_units;
+  target = (uint)(X >> 32);
+  lo = 0;
+  hi = t->w - 1;
+  while (lo < hi) {
+    uint mid = lo + (hi - lo) / 2;
+    uint c = ae_cl_prefix(s, t, mid, y) - ae_cl_prefix(s, t, mid, (long)y - 1);
+    if (c > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint x = lo;
+  uint cbelow = x ? ae_cl_prefix(s, t, (long)x - 1, y) - ae_cl_prefix(s, t, (long)x - 1, (long)y - 1)
+                  : 0u;
+  uint cat = ae_cl_prefix(s, t, x, y) - ae_cl_prefix(s, t, x, (long)y - 1);
+  *ox = x;
+  *oy = y;
+  *oq = cat - cbelow;
+  *oub = ae_cl_remap(X, cbelow, *oq);
+}
+
+/* Uniform direction over rows [y0, y1) x columns [x0, x1) of a constant map. */
+inline void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, uint x1, uint y1, uint U0,
+                              uint U1, ae_cl_result *out) {
+  __global const double *ce = s->cos_edge;
+  double c0 = ce[y0], c1 = ce[y1];
+  double z = c0 - ae_cl_unit(U0) * (c0 - c1);
+  uint lo = y0, hi = y1 - 1;
+  while (lo < hi) {
+    uint mid = lo + (hi - lo) / 2;
+    if (ce[mid + 1] < z)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  double col = (double)x0 + ae_cl_unit(U1) * (double)(x1 - x0);
+  uint x = (uint)col;
+  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
+  uint y = lo;
+  double a = (c0 == c1) ? 0.5 : (ce[y] - z) / (ce[y] - ce[y + 1]);
+  a = a > 0.0 && a < 1.0 ? a : 0.5;
+  double b = col - (double)x;
+  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  ae_cl_pixel_point_dir(s, x, y, a, b, out->dir);
+  uint px, py;
+  ae_cl_world_dir_to_pixel(s, out->dir, &px, &py);
+  if (px != x || py != y)
+    ae_cl_pixel_point_dir(s, x, y, 0.5, 0.5, out->dir);
+  out->pixel_x = x;
+  out->pixel_y = y;
+  out->tile = ae_cl_tile_of(s, x, y);
+}
+
+inline double ae_cl_pixel_probability(const ae_cl_sampler *s, uint tile, uint q) {
+  __global const uint *cdf = s->tile_cdf;
+  double tile_p = (double)(cdf[tile + 1] - cdf[tile]) / (double)cdf[s->map->num_tiles];
+  return tile_p * ((double)q / (double)s->tiles[tile].units);
+}
+
+/* ---- the classical sampler: what ae_sampler_sample / _pdf compute -------- */
+
+/* Sample from two 32-bit uniforms (ae_cl_u_bits of u in [0, 1]). */
+inline void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae_cl_result *out) {
+  __global const ae_cl_map *m = s->map;
+  if (m->is_constant) {
+    ae_cl_band_sample(s, 0, 0, m->width, m->height, U0, U1, out);
+    out->pdf = (float)AE_INV_4PI;
+    return;
+  }
+  uint rest;
+  uint tile = ae_cl_pick_tile(s, U0, &rest);
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  uint lx, ly, q, ua, ub;
+  ae_cl_pick_pixel(s, t, rest, U1, &lx, &ly, &q, &ua, &ub);
+  uint x = t->x0 + lx, y = t->y0 + ly;
+  ae_cl_pixel_direction(s, x, y, ua, ub, out->dir);
+  out->pdf = (float)(ae_cl_pixel_probability(s, tile, q) / s->row_omega[y]);
+  out->tile = tile;
+  out->pixel_x = x;
+  out->pixel_y = y;
+}
+
+/* u[0] picks tile and row, u[1] column; both in [0, 1] (not checked). */
+inline void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl_result *out) {
+  ae_cl_sample_bits(s, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+}
+
+/* pdf of the classical distribution in pixel (x, y). */
+inline float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
+  if (s->map->is_constant)
+    return (float)AE_INV_4PI;
+  uint tile = ae_cl_tile_of(s, x, y);
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  if (t->units == 0)
+    return 0.0f;
+  uint q = ae_cl_pixel_units(s, t, x - t->x0, y - t->y0);
+  return (float)(ae_cl_pixel_probability(s, tile, q) / s->row_omega[y]);
+}
+
+/* pdf of a world-space direction (finite, non-zero); also its pixel. */
+inline float ae_cl_pdf_pixel(const ae_cl_sampler *s, const float dir[3], uint *ox, uint *oy) {
+  uint x, y;
+  ae_cl_world_dir_to_pixel(s, dir, &x, &y);
+  *ox = x;
+  *oy = y;
+  return ae_cl_pdf_of_pixel(s, x, y);
+}
+
+inline float ae_cl_pdf(const ae_cl_sampler *s, const float dir[3]) {
+  uint x, y;
+  return ae_cl_pdf_pixel(s, dir, &x, &y);
+}
+
+/* ---- the light grid ----------------------------------------------------- */
+
+inline uint ae_cl_cell_of_direction(const ae_cl_light_grid *g, const double d[3]) {
+  __global const ae_cl_grid *G = g->grid;
+  uint ix, iy;
+  ae_cl_dir_to_cell(d, G->cells_x, G->cells_y, &ix, &iy);
+  return iy * G->cells_x + ix;
+}
+
+/* Cell of a world-space shading point (finite). */
+inline uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3]) {
+  __global const ae_cl_grid *G = g->grid;
+  double w[3], d[3];
+  for (int i = 0; i < 3; ++i)
+    w[i] = (double)p[i] - G->camera_position[i];
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
+  } else if (!G->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+  } else {
+    for (int i = 0; i < 3; ++i)
+      d[i] = G->world_to_camera[3 * i] * w[0] + G->world_to_camera[3 * i + 1] * w[1] +
+             G->world_to_camera[3 * i + 2] * w[2];
+  }
+  return ae_cl_cell_of_direction(g, d);
+}
+
+inline uint ae_cl_lg_nblocks(uint n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
+
+inline uint ae_cl_lg_cum(__global const uint *L, uint n, uint t) {
+  uint b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
+  uint len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  return L[j == len - 1 ? b : ae_cl_lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j];
+}
+
+inline uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
+  const uint nb = ae_cl_lg_nblocks(n);
+  ulong X = (ulong)U * L[nb - 1];
+  uint target = (uint)(X >> 32);
+  uint lo = 0, hi = nb - 1;
+  while (lo < hi) {
+    uint mid = lo + (hi - lo) / 2;
+    if (L[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint b = lo;
+  const uint len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  __global const uint *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  uint j = 0;
+  while (j < len - 1 && inner[j] <= target)
+    ++j;
+  uint at = j < len - 1 ? inner[j] : L[b];
+  uint below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
+  *rest = ae_cl_remap(X, below, at - below);
+  return b * AE_LG_BLOCK + j;
+}
+
+inline double ae_cl_lg_tile_prob(__global const uint *L, uint n, uint t) {
+  uint below = t ? ae_cl_lg_cum(L, n, t - 1) : 0u;
+  return (double)(ae_cl_lg_cum(L, n, t) - below) / (double)L[ae_cl_lg_nblocks(n) - 1];
+}
+
+/* The cell's CDF, or 0 (NULL) for a cell that samples the classical distribution. */
+inline __global const uint *ae_cl_cell_cdf(const ae_cl_light_grid *g, uint cell) {
+  __global const ae_cl_grid *G = g->grid;
+  if (!G->committed || cell >= G->num_cells)
+    return 0;
+  uint slot = g->slot[cell];
+  return slot == AE_CL_NO_SLOT ? 0 : g->cell_cdf + (ulong)slot * G->num_tiles;
+}
+
+/* Direction inside tile `tile` (with energy) from two 32-bit uniforms; q the
+   pixel's units (0 on a constant map). */
+inline void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U0, uint U1,
+                                 ae_cl_result *out, uint *oq) {
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  if (s->map->is_constant) {
+    ae_cl_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U0, U1, out);
+    *oq = 0;
+    return;
+  }
+  uint lx, ly, q, ua, ub;
+  ae_cl_pick_pixel(s, t, U0, U1, &lx, &ly, &q, &ua, &ub);
+  out->pixel_x = t->x0 + lx;
+  out->pixel_y = t->y0 + ly;
+  out->tile = tile;
+  *oq = q;
+  ae_cl_pixel_direction(s, out->pixel_x, out->pixel_y, ua, ub, out->dir);
+}
+
+inline double ae_cl_in_tile_density(const ae_cl_sampler *s, uint tile, uint q, uint y) {
+  if (s->map->is_constant)
+    return 1.0 / ae_cl_tile_solid_angle(s, tile);
+  return ((double)q / (double)s->tiles[tile].units) / s->row_omega[y];
+}
+
+/* What ae_light_grid_sample computes, from 32-bit uniforms. */
+inline void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
+                                   uint U0, uint U1, ae_cl_result *out) {
+  __global const uint *cdf = ae_cl_cell_cdf(g, cell);
+  if (!cdf) {
+    ae_cl_sample_bits(s, U0, U1, out);
+    return;
+  }
+  const uint n = g->grid->num_tiles;
+  uint rest, q;
+  uint tile = ae_cl_lg_pick(cdf, n, U0, &rest);
+  ae_cl_sample_in_tile(s, tile, rest, U1, out, &q);
+  if (s->map->is_constant) {
+    uint in = ae_cl_tile_of(s, out->pixel_x, out->pixel_y);
+    double p = ae_cl_lg_tile_prob(cdf, n, in);
+    out->pdf = (float)(p * ae_cl_in_tile_density(s, in, 0, out->pixel_y));
+    out->tile = in;
+  } else {
+    double p = ae_cl_lg_tile_prob(cdf, n, tile);
+    out->pdf = (float)(p * ae_cl_in_tile_density(s, tile, q, out->pixel_y));
+    out->tile = tile;
+  }
+}
+
+inline void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
+                              float u0, float u1, ae_cl_result *out) {
+  ae_cl_grid_sample_bits(s, g, cell, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+}
+
+/* What ae_light_grid_pdf computes (dir finite, non-zero). */
+inline float ae_cl_grid_pdf(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
+                            const float dir[3]) {
+  __global const uint *cdf = ae_cl_cell_cdf(g, cell);
+  if (!cdf)
+    return ae_cl_pdf(s, dir);
+  const uint n = g->grid->num_tiles;
+  uint x, y;
+  ae_cl_world_dir_to_pixel(s, dir, &x, &y);
+  uint tile = ae_cl_tile_of(s, x, y);
+  double p = ae_cl_lg_tile_prob(cdf, n, tile);
+  if (s->map->is_constant)
+    return (float)(p * ae_cl_in_tile_density(s, tile, 0, y));
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  if (t->units == 0 || !(p > 0.0))
+    return 0.0f;
+  uint q = ae_cl_pixel_units(s, t, x - t->x0, y - t->y0);
+  return (float)(p * ae_cl_in_tile_density(s, tile, q, y));
+}
+
+/* ---- learning ----------------------------------------------------------- */
+
+inline ulong ae_cl_lg_mix(ulong z) {
+  z += 0x9E3779B97F4A7C15ul;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ul;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBul;
+  return z ^ (z >> 31);
+}
+
+inline ulong ae_cl_lg_hash(ulong seed, ulong k) {
+  return ae_cl_lg_mix(seed ^ ae_cl_lg_mix(k * 0xD1B54A32D192ED03ul + 0x632BE59BD9B4E019ul));
+}
+
+/* Learning ray k of a learning point drawn from `seed`, for the per-tile
+   estimators: `tile` and `weight` are entry k of the host's ray list
+   (ae_opencl_grid_buffers: ray_tiles, ray_weights). Same direction as
+   ae_light_grid_learning_rays (within the direction bound). */
+inline void ae_cl_learning_ray(const ae_cl_sampler *s, ulong seed, uint tile, float dir[3]) {
+  ulong h = ae_cl_lg_hash(seed, tile);
+  ae_cl_result smp;
+  uint q;
+  ae_cl_sample_in_tile(s, tile, (uint)(h >> 32), (uint)h, &smp, &q);
+  dir[0] = smp.dir[0];
+  dir[1] = smp.dir[1];
+  dir[2] = smp.dir[2];
+}
+
+#ifndef AE_CL_NO_LEARNING
+/* One ray's report (value = V * max(0, cos), clamped to [0, 1]): the same
+   32.32 fixed-point increment as ae_light_grid_report, added atomically. */
+inline void ae_cl_learn_report(__global ulong *acc, uint num_tiles, uint cell, uint tile,
+                               float weight, float value) {
+  float v = value > 1.0f ? 1.0f : (value > 0.0f ? value : 0.0f);
+  double x = (double)weight * (double)v * AE_LG_FIXED_SCALE;
+  ulong f = (ulong)(x + 0.5);
+  if (f)
+    atom_add(acc + (ulong)cell * AE_CL_ACC_STRIDE(num_tiles) + 2 + tile, f);
+}
+
+/* Counts one learning point of `cell` with `rays` rays. */
+inline void ae_cl_learn_point(__global ulong *acc, uint num_tiles, uint cell, uint rays) {
+  __global ulong *a = acc + (ulong)cell * AE_CL_ACC_STRIDE(num_tiles);
+  atom_add(a, (ulong)1);
+  atom_add(a + 1, (ulong)rays);
+}
+#endif
+
+#endif /* ADAPTENV_CL */
