@@ -2,10 +2,9 @@
 #ifndef AE_ENVMAP_INTERNAL_H
 #define AE_ENVMAP_INTERNAL_H
 
+#include <adaptenv/cl_layout.h> /* AE_PI and the other constants shared with OpenCL */
 #include <adaptenv/envmap.h>
 #include <math.h>
-
-#define AE_PI 3.14159265358979323846
 
 struct ae_envmap {
   uint32_t width, height;

@@ -12,10 +12,9 @@
 #include <stdatomic.h>
 
 #define AE_LG_NO_SLOT UINT32_MAX
-/* Fixed point of the accumulated contributions: 32 fractional bits. A ray adds
-   at most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
-#define AE_LG_FIXED_SCALE 4294967296.0
-#define AE_LG_MAX_WEIGHT 32.0f
+/* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
+   the largest ray weight (AE_LG_MAX_WEIGHT) are in cl_layout.h: a ray adds at
+   most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
 #define AE_LG_BLOCK_ROWS 2u
 #define AE_LG_BLOCK_COLS 4u
 
@@ -88,7 +87,6 @@ static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t
    units at the end of each block of AE_LG_BLOCK tiles (nb entries), then per
    block the cumulative units of its other tiles (AE_LG_BLOCK - 1 slots each;
    only the last block may be shorter). */
-#define AE_LG_BLOCK 16u
 
 static inline uint32_t ae__lg_nblocks(uint32_t n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
 

@@ -9,10 +9,7 @@
 
 #include "sampler_internal.h"
 
-#define AE_TWO_POW_32 4294967296.0
-#define AE_INV_TWO_POW_32 (1.0 / 4294967296.0)
-#define AE_ONE_MINUS_ULP 0x1.fffffep-1f
-#define AE_INV_4PI (1.0 / (4.0 * AE_PI))
+/* AE_TWO_POW_32, AE_INV_TWO_POW_32, AE_ONE_MINUS_ULP, AE_INV_4PI: cl_layout.h. */
 
 /* u in [0, 1] (already checked) -> 32-bit uniform; 1 acts as 1 - 2^-24. */
 static inline uint32_t ae__u_bits(float v) {

@@ -30,10 +30,10 @@ PREFIX="${AE_TEST_BUILD_PREFIX:-$ROOT/build}"
 JOBS="${AE_TEST_JOBS:-2}"
 
 # Sanitizer runtime settings: stop at the first report, with a stack trace.
-# (When the OpenCL tests arrive, add an LSan suppression file for libpocl and
-# libLLVM here: LSAN_OPTIONS=suppressions=...)
 export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}halt_on_error=1:print_stacktrace=1:detect_leaks=1"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:+$UBSAN_OPTIONS:}halt_on_error=1:print_stacktrace=1"
+# PoCL and LLVM keep allocations alive until exit: not ours to report.
+export LSAN_OPTIONS="${LSAN_OPTIONS:+$LSAN_OPTIONS:}suppressions=$ROOT/tests/lsan.supp"
 
 START=$SECONDS
 SUMMARY=()
