@@ -10,6 +10,7 @@
 #include "sampler_kernels.h"
 
 #include <stdatomic.h>
+#include <stdlib.h>
 
 #define AE_LG_NO_SLOT UINT32_MAX
 /* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
@@ -252,6 +253,28 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
   uint32_t lx = x - t->x0, ly = y - t->y0;
   uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
   return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
+}
+
+/* A visited cell's accumulators, allocated on its first report: lock-free,
+   the first thread to publish wins and the others free theirs. */
+static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
+  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+  if (a)
+    return a;
+  ae_lg_acc *fresh =
+      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
+  if (!fresh)
+    return NULL;
+  atomic_init(&fresh->points, 0);
+  atomic_init(&fresh->rays, 0);
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    atomic_init(&fresh->a[t], 0);
+  ae_lg_acc *expected = NULL;
+  if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
+                                              memory_order_acq_rel, memory_order_acquire))
+    return fresh;
+  free(fresh); /* another thread published first */
+  return expected;
 }
 
 /* Internal entry points shared between the files. */

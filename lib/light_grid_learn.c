@@ -116,26 +116,6 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
   return AE_SUCCESS;
 }
 
-static ae_lg_acc *ae_lg_cell_acc(ae_light_grid *g, uint32_t cell) {
-  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
-  if (a)
-    return a;
-  ae_lg_acc *fresh =
-      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
-  if (!fresh)
-    return NULL;
-  atomic_init(&fresh->points, 0);
-  atomic_init(&fresh->rays, 0);
-  for (uint32_t t = 0; t < g->num_tiles; ++t)
-    atomic_init(&fresh->a[t], 0);
-  ae_lg_acc *expected = NULL;
-  if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
-                                              memory_order_acq_rel, memory_order_acquire))
-    return fresh;
-  free(fresh); /* another thread published first */
-  return expected;
-}
-
 ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_learning_ray *rays,
                                const float *values, uint32_t count) {
   if (!grid || (count && (!rays || !values)))
@@ -156,7 +136,7 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
       return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_report: value %u is NaN",
                              i);
   }
-  ae_lg_acc *a = ae_lg_cell_acc(grid, cell);
+  ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
   if (!a)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_light_grid_report: out of memory for cell %u's accumulators", cell);

@@ -1184,27 +1184,6 @@ ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dg, size_t points, uint32_
   return st;
 }
 
-/* The core's lazily allocated accumulators of a cell (as light_grid_learn.c). */
-static ae_lg_acc *ae_cell_acc(ae_light_grid *g, uint32_t cell) {
-  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
-  if (a)
-    return a;
-  ae_lg_acc *fresh =
-      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
-  if (!fresh)
-    return NULL;
-  atomic_init(&fresh->points, 0);
-  atomic_init(&fresh->rays, 0);
-  for (uint32_t t = 0; t < g->num_tiles; ++t)
-    atomic_init(&fresh->a[t], 0);
-  ae_lg_acc *expected = NULL;
-  if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
-                                              memory_order_acq_rel, memory_order_acquire))
-    return fresh;
-  free(fresh);
-  return expected;
-}
-
 ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
   const char *fn = "ae_opencl_grid_merge_learning";
   if (!dg || !g)
@@ -1225,7 +1204,7 @@ ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
     const uint64_t *src = h + (size_t)c * stride;
     if (src[0] == 0 && src[1] == 0)
       continue; /* no learning point: nothing was reported */
-    ae_lg_acc *a = ae_cell_acc(g, c);
+    ae_lg_acc *a = ae__lg_cell_acc(g, c);
     if (!a) {
       st = ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory for cell %u", fn, c);
       break;
