@@ -136,6 +136,27 @@ def test_sample_pdf_consistency_and_chi_square(sky_map, sky_sampler, learned):
     assert float((pdf * omega).sum()) == pytest.approx(1.0, abs=2e-4)
 
 
+def test_arrays_match_single_calls(sky_sampler, learned):
+    """The array calls (C batch API) give what one call per element gives."""
+    rng = np.random.default_rng(5)
+    u = rng.random((3000, 2), dtype=np.float32)
+    cells = rng.integers(0, learned.num_cells, 3000).astype(np.uint32)
+    s = learned.sample(cells, u)
+    for i in range(0, 3000, 97):
+        one = learned.sample(int(cells[i]), u[i])
+        assert one["tile"] == s["tile"][i] and one["pdf"] == s["pdf"][i]
+        assert one["pixel_x"] == s["pixel_x"][i] and one["pixel_y"] == s["pixel_y"][i]
+    p = learned.pdf(cells, s["direction"])
+    assert (p == s["pdf"]).all()
+    for i in range(0, 3000, 97):
+        assert learned.pdf(int(cells[i]), s["direction"][i]) == p[i]
+    pts = rng.normal(size=(500, 3)).astype(np.float32)
+    got = learned.cell_of_point(pts)
+    assert all(learned.cell_of_point(pts[i]) == got[i] for i in range(500))
+    with pytest.raises(ae.OutOfRangeError):
+        learned.sample(np.full(4, learned.num_cells, np.uint32), u[:4])
+
+
 def test_unbiased_and_better_than_classical(sky_map, sky_sampler, learned):
     """Both distributions estimate the same occluded, cosine-weighted
     integral; the learned one with less variance."""

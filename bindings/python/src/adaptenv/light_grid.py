@@ -14,8 +14,8 @@ Workflow::
 Learning rays come back as numpy structured arrays of
 :data:`LEARNING_RAY_DTYPE` (exactly ``ae_learning_ray``: ``direction``,
 ``tile``, ``weight``) and are handed back to ``report`` without a copy.
-The light grid has no batch API yet: its vectorised calls loop in Python over
-the single C calls (which release the GIL).
+sample, pdf and the cell lookups go through the C batch API (adaptenv/batch.h:
+SIMD, one call per array, the same answers as the single calls).
 """
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ import numpy as np
 
 from . import _common as c
 from ._common import ffi, lib
-from .sampler import SAMPLE_DTYPE, Sampler, pdf_loop, sample_loop
+from .sampler import (HAS_BATCH, SAMPLE_DTYPE, Sampler, _batch_options, _samples_struct,
+                      _strided_rows, pdf_loop, sample_loop)
 
 
 class LearningEstimator(enum.IntEnum):
@@ -195,14 +196,30 @@ class LightGrid(c.Owned):
                     raise c.make_error(st, i if out.ndim else None)
         return int(out) if out.ndim == 0 else out
 
+    def _cell_batch(self, batch_fn: Any, fn: Any, vectors: Any, what: str) -> Any:
+        if not HAS_BATCH or np.ndim(vectors) < 2:
+            return self._cell_loop(fn, vectors, what)
+        flat, rs, cs = _strided_rows(vectors, 3, what)
+        out = np.empty(np.shape(vectors)[:-1], np.uint32)
+        n = flat.shape[0]
+        if n:
+            base = ffi.cast("float *", flat.ctypes.data)
+            db = ffi.new("ae_batch_directions *")
+            db.x, db.y, db.z, db.stride = base, base + cs, base + 2 * cs, rs
+            c.check(batch_fn(self._h(), n, db, c.ptr("uint32_t *", out), 1, _batch_options(None)))
+        del flat
+        return out
+
     def cell_of_point(self, points: Any) -> Any:
         """Cell index (uint32 array of shape points.shape[:-1], an int for one
         point) of world-space points (..., 3)."""
-        return self._cell_loop(lib.ae_light_grid_cell_of_point, points, "points")
+        return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_point_batch", None),
+                                lib.ae_light_grid_cell_of_point, points, "points")
 
     def cell_of_direction(self, directions: Any) -> Any:
         """Cell index of camera-space directions (..., 3)."""
-        return self._cell_loop(lib.ae_light_grid_cell_of_direction, directions, "directions")
+        return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_direction_batch", None),
+                                lib.ae_light_grid_cell_of_direction, directions, "directions")
 
     # ---- learning ------------------------------------------------------------
 
@@ -286,7 +303,15 @@ class LightGrid(c.Owned):
         if cells.ndim == 0:
             return sample_loop(lib.ae_light_grid_sample, (h, int(cells)), uu)
         out = np.empty(uu.shape[:-1], SAMPLE_DTYPE)
-        if out.size:
+        if out.size and HAS_BATCH:
+            flat, rs, cs = _strided_rows(uu, 2, "u")
+            cl = np.ascontiguousarray(cells.reshape(-1), dtype=np.uint32)
+            base = ffi.cast("float *", flat.ctypes.data)
+            ub = ffi.new("ae_batch_uniforms *")
+            ub.u0, ub.u1, ub.stride = base, base + cs, rs
+            c.check(lib.ae_light_grid_sample_batch(h, flat.shape[0], c.ptr("uint32_t *", cl), 1, ub,
+                                                   _samples_struct(out), _batch_options(None)))
+        elif out.size:
             up = c.ptr("float *", uu)
             op = ffi.cast("ae_sample *", ffi.from_buffer(out, require_writable=True))
             f = lib.ae_light_grid_sample
@@ -306,7 +331,15 @@ class LightGrid(c.Owned):
         if cells.ndim == 0:
             return pdf_loop(lib.ae_light_grid_pdf, (h, int(cells)), d)
         out = np.empty(d.shape[:-1], np.float32)
-        if out.size:
+        if out.size and HAS_BATCH:
+            flat, rs, cs = _strided_rows(d, 3, "directions")
+            cl = np.ascontiguousarray(cells.reshape(-1), dtype=np.uint32)
+            base = ffi.cast("float *", flat.ctypes.data)
+            db = ffi.new("ae_batch_directions *")
+            db.x, db.y, db.z, db.stride = base, base + cs, base + 2 * cs, rs
+            c.check(lib.ae_light_grid_pdf_batch(h, flat.shape[0], c.ptr("uint32_t *", cl), 1, db,
+                                                c.ptr("float *", out), 1, _batch_options(None)))
+        elif out.size:
             dp, op, f = c.ptr("float *", d), c.ptr("float *", out), lib.ae_light_grid_pdf
             for i, cl in enumerate(cells.reshape(-1).tolist()):
                 st = f(h, cl, dp + 3 * i, op + i)
