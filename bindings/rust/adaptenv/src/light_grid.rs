@@ -1,7 +1,7 @@
 //! The adaptive light grid: visibility learned per camera-space cell.
 
 use crate::error::{Result, check, count_u32, invalid};
-use crate::sampler::{Sample, Sampler};
+use crate::sampler::{BatchOptions, Sample, Sampler, samples_descriptor};
 use adaptenv_sys as sys;
 use std::mem::MaybeUninit;
 use std::ptr::{self, NonNull};
@@ -447,10 +447,9 @@ impl<'a> LightGrid<'a> {
         Ok(pdf)
     }
 
-    /// Batch of [`sample`](Self::sample): `out[i]` for `(cells[i], u[i])`.
-    ///
-    /// The C library has no light-grid batch call yet (batch.h plans one);
-    /// this loops over the single-sample call and stops at the first error.
+    /// Batch of [`sample`](Self::sample) (`ae_light_grid_sample_batch`, SIMD):
+    /// `out[i]` for `(cells[i], u[i])`, bit-identical to the single call
+    /// (directions within 1 ulp). Bad input anywhere: an error, nothing written.
     pub fn sample_batch(&self, cells: &[u32], u: &[[f32; 2]], out: &mut [Sample]) -> Result<()> {
         if cells.len() != u.len() || u.len() != out.len() {
             return Err(invalid(format!(
@@ -460,14 +459,23 @@ impl<'a> LightGrid<'a> {
                 out.len()
             )));
         }
-        for ((&cell, &ui), o) in cells.iter().zip(u).zip(out.iter_mut()) {
-            *o = self.sample(cell, ui)?;
+        if u.is_empty() {
+            return Ok(());
         }
-        Ok(())
+        let up = u.as_ptr().cast::<f32>();
+        // SAFETY: within the first pair; stride 2 walks the slice.
+        let uniforms = sys::ae_batch_uniforms { u0: up, u1: unsafe { up.add(1) }, stride: 2 };
+        let samples = samples_descriptor(out);
+        let options = BatchOptions::new();
+        // SAFETY: the descriptors cover exactly cells.len() == u.len() == out.len() elements.
+        check(unsafe {
+            sys::ae_light_grid_sample_batch(self.as_raw(), u.len(), cells.as_ptr(), 1, &uniforms, &samples,
+                                            &options.raw)
+        })
     }
 
-    /// Batch of [`pdf`](Self::pdf): `out[i]` for `(cells[i], dirs[i])`
-    /// (a loop over the single call, as in [`sample_batch`](Self::sample_batch)).
+    /// Batch of [`pdf`](Self::pdf) (`ae_light_grid_pdf_batch`, SIMD):
+    /// `out[i]` for `(cells[i], dirs[i])`, bit-identical to the single call.
     pub fn pdf_batch(&self, cells: &[u32], dirs: &[[f32; 3]], out: &mut [f32]) -> Result<()> {
         if cells.len() != dirs.len() || dirs.len() != out.len() {
             return Err(invalid(format!(
@@ -477,10 +485,18 @@ impl<'a> LightGrid<'a> {
                 out.len()
             )));
         }
-        for ((&cell, d), o) in cells.iter().zip(dirs).zip(out.iter_mut()) {
-            *o = self.pdf(cell, *d)?;
+        if dirs.is_empty() {
+            return Ok(());
         }
-        Ok(())
+        let d = dirs.as_ptr().cast::<f32>();
+        // SAFETY: pointers into the first triple; stride 3 walks the slice.
+        let directions = unsafe { sys::ae_batch_directions { x: d, y: d.add(1), z: d.add(2), stride: 3 } };
+        let options = BatchOptions::new();
+        // SAFETY: the descriptors cover exactly cells.len() == dirs.len() == out.len() elements.
+        check(unsafe {
+            sys::ae_light_grid_pdf_batch(self.as_raw(), dirs.len(), cells.as_ptr(), 1, &directions,
+                                         out.as_mut_ptr(), 1, &options.raw)
+        })
     }
 
     /// The cell's tile probabilities exactly as sampled (one per tile).

@@ -193,7 +193,7 @@ impl Isa {
 /// Options of the batch calls, builder style, from `ae_batch_options_init`.
 #[derive(Debug, Clone, Copy)]
 pub struct BatchOptions {
-    raw: sys::ae_batch_options,
+    pub(crate) raw: sys::ae_batch_options,
 }
 
 impl Default for BatchOptions {
@@ -434,26 +434,7 @@ impl<'m> Sampler<'m> {
             u1: unsafe { up.add(1) },
             stride: 2,
         };
-        // Every field of Sample is a 4-byte element: the outputs are strided
-        // arrays over the slice, one element per field, `STRIDE` elements apart.
-        const STRIDE: usize = size_of::<Sample>() / 4;
-        let base = out.as_mut_ptr();
-        // SAFETY: field pointers of the first element; the library writes
-        // element i at i * STRIDE, i < out.len(), which stays inside `out`.
-        let samples = unsafe {
-            let f = base.cast::<u8>();
-            sys::ae_batch_samples {
-                dir_x: f.add(std::mem::offset_of!(Sample, direction)).cast(),
-                dir_y: f.add(std::mem::offset_of!(Sample, direction) + 4).cast(),
-                dir_z: f.add(std::mem::offset_of!(Sample, direction) + 8).cast(),
-                dir_stride: STRIDE,
-                pdf: f.add(std::mem::offset_of!(Sample, pdf)).cast(),
-                tile: f.add(std::mem::offset_of!(Sample, tile)).cast(),
-                pixel_x: f.add(std::mem::offset_of!(Sample, pixel_x)).cast(),
-                pixel_y: f.add(std::mem::offset_of!(Sample, pixel_y)).cast(),
-                stride: STRIDE,
-            }
-        };
+        let samples = samples_descriptor(out);
         // SAFETY: the descriptors cover exactly u.len() == out.len() elements.
         check(unsafe { sys::ae_sampler_sample_batch(self.as_raw(), u.len(), &uniforms, &samples, &options.raw) })
     }
@@ -484,6 +465,30 @@ impl<'m> Sampler<'m> {
         check(unsafe {
             sys::ae_sampler_pdf_batch(self.as_raw(), dirs.len(), &directions, out.as_mut_ptr(), 1, &options.raw)
         })
+    }
+}
+
+/// An `ae_batch_samples` writing into `out`: every field of [`Sample`] is a
+/// 4-byte element, so the outputs are strided arrays over the slice, one
+/// element per field, `size_of::<Sample>() / 4` elements apart.
+pub(crate) fn samples_descriptor(out: &mut [Sample]) -> sys::ae_batch_samples {
+    const STRIDE: usize = size_of::<Sample>() / 4;
+    let base = out.as_mut_ptr();
+    // SAFETY: field pointers of the first element; the library writes
+    // element i at i * STRIDE, i < out.len(), which stays inside `out`.
+    unsafe {
+        let f = base.cast::<u8>();
+        sys::ae_batch_samples {
+            dir_x: f.add(std::mem::offset_of!(Sample, direction)).cast(),
+            dir_y: f.add(std::mem::offset_of!(Sample, direction) + 4).cast(),
+            dir_z: f.add(std::mem::offset_of!(Sample, direction) + 8).cast(),
+            dir_stride: STRIDE,
+            pdf: f.add(std::mem::offset_of!(Sample, pdf)).cast(),
+            tile: f.add(std::mem::offset_of!(Sample, tile)).cast(),
+            pixel_x: f.add(std::mem::offset_of!(Sample, pixel_x)).cast(),
+            pixel_y: f.add(std::mem::offset_of!(Sample, pixel_y)).cast(),
+            stride: STRIDE,
+        }
     }
 }
 

@@ -64,6 +64,13 @@ fn learned_cells_are_consistent_and_chi_square() {
             assert_eq!(p.to_bits(), s.pdf.to_bits());
             counts[s.tile as usize] += 1;
         }
+        // The batch calls give what the single calls give.
+        for i in (0..n as usize).step_by(997) {
+            let one = grid.sample(cell, u[i]).unwrap();
+            assert_eq!((one.tile, one.pixel_x, one.pixel_y), (out[i].tile, out[i].pixel_x, out[i].pixel_y));
+            assert_eq!(one.pdf.to_bits(), out[i].pdf.to_bits());
+            assert_eq!(grid.pdf(cell, dirs[i]).unwrap().to_bits(), pdfs[i].to_bits());
+        }
         let (stat, dof) = chi2(&counts, &probs, n);
         assert!(stat < chi2_bound(dof, 4.5), "cell {cell}: chi2 {stat:.1}, {dof} dof");
     }
