@@ -41,79 +41,23 @@
 #include <unistd.h>
 
 #define MAX_SIZES 16
-#define MAX_FIGURES 512
 #define SAMPLE_COUNT (1u << 20)
 #define TARGET_BUILD_OVER_FLOOR 1.5
 #define TARGET_TABLE_BYTES_PER_PX 4.0
 
-/* ---------------------------------------------------------------- figures */
+#include "bench_report.h"
 
-typedef struct figure {
-  char name[96];
-  double value;
-  const char *text; /* non-NULL: a string figure */
-  int decimals;
-} figure;
-
-static figure g_fig[MAX_FIGURES];
-static int g_nfig;
-static int g_json; /* 1: JSON to stdout instead of the text lines */
-
-static void fig_add(const char *name, const char *suffix, double value, int decimals) {
-  if (g_nfig >= MAX_FIGURES) return;
-  figure *f = &g_fig[g_nfig++];
-  snprintf(f->name, sizeof f->name, "%s%s%s", name, suffix ? "_" : "", suffix ? suffix : "");
-  f->value = value;
-  f->text = NULL;
-  f->decimals = decimals;
-  if (!g_json) {
-    printf("%s: %.*f\n", f->name, decimals, value);
-    fflush(stdout);
-  }
+/* Figures named NAME_SUFFIX (the suffix: a map size). */
+static void fig_sized(const char *name, const char *suffix, double value, int decimals) {
+  char full[96];
+  snprintf(full, sizeof full, "%s%s%s", name, suffix ? "_" : "", suffix ? suffix : "");
+  fig_add(full, value, decimals);
 }
 
-static void fig_text(const char *name, const char *suffix, const char *text) {
-  if (g_nfig >= MAX_FIGURES) return;
-  figure *f = &g_fig[g_nfig++];
-  snprintf(f->name, sizeof f->name, "%s%s%s", name, suffix ? "_" : "", suffix ? suffix : "");
-  f->text = text;
-  f->value = 0.0;
-  f->decimals = 0;
-  if (!g_json) {
-    printf("%s: %s\n", f->name, text);
-    fflush(stdout);
-  }
-}
-
-static void write_json(FILE *out) {
-  fprintf(out, "{\n");
-  for (int i = 0; i < g_nfig; ++i) {
-    const figure *f = &g_fig[i];
-    if (f->text)
-      fprintf(out, "  \"%s\": \"%s\"", f->name, f->text);
-    else
-      fprintf(out, "  \"%s\": %.*f", f->name, f->decimals, f->value);
-    fprintf(out, "%s\n", i + 1 < g_nfig ? "," : "");
-  }
-  fprintf(out, "}\n");
-}
-
-/* ---------------------------------------------------------------- helpers */
-
-static double now_seconds(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int cmp_double(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return x < y ? -1 : x > y;
-}
-
-static double median(double *v, int n) {
-  qsort(v, (size_t)n, sizeof *v, cmp_double);
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+static void fig_sized_text(const char *name, const char *suffix, const char *text) {
+  char full[96];
+  snprintf(full, sizeof full, "%s%s%s", name, suffix ? "_" : "", suffix ? suffix : "");
+  fig_text(full, text);
 }
 
 /* A "VmXXX:   1234 kB" field of /proc/self/status in MiB; -1 if unavailable. */
@@ -319,13 +263,13 @@ int main(int argc, char **argv) {
   if (online < 1) online = 1;
   uint32_t threads = threads_opt ? threads_opt : (uint32_t)online;
 
-  fig_text("library_version", NULL, ae_version_string());
-  fig_add("online_cores", NULL, (double)online, 0);
-  fig_add("build_threads", NULL, (double)threads, 0);
-  fig_add("repeat", NULL, (double)repeat, 0);
-  fig_add("samples_per_repeat", NULL, (double)SAMPLE_COUNT, 0);
-  fig_add("target_build_over_floor_15000x7500", NULL, TARGET_BUILD_OVER_FLOOR, 2);
-  fig_text("target_table_bytes_per_px", NULL, "4 + O(tiles)");
+  fig_sized_text("library_version", NULL, ae_version_string());
+  fig_sized("online_cores", NULL, (double)online, 0);
+  fig_sized("build_threads", NULL, (double)threads, 0);
+  fig_sized("repeat", NULL, (double)repeat, 0);
+  fig_sized("samples_per_repeat", NULL, (double)SAMPLE_COUNT, 0);
+  fig_sized("target_build_over_floor_15000x7500", NULL, TARGET_BUILD_OVER_FLOOR, 2);
+  fig_sized_text("target_table_bytes_per_px", NULL, "4 + O(tiles)");
 
   double *times = (double *)xmalloc((size_t)repeat * sizeof(double));
   double *times2 = (double *)xmalloc((size_t)repeat * sizeof(double));
@@ -360,8 +304,8 @@ int main(int argc, char **argv) {
     if (st != AE_SUCCESS) die_status("ae_envmap_create", st);
     ae_envmap_info minfo;
     if ((st = ae_envmap_get_info(map, &minfo)) != AE_SUCCESS) die_status("ae_envmap_get_info", st);
-    fig_add("make_map_ms", tag, t_make * 1e3, 1);
-    fig_add("envmap_create_ms", tag, t_envmap * 1e3, 1);
+    fig_sized("make_map_ms", tag, t_make * 1e3, 1);
+    fig_sized("envmap_create_ms", tag, t_envmap * 1e3, 1);
 
     ae_sampler_config cfg, cfg1;
     ae_sampler_config_init(&cfg);
@@ -419,18 +363,18 @@ int main(int argc, char **argv) {
     double floor_ms = median(f_all, repeat) * 1e3;
     double floor_1t_ms = median(f_one, repeat) * 1e3;
     double floor_warm_ms = median(f_warm, repeat) * 1e3;
-    fig_add("build_ms", tag, build_ms, 1);
-    fig_add("build_reported_ms", tag, build_int_ms, 1);
-    fig_add("build_1t_ms", tag, build_1t_ms, 1);
-    fig_add("floor_ms", tag, floor_ms, 1);
-    fig_add("floor_1t_ms", tag, floor_1t_ms, 1);
-    fig_add("floor_warm_ms", tag, floor_warm_ms, 1);
-    fig_add("build_over_floor", tag, build_ms / floor_ms, 2);
-    fig_add("build_1t_over_floor_1t", tag, build_1t_ms / floor_1t_ms, 2);
-    fig_add("build_over_floor_warm", tag, build_ms / floor_warm_ms, 2);
-    fig_add("build_mpix_per_s", tag, (double)npx / (build_ms * 1e-3) * 1e-6, 1);
+    fig_sized("build_ms", tag, build_ms, 1);
+    fig_sized("build_reported_ms", tag, build_int_ms, 1);
+    fig_sized("build_1t_ms", tag, build_1t_ms, 1);
+    fig_sized("floor_ms", tag, floor_ms, 1);
+    fig_sized("floor_1t_ms", tag, floor_1t_ms, 1);
+    fig_sized("floor_warm_ms", tag, floor_warm_ms, 1);
+    fig_sized("build_over_floor", tag, build_ms / floor_ms, 2);
+    fig_sized("build_1t_over_floor_1t", tag, build_1t_ms / floor_1t_ms, 2);
+    fig_sized("build_over_floor_warm", tag, build_ms / floor_warm_ms, 2);
+    fig_sized("build_mpix_per_s", tag, (double)npx / (build_ms * 1e-3) * 1e-6, 1);
     if (w == 15000 && h == 7500)
-      fig_text("build_target_met", tag, build_ms / floor_ms <= TARGET_BUILD_OVER_FLOOR ? "yes" : "no");
+      fig_sized_text("build_target_met", tag, build_ms / floor_ms <= TARGET_BUILD_OVER_FLOOR ? "yes" : "no");
     free(b_all);
     free(b_one);
     free(b_int);
@@ -446,16 +390,16 @@ int main(int argc, char **argv) {
     ae_sampler *sampler = NULL;
     if ((st = ae_sampler_create(map, &cfg, &sampler)) != AE_SUCCESS) die_status("ae_sampler_create", st);
     if ((st = ae_sampler_get_info(sampler, &sinfo)) != AE_SUCCESS) die_status("ae_sampler_get_info", st);
-    fig_add("tiles", tag, (double)sinfo.tile_rows * sinfo.tile_cols, 0);
-    fig_add("tiles_with_energy", tag, (double)sinfo.tiles_with_energy, 0);
-    fig_add("table_bytes", tag, (double)sinfo.table_bytes, 0);
-    fig_add("table_bytes_per_px", tag, (double)sinfo.table_bytes / (double)npx, 4);
-    fig_add("sampler_bytes_per_px", tag, (double)sinfo.bytes / (double)npx, 4);
-    fig_add("envmap_bytes_per_px", tag, (double)minfo.bytes / (double)npx, 4);
+    fig_sized("tiles", tag, (double)sinfo.tile_rows * sinfo.tile_cols, 0);
+    fig_sized("tiles_with_energy", tag, (double)sinfo.tiles_with_energy, 0);
+    fig_sized("table_bytes", tag, (double)sinfo.table_bytes, 0);
+    fig_sized("table_bytes_per_px", tag, (double)sinfo.table_bytes / (double)npx, 4);
+    fig_sized("sampler_bytes_per_px", tag, (double)sinfo.bytes / (double)npx, 4);
+    fig_sized("envmap_bytes_per_px", tag, (double)minfo.bytes / (double)npx, 4);
     {
       /* 4 B/px plus a generous O(tiles) allowance: 4 KiB per tile. */
       double allowance = 4096.0 * (double)sinfo.tile_rows * sinfo.tile_cols;
-      fig_text("table_target_met", tag,
+      fig_sized_text("table_target_met", tag,
                (double)sinfo.table_bytes <= TARGET_TABLE_BYTES_PER_PX * (double)npx + allowance
                    ? "yes" : "no");
     }
@@ -488,25 +432,25 @@ int main(int argc, char **argv) {
       }
       times2[r] = now_seconds() - t0;
     }
-    fig_add("sample_mps", tag, SAMPLE_COUNT / median(times, repeat) * 1e-6, 2);
-    fig_add("pdf_mps", tag, SAMPLE_COUNT / median(times2, repeat) * 1e-6, 2);
-    fig_add("pdf_mismatches", tag, (double)pdf_mismatch, 0);
+    fig_sized("sample_mps", tag, SAMPLE_COUNT / median(times, repeat) * 1e-6, 2);
+    fig_sized("pdf_mps", tag, SAMPLE_COUNT / median(times2, repeat) * 1e-6, 2);
+    fig_sized("pdf_mismatches", tag, (double)pdf_mismatch, 0);
     if (sink < 0.0) fprintf(stderr, "impossible\n");
     free(u);
     free(dirs);
     free(pdfs);
 
-    fig_add("peak_rss_mib", tag, proc_status_mib("VmHWM"), 1);
-    fig_add("ru_maxrss_mib", tag, ru_maxrss_mib(), 1);
-    fig_add("rss_before_build_mib", tag, rss_before_build, 1);
-    fig_add("build_rss_growth_mib", tag, build_extra_mib, 1);
-    fig_add("build_overhead_mib", tag,
+    fig_sized("peak_rss_mib", tag, proc_status_mib("VmHWM"), 1);
+    fig_sized("ru_maxrss_mib", tag, ru_maxrss_mib(), 1);
+    fig_sized("rss_before_build_mib", tag, rss_before_build, 1);
+    fig_sized("build_rss_growth_mib", tag, build_extra_mib, 1);
+    fig_sized("build_overhead_mib", tag,
             build_extra_mib >= 0.0 ? build_extra_mib - (double)sinfo.bytes / 1048576.0 : -1.0, 1);
     ae_sampler_release(sampler);
     ae_envmap_release(map);
   }
-  fig_add("ru_maxrss_mib", NULL, ru_maxrss_mib(), 1);
-  fig_text("vmhwm_per_size", NULL, hwm_resettable ? "reset before each size" : "process lifetime peak");
+  fig_sized("ru_maxrss_mib", NULL, ru_maxrss_mib(), 1);
+  fig_sized_text("vmhwm_per_size", NULL, hwm_resettable ? "reset before each size" : "process lifetime peak");
   free(times);
   free(times2);
 

@@ -40,61 +40,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#define MAX_FIGURES 256
-
-typedef struct {
-  char name[96];
-  double value;
-  const char *text;
-  int decimals;
-} figure;
-static figure g_fig[MAX_FIGURES];
-static int g_nfig, g_json;
-
-static void fig_add(const char *name, double value, int decimals) {
-  if (g_nfig >= MAX_FIGURES) return;
-  figure *f = &g_fig[g_nfig++];
-  snprintf(f->name, sizeof f->name, "%s", name);
-  f->value = value;
-  f->text = NULL;
-  f->decimals = decimals;
-  if (!g_json) {
-    printf("%s: %.*f\n", f->name, decimals, value);
-    fflush(stdout);
-  }
-}
-
-static void fig_text(const char *name, const char *text) {
-  if (g_nfig >= MAX_FIGURES) return;
-  figure *f = &g_fig[g_nfig++];
-  snprintf(f->name, sizeof f->name, "%s", name);
-  f->text = text;
-  f->value = 0.0;
-  f->decimals = 0;
-  if (!g_json) {
-    printf("%s: %s\n", f->name, text);
-    fflush(stdout);
-  }
-}
-
-static void write_json(FILE *out) {
-  fprintf(out, "{\n");
-  for (int i = 0; i < g_nfig; ++i) {
-    const figure *f = &g_fig[i];
-    if (f->text)
-      fprintf(out, "  \"%s\": \"%s\"", f->name, f->text);
-    else
-      fprintf(out, "  \"%s\": %.*f", f->name, f->decimals, f->value);
-    fprintf(out, "%s\n", i + 1 < g_nfig ? "," : "");
-  }
-  fprintf(out, "}\n");
-}
-
-static double now_seconds(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+#include "bench_report.h"
 
 /* CPU time of the calling thread: the one-thread figures are also given in
    it, which other processes on a shared machine disturb far less. */
@@ -104,15 +50,6 @@ static double cpu_seconds(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static int cmp_double(const void *a, const void *b) {
-  double x = *(const double *)a, y = *(const double *)b;
-  return x < y ? -1 : x > y;
-}
-
-static double median(double *v, int n) {
-  qsort(v, (size_t)n, sizeof *v, cmp_double);
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 static void *xmalloc(size_t n) {
   void *p = malloc(n);
