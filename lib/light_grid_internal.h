@@ -106,6 +106,10 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
                                           uint32_t *rest) {
   const uint32_t nb = ae__lg_nblocks(n);
+  /* Random cells miss the cache: ask for both lines of the first level at
+     once rather than one after the other as the search walks them. */
+  __builtin_prefetch(L);
+  __builtin_prefetch(L + nb - 1);
   uint64_t X = (uint64_t)U * L[nb - 1];
   uint32_t target = (uint32_t)(X >> 32);
   uint32_t lo = 0, hi = nb - 1; /* smallest block b with top[b] > target */
@@ -120,6 +124,7 @@ static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_
   const uint32_t len =
       n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
   const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  __builtin_prefetch(inner + AE_LG_BLOCK - 2);
   uint32_t j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
   while (j < len - 1 && inner[j] <= target)
     ++j;

@@ -60,6 +60,10 @@ ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const floa
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_light_grid_pdf: direction (%g, %g, %g) is zero or not finite",
                            (double)dir[0], (double)dir[1], (double)dir[2]);
+  /* The cell's first CDF level (block totals and the cell total) does not
+     depend on the direction: start loading it while the pixel is computed. */
+  __builtin_prefetch(cdf);
+  __builtin_prefetch(cdf + 16);
   const ae_sampler *s = grid->sampler;
   uint32_t x, y;
   ae__world_dir_to_pixel(s->map, dir, &x, &y);
