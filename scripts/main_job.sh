@@ -26,7 +26,8 @@ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$BUILD" -j"$(nproc)" --target ae_render
 
 # Reference (cached under $OUT/ref), the error-vs-time ladder for the
-# effective speedup, and the equal-time pair.
+# effective speedup, and the equal-time pair. The full log goes to $OUT.log.
+mkdir -p "$OUT"
 python3 bench/time_vs_error/time_vs_error.py --build "$BUILD" --out "$OUT" \
   --scenes interior --direct "" --modes classical,adaptive --ladder 2,4,8,16 --ref-spp 256 \
   --equal-time "$SECONDS_PER_MODE" | tee "$OUT.log" | grep -E "^(equal time|effective_speedup|\[time_vs_error\] equal)"
