@@ -44,6 +44,37 @@ static int ae_us_all_ok(const ae_batch_uniforms *u, size_t count) {
   return ok;
 }
 
+/* The arguments' checks: the branch-free pass first, then, only when it
+   fails, a scan for the first culprit to name it. */
+static ae_status ae_check_uniforms(const ae_batch_uniforms *u, size_t count, const char *fn) {
+  if (ae_us_all_ok(u, count))
+    return AE_SUCCESS;
+  const size_t us = u->stride ? u->stride : 1;
+  for (size_t i = 0; i < count; ++i) {
+    float a = u->u0[i * us], b = u->u1[i * us];
+    if (!ae__u_ok(a) || !ae__u_ok(b))
+      return ae_report_error(AE_ERROR_OUT_OF_RANGE,
+                             "%s: u[%zu] = (%g, %g) is outside [0, 1]", fn, i, (double)a,
+                             (double)b);
+  }
+  return AE_SUCCESS;
+}
+
+static ae_status ae_check_directions(const ae_batch_directions *dirs, size_t count,
+                                     const char *fn) {
+  if (ae_dirs_all_ok(dirs, count))
+    return AE_SUCCESS;
+  const size_t ds = dirs->stride ? dirs->stride : 1;
+  for (size_t i = 0; i < count; ++i) {
+    const float d[3] = {dirs->x[i * ds], dirs->y[i * ds], dirs->z[i * ds]};
+    if (!ae__direction_ok(d))
+      return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                             "%s: direction %zu (%g, %g, %g) is zero or not finite", fn, i,
+                             (double)d[0], (double)d[1], (double)d[2]);
+  }
+  return AE_SUCCESS;
+}
+
 /* The ISA of a call (options, process-wide choice); s NULL: a query that
    reads no table, otherwise samplers the SIMD kernels cannot index use the
    scalar path. */
@@ -109,14 +140,9 @@ ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count,
   ae_status st = ae_batch_pick_isa(sampler, options, fn, &isa);
   if (st != AE_SUCCESS)
     return st;
-  const size_t us = u->stride ? u->stride : 1;
-  for (size_t i = 0, all_ok = (size_t)ae_us_all_ok(u, count); !all_ok && i < count; ++i) {
-    float a = u->u0[i * us], b = u->u1[i * us];
-    if (!ae__u_ok(a) || !ae__u_ok(b))
-      return ae_report_error(AE_ERROR_OUT_OF_RANGE,
-                             "%s: u[%zu] = (%g, %g) is outside [0, 1]", fn, i, (double)a,
-                             (double)b);
-  }
+  st = ae_check_uniforms(u, count, fn);
+  if (st != AE_SUCCESS)
+    return st;
   switch (isa) {
 #if AE_HAVE_X86_KERNELS
   case AE_ISA_AVX2:
@@ -147,14 +173,9 @@ ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
   ae_status st = ae_batch_pick_isa(sampler, options, fn, &isa);
   if (st != AE_SUCCESS)
     return st;
-  const size_t ds = dirs->stride ? dirs->stride : 1;
-  for (size_t i = 0, all_ok = (size_t)ae_dirs_all_ok(dirs, count); !all_ok && i < count; ++i) {
-    const float d[3] = {dirs->x[i * ds], dirs->y[i * ds], dirs->z[i * ds]};
-    if (!ae__direction_ok(d))
-      return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                             "%s: direction %zu (%g, %g, %g) is zero or not finite", fn, i,
-                             (double)d[0], (double)d[1], (double)d[2]);
-  }
+  st = ae_check_directions(dirs, count, fn);
+  if (st != AE_SUCCESS)
+    return st;
   switch (isa) {
 #if AE_HAVE_X86_KERNELS
   case AE_ISA_AVX2:
@@ -217,14 +238,9 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
   st = ae_lg_pick_isa(grid, options, fn, &isa);
   if (st != AE_SUCCESS)
     return st;
-  const size_t us = u->stride ? u->stride : 1;
-  for (size_t i = 0, all_ok = (size_t)ae_us_all_ok(u, count); !all_ok && i < count; ++i) {
-    float a = u->u0[i * us], b = u->u1[i * us];
-    if (!ae__u_ok(a) || !ae__u_ok(b))
-      return ae_report_error(AE_ERROR_OUT_OF_RANGE,
-                             "%s: u[%zu] = (%g, %g) is outside [0, 1]", fn, i, (double)a,
-                             (double)b);
-  }
+  st = ae_check_uniforms(u, count, fn);
+  if (st != AE_SUCCESS)
+    return st;
   switch (isa) {
 #if AE_HAVE_X86_KERNELS
   case AE_ISA_AVX2:
@@ -235,7 +251,7 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
     break;
 #endif
   default:
-    for (size_t i = 0; i < count; ++i) {
+    for (size_t i = 0, us = u->stride ? u->stride : 1; i < count; ++i) {
       ae_sample smp;
       ae__lg_sample_bits(grid, cells[i * cs], ae__u_bits(u->u0[i * us]),
                          ae__u_bits(u->u1[i * us]), &smp);
@@ -265,13 +281,9 @@ ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count, const
   if (st != AE_SUCCESS)
     return st;
   const size_t ds = dirs->stride ? dirs->stride : 1, ps = pdf_stride ? pdf_stride : 1;
-  for (size_t i = 0, all_ok = (size_t)ae_dirs_all_ok(dirs, count); !all_ok && i < count; ++i) {
-    const float d[3] = {dirs->x[i * ds], dirs->y[i * ds], dirs->z[i * ds]};
-    if (!ae__direction_ok(d))
-      return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                             "%s: direction %zu (%g, %g, %g) is zero or not finite", fn, i,
-                             (double)d[0], (double)d[1], (double)d[2]);
-  }
+  st = ae_check_directions(dirs, count, fn);
+  if (st != AE_SUCCESS)
+    return st;
   switch (isa) {
 #if AE_HAVE_X86_KERNELS
   case AE_ISA_AVX2:
