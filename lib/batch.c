@@ -60,6 +60,18 @@ static ae_status ae_check_uniforms(const ae_batch_uniforms *u, size_t count, con
   return AE_SUCCESS;
 }
 
+/* The arrays of a sample batch: both uniform arrays, and all three output
+   direction arrays or none. */
+static ae_status ae_check_sample_arrays(const ae_batch_uniforms *u, const ae_batch_samples *out,
+                                        const char *fn) {
+  if (!u->u0 || !u->u1)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL uniform array", fn);
+  if ((out->dir_x != NULL) != (out->dir_y != NULL) || (out->dir_x != NULL) != (out->dir_z != NULL))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: give all three direction arrays or none", fn);
+  return AE_SUCCESS;
+}
+
 static ae_status ae_check_directions(const ae_batch_directions *dirs, size_t count,
                                      const char *fn) {
   if (ae_dirs_all_ok(dirs, count))
@@ -131,11 +143,9 @@ ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count,
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (count == 0)
     return AE_SUCCESS;
-  if (!u->u0 || !u->u1)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL uniform array", fn);
-  if ((out->dir_x != NULL) != (out->dir_y != NULL) || (out->dir_x != NULL) != (out->dir_z != NULL))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: give all three direction arrays or none", fn);
+  ae_status arrays = ae_check_sample_arrays(u, out, fn);
+  if (arrays != AE_SUCCESS)
+    return arrays;
   ae_isa isa = AE_ISA_SCALAR;
   ae_status st = ae_batch_pick_isa(sampler, options, fn, &isa);
   if (st != AE_SUCCESS)
@@ -225,11 +235,9 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (count == 0)
     return AE_SUCCESS;
-  if (!u->u0 || !u->u1)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL uniform array", fn);
-  if ((out->dir_x != NULL) != (out->dir_y != NULL) || (out->dir_x != NULL) != (out->dir_z != NULL))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: give all three direction arrays or none", fn);
+  ae_status arrays = ae_check_sample_arrays(u, out, fn);
+  if (arrays != AE_SUCCESS)
+    return arrays;
   const size_t cs = cell_stride ? cell_stride : 1;
   ae_status st = ae_lg_check_cells(grid, count, cells, cs, fn);
   if (st != AE_SUCCESS)
