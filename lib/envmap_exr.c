@@ -637,6 +637,14 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
                          exr_reason(&src, rv));
     goto done;
   }
+  /* OpenEXRCore 3.1 reports some broken headers (a required attribute of the
+     wrong type) through the error handler yet still opens them, and then
+     crashes in the decoder: an error raised while opening is fatal here. */
+  if (src.message[0] != '\0') {
+    st = ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': not a valid OpenEXR file: %s", path,
+                         src.message);
+    goto done;
+  }
 
   st = choose_part(&job, &storage);
   if (st == AE_SUCCESS) st = check_part(&job);

@@ -67,7 +67,13 @@ for t in "${TARGETS[@]}"; do
     FAILED+=("$t")
     echo "[fuzz.sh] $t FAILED (exit $rc); log $BUILD/$t.log; artifacts:"
     ls -1 "$art" || true
-    grep -E "ERROR: |invariant failed|SUMMARY" "$BUILD/$t.log" | head -5 || true
+    # The report itself (CI shows this output, not the log): what failed,
+    # where, and each reproducer of at most 16 KiB in base64.
+    grep -m1 -A40 -E "ERROR: |invariant failed" "$BUILD/$t.log" | head -45 || true
+    for a in "$art"/*; do
+      [ -f "$a" ] && [ "$(stat -c %s "$a")" -le 16384 ] || continue
+      echo "[fuzz.sh] $(basename "$a") in base64:"; base64 -w0 "$a"; echo
+    done
   fi
 done
 if [ "${#FAILED[@]}" -ne 0 ]; then
