@@ -24,10 +24,6 @@ static int ae_top_digit_shift(uint64_t bound) {
   return bits > AE_DIGIT_BITS ? bits - AE_DIGIT_BITS : 0;
 }
 
-/* Finds t, the rank-th largest of r[0..n) (rank >= 1), and how many of the
-   values equal to t (taken in index order) fall within the top `rank`. Radix
-   selection on 12-bit digits from the top, starting from the caller's
-   histogram of the top digit: usually one more pass over r. */
 static uint32_t ae_match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
                                 uint32_t *idx, uint32_t max) {
   uint32_t c = 0;
@@ -40,19 +36,59 @@ static uint32_t ae_match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, ui
   return c;
 }
 
+static uint32_t ae_range_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                                uint64_t *lo, uint64_t *hi) {
+  uint32_t c = 0;
+  uint64_t a = UINT64_MAX, b = 0;
+  for (uint32_t k = 0; k < n; ++k)
+    if ((r[k] & mask) == prefix) {
+      a = r[k] < a ? r[k] : a;
+      b = r[k] > b ? r[k] : b;
+      ++c;
+    }
+  if (c) {
+    *lo = a;
+    *hi = b;
+  }
+  return c;
+}
+
+static void ae_hist_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                           int shift, uint32_t *hist) {
+  for (uint32_t k = 0; k < n; ++k)
+    if ((r[k] & mask) == prefix)
+      ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
+}
+
+/* Finds t, the rank-th largest of r[0..n) (rank >= 1), and how many of the
+   values equal to t (taken in index order) fall within the top `rank`. Radix
+   selection on 12-bit digits from the top, starting from the caller's
+   histogram of the top digit: usually one more pass over r. */
 static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
                                 uint32_t hist[AE_DIGITS], uint64_t *out_t,
-                                uint32_t *out_need_eq, ae_quantize_match_fn match) {
+                                uint32_t *out_need_eq, const ae_quantize_kernels *k) {
   ae_candidate few[AE_FEW_CANDIDATES];
   uint32_t idx[AE_FEW_CANDIDATES];
   int shift = ae_top_digit_shift(bound);
   uint64_t prefix = 0, mask = 0;
   for (int first = 1;; first = 0) {
     if (!first) {
+      /* Too many candidates share the digits so far. Their range decides the
+         next digit: runs of equal remainders (flat regions) end here at once
+         instead of after one pass per remaining digit. */
+      uint64_t lo = 0, hi = 0;
+      (void)k->range(r, n, mask, prefix, &lo, &hi);
+      if (lo == hi) {
+        *out_t = lo;
+        *out_need_eq = rank;
+        return;
+      }
+      const int differ = 64 - __builtin_clzll(lo ^ hi); /* the common bits above stay */
+      shift = differ > AE_DIGIT_BITS ? differ - AE_DIGIT_BITS : 0;
+      mask = shift + AE_DIGIT_BITS >= 64 ? 0 : ~0ull << (shift + AE_DIGIT_BITS);
+      prefix = lo & mask;
       memset(hist, 0, sizeof(uint32_t) * AE_DIGITS);
-      for (uint32_t k = 0; k < n; ++k)
-        if ((r[k] & mask) == prefix)
-          ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
+      k->hist(r, n, mask, prefix, shift, hist);
     }
     uint32_t d = AE_DIGITS - 1;
     while (rank > hist[d]) {
@@ -67,7 +103,7 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
       return;
     }
     if (hist[d] <= AE_FEW_CANDIDATES) {
-      uint32_t c = match(r, n, mask, prefix, idx, AE_FEW_CANDIDATES);
+      uint32_t c = k->match(r, n, mask, prefix, idx, AE_FEW_CANDIDATES);
       for (uint32_t i = 0; i < c; ++i) {
         few[i].value = r[idx[i]];
         few[i].index = idx[i];
@@ -81,15 +117,20 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
       *out_need_eq = rank - greater;
       return;
     }
-    shift = shift > AE_DIGIT_BITS ? shift - AE_DIGIT_BITS : 0;
   }
 }
 
 static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
-                                     double ratio, int shift, uint32_t *q, uint32_t *hist) {
+                                     double ratio, double scale, int shift, uint32_t *q,
+                                     uint32_t *hist) {
   const int64_t big = (int64_t)total;
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
+    if (scale > 0.0) {
+      double w;
+      memcpy(&w, &f[k], sizeof w);
+      f[k] = ae__to_fixed(w, scale);
+    }
     /* floor(f * budget / total) from a double estimate that is off by at most
        one; the remainder f * budget - q * total then lies in (-total, 2 total)
        and total <= 2^62, so wrapping 64-bit arithmetic gives it exactly. */
@@ -111,9 +152,16 @@ static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, ui
 }
 
 void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             uint32_t *q, ae_quant_adjust *adjust, const ae_quantize_kernels *k) {
-  ae_quantize_floor_loop loop = k && k->floor_loop ? k->floor_loop : ae_floor_loop_scalar;
-  ae_quantize_match_fn match = k && k->match ? k->match : ae_match_scalar;
+                             double scale, uint32_t *q, ae_quant_adjust *adjust,
+                             const ae_quantize_kernels *k) {
+  ae_quantize_kernels use = {ae_floor_loop_scalar, ae_match_scalar, ae_range_scalar,
+                             ae_hist_scalar};
+  if (k) {
+    use.floor_loop = k->floor_loop ? k->floor_loop : use.floor_loop;
+    use.match = k->match ? k->match : use.match;
+    use.range = k->range ? k->range : use.range;
+    use.hist = k->hist ? k->hist : use.hist;
+  }
   adjust->active = 0;
   adjust->threshold = UINT64_MAX;
   adjust->need_eq = 0;
@@ -126,19 +174,18 @@ void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t p
   const int shift = ae_top_digit_shift(total);
   uint32_t hist[AE_DIGITS];
   memset(hist, 0, sizeof hist);
-  const uint64_t floors =
-      loop(f, n, total, budget, ratio, shift, q, hist);
+  const uint64_t floors = use.floor_loop(f, n, total, budget, ratio, scale, shift, q, hist);
   uint64_t deficit = budget - floors; /* < number of non-zero remainders */
   if (deficit) {
     adjust->active = 1;
     ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
-                        &adjust->need_eq, match);
+                        &adjust->need_eq, &use);
   }
 }
 
 void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
                         ae_quant_adjust *adjust) {
-  ae__quantize_floor_with(f, n, total, positive, q, adjust, NULL);
+  ae__quantize_floor_with(f, n, total, positive, 0.0, q, adjust, NULL);
 }
 
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {

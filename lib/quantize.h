@@ -63,26 +63,42 @@ void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positi
 
 /* The per-element loop of phase 1: q[k] = floor(f[k] * budget / total)
    (ratio = budget / total in double, a first estimate), f[k] = the exact
-   remainder, hist[(rem >> shift) & 4095] counted; returns sum(q). The SAT
-   build passes SIMD versions of it (sat_kernels.h). */
+   remainder, hist[(rem >> shift) & 4095] counted; returns sum(q). With
+   scale > 0, f[k] holds the bits of a double weight w and the fixed-point
+   value is ae__to_fixed(w, scale): the SAT build converts here rather than in
+   a pass of its own. The SAT build passes SIMD versions (sat_kernels.h). */
 typedef uint64_t (*ae_quantize_floor_loop)(uint64_t *f, uint32_t n, uint64_t total,
-                                           uint64_t budget, double ratio, int shift, uint32_t *q,
-                                           uint32_t *hist);
+                                           uint64_t budget, double ratio, double scale,
+                                           int shift, uint32_t *q, uint32_t *hist);
 
 /* The indices k (ascending) with (r[k] & mask) == prefix: writes the first
    `max` of them to idx and returns how many there are. */
 typedef uint32_t (*ae_quantize_match_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
                                          uint64_t prefix, uint32_t *idx, uint32_t max);
 
+/* Over the k with (r[k] & mask) == prefix: their smallest and largest value
+   (*lo, *hi untouched when there is none); returns how many there are. */
+typedef uint32_t (*ae_quantize_range_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
+                                         uint64_t prefix, uint64_t *lo, uint64_t *hi);
+
+/* Over the same k: ++hist[(r[k] >> shift) & 4095]. */
+typedef void (*ae_quantize_hist_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
+                                    uint64_t prefix, int shift, uint32_t *hist);
+
 /* Loops phase 1 may run with other ISAs; NULL members: the scalar ones. */
 typedef struct ae_quantize_kernels {
   ae_quantize_floor_loop floor_loop;
   ae_quantize_match_fn match;
+  ae_quantize_range_fn range;
+  ae_quantize_hist_fn hist;
 } ae_quantize_kernels;
 
-/* Phase 1 with given loops (k NULL: the scalar ones). Same results. */
+/* Phase 1 with given loops (k NULL: the scalar ones). Same results. scale:
+   0 when f holds fixed-point values, else as for ae_quantize_floor_loop
+   (total and positive then count the converted values). */
 void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             uint32_t *q, ae_quant_adjust *adjust, const ae_quantize_kernels *k);
+                             double scale, uint32_t *q, ae_quant_adjust *adjust,
+                             const ae_quantize_kernels *k);
 
 /* Phase 2 for one element (its floor and remainder), in index order. */
 static inline uint32_t ae__quantize_adjust(ae_quant_adjust *a, uint32_t q, uint64_t rem) {

@@ -14,9 +14,10 @@ typedef struct ae_sat_kernels {
      (channels 1 or 3) times omega; returns the largest of max_in and them. */
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
                         double omega, uint64_t *out, double max_in);
-  /* f[k] = ae__to_fixed(the double whose bits f[k] holds, scale), in place;
-     returns their sum and counts the non-zero ones into *positive. */
-  uint64_t (*fixed)(uint64_t *f, uint32_t n, double scale, uint32_t *positive);
+  /* The sum of ae__to_fixed(the double whose bits f[k] holds, scale) over
+     k, the non-zero ones counted into *positive; f is left as it is (the
+     floor loop converts again: cheaper than storing the values here). */
+  uint64_t (*fixed_sum)(const uint64_t *f, uint32_t n, double scale, uint32_t *positive);
   /* The loops of ae__quantize_floor (NULL members: the scalar ones). */
   ae_quantize_kernels quant;
   /* One row of the table: q[x] = ae__quantize_adjust(a, q[x], rem[x]) for

@@ -28,6 +28,7 @@ static inline MQ vq_eq(VQ a, VQ b) { return _mm256_cmpeq_epi64(a, b); }
 static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm256_blendv_epi8(b, a, m); }
 static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm256_add_epi64(acc, _mm256_and_si256(m, v)); }
 static inline MQ mq_andnot(MQ a, MQ b) { return _mm256_andnot_si256(a, b); }
+static inline MQ mq_and(MQ a, MQ b) { return _mm256_and_si256(a, b); }
 static inline int mq_any(MQ m) { return !_mm256_testz_si256(m, m); }
 static inline MQ mq_from_md(__m256d m) { return _mm256_castpd_si256(m); }
 static inline VD vq_as_d(VQ a) { return _mm256_castsi256_pd(a); }

@@ -28,6 +28,7 @@ static inline MQ vq_eq(VQ a, VQ b) { return _mm512_cmpeq_epi64_mask(a, b); }
 static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm512_mask_blend_epi64(m, b, a); }
 static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm512_mask_add_epi64(acc, m, acc, v); }
 static inline MQ mq_andnot(MQ a, MQ b) { return (MQ)(~a & b); }
+static inline MQ mq_and(MQ a, MQ b) { return (MQ)(a & b); }
 static inline int mq_any(MQ m) { return m != 0; }
 static inline MQ mq_from_md(__mmask8 m) { return m; }
 static inline VD vq_as_d(VQ a) { return _mm512_castsi512_pd(a); }

@@ -44,37 +44,45 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
   return max;
 }
 
-static uint64_t AE_SAT_FN(fixed)(uint64_t *f, uint32_t n, double scale, uint32_t *positive) {
-  const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
+/* (v * scale + 2^52) holds round(v * scale) in its low mantissa bits;
+   0 stays 0, other values at least 1: ae__to_fixed, lane by lane. */
+static inline VQ AE_SAT_FN(to_fixed)(VD v, VD S) {
+  const VD BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), one = vq_set1(1), zq = vq_set1(0);
+  VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
+  r = vq_sel(vq_eq(r, zq), one, r);
+  return vq_sel(mq_from_md(vd_gt(v, ZERO)), r, zq);
+}
+
+static uint64_t AE_SAT_FN(fixed_sum)(const uint64_t *f, uint32_t n, double scale,
+                                     uint32_t *positive) {
+  const VD S = vd_set1(scale);
+  const VQ one = vq_set1(1), zq = vq_set1(0);
   VQ tot = zq, pos = zq;
   uint32_t k = 0;
   for (; k + QLV <= n; k += QLV) {
-    const VD v = vq_as_d(vq_load(f + k));
-    /* (v * scale + 2^52) holds round(v * scale) in its low mantissa bits */
-    VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
-    r = vq_sel(vq_eq(r, zq), one, r);
-    const MQ p = mq_from_md(vd_gt(v, ZERO));
-    r = vq_sel(p, r, zq);
-    vq_store(f + k, r);
+    const VQ r = AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S);
     tot = vq_add(tot, r);
-    pos = vq_add_masked(pos, p, one);
+    pos = vq_add_masked(pos, vq_gt_s(r, zq), one);
   }
   uint64_t total = vq_hsum(tot);
   uint32_t count = (uint32_t)vq_hsum(pos);
   for (; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
-    f[k] = ae__to_fixed(v, scale);
-    total += f[k];
-    count += f[k] != 0;
+    const uint64_t r = ae__to_fixed(v, scale);
+    total += r;
+    count += r != 0;
   }
   *positive = count;
   return total;
 }
 
-static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
-                                      double ratio, int shift, uint32_t *q, uint32_t *hist) {
+/* convert: f holds double weights to turn into fixed point (with S) first;
+   always inlined with a constant flag, so each variant has no test inside. */
+static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)(
+    uint64_t *f, uint32_t n, uint64_t total, uint64_t budget, double ratio, double scale,
+    int convert, int shift, uint32_t *q, uint32_t *hist) {
   const VD R = vd_set1(ratio), BIG = vd_set1(0x1p52);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), TOT = vq_set1(total),
            TOTM1 = vq_set1(total - 1), BUD = vq_set1(budget), one = vq_set1(1),
@@ -83,8 +91,10 @@ static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, u
   memset(h2, 0, sizeof h2);
   VQ floors = zq;
   uint32_t k = 0;
+  const VD S = vd_set1(scale);
   for (; k + QLV <= n; k += QLV) {
-    const VQ fk = vq_load(f + k); /* < 2^41 */
+    const VQ fk = convert ? AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S)
+                          : vq_load(f + k); /* < 2^41 */
     const VD fd = vd_sub(vq_as_d(vq_or(fk, BIGBITS)), BIG);
     VQ qk = vq_sub(vd_as_q(vd_add(vd_floor(vd_mul(fd, R)), BIG)), BIGBITS);
     /* f * budget and qk * total modulo 2^64 from 32 x 32 -> 64 products */
@@ -113,6 +123,11 @@ static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, u
   const uint32_t vec_end = k;
   const int64_t big = (int64_t)total;
   for (; k < n; ++k) {
+    if (convert) {
+      double w;
+      memcpy(&w, &f[k], sizeof w);
+      f[k] = ae__to_fixed(w, scale);
+    }
     int64_t qk = (int64_t)((double)(int64_t)f[k] * ratio);
     int64_t rem = (int64_t)(f[k] * budget - (uint64_t)qk * total);
     if (rem < 0) {
@@ -145,6 +160,14 @@ static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, u
   for (uint32_t d = 0; d < 4096; ++d)
     hist[d] += h2[d];
   return fl;
+}
+
+static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
+                                      double ratio, double scale, int shift, uint32_t *q,
+                                      uint32_t *hist) {
+  if (scale > 0.0)
+    return AE_SAT_FN(floor_loop_conv)(f, n, total, budget, ratio, scale, 1, shift, q, hist);
+  return AE_SAT_FN(floor_loop_conv)(f, n, total, budget, ratio, 1.0, 0, shift, q, hist);
 }
 
 static uint32_t AE_SAT_FN(adjust_scan_row)(uint32_t *q, const uint64_t *rem,
@@ -205,6 +228,58 @@ static uint32_t AE_SAT_FN(match)(const uint64_t *r, uint32_t n, uint64_t mask, u
   return c;
 }
 
+static uint32_t AE_SAT_FN(range)(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                                 uint64_t *lo, uint64_t *hi) {
+  /* remainders < 2^62: signed compares are exact */
+  const VQ M = vq_set1(mask), P = vq_set1(prefix), one = vq_set1(1);
+  VQ vlo = vq_set1((uint64_t)INT64_MAX), vhi = vq_set1(0), cnt = vq_set1(0);
+  uint32_t k = 0;
+  for (; k + QLV <= n; k += QLV) {
+    const VQ v = vq_load(r + k);
+    const MQ m = vq_eq(vq_and(v, M), P);
+    vlo = vq_sel(mq_and(m, vq_gt_s(vlo, v)), v, vlo);
+    vhi = vq_sel(mq_and(m, vq_gt_s(v, vhi)), v, vhi);
+    cnt = vq_add_masked(cnt, m, one);
+  }
+  uint64_t a[QLV], b[QLV];
+  vq_store(a, vlo);
+  vq_store(b, vhi);
+  uint64_t l = (uint64_t)INT64_MAX, h = 0;
+  for (uint32_t j = 0; j < QLV; ++j) {
+    l = a[j] < l ? a[j] : l;
+    h = b[j] > h ? b[j] : h;
+  }
+  uint32_t c = (uint32_t)vq_hsum(cnt);
+  for (; k < n; ++k)
+    if ((r[k] & mask) == prefix) {
+      l = r[k] < l ? r[k] : l;
+      h = r[k] > h ? r[k] : h;
+      ++c;
+    }
+  if (c) {
+    *lo = l;
+    *hi = h;
+  }
+  return c;
+}
+
+static void AE_SAT_FN(hist)(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                            int shift, uint32_t *hist) {
+  const VQ M = vq_set1(mask), P = vq_set1(prefix);
+  uint32_t k = 0;
+  for (; k + QLV <= n; k += QLV) {
+    if (!mq_any(vq_eq(vq_and(vq_load(r + k), M), P)))
+      continue;
+    for (uint32_t j = 0; j < QLV; ++j)
+      if ((r[k + j] & mask) == prefix)
+        ++hist[(r[k + j] >> shift) & 4095u];
+  }
+  for (; k < n; ++k)
+    if ((r[k] & mask) == prefix)
+      ++hist[(r[k] >> shift) & 4095u];
+}
+
 const ae_sat_kernels AE_SAT_FN(ae__sat_kernels) = {
-    AE_SAT_FN(weights_row), AE_SAT_FN(fixed), {AE_SAT_FN(floor_loop), AE_SAT_FN(match)},
+    AE_SAT_FN(weights_row), AE_SAT_FN(fixed_sum),
+    {AE_SAT_FN(floor_loop), AE_SAT_FN(match), AE_SAT_FN(range), AE_SAT_FN(hist)},
     AE_SAT_FN(adjust_scan_row)};

@@ -36,15 +36,16 @@ static double ae_weights_row_scalar(const float *px, uint32_t w, uint32_t channe
   return max;
 }
 
-static uint64_t ae_fixed_scalar(uint64_t *f, uint32_t n, double scale, uint32_t *positive) {
+static uint64_t ae_fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
+                                    uint32_t *positive) {
   uint64_t total = 0;
   uint32_t pos = 0;
   for (uint32_t k = 0; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
-    f[k] = ae__to_fixed(v, scale);
-    total += f[k];
-    pos += f[k] != 0;
+    const uint64_t r = ae__to_fixed(v, scale);
+    total += r;
+    pos += r != 0;
   }
   *positive = pos;
   return total;
@@ -68,8 +69,9 @@ static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
   return run;
 }
 
-static const ae_sat_kernels ae_sat_kernels_scalar = {ae_weights_row_scalar, ae_fixed_scalar,
-                                                     {NULL, NULL}, ae_adjust_scan_row_scalar};
+static const ae_sat_kernels ae_sat_kernels_scalar = {ae_weights_row_scalar, ae_fixed_sum_scalar,
+                                                     {NULL, NULL, NULL, NULL},
+                                                     ae_adjust_scan_row_scalar};
 
 static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   ae_build_job *job = (ae_build_job *)context;
@@ -95,11 +97,11 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
   uint32_t positive = 0;
-  const uint64_t total = K->fixed(f, n, scale, &positive);
+  const uint64_t total = K->fixed_sum(f, n, scale, &positive);
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
   ae_quant_adjust adjust;
-  ae__quantize_floor_with(f, n, total, positive, q, &adjust, &K->quant);
+  ae__quantize_floor_with(f, n, total, positive, scale, q, &adjust, &K->quant);
 
   /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
   uint32_t units = 0;
