@@ -60,9 +60,11 @@ endforeach()
 # exr_huge_window.exr: a 569-byte EXR whose header claims a 100000 x 100000
 # data window; the loader used to allocate the pixels before checking that
 # the file could hold them (now AE_ERROR_CORRUPT_DATA before any allocation).
-# exr_required_attr_bad_type.exr: found by fuzz_exr: 'compression' of
-# type 'comyression'; OpenEXRCore 3.1 reports it, opens the file anyway and
-# then writes through a null pointer while decoding (now AE_ERROR_CORRUPT_DATA).
+# exr_required_attr_bad_type.exr, exr_bgy_raw_chunk.exr: found by fuzz_exr:
+# half channels B, G, Y (the map keeps Y) in a raw chunk; OpenEXRCore 3.1
+# wrote the skipped channels through their null pointers. Skipped channels are
+# now decoded into a scratch buffer; the first file also has a 'compression'
+# attribute of type 'comyression', which is now AE_ERROR_CORRUPT_DATA.
 if(AE_BUILD_TESTS AND TARGET fuzz_exr_replay)
   file(GLOB _ae_exr_regressions ${CMAKE_CURRENT_SOURCE_DIR}/regressions/*.exr)
   add_test(NAME fuzz_exr_regressions COMMAND fuzz_exr_replay ${_ae_exr_regressions})

@@ -247,6 +247,12 @@ typedef struct exr_job {
   int64_t width, height;
   exr_attr_box2i_t window;
   float *pixels;
+  /* Where the channels the map does not keep are decoded to (one chunk of
+     4-byte samples, shared by all of them): OpenEXRCore 3.1 writes through
+     the null pointer that should skip a channel in some files (B, G, Y
+     halves in a raw chunk: a crash found by fuzzing). */
+  uint8_t *sink;
+  size_t sink_bytes;
   exr_result_t (*decompress)(exr_decode_pipeline_t *); /* the chosen routine */
   /* Only check each chunk's table entry and place; the C++ library decodes
      the part afterwards (ae_exr_decode_part_cxx). */
@@ -291,7 +297,23 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
   for (c = 0; c < dec->channel_count; ++c) {
     exr_coding_channel_info_t *ch = &dec->channels[c];
     size_t k;
-    ch->decode_to_ptr = NULL;
+    const size_t sink_need = (size_t)(ch->width > 0 ? ch->width : 0) *
+                             (size_t)(ch->height > 0 ? ch->height : 0) * 4u;
+    if (sink_need > job->sink_bytes) {
+      uint8_t *grown = (uint8_t *)realloc(job->sink, sink_need);
+      if (!grown)
+        return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                               FN ": '%s': chunk %d: cannot allocate %zu bytes", job->path,
+                               chunk_number, sink_need);
+      job->sink = grown;
+      job->sink_bytes = sink_need;
+    }
+    /* Not kept: decoded, unconverted, into the sink (see exr_job). */
+    ch->decode_to_ptr = job->sink;
+    ch->user_pixel_stride = ch->bytes_per_element;
+    ch->user_line_stride = ch->width * ch->bytes_per_element;
+    ch->user_bytes_per_element = ch->bytes_per_element;
+    ch->user_data_type = ch->data_type;
     for (k = 0; k < nc; ++k) {
       const exr_attr_string_t *want = &job->list->entries[job->set.index[k]].name;
       if (strlen(ch->channel_name) != (size_t)want->length ||
@@ -689,6 +711,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
 
 done:
   free(job.pixels);
+  free(job.sink);
   if (job.ctxt) exr_finish(&job.ctxt);
   fclose(src.file);
   return st;
