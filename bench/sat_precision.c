@@ -16,9 +16,10 @@
      tile-u32     THE LIBRARY's tile-local tables (ae_sampler_create; each
                   tile its own 32-bit range); pixel weight read back through
                   ae_sampler_rect_weight on a 1x1 rectangle = q * E_t / Q_t
-     tile-u64     what 64-bit entries would give: the library's per-tile
-                  fixed-point weights f = round(w * 2^(bits - e(max))) summed
-                  exactly in uint64 (8 bytes per pixel), weight f / scale
+     tile-u64     THE LIBRARY's 64-bit tables (ae_sampler_config.table_bits
+                  = 64: each tile's exact fixed-point weights, up to 51 bits,
+                  summed in uint64, 8 bytes per pixel); read back like
+                  tile-u32
 
    The map is the sun-and-sky image's Rec.709 luminance as a 1-channel float
    map, so "exact" is w = Y * Omega(row) in double, Omega from the library.
@@ -42,7 +43,8 @@
    Usage: ae_sat_precision --size WxH --contrast C [--tiles RxC] [--out DIR]
                            [--elevation RAD] [--azimuth RAD] [--only-int]
    Streams the SATs two rows at a time: memory is the image (3 floats/px while
-   it is generated, then 1), the library's copy and its table. */
+   it is generated, then 1), the library's copy and its two tables (4 and 8
+   bytes per pixel). */
 #define _POSIX_C_SOURCE 200809L
 #include <adaptenv/adaptenv.h>
 
@@ -112,22 +114,6 @@ static void die(const char *what, ae_status st) {
   fprintf(stderr, "ae_sat_precision: %s: %s (%s)\n", what, ae_status_string(st),
           ae_last_error_message());
   exit(1);
-}
-
-/* Same as lib/quantize.h (the library's per-tile fixed point), restated here
-   because the tool measures what 64-bit entries of those values would give. */
-static uint32_t fixed_bits(uint64_t n) {
-  uint32_t log2n = 0;
-  while (log2n < 62 && (1ull << log2n) < n)
-    ++log2n;
-  uint32_t room = 62u - log2n;
-  return room < 40u ? room : 40u;
-}
-
-static double fixed_scale(double max_weight, uint32_t bits) {
-  int e;
-  (void)frexp(max_weight, &e);
-  return ldexp(1.0, (int)bits - e);
 }
 
 typedef struct {
@@ -280,48 +266,34 @@ int main(int argc, char **argv) {
     die("ae_sampler_create", st);
   ae_sampler_info sinfo;
   ae_sampler_get_info(sampler, &sinfo);
+  ae_sampler *sampler64 = NULL;
+  cfg.table_bits = 64;
+  st = ae_sampler_create(map, &cfg, &sampler64);
+  if (st != AE_SUCCESS)
+    die("ae_sampler_create (table_bits 64)", st);
+  ae_sampler_info sinfo64;
+  ae_sampler_get_info(sampler64, &sinfo64);
 
   double *omega = (double *)malloc(sizeof(double) * H);
   for (uint32_t y = 0; y < H; ++y)
     ae_envmap_row_solid_angle(map, y, &omega[y]);
 
-  /* Pre-pass: totals in the orders the variants use, per-tile maxima. */
-  const uint32_t num_tiles = tile_rows * tile_cols;
-  double *tile_max = (double *)calloc(num_tiles, sizeof(double));
-  uint32_t *col_tile = (uint32_t *)malloc(sizeof(uint32_t) * W);
-  uint32_t *row_tile = (uint32_t *)malloc(sizeof(uint32_t) * H);
-  uint64_t *tile_n = (uint64_t *)calloc(num_tiles, sizeof(uint64_t));
-  for (uint32_t c = 0; c < tile_cols; ++c)
-    for (uint32_t x = (uint32_t)((uint64_t)c * W / tile_cols);
-         x < (uint32_t)((uint64_t)(c + 1) * W / tile_cols); ++x)
-      col_tile[x] = c;
-  for (uint32_t r = 0; r < tile_rows; ++r)
-    for (uint32_t y = (uint32_t)((uint64_t)r * H / tile_rows);
-         y < (uint32_t)((uint64_t)(r + 1) * H / tile_rows); ++y)
-      row_tile[y] = r;
+  /* Pre-pass: totals in the orders the variants use. */
   double running = 0.0, sat_total = 0.0, max_w = 0.0;
   uint64_t positive = 0;
   for (uint32_t y = 0; y < H; ++y) {
     double row_sum = 0.0;
     const float *L = lum + (size_t)y * W;
-    const uint32_t tr = row_tile[y] * tile_cols;
     for (uint32_t x = 0; x < W; ++x) {
       double w = (double)L[x] * omega[y];
       running += w;
       row_sum += w;
       positive += w > 0.0;
-      uint32_t t = tr + col_tile[x];
-      if (w > tile_max[t])
-        tile_max[t] = w;
-      tile_n[t]++;
       if (w > max_w)
         max_w = w;
     }
     sat_total += row_sum; /* = S_double(W-1, H-1) of the two-pass SAT */
   }
-  double *tile_scale = (double *)malloc(sizeof(double) * num_tiles);
-  for (uint32_t t = 0; t < num_tiles; ++t)
-    tile_scale[t] = tile_max[t] > 0.0 ? fixed_scale(tile_max[t], fixed_bits(tile_n[t])) : 0.0;
   const double budget = 4294967295.0 - (double)positive;
   const double s_global = budget / running;
   const double s_rounded = 4294967295.0 / sat_total;
@@ -361,7 +333,6 @@ int main(int argc, char **argv) {
     int64_t *cr = sr[y & 1], *pr = sr[(y & 1) ^ 1];
     const float *L = lum + (size_t)y * W;
     const double om = omega[y];
-    const uint32_t tr = row_tile[y] * tile_cols;
     float run_f = 0.0f;
     double run_d = 0.0;
     const size_t prow = (size_t)(y / pic.by) * pic.w;
@@ -414,14 +385,9 @@ int main(int argc, char **argv) {
       double lw = 0.0;
       ae_sampler_rect_weight(sampler, &px, &lw);
       rec[V_TILE32] = lw;
-      /* 64-bit entries of the library's fixed-point weights. */
-      const uint32_t t = tr + col_tile[x];
-      if (w > 0.0) {
-        double f64 = nearbyint(w * tile_scale[t]);
-        rec[V_TILE64] = (f64 > 0.0 ? f64 : 1.0) / tile_scale[t];
-      } else {
-        rec[V_TILE64] = 0.0;
-      }
+      /* The library's 64-bit table, read back the same way. */
+      ae_sampler_rect_weight(sampler64, &px, &lw);
+      rec[V_TILE64] = lw;
       const size_t pi = prow + x / pic.bx;
       for (int v = only_int ? V_GLOBAL : 0; v < V_COUNT; ++v) {
         double e = fabs(rec[v] - w) * norm;
@@ -455,9 +421,11 @@ int main(int argc, char **argv) {
   ae_envmap_info minfo;
   ae_envmap_get_info(map, &minfo);
   printf("sat_precision: map %ux%u sun contrast %.0e (elevation %.2f, azimuth %.2f), "
-         "max/mean weight %.3g, %llu positive pixels, tiles %ux%u, table %.1f MB\n",
+         "max/mean weight %.3g, %llu positive pixels, tiles %ux%u, table %.1f MB "
+         "(64-bit: %.1f MB)\n",
          W, H, contrast, elevation, azimuth, max_w / (running / (double)N),
-         (unsigned long long)positive, tile_rows, tile_cols, (double)sinfo.table_bytes / 1e6);
+         (unsigned long long)positive, tile_rows, tile_cols, (double)sinfo.table_bytes / 1e6,
+         (double)sinfo64.table_bytes / 1e6);
   for (int v = only_int ? V_GLOBAL : 0; v < V_COUNT; ++v) {
     const err_stat *e = &stats[v];
     printf("sat_precision: %ux%u c=%.0e %-10s MNE %.3g  MSE %.3g  (worst pixel %u,%u",
@@ -475,10 +443,11 @@ int main(int argc, char **argv) {
       printf("var excess %.2g\n", excess);
   }
   printf("sat_precision: bytes/pixel: float32 4, double 8, global-u32 4, tile-u32 4 "
-         "(library: %.3f incl. row sums), tile-u64 8\n",
-         (double)sinfo.table_bytes / (double)N);
-  printf("sat_precision: time: map %.1f s, library build %.2f s, measurement %.1f s\n", t_map,
-         sinfo.build_seconds, t_measure);
+         "(library: %.3f incl. row sums), tile-u64 8 (library: %.3f incl. row sums)\n",
+         (double)sinfo.table_bytes / (double)N, (double)sinfo64.table_bytes / (double)N);
+  printf("sat_precision: time: map %.1f s, library build %.2f s (64-bit: %.2f s), "
+         "measurement %.1f s\n",
+         t_map, sinfo.build_seconds, sinfo64.build_seconds, t_measure);
   if (out_dir) {
     char prefix[128];
     snprintf(prefix, sizeof prefix, "%ux%u_c%.0e", W, H, contrast);
@@ -494,12 +463,8 @@ int main(int argc, char **argv) {
     free(sd[k]);
     free(sr[k]);
   }
-  free(tile_max);
-  free(tile_scale);
-  free(tile_n);
-  free(col_tile);
-  free(row_tile);
   free(omega);
+  ae_sampler_release(sampler64);
   ae_sampler_release(sampler);
   ae_envmap_release(map);
   free(lum);

@@ -1,8 +1,9 @@
 /* libFuzzer target: map and SAT building from arbitrary pixels, sizes,
-   strides, channels, options, rotations and tilings. On success every
-   invariant of the tables is checked: pixel probabilities are > 0 exactly
-   where the weight is > 0 and sum to 1, tile units read back exactly, samples
-   land on positive pixels with pdf(sample.direction) == sample.pdf.
+   strides, channels, options, rotations, tilings and table widths (32 or 64
+   bits). On success every invariant of the tables is checked: pixel
+   probabilities are > 0 exactly where the weight is > 0 and sum to 1, tile
+   units read back exactly, samples land on positive pixels with
+   pdf(sample.direction) == sample.pdf.
 
    Input: 12 header bytes (size, channels, stride, tiles, options, rotation),
    then pixel floats as raw bits (repeated cyclically when short). */
@@ -98,6 +99,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   cfg.tile_rows = tile_rows;
   cfg.tile_cols = tile_cols;
   cfg.num_threads = opt.num_threads;
+  cfg.table_bits = (flags >> 5) & 1 ? 64u : 32u;
   ae_sampler *s = NULL;
   st = ae_sampler_create(m, &cfg, &s);
   if (st != AE_SUCCESS) {
@@ -136,7 +138,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (!si.table_skipped) {
       uint64_t units = 0;
       FZ_CHECK(ae_sampler_tile_rect_units(s, t, &ti.rect, &units) == AE_SUCCESS, "units");
-      FZ_CHECK(units == ti.units, "tile %u units %llu != %u", t, (unsigned long long)units,
+      /* tile info saturates a 64-bit table's total (sampler.h) */
+      const uint64_t shown = units > UINT32_MAX ? UINT32_MAX : units;
+      FZ_CHECK(shown == ti.units, "tile %u units %llu != %u", t, (unsigned long long)units,
                ti.units);
     }
   }

@@ -8,7 +8,7 @@ set(AE_CORE_SOURCES
   memory.c
   quantize.c
   envmap.c
-  tile_table.c
+  tile_table.c tile_table_wide.c
   sampler.c
   batch.c cpu_features.c
   light_grid.c light_grid_learn.c light_grid_commit.c light_grid_query.c light_grid_blob.c light_grid_mis.c

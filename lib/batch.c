@@ -108,8 +108,8 @@ static ae_status ae_batch_pick_isa(const ae_sampler *s, const ae_batch_options *
   else if (!ae__cpu_has(isa))
     return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: this CPU or build cannot run %s", function,
                            ae_isa_name(isa));
-  /* The SIMD kernels index the tables with 32-bit gathers. */
-  if (s && (s->constant || s->table_entries > AE_SIMD_MAX_ENTRIES ||
+  /* The SIMD kernels index 32-bit tables with 32-bit gathers. */
+  if (s && (s->constant || s->wide || s->table_entries > AE_SIMD_MAX_ENTRIES ||
       s->row_entries > AE_SIMD_MAX_ENTRIES))
     isa = AE_ISA_SCALAR;
   *out = isa;

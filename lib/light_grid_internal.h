@@ -102,16 +102,21 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
   return L[ae__lg_pos(n, t)];
 }
 
-/* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32. */
-static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
-                                          uint32_t *rest) {
+/* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32; also
+   the tile's units cum(t) - cum(t-1) and the layout's total, from which its
+   probability follows without reading the layout again. */
+static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
+                                            uint32_t *rest, uint32_t *width, uint32_t *total) {
   const uint32_t nb = ae__lg_nblocks(n);
   /* Random cells miss the cache: ask for both lines of the first level at
      once rather than one after the other as the search walks them. */
   __builtin_prefetch(L);
   __builtin_prefetch(L + nb - 1);
-  uint64_t X = (uint64_t)U * L[nb - 1];
+  const uint32_t tot = L[nb - 1];
+  uint64_t X = (uint64_t)U * tot;
   uint32_t target = (uint32_t)(X >> 32);
+  /* A bisection, not a branch-free count: counts measured slower here (they
+     wait for every entry, while the predicted branches run ahead). */
   uint32_t lo = 0, hi = nb - 1; /* smallest block b with top[b] > target */
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
@@ -124,6 +129,8 @@ static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_
   const uint32_t len =
       n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
   const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  /* a block's 15 entries mostly straddle two lines: ask for both at once */
+  __builtin_prefetch(inner);
   __builtin_prefetch(inner + AE_LG_BLOCK - 2);
   uint32_t j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
   while (j < len - 1 && inner[j] <= target)
@@ -131,14 +138,22 @@ static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_
   uint32_t at = j < len - 1 ? inner[j] : L[b];
   uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
   *rest = ae_remap(X, below, at - below);
+  *width = at - below;
+  *total = tot;
   return b * AE_LG_BLOCK + j;
+}
+
+static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
+                                          uint32_t *rest) {
+  uint32_t width, total;
+  return ae__lg_pick_layout_w(L, n, U, rest, &width, &total);
 }
 
 /* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
    Returns the pixel and its units q (constant map: q = 0). */
 static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uint32_t U0,
                                          uint32_t U1, float dir[3], uint32_t *px, uint32_t *py,
-                                         uint32_t *pq) {
+                                         uint64_t *pq) {
   const ae_tile *t = &s->tiles[tile];
   if (s->constant) {
     const uint32_t U[2] = {U0, U1};
@@ -161,12 +176,12 @@ static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uin
 }
 
 /* Density of a direction inside tile t given the tile (q: the pixel's units). */
-static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, uint32_t q,
+static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, uint64_t q,
                                             uint32_t y) {
   const ae_tile *t = &s->tiles[tile];
   if (s->constant)
     return 1.0 / ae__tile_solid_angle(s->map, t);
-  return ((double)q / (double)t->units) / s->map->row_omega[y];
+  return (ae__units_d(q) / ae__units_d(t->units)) / s->map->row_omega[y];
 }
 
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
@@ -223,17 +238,18 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
     ae__sample_bits(s, U0, U1, out);
     return;
   }
-  uint32_t rest;
-  uint32_t tile = ae__lg_pick_layout(cdf, g->num_tiles, U0, &rest);
-  uint32_t x, y, q;
+  uint32_t rest, width, total;
+  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, &rest, &width, &total);
+  uint32_t x, y;
+  uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
   if (s->constant) {
     uint32_t in = ae__tile_of(s, x, y);
     out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, in) * ae__lg_in_tile_density(s, in, 0, y));
     tile = in;
   } else {
-    out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, tile) *
-                       ae__lg_in_tile_density(s, tile, q, y));
+    /* ae__lg_tile_prob's operands, as the search found them */
+    out->pdf = (float)((double)width / (double)total * ae__lg_in_tile_density(s, tile, q, y));
   }
   out->tile = tile;
   out->pixel_x = x;
@@ -256,7 +272,7 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
   if (t->units == 0 || !(p > 0.0))
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
   return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
 }
 

@@ -11,7 +11,8 @@ static inline uint64_t ae_lg_hash(uint64_t seed, uint64_t k) {
 
 static void ae_lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, float weight,
                               ae_learning_ray *ray) {
-  uint32_t x, y, q;
+  uint32_t x, y;
+  uint64_t q;
   ae__lg_sample_in_tile(g->sampler, tile, (uint32_t)(h >> 32), (uint32_t)h, ray->direction, &x,
                         &y, &q);
   ray->tile = tile;
@@ -64,7 +65,8 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
       /* Y(L) / pdf of the classical distribution, normalized by sum E:
          E_t / (P(t) sum E) inside tile t. */
       float w = (float)(grid->energy_share[t] / grid->base_prob[t]);
-      uint32_t x, y, q;
+      uint32_t x, y;
+      uint64_t q;
       ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[n].direction, &x, &y, &q);
       out_rays[n].tile = t;
       out_rays[n].weight = w < AE_LG_MAX_WEIGHT ? w : AE_LG_MAX_WEIGHT;
@@ -107,7 +109,8 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
       p = grid->base_prob[t];
     }
     double w = grid->energy_share[t] / (p * (double)n);
-    uint32_t x, y, q;
+    uint32_t x, y;
+    uint64_t q;
     ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[k].direction, &x, &y, &q);
     out_rays[k].tile = t;
     out_rays[k].weight = w < AE_LG_MAX_WEIGHT ? (float)w : AE_LG_MAX_WEIGHT;

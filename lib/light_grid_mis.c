@@ -45,6 +45,7 @@ ae_status ae__lg_build_compensated(ae_light_grid *g) {
   sc.tile_rows = s->tile_rows;
   sc.tile_cols = s->tile_cols;
   sc.num_threads = g->cfg.num_threads;
+  sc.table_bits = s->info.table_bits; /* the caller chose the precision */
   st = ae_sampler_create(g->mis_map, &sc, &g->mis_sampler);
   if (st != AE_SUCCESS)
     return st;

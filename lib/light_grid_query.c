@@ -25,11 +25,13 @@ ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const f
   if (st != AE_SUCCESS)
     return st;
   const ae_sampler *s = grid->sampler;
-  uint32_t rest;
-  uint32_t tile = ae__lg_pick_layout(cdf, grid->num_tiles, U[0], &rest);
-  uint32_t x, y, q;
+  uint32_t rest, width, total;
+  uint32_t tile = ae__lg_pick_layout_w(cdf, grid->num_tiles, U[0], &rest, &width, &total);
+  uint32_t x, y;
+  uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U[1], out_sample->direction, &x, &y, &q);
-  double p = ae_lg_cell_tile_prob(cdf, grid->num_tiles, tile);
+  /* ae_lg_cell_tile_prob's operands, as the search found them */
+  double p = (double)width / (double)total;
   if (s->constant) {
     /* The direction may round onto a neighbouring tile's edge: the pdf is the
        one of the tile it lies in, as ae_light_grid_pdf computes it. */
@@ -63,7 +65,7 @@ ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const floa
   /* The cell's first CDF level (block totals and the cell total) does not
      depend on the direction: start loading it while the pixel is computed. */
   __builtin_prefetch(cdf);
-  __builtin_prefetch(cdf + 16);
+  __builtin_prefetch(cdf + ae__lg_nblocks(grid->num_tiles) - 1);
   const ae_sampler *s = grid->sampler;
   uint32_t x, y;
   ae__world_dir_to_pixel(s->map, dir, &x, &y);
@@ -79,7 +81,7 @@ ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const floa
     return AE_SUCCESS;
   }
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
   *out_pdf = (float)(p * ae__lg_in_tile_density(s, tile, q, y));
   return AE_SUCCESS;
 }

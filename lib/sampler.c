@@ -7,6 +7,7 @@
 #include "sampler_kernels.h"
 #include "sat_kernels.h"
 
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -16,6 +17,7 @@ void ae_sampler_config_init(ae_sampler_config *config) {
     return;
   memset(config, 0, sizeof *config);
   config->struct_size = sizeof *config;
+  config->table_bits = 32;
 }
 
 void ae_sampler_release(ae_sampler *sampler) {
@@ -25,6 +27,8 @@ void ae_sampler_release(ae_sampler *sampler) {
   free(sampler->tile_cdf);
   free(sampler->table);
   free(sampler->row_cdf);
+  free(sampler->table64);
+  free(sampler->row_cdf64);
   free(sampler);
 }
 
@@ -86,11 +90,20 @@ static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_c
   ae_sampler_config cfg;
   ae_sampler_config_init(&cfg);
   if (config) {
-    ae_status st = ae__read_config(&cfg, sizeof cfg, config, sizeof cfg, "ae_sampler_create",
+    /* Callers built before table_bits existed pass the shorter struct. */
+    ae_status st = ae__read_config(&cfg, sizeof cfg, config,
+                                   offsetof(ae_sampler_config, table_bits), "ae_sampler_create",
                                    "ae_sampler_config");
     if (st != AE_SUCCESS)
       return st;
   }
+  if (cfg.table_bits == 0) /* a zeroed struct of a caller built before the field */
+    cfg.table_bits = 32;
+  if (cfg.table_bits != 32 && cfg.table_bits != 64)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_sampler_create: table_bits is %u; it must be 32 or 64 "
+                           "(ae_sampler_config_init sets 32)",
+                           cfg.table_bits);
   if (map->info.positive_pixels == 0)
     return ae_report_error(AE_ERROR_ZERO_ENERGY,
                            "ae_sampler_create: the %ux%u map has no pixel with positive "
@@ -108,7 +121,11 @@ static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_c
   s->tile_cols = cols;
   s->num_tiles = rows * cols;
   double start = ae_now();
-  st = ae__build_tables_isa(s, cfg.num_threads, isa);
+  /* A constant map has no table, whatever its width. */
+  if (cfg.table_bits == 64 && !map->info.is_constant)
+    st = ae__build_tables_wide(s, cfg.num_threads);
+  else
+    st = ae__build_tables_isa(s, cfg.num_threads, isa);
   if (st != AE_SUCCESS) {
     ae_sampler_release(s);
     return st;
@@ -123,7 +140,9 @@ static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_c
     info->tiles_skipped += !has;
   }
   info->table_skipped = s->constant;
-  info->table_bytes = sizeof(uint32_t) * (s->table_entries + s->row_entries);
+  info->table_bits = cfg.table_bits;
+  info->table_bytes = (s->wide ? sizeof(uint64_t) : sizeof(uint32_t)) *
+                      (s->table_entries + s->row_entries);
   info->bytes = sizeof *s + sizeof(ae_tile) * s->num_tiles +
                 sizeof(uint32_t) * ((size_t)s->num_tiles + 1) + info->table_bytes;
   *out_sampler = s;
@@ -151,7 +170,7 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
   info.rect.x1 = t->x0 + t->w;
   info.rect.y1 = t->y0 + t->h;
   info.energy = t->energy;
-  info.units = t->units;
+  info.units = t->units > UINT32_MAX ? UINT32_MAX : (uint32_t)t->units; /* see sampler.h */
   info.solid_angle = ae__tile_solid_angle(sampler->map, t);
   info.probability = sampler->constant
                          ? info.solid_angle * AE_INV_4PI
@@ -210,7 +229,7 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
   ae_pick_pixel(sampler, t, 0, 0, t->w, t->h, t->units, U[0], U[1], &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
   ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
-  out_sample->pdf = (float)(((double)p.q / (double)t->units) / m->row_omega[y]);
+  out_sample->pdf = (float)((ae__units_d(p.q) / ae__units_d(t->units)) / m->row_omega[y]);
   out_sample->tile = tile;
   out_sample->pixel_x = x;
   out_sample->pixel_y = y;
@@ -247,14 +266,14 @@ static int ae_clip_to_tile(const ae_tile *t, const ae_rect *r, uint32_t *x0, uin
 
 /* Weight of the part of rect inside tile `index` (units * E_t / Q_t). */
 static double ae_piece_weight(const ae_sampler *s, uint32_t index, const ae_rect *r,
-                              uint32_t *units) {
+                              uint64_t *units) {
   const ae_tile *t = &s->tiles[index];
   uint32_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   *units = 0;
   if (t->units == 0 || !ae_clip_to_tile(t, r, &x0, &y0, &x1, &y1))
     return 0.0;
   *units = ae__rect_units(s, t, x0, y0, x1, y1);
-  return (double)*units * (t->energy / (double)t->units);
+  return ae__units_d(*units) * (t->energy / ae__units_d(t->units));
 }
 
 static void ae_rect_tiles(const ae_sampler *s, const ae_rect *r, uint32_t *t0, uint32_t *t1) {
@@ -282,7 +301,8 @@ ae_status ae_sampler_rect_weight(const ae_sampler *sampler, const ae_rect *rect,
                   ae_rect_solid_angle(sampler->map, rect);
     return AE_SUCCESS;
   }
-  uint32_t t0, t1, units;
+  uint32_t t0, t1;
+  uint64_t units;
   ae_rect_tiles(sampler, rect, &t0, &t1);
   double total = 0.0;
   for (uint32_t r = t0 / sampler->tile_cols; r <= t1 / sampler->tile_cols; ++r)
@@ -322,7 +342,8 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   /* The piece (tile part) by weight, in double: the pieces' units are in
      different tile-local scales. A rounding shortfall at the end keeps the
      last piece with weight. */
-  uint32_t t0, t1, units = 0, chosen = UINT32_MAX, chosen_units = 0;
+  uint32_t t0, t1, chosen = UINT32_MAX;
+  uint64_t units = 0, chosen_units = 0;
   ae_rect_tiles(sampler, rect, &t0, &t1);
   const double target = ae_unit(U[0]) * total;
   double before = 0.0, chosen_w = 0.0, chosen_before = 0.0;
@@ -350,7 +371,7 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   ae_pick_pixel(sampler, t, x0, y0, x1, y1, chosen_units, U0, U[1], &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
   ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
-  double pixel_w = (double)p.q * (t->energy / (double)t->units);
+  double pixel_w = ae__units_d(p.q) * (t->energy / ae__units_d(t->units));
   out_sample->pdf = (float)((pixel_w / total) / m->row_omega[y]);
   out_sample->tile = chosen;
   out_sample->pixel_x = x;
@@ -397,7 +418,7 @@ ae_status ae_sampler_tile_rect_units(const ae_sampler *sampler, uint32_t tile, c
   if (sampler->constant)
     return ae_report_error(AE_ERROR_UNSUPPORTED,
                            "ae_sampler_tile_rect_units: a constant map has no table");
-  uint32_t units = 0;
+  uint64_t units = 0;
   if (ae_rect_empty(rect)) {
     *out_units = 0;
     return AE_SUCCESS;

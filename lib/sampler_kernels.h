@@ -63,13 +63,14 @@ static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *r
 
 typedef struct {
   uint32_t x, y; /* tile-local pixel */
-  uint32_t q;    /* its units */
+  uint64_t q;    /* its units */
   uint32_t ua, ub;
 } ae_pick;
 
 /* Picks a pixel inside the tile-local rectangle [x0,x1) x [y0,y1) whose units
-   `units` are > 0: a row by its cumulative sums, then a column of that row. */
-static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
+   `units` are > 0: a row by its cumulative sums, then a column of that row.
+   32-bit tables. */
+static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
                           uint32_t x1, uint32_t y1, uint32_t units, uint32_t U0, uint32_t U1,
                           ae_pick *out) {
   const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
@@ -129,6 +130,116 @@ static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t
   out->ub = ae_remap(X, cbelow, out->q);
 }
 
+
+/* ---- 64-bit tables ----------------------------------------------------- */
+
+/* X = U * n for n < 2^63 (a 96-bit product) as X >> 32 (< 2^63) and the low
+   32 bits of X: the 64-bit counterpart of `X = (uint64_t)U * units`. */
+static inline uint64_t ae_mul_hi64(uint32_t U, uint64_t n, uint32_t *lo) {
+  const uint64_t a = (uint64_t)U * (uint32_t)n;
+  const uint64_t b = (uint64_t)U * (n >> 32);
+  *lo = (uint32_t)a;
+  return b + (a >> 32);
+}
+
+/* ae_remap for 64-bit intervals: X = hi * 2^32 + lo fell in
+   [lower, lower + width) * 2^32 (so hi - lower < width < 2^63); returns
+   (X - lower * 2^32) / width, exactly, < 2^32. */
+static inline uint32_t ae_remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint64_t width) {
+  const uint64_t d = hi - lower;
+  if (d >> 32 == 0) /* the numerator fits 64 bits */
+    return (uint32_t)(((d << 32) | lo) / width);
+#if defined(__SIZEOF_INT128__)
+  return (uint32_t)((((unsigned __int128)d << 32) | lo) / width);
+#else
+  uint64_t r = d; /* long division, one quotient bit at a time; r < width < 2^63 */
+  uint32_t qt = 0;
+  for (int k = 31; k >= 0; --k) {
+    r = (r << 1) | ((lo >> k) & 1u);
+    qt <<= 1;
+    if (r >= width) {
+      r -= width;
+      qt |= 1u;
+    }
+  }
+  return qt;
+#endif
+}
+
+/* ae_pick_pixel32 on a 64-bit table: the same searches on 64-bit sums. The
+   choices still come from 32-bit uniforms, as on a 32-bit table: each step
+   resolves 2^-32 of the interval it splits (a tile, a row), which the
+   tables' integers do not depend on. */
+static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32_t x0,
+                                   uint32_t y0, uint32_t x1, uint32_t y1, uint64_t units,
+                                   uint32_t U0, uint32_t U1, ae_pick *out) {
+  const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
+  const uint64_t *rows = s->row_cdf64 + t->row_offset;
+  const uint64_t corner_a = ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint64_t corner_b = ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+
+  uint32_t xlo;
+  uint64_t target = ae_mul_hi64(U0, units, &xlo); /* < units */
+  uint32_t lo = y0, hi = y1 - 1; /* smallest y with R(y) > target */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    uint64_t r = whole ? rows[mid]
+                       : ae__prefix64(s, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix64(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+    if (r > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint32_t y = lo;
+  uint64_t below = 0;
+  if (y > y0)
+    below = whole ? rows[y - 1]
+                  : ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a +
+                        corner_b;
+  uint64_t at = whole ? rows[y]
+                      : ae__prefix64(s, t, (int64_t)x1 - 1, y) -
+                            ae__prefix64(s, t, (int64_t)x0 - 1, y) - corner_a + corner_b;
+  const uint64_t row_units = at - below;
+  out->ua = ae_remap64(target, xlo, below, row_units);
+
+  /* Cumulative units of row y from column x0: C(x). */
+  const uint64_t left = ae__prefix64(s, t, (int64_t)x0 - 1, y) -
+                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  target = ae_mul_hi64(U1, row_units, &xlo);
+  lo = x0;
+  hi = x1 - 1;
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    uint64_t c = ae__prefix64(s, t, mid, y) - ae__prefix64(s, t, mid, (int64_t)y - 1) - left;
+    if (c > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint32_t x = lo;
+  uint64_t cbelow = 0;
+  if (x > x0)
+    cbelow = ae__prefix64(s, t, (int64_t)x - 1, y) -
+             ae__prefix64(s, t, (int64_t)x - 1, (int64_t)y - 1) - left;
+  uint64_t cat = ae__prefix64(s, t, x, y) - ae__prefix64(s, t, x, (int64_t)y - 1) - left;
+  out->x = x;
+  out->y = y;
+  out->q = cat - cbelow;
+  out->ub = ae_remap64(target, xlo, cbelow, out->q);
+}
+
+/* Either width (units: of the rectangle, > 0). */
+static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
+                                 uint32_t x1, uint32_t y1, uint64_t units, uint32_t U0,
+                                 uint32_t U1, ae_pick *out) {
+  if (s->wide)
+    ae_pick_pixel64(s, t, x0, y0, x1, y1, units, U0, U1, out);
+  else
+    ae_pick_pixel32(s, t, x0, y0, x1, y1, (uint32_t)units, U0, U1, out);
+}
+
 static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint32_t x,
                                    uint32_t y) {
   uint32_t px, py;
@@ -164,10 +275,14 @@ static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y
   ae__pixel_point_dir(m, x, y, 0.5, 0.5, out);
 }
 
-static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint32_t q) {
+/* Units (< 2^63 on either width) as a double: the signed conversion is one
+   instruction, and exact below 2^53 (32-bit tables: the values of before). */
+static inline double ae__units_d(uint64_t q) { return (double)(int64_t)q; }
+
+static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint64_t q) {
   const ae_tile *t = &s->tiles[tile];
   double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
-  return tile_p * ((double)q / (double)t->units);
+  return tile_p * (ae__units_d(q) / ae__units_d(t->units));
 }
 
 /* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
@@ -242,7 +357,7 @@ static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
   if (t->units == 0)
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint32_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
   return (float)(ae_pixel_probability_of(s, tile, q) / m->row_omega[y]);
 }
 

@@ -103,7 +103,8 @@ typedef struct ae_light_grid_config {
   /* MIS compensation (Karlik et al. 2019, as in pbrt-v4), for callers that
      combine light and BSDF sampling with MIS: the grid samples (and learns
      with) the map's importance minus its solid-angle mean, clamped at 0,
-     through its own copy of the map and tables (8 more bytes per pixel).
+     through its own copy of the map and tables (8 more bytes per pixel; 12
+     when the sampler has 64-bit tables, whose width the copy keeps).
      Directions below the mean then have pdf 0: use it only with MIS. A map
      with nothing above its mean (a constant map) keeps the plain
      distribution (info.mis_skipped). Default 0. */

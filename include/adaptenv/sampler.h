@@ -12,6 +12,11 @@
    and ae_sampler_pdf reads the same integers, so pdf(sample.direction) equals
    sample.pdf bit for bit and pdf > 0 wherever the importance weight is > 0.
 
+   With ae_sampler_config.table_bits = 64 the tables hold 64-bit entries
+   instead: q is then each pixel's exact fixed-point weight (relative to a
+   power of two above the tile's largest weight, up to 51 bits), with no
+   rounding onto a 32-bit budget. The contracts above are the same.
+
    Thread safety: a sampler is immutable after creation; every query may be
    called from any number of threads at once. */
 #ifndef ADAPTENV_SAMPLER_H
@@ -39,6 +44,21 @@ typedef struct ae_sampler_config {
   uint32_t tile_cols;
   /* Threads used to build the table; 0 = all online cores. */
   uint32_t num_threads;
+  /* Width of the table entries: 32 (the default) or 64; 0 also means 32
+     (the field fills what was padding, so a struct zeroed by a caller built
+     before it has the same size and gets 32); anything else is
+     AE_ERROR_INVALID_ARGUMENT. 32 costs 4 B per pixel: a tile's weights are
+     rounded onto 2^32 units of its total, so a pixel is off by up to about
+     2^-32 of its tile. 64 costs 8 B per pixel (twice the table memory): a
+     pixel is off by at most 2^-(62 - log2 of the tile's pixels) of the tile's
+     brightest pixel (2^-46 for 256x256-pixel tiles), never by more than 2^-51.
+     Use 64 when one tile holds a very bright source and dim pixels whose
+     light matters (a sun 1e8 times brighter than the sky around it: there
+     the 32-bit units of a sky pixel are off by up to 1e-2 of its density;
+     docs/precision.md has the figures). A 64-bit sampler is sampled by the
+     scalar kernels only (the batch calls take the scalar path) and cannot be
+     uploaded to OpenCL (AE_ERROR_UNSUPPORTED). */
+  uint32_t table_bits;
 } ae_sampler_config;
 
 AE_API void ae_sampler_config_init(ae_sampler_config *config);
@@ -63,8 +83,11 @@ typedef struct ae_sampler_info {
   uint32_t tiles_with_energy;  /* tiles that can be sampled */
   uint32_t tiles_skipped;      /* zero-energy tiles: never sampled, hold no table */
   int table_skipped;           /* 1 for a constant map: uniform sphere, no table */
-  size_t table_bytes;          /* prefix-sum tables (4 B/px of tiles with energy) plus the
-                                  cumulative row sums (4 B per tile row) */
+  uint32_t table_bits;         /* width of the table entries: 32 or 64 (in what was padding:
+                                  the struct's size and layout are as before) */
+  size_t table_bytes;          /* prefix-sum tables (4 B/px of tiles with energy, 8 with
+                                  table_bits 64) plus the cumulative row sums (4 B per
+                                  tile row, 8 with table_bits 64) */
   size_t bytes;                /* everything the sampler holds (map not included) */
   double build_seconds;        /* wall time of the table build */
 } ae_sampler_info;
@@ -74,7 +97,9 @@ typedef struct ae_tile_info {
   double energy;          /* E_t: sum of the tile's importance weights */
   double probability;     /* P(tile) of the classical sampler, exactly as sampled */
   uint32_t units;         /* Q_t: integer total of the tile's table (0: no energy, or a
-                             constant map, which has no table) */
+                             constant map, which has no table). A 64-bit table's total
+                             is above 2^32: units then says UINT32_MAX, and
+                             ae_sampler_tile_rect_units over the tile's rect gives Q_t */
   double solid_angle;     /* of the whole tile */
 } ae_tile_info;
 

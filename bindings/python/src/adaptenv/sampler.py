@@ -32,7 +32,7 @@ SAMPLER_DEFAULTS: Dict[str, Any] = c.c_defaults("ae_sampler_config", lib.ae_samp
 SamplerInfo = c.record_class(
     "ae_sampler_info", "SamplerInfo",
     "What a sampler holds (ae_sampler_info): tiling, tiles with energy / "
-    "skipped, table_skipped, table_bytes, bytes, build_seconds.")
+    "skipped, table_skipped, table_bytes, bytes, build_seconds, table_bits.")
 TileInfo = c.record_class(
     "ae_tile_info", "TileInfo",
     "One tile (ae_tile_info): rect, energy E_t, probability as sampled, "
@@ -168,22 +168,29 @@ class Sampler(c.Owned):
         tile_rows, tile_cols: tiling; 0 = the library's default (16 x 32,
             reduced to the map's size).
         num_threads: threads that build the table (0: all cores).
+        table_bits: width of the table entries, 32 (4 bytes per pixel) or 64
+            (8 bytes per pixel: each tile's exact fixed-point weights, for
+            tiles that hold a very bright source next to dim pixels, e.g. a
+            1e8 sun; sampled by the scalar kernels only, no OpenCL upload).
 
     Every default is the C library's (``ae_sampler_config_init``).
 
     Raises:
         ZeroEnergyError: the map has no pixel with positive importance.
-        InvalidArgumentError: a tiling larger than the map.
+        InvalidArgumentError: a tiling larger than the map, or table_bits
+            other than 32 and 64.
     """
 
     def __init__(self, envmap: EnvMap, *,
                  tile_rows: int = _D["tile_rows"],
                  tile_cols: int = _D["tile_cols"],
-                 num_threads: int = _D["num_threads"]) -> None:
+                 num_threads: int = _D["num_threads"],
+                 table_bits: int = _D["table_bits"]) -> None:
         if not isinstance(envmap, EnvMap):
             raise TypeError(f"envmap: expected an adaptenv.EnvMap, got {type(envmap).__name__}")
         cfg = c.new_config("ae_sampler_config", lib.ae_sampler_config_init, {
-            "tile_rows": tile_rows, "tile_cols": tile_cols, "num_threads": num_threads})
+            "tile_rows": tile_rows, "tile_cols": tile_cols, "num_threads": num_threads,
+            "table_bits": table_bits})
         map_h = envmap._h()
         out = ffi.new("ae_sampler **")
         c.check(lib.ae_sampler_create(map_h, cfg, out))

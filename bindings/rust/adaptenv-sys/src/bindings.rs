@@ -244,6 +244,7 @@ pub struct ae_sampler_config {
     pub tile_rows: u32,
     pub tile_cols: u32,
     pub num_threads: u32,
+    pub table_bits: u32,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
@@ -263,6 +264,9 @@ const _: () = {
     [
         "Offset of field: ae_sampler_config::num_threads",
     ][::core::mem::offset_of!(ae_sampler_config, num_threads) - 16usize];
+    [
+        "Offset of field: ae_sampler_config::table_bits",
+    ][::core::mem::offset_of!(ae_sampler_config, table_bits) - 20usize];
 };
 unsafe extern "C" {
     pub fn ae_sampler_config_init(config: *mut ae_sampler_config);
@@ -321,6 +325,7 @@ pub struct ae_sampler_info {
     pub tiles_with_energy: u32,
     pub tiles_skipped: u32,
     pub table_skipped: ::core::ffi::c_int,
+    pub table_bits: u32,
     pub table_bytes: usize,
     pub bytes: usize,
     pub build_seconds: f64,
@@ -346,6 +351,9 @@ const _: () = {
     [
         "Offset of field: ae_sampler_info::table_skipped",
     ][::core::mem::offset_of!(ae_sampler_info, table_skipped) - 16usize];
+    [
+        "Offset of field: ae_sampler_info::table_bits",
+    ][::core::mem::offset_of!(ae_sampler_info, table_bits) - 20usize];
     [
         "Offset of field: ae_sampler_info::table_bytes",
     ][::core::mem::offset_of!(ae_sampler_info, table_bytes) - 24usize];

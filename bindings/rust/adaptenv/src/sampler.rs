@@ -52,8 +52,20 @@ impl SamplerConfig {
     pub fn get_tile_cols(&self) -> u32 {
         self.raw.tile_cols
     }
+    /// Width of the table entries: 32 (the default, 4 bytes per pixel) or 64
+    /// (8 bytes per pixel: each tile's exact fixed-point weights, for tiles
+    /// holding a very bright source next to dim pixels, e.g. a 1e8 sun; the
+    /// batch calls then take the scalar path and OpenCL refuses the sampler).
+    /// Other values make [`Sampler::with_config`] fail with an invalid-argument error.
+    pub fn table_bits(mut self, bits: u32) -> Self {
+        self.raw.table_bits = bits;
+        self
+    }
     pub fn get_num_threads(&self) -> u32 {
         self.raw.num_threads
+    }
+    pub fn get_table_bits(&self) -> u32 {
+        self.raw.table_bits
     }
     /// The C struct.
     pub fn as_raw(&self) -> &sys::ae_sampler_config {
@@ -130,6 +142,8 @@ pub struct SamplerInfo {
     /// Everything the sampler holds (map not included).
     pub bytes: usize,
     pub build_seconds: f64,
+    /// Width of the table entries: 32 or 64 ([`SamplerConfig::table_bits`]).
+    pub table_bits: u32,
 }
 
 /// What [`Sampler::tile_info`] reports.
@@ -141,6 +155,8 @@ pub struct TileInfo {
     /// P(tile) of the classical sampler, exactly as sampled.
     pub probability: f64,
     /// Q_t: integer total of the tile's table (0: no energy, or a constant map).
+    /// A 64-bit table's total exceeds 32 bits: `u32::MAX` here, and
+    /// [`Sampler::tile_rect_units`] over `rect` gives it.
     pub units: u32,
     pub solid_angle: f64,
 }
@@ -325,6 +341,7 @@ impl<'m> Sampler<'m> {
             table_bytes: i.table_bytes,
             bytes: i.bytes,
             build_seconds: i.build_seconds,
+            table_bits: i.table_bits,
         })
     }
 
