@@ -1,29 +1,42 @@
 /* ae_bench_opencl: the OpenCL backend against the CPU SIMD batch path in the
    same run (issue 6). A benchmark, not a test: one `name: value` line per
    figure. Runs unchanged on PoCL or a GPU (first GPU / accelerator, else the
-   first device; --platform / --device pick another).
+   first device; --platform / --device pick another) and prints the device.
 
      ae_bench_opencl [--size WxH] [--samples N] [--repeat N] [--platform I] [--device I]
 
-   Figures (M/s = million queries per second, median of --repeat):
+   Every figure is the median of --repeat rounds, and each round times the
+   CPU and the device figures one after the other (interleaved), so that a
+   load that comes and goes on a shared machine weighs on both alike. Every
+   device call runs once untimed first (kernel compilation, first touch).
+   M/s = million queries a second.
    - cpu_sample_<isa>_<1t|Nt>_mps, cpu_pdf_...: ae_sampler_sample_batch /
-     ae_sampler_pdf_batch, one thread and one thread per online core;
-   - cl_sample_kernel_mps, cl_pdf_kernel_mps: the batch kernels on device
-     buffers (ae_opencl_*_batch_mem: enqueue + finish, no transfers);
-   - cl_sample_host_mps, cl_pdf_host_mps: host arrays in and out (transfers
-     and argument checks included);
-   - cl_*_over_cpu_simd: kernel figure / the CPU SIMD figure on all cores
-     (target >= 0.5 on PoCL, which runs on the same cores);
-   - cpu_build_ms (ae_sampler_create, all cores), cl_build_ms
-     (ae_opencl_sampler_build: pixel upload, SAT + tile CDF kernels),
-     cl_build_over_cpu (time ratio, lower is better; speed ratio printed as
-     cl_build_speed_over_cpu). */
+     ae_sampler_pdf_batch, one thread and one thread per online core (the
+     baseline; host arrays, which are the CPU's own memory);
+   - cl_sample_kernel_mps, cl_pdf_kernel_mps: device-resident, the batch
+     kernels on device buffers (ae_opencl_*_batch_mem: enqueue + finish, no
+     transfers; what a GPU renderer's own kernels see);
+   - cl_sample_host_mps, cl_pdf_host_mps: end to end, host arrays in and out
+     (argument checks and transfers included);
+   - cl_*_over_cpu_simd: device-resident figure / the CPU SIMD figure on all
+     cores (target >= 0.5 on PoCL, which runs on the same cores);
+     cl_*_host_over_cpu_simd: the same end to end;
+   - cpu_build_ms (ae_sampler_create, all cores); cl_build_kernel_ms
+     (device-resident: ae_opencl_sampler_build_mem from pixels already on
+     the device: table buffers, SAT and tile CDF kernels); cl_build_ms (end
+     to end: ae_opencl_sampler_build, the pixel upload included); their speed
+     ratios cl_build_kernel_speed_over_cpu and cl_build_speed_over_cpu (CPU
+     time / device time, higher is better, target >= 0.5);
+   - cpu_commit_ms (ae_light_grid_commit, all cores) and cl_commit_ms
+     (ae_opencl_grid_commit on the device accumulators) of the default grid
+     with two learning points a cell, and cl_commit_speed_over_cpu. */
 #define _GNU_SOURCE
 #include <adaptenv/adaptenv.h>
 #include <adaptenv/opencl.h>
 
 #include "testmaps.h"
 
+#include <math.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -140,22 +153,44 @@ int main(int argc, char **argv) {
   ae_envmap *m = NULL;
   ae_sampler *s = NULL;
   if ((st = ae_envmap_create(&iv, NULL, &m)) != AE_SUCCESS) die("ae_envmap_create", st);
-  /* SAT build: CPU (all cores) and device, interleaved. */
-  double tc[32], tg[32];
+  /* SAT build: CPU (all cores), device from device pixels, device from the
+     host map, interleaved; round -1 is the untimed one. */
+  cl_int e;
+  cl_context ctx = ae_opencl_context(cl);
+  cl_mem mpix = clCreateBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                               sizeof(float) * 3 * (size_t)w * h, rgb, &e);
+  if (e != CL_SUCCESS) {
+    fprintf(stderr, "ae_bench_opencl: clCreateBuffer: %d\n", (int)e);
+    return 1;
+  }
+  double tc[32], tk[32], tg[32];
   ae_opencl_sampler *built = NULL;
-  for (int r = 0; r < repeat; ++r) {
+  for (int r = -1; r < repeat; ++r) {
     double t0 = now();
     if ((st = ae_sampler_create(m, NULL, &s)) != AE_SUCCESS) die("ae_sampler_create", st);
-    tc[r] = now() - t0;
+    double t1 = now();
     if (r + 1 < repeat) ae_sampler_release(s);
     ae_opencl_sampler_release(built);
     built = NULL;
-    t0 = now();
+    double t2 = now();
+    if ((st = ae_opencl_sampler_build_mem(cl, m, NULL, mpix, &built)) != AE_SUCCESS)
+      die("ae_opencl_sampler_build_mem", st);
+    double t3 = now();
+    ae_opencl_sampler_release(built);
+    built = NULL;
+    double t4 = now();
     if ((st = ae_opencl_sampler_build(cl, m, NULL, &built)) != AE_SUCCESS)
       die("ae_opencl_sampler_build", st);
-    tg[r] = now() - t0;
+    double t5 = now();
+    if (r >= 0) {
+      tc[r] = t1 - t0;
+      tk[r] = t3 - t2;
+      tg[r] = t5 - t4;
+    }
   }
-  double cpu_build = median(tc, repeat) * 1e3, cl_build = median(tg, repeat) * 1e3;
+  clReleaseMemObject(mpix);
+  double cpu_build = median(tc, repeat) * 1e3, cl_build_kernel = median(tk, repeat) * 1e3,
+         cl_build = median(tg, repeat) * 1e3;
 
   float *u = malloc(sizeof(float) * 2 * n), *dir = malloc(sizeof(float) * 3 * n);
   float *pdf = malloc(sizeof(float) * n);
@@ -166,55 +201,102 @@ int main(int argc, char **argv) {
   for (size_t i = 0; i < 2 * n; ++i)
     u[i] = aet_rng_float(&rng);
   const char *isa = ae_isa_name(ae_batch_isa());
-  double cs1 = cpu_rate(s, n, 1, 0, u, NULL, dir, pdf, tile, pix, repeat);
-  double csn = cpu_rate(s, n, threads, 0, u, NULL, dir, pdf, tile, pix, repeat);
-  double cp1 = cpu_rate(s, n, 1, 1, u, dir, NULL, pdf, NULL, NULL, repeat);
-  double cpn = cpu_rate(s, n, threads, 1, u, dir, NULL, pdf, NULL, NULL, repeat);
 
-  /* Device buffers for the kernel-only figures. */
-  cl_int e;
-  cl_context ctx = ae_opencl_context(cl);
-  cl_command_queue q = ae_opencl_queue(cl);
+  /* Device buffers for the device-resident figures. */
   cl_mem mu = clCreateBuffer(ctx, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, 8 * n, u, &e);
-  cl_mem md = clCreateBuffer(ctx, CL_MEM_READ_WRITE, 12 * n, NULL, &e);
-  cl_mem mp = clCreateBuffer(ctx, CL_MEM_READ_WRITE, 4 * n, NULL, &e);
-  cl_mem mt = clCreateBuffer(ctx, CL_MEM_READ_WRITE, 4 * n, NULL, &e);
-  cl_mem mx = clCreateBuffer(ctx, CL_MEM_READ_WRITE, 8 * n, NULL, &e);
+  cl_mem md = e == CL_SUCCESS ? clCreateBuffer(ctx, CL_MEM_READ_WRITE, 12 * n, NULL, &e) : NULL;
+  cl_mem mp = e == CL_SUCCESS ? clCreateBuffer(ctx, CL_MEM_READ_WRITE, 4 * n, NULL, &e) : NULL;
+  cl_mem mt = e == CL_SUCCESS ? clCreateBuffer(ctx, CL_MEM_READ_WRITE, 4 * n, NULL, &e) : NULL;
+  cl_mem mx = e == CL_SUCCESS ? clCreateBuffer(ctx, CL_MEM_READ_WRITE, 8 * n, NULL, &e) : NULL;
   if (e != CL_SUCCESS) {
     fprintf(stderr, "ae_bench_opencl: clCreateBuffer: %d\n", (int)e);
     return 1;
   }
-  double t[32];
-  /* warm-up (first kernel launch) */
-  if ((st = ae_opencl_sample_batch_mem(built, n, mu, md, mp, mt, mx)) != AE_SUCCESS)
-    die("sample", st);
-  for (int r = 0; r < repeat; ++r) {
+  /* The pdf queries are the sampled directions (the CPU's on the CPU, the
+     device's on the device: the same directions within 1 ulp). */
+  float *hdir = malloc(sizeof(float) * 3 * n), *hpdf = malloc(sizeof(float) * n);
+  uint32_t *htile = malloc(sizeof(uint32_t) * n), *hpix = malloc(sizeof(uint32_t) * 2 * n);
+  if (!hdir || !hpdf || !htile || !hpix) die("malloc", AE_ERROR_OUT_OF_MEMORY);
+  double t_cs1[32], t_csn[32], t_cp1[32], t_cpn[32], t_gs[32], t_gp[32], t_gsh[32], t_gph[32];
+  for (int r = -1; r < repeat; ++r) {
+    const int k = r < 0 ? 0 : r; /* round -1 is overwritten */
+    t_cs1[k] = cpu_rate(s, n, 1, 0, u, NULL, dir, pdf, tile, pix, 1);
+    t_csn[k] = cpu_rate(s, n, threads, 0, u, NULL, dir, pdf, tile, pix, 1);
     double t0 = now();
-    ae_opencl_sample_batch_mem(built, n, mu, md, mp, mt, mx);
-    t[r] = now() - t0;
-  }
-  double gs = (double)n / median(t, repeat) * 1e-6;
-  ae_opencl_pdf_batch_mem(built, n, md, mp, NULL);
-  for (int r = 0; r < repeat; ++r) {
-    double t0 = now();
-    ae_opencl_pdf_batch_mem(built, n, md, mp, NULL);
-    t[r] = now() - t0;
-  }
-  double gp = (double)n / median(t, repeat) * 1e-6;
-  for (int r = 0; r < repeat; ++r) {
-    double t0 = now();
-    if ((st = ae_opencl_sample_batch(built, n, u, dir, pdf, tile, pix)) != AE_SUCCESS)
+    if ((st = ae_opencl_sample_batch_mem(built, n, mu, md, mp, mt, mx)) != AE_SUCCESS)
       die("sample", st);
-    t[r] = now() - t0;
+    t_gs[k] = (double)n / (now() - t0) * 1e-6;
+    t0 = now();
+    if ((st = ae_opencl_sample_batch(built, n, u, hdir, hpdf, htile, hpix)) != AE_SUCCESS)
+      die("sample", st);
+    t_gsh[k] = (double)n / (now() - t0) * 1e-6;
+    t_cp1[k] = cpu_rate(s, n, 1, 1, u, dir, NULL, pdf, NULL, NULL, 1);
+    t_cpn[k] = cpu_rate(s, n, threads, 1, u, dir, NULL, pdf, NULL, NULL, 1);
+    t0 = now();
+    if ((st = ae_opencl_pdf_batch_mem(built, n, md, mp, NULL)) != AE_SUCCESS) die("pdf", st);
+    t_gp[k] = (double)n / (now() - t0) * 1e-6;
+    t0 = now();
+    if ((st = ae_opencl_pdf_batch(built, n, hdir, hpdf, NULL)) != AE_SUCCESS) die("pdf", st);
+    t_gph[k] = (double)n / (now() - t0) * 1e-6;
   }
-  double gsh = (double)n / median(t, repeat) * 1e-6;
-  for (int r = 0; r < repeat; ++r) {
+  double cs1 = median(t_cs1, repeat), csn = median(t_csn, repeat);
+  double cp1 = median(t_cp1, repeat), cpn = median(t_cpn, repeat);
+  double gs = median(t_gs, repeat), gp = median(t_gp, repeat);
+  double gsh = median(t_gsh, repeat), gph = median(t_gph, repeat);
+  free(hdir); free(hpdf); free(htile); free(hpix);
+
+  /* Light grid commit: the CPU's (all cores) against the device's, on the
+     same reports: two learning points in every cell of the default grid,
+     with a made-up visibility (an open cone that turns from cell to cell). */
+  ae_light_grid *g = NULL;
+  ae_opencl_grid *dg = NULL;
+  if ((st = ae_light_grid_create(s, NULL, &g)) != AE_SUCCESS) die("ae_light_grid_create", st);
+  if ((st = ae_opencl_grid_create(cl, g, &dg)) != AE_SUCCESS) die("ae_opencl_grid_create", st);
+  ae_light_grid_info gi;
+  ae_light_grid_get_info(g, &gi);
+  const uint32_t rpp = gi.rays_per_point, gpts = 2 * gi.num_cells;
+  ae_learning_ray *rays = malloc(sizeof *rays * rpp);
+  uint32_t *gcell = malloc(sizeof(uint32_t) * gpts);
+  uint32_t *gtile = malloc(sizeof(uint32_t) * (size_t)gpts * rpp);
+  float *gw = malloc(sizeof(float) * (size_t)gpts * rpp);
+  float *gv = malloc(sizeof(float) * (size_t)gpts * rpp);
+  if (!rays || !gcell || !gtile || !gw || !gv) die("malloc", AE_ERROR_OUT_OF_MEMORY);
+  for (uint32_t p = 0; p < gpts; ++p) {
+    uint32_t nr = 0, cell = p / 2;
+    if ((st = ae_light_grid_learning_rays(g, 1000 + p, rays, rpp, &nr)) != AE_SUCCESS)
+      die("ae_light_grid_learning_rays", st);
+    const double a = 0.37 * cell;
+    gcell[p] = cell;
+    for (uint32_t k = 0; k < nr; ++k) {
+      const float *d = rays[k].direction;
+      double c = 0.6 * cos(a) * d[0] + 0.8 * d[1] + 0.6 * sin(a) * d[2];
+      gv[(size_t)p * rpp + k] = c > 0.3 ? (float)c : 0.0f;
+      gtile[(size_t)p * rpp + k] = rays[k].tile;
+      gw[(size_t)p * rpp + k] = rays[k].weight;
+    }
+    if ((st = ae_light_grid_report(g, cell, rays, gv + (size_t)p * rpp, nr)) != AE_SUCCESS)
+      die("ae_light_grid_report", st);
+  }
+  if ((st = ae_opencl_grid_report_batch(dg, gpts, rpp, gcell, gtile, gw, gv)) != AE_SUCCESS)
+    die("ae_opencl_grid_report_batch", st);
+  double t_cc[32], t_gc[32];
+  uint32_t cl_active = 0;
+  for (int r = -1; r < repeat; ++r) {
+    const int k = r < 0 ? 0 : r;
     double t0 = now();
-    if ((st = ae_opencl_pdf_batch(built, n, dir, pdf, NULL)) != AE_SUCCESS) die("pdf", st);
-    t[r] = now() - t0;
+    if ((st = ae_light_grid_commit(g)) != AE_SUCCESS) die("ae_light_grid_commit", st);
+    double t1 = now();
+    if ((st = ae_opencl_grid_commit(dg, &cl_active)) != AE_SUCCESS)
+      die("ae_opencl_grid_commit", st);
+    double t2 = now();
+    t_cc[k] = t1 - t0;
+    t_gc[k] = t2 - t1;
   }
-  double gph = (double)n / median(t, repeat) * 1e-6;
-  (void)q;
+  ae_light_grid_get_info(g, &gi);
+  const double cpu_commit = median(t_cc, repeat) * 1e3, cl_commit = median(t_gc, repeat) * 1e3;
+  free(rays); free(gcell); free(gtile); free(gw); free(gv);
+  ae_opencl_grid_release(dg);
+  ae_light_grid_release(g);
 
   printf("cpu_threads: %d\n", threads);
   printf("cpu_sample_%s_1t_mps: %.2f\n", isa, cs1);
@@ -227,9 +309,18 @@ int main(int argc, char **argv) {
   printf("cl_pdf_host_mps: %.2f\n", gph);
   printf("cl_sample_over_cpu_simd: %.2f\n", gs / csn);
   printf("cl_pdf_over_cpu_simd: %.2f\n", gp / cpn);
+  printf("cl_sample_host_over_cpu_simd: %.2f\n", gsh / csn);
+  printf("cl_pdf_host_over_cpu_simd: %.2f\n", gph / cpn);
   printf("cpu_build_ms: %.2f\n", cpu_build);
+  printf("cl_build_kernel_ms: %.2f\n", cl_build_kernel);
   printf("cl_build_ms: %.2f\n", cl_build);
+  printf("cl_build_kernel_speed_over_cpu: %.2f\n", cpu_build / cl_build_kernel);
   printf("cl_build_speed_over_cpu: %.2f\n", cpu_build / cl_build);
+  printf("grid: %ux%u cells, %u learning points, %u adaptive (CPU), %u (device)\n", gi.cells_x,
+         gi.cells_y, gpts, gi.cells_adaptive, cl_active);
+  printf("cpu_commit_ms: %.2f\n", cpu_commit);
+  printf("cl_commit_ms: %.2f\n", cl_commit);
+  printf("cl_commit_speed_over_cpu: %.2f\n", cpu_commit / cl_commit);
 
   clReleaseMemObject(mu);
   clReleaseMemObject(md);

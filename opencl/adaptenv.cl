@@ -31,6 +31,19 @@
 #include <adaptenv/cl_layout.h>
 #endif
 
+/* Every device function is inlined: PoCL left the larger ones (pixel pick,
+   direction mapping, sincos) as calls in the sample kernel, each a barrier
+   to optimisation and, on any CPU runtime, to vectorising the work-item
+   loop; GPU compilers inline them anyway. Define AE_CL_INLINE before
+   including to override. */
+#ifndef AE_CL_INLINE
+#ifdef __clang__
+#define AE_CL_INLINE inline __attribute__((always_inline))
+#else
+#define AE_CL_INLINE inline
+#endif
+#endif
+
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
 #pragma OPENCL FP_CONTRACT OFF
 #ifndef AE_CL_NO_LEARNING
@@ -63,32 +76,32 @@ typedef struct ae_cl_result {
 /* ---- uniforms ----------------------------------------------------------- */
 
 /* Whether a u value is accepted (in [0, 1], not NaN). */
-inline int ae_cl_u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
-
-/* u in [0, 1] -> 32-bit uniform; 1 acts as 1 - 2^-24. */
-inline uint ae_cl_u_bits(float v) {
+AE_CL_INLINE int ae_cl_u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
+      
+      /* u in [0, 1] -> 32-bit uniform; 1 acts as 1 - 2^-24. */
+      AE_CL_INLINE uint ae_cl_u_bits(float v) {
   if (v == 1.0f)
     v = AE_ONE_MINUS_ULP;
   return (uint)((double)v * AE_TWO_POW_32);
 }
 
-inline uint ae_cl_remap(ulong X, uint lower, uint width) {
+AE_CL_INLINE uint ae_cl_remap(ulong X, uint lower, uint width) {
   return (uint)((X - ((ulong)lower << 32)) / width);
 }
 
-inline double ae_cl_unit(uint U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
-
-/* ---- fast sin / cos / atan2 ------------------------------------------------
-   PoCL's double sin, cos and atan2 cost ~100 ns each. These are the CPU SIMD
-   path's (lib/simd_sampler_impl.h): fdlibm's sin / cos kernels with
-   Cody-Waite reduction for phi in [-pi, pi] (within 1 double ulp), and
-   Cephes' atan on [0, 1] (within ~1e-15 rad). A direction -> pixel mapping
-   whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge (or whose
-   components are tiny, huge or on the axis) is recomputed with the builtin
-   atan2, so the pixel found is always the one the builtin mapping gives. */
-#define AE_CL_PIXEL_MARGIN 1e-7
-
-inline void ae_cl_sincos(double phi, double *out_sin, double *out_cos) {
+AE_CL_INLINE double ae_cl_unit(uint U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
+      
+      /* ---- fast sin / cos / atan2 ------------------------------------------------
+         PoCL's double sin, cos and atan2 cost ~100 ns each. These are the CPU SIMD
+         path's (lib/simd_sampler_impl.h): fdlibm's sin / cos kernels with
+         Cody-Waite reduction for phi in [-pi, pi] (within 1 double ulp), and
+         Cephes' atan on [0, 1] (within ~1e-15 rad). A direction -> pixel mapping
+         whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge (or whose
+         components are tiny, huge or on the axis) is recomputed with the builtin
+         atan2, so the pixel found is always the one the builtin mapping gives. */
+      #define AE_CL_PIXEL_MARGIN 1e-7
+      
+      AE_CL_INLINE void ae_cl_sincos(double phi, double *out_sin, double *out_cos) {
   const double n = rint(phi * 6.36619772367581382433e-01);
   const double r = (phi - n * 1.57079632673412561417e+00) - n * 6.07710050650619224932e-11;
   const double z = r * r;
@@ -113,7 +126,7 @@ inline void ae_cl_sincos(double phi, double *out_sin, double *out_cos) {
   *out_cos = (two || (odd && n > 0.5)) ? -cv : cv;
 }
 
-inline double ae_cl_atan2_fast(double y, double x) {
+AE_CL_INLINE double ae_cl_atan2_fast(double y, double x) {
   const double ax = fabs(x), ay = fabs(y);
   const int swap = ay > ax;
   const double num = swap ? ax : ay, den = swap ? ay : ax;
@@ -142,7 +155,7 @@ inline double ae_cl_atan2_fast(double y, double x) {
 /* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
    the coordinate lies within AE_CL_PIXEL_MARGIN of a cell edge, or the
    components are tiny, huge or on the Y axis. */
-inline int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, uint *y) {
+AE_CL_INLINE int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, uint *y) {
   const double m = fmax(fabs(d[0]), fmax(fabs(d[1]), fabs(d[2])));
   const double rxz = sqrt(d[0] * d[0] + d[2] * d[2]);
   if (!(m > 0x1p-60 && m < 0x1p60 && rxz > 0.0))
@@ -161,7 +174,7 @@ inline int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, ui
 }
 
 /* The reference mapping (the C core's, with the builtin atan2). */
-inline void ae_cl_dir_to_cell_exact(const double d[3], uint W, uint H, uint *x, uint *y) {
+AE_CL_INLINE void ae_cl_dir_to_cell_exact(const double d[3], uint W, uint H, uint *x, uint *y) {
   double phi = atan2(d[0], d[2]);
   double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
   double u = 0.5 - phi / (2.0 * AE_PI);
@@ -175,21 +188,21 @@ inline void ae_cl_dir_to_cell_exact(const double d[3], uint W, uint H, uint *x, 
 
 /* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
    with the core's rule (seam: column 0; poles: rows 0 and H - 1). */
-inline void ae_cl_dir_to_cell(const double d[3], uint W, uint H, uint *x, uint *y) {
+AE_CL_INLINE void ae_cl_dir_to_cell(const double d[3], uint W, uint H, uint *x, uint *y) {
   if (!ae_cl_dir_to_cell_fast(d, W, H, x, y))
     ae_cl_dir_to_cell_exact(d, W, H, x, y);
 }
 
 /* ---- map geometry ------------------------------------------------------- */
 
-inline uint ae_cl_tile_of(const ae_cl_sampler *s, uint x, uint y) {
+AE_CL_INLINE uint ae_cl_tile_of(const ae_cl_sampler *s, uint x, uint y) {
   __global const ae_cl_map *m = s->map;
   uint tr = (uint)((((ulong)y + 1) * m->tile_rows - 1) / m->height);
   uint tc = (uint)((((ulong)x + 1) * m->tile_cols - 1) / m->width);
   return tr * m->tile_cols + tc;
 }
 
-inline void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double d[3]) {
+AE_CL_INLINE void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double d[3]) {
   __global const ae_cl_map *m = s->map;
   if (!m->rotated) {
     d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
@@ -200,7 +213,7 @@ inline void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double 
            (double)m->world_to_map[3 * i + 2] * w[2];
 }
 
-inline void ae_cl_map_to_world(const ae_cl_sampler *s, const double d[3], float w[3]) {
+AE_CL_INLINE void ae_cl_map_to_world(const ae_cl_sampler *s, const double d[3], float w[3]) {
   __global const ae_cl_map *m = s->map;
   if (!m->rotated) {
     w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
@@ -212,11 +225,13 @@ inline void ae_cl_map_to_world(const ae_cl_sampler *s, const double d[3], float 
 }
 
 /* Pixel of a map-space direction (any length > 0); the seam belongs to column 0. */
-inline void ae_cl_map_dir_to_pixel(const ae_cl_sampler *s, const double d[3], uint *x, uint *y) {
+AE_CL_INLINE void ae_cl_map_dir_to_pixel(const ae_cl_sampler *s, const double d[3], uint *x,
+                                         uint *y) {
   ae_cl_dir_to_cell(d, s->map->width, s->map->height, x, y);
 }
 
-inline void ae_cl_world_dir_to_pixel(const ae_cl_sampler *s, const float w[3], uint *x, uint *y) {
+AE_CL_INLINE void ae_cl_world_dir_to_pixel(const ae_cl_sampler *s, const float w[3], uint *x,
+                                           uint *y) {
   double d[3];
   ae_cl_world_to_map(s, w, d);
   ae_cl_map_dir_to_pixel(s, d, x, y);
@@ -224,8 +239,8 @@ inline void ae_cl_world_dir_to_pixel(const ae_cl_sampler *s, const float w[3], u
 
 /* Direction inside pixel (x, y) at fractions a (down, uniform in cos theta)
    and b (across, uniform in phi). */
-inline void ae_cl_pixel_point_dir(const ae_cl_sampler *s, uint x, uint y, double a, double b,
-                                  float out[3]) {
+AE_CL_INLINE void ae_cl_pixel_point_dir(const ae_cl_sampler *s, uint x, uint y, double a, double b,
+                                        float out[3]) {
   double c0 = s->cos_edge[y], c1 = s->cos_edge[y + 1];
   double z = c0 - a * (c0 - c1);
   double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
@@ -240,8 +255,8 @@ inline void ae_cl_pixel_point_dir(const ae_cl_sampler *s, uint x, uint y, double
 
 /* Direction inside pixel (x, y); moved to the pixel centre if float rounding
    puts it in a neighbour. */
-inline void ae_cl_pixel_direction(const ae_cl_sampler *s, uint x, uint y, uint ua, uint ub,
-                                  float out[3]) {
+AE_CL_INLINE void ae_cl_pixel_direction(const ae_cl_sampler *s, uint x, uint y, uint ua, uint ub,
+                                        float out[3]) {
   ae_cl_pixel_point_dir(s, x, y, ae_cl_unit(ua), ae_cl_unit(ub), out);
   uint px, py;
   ae_cl_world_dir_to_pixel(s, out, &px, &py);
@@ -249,7 +264,7 @@ inline void ae_cl_pixel_direction(const ae_cl_sampler *s, uint x, uint y, uint u
     ae_cl_pixel_point_dir(s, x, y, 0.5, 0.5, out);
 }
 
-inline double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
+AE_CL_INLINE double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
   __global const ae_cl_tile *t = &s->tiles[tile];
   return (s->cos_edge[t->y0] - s->cos_edge[t->y0 + t->h]) *
          (2.0 * AE_PI * t->w / s->map->width);
@@ -258,20 +273,21 @@ inline double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
 /* ---- tables ------------------------------------------------------------- */
 
 /* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile. */
-inline uint ae_cl_prefix(const ae_cl_sampler *s, __global const ae_cl_tile *t, long x, long y) {
+AE_CL_INLINE uint ae_cl_prefix(const ae_cl_sampler *s, __global const ae_cl_tile *t, long x,
+                               long y) {
   if (x < 0 || y < 0)
     return 0;
   return s->table[t->offset + (ulong)y * t->w + (ulong)x];
 }
 
-inline uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint lx,
-                              uint ly) {
+AE_CL_INLINE uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint lx,
+                                    uint ly) {
   return ae_cl_prefix(s, t, lx, ly) - ae_cl_prefix(s, t, (long)lx - 1, ly) -
          ae_cl_prefix(s, t, lx, (long)ly - 1) + ae_cl_prefix(s, t, (long)lx - 1, (long)ly - 1);
 }
 
 /* Tile by the classical integer tile CDF; *rest the fresh uniform left. */
-inline uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
   __global const uint *cdf = s->tile_cdf;
   const uint n = s->map->num_tiles;
   ulong X = (ulong)U * cdf[n];
@@ -290,8 +306,8 @@ inline uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
 
 /* A pixel of a whole tile (units > 0): row by the row sums, then column.
    Tile-local x, y; q its units; ua, ub the uniforms left for the position. */
-inline void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
-                             uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
+AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
+                                   uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
   __global const uint *rows = s->row_cdf + t->row_offset;
   ulong X = (ulong)U0 * t->units;
   uint target = (uint)(X >> 32);
@@ -320,7 +336,8 @@ inline void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *
       lo = mid + 1;
   }
   const uint x = lo;
-  uint cbelow = x ? ae_cl_prefix(s, t, (long)x - 1, y) - ae_cl_prefix(s, t, (long)x - 1, (long)y - 1)
+  uint cbelow = x ? ae_cl_prefix(s, t, (long)x - 1, y) - ae_cl_prefix(s, t, (long)x - 1,
+  (long)y - 1)
                   : 0u;
   uint cat = ae_cl_prefix(s, t, x, y) - ae_cl_prefix(s, t, x, (long)y - 1);
   *ox = x;
@@ -330,8 +347,8 @@ inline void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *
 }
 
 /* Uniform direction over rows [y0, y1) x columns [x0, x1) of a constant map. */
-inline void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, uint x1, uint y1, uint U0,
-                              uint U1, ae_cl_result *out) {
+AE_CL_INLINE void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, uint x1, uint y1,
+                                    uint U0, uint U1, ae_cl_result *out) {
   __global const double *ce = s->cos_edge;
   double c0 = ce[y0], c1 = ce[y1];
   double z = c0 - ae_cl_unit(U0) * (c0 - c1);
@@ -361,7 +378,7 @@ inline void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, uint x1,
   out->tile = ae_cl_tile_of(s, x, y);
 }
 
-inline double ae_cl_pixel_probability(const ae_cl_sampler *s, uint tile, uint q) {
+AE_CL_INLINE double ae_cl_pixel_probability(const ae_cl_sampler *s, uint tile, uint q) {
   __global const uint *cdf = s->tile_cdf;
   double tile_p = (double)(cdf[tile + 1] - cdf[tile]) / (double)cdf[s->map->num_tiles];
   return tile_p * ((double)q / (double)s->tiles[tile].units);
@@ -370,7 +387,7 @@ inline double ae_cl_pixel_probability(const ae_cl_sampler *s, uint tile, uint q)
 /* ---- the classical sampler: what ae_sampler_sample / _pdf compute -------- */
 
 /* Sample from two 32-bit uniforms (ae_cl_u_bits of u in [0, 1]). */
-inline void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae_cl_result *out) {
+AE_CL_INLINE void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae_cl_result *out) {
   __global const ae_cl_map *m = s->map;
   if (m->is_constant) {
     ae_cl_band_sample(s, 0, 0, m->width, m->height, U0, U1, out);
@@ -391,12 +408,12 @@ inline void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae_cl_re
 }
 
 /* u[0] picks tile and row, u[1] column; both in [0, 1] (not checked). */
-inline void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl_result *out) {
+AE_CL_INLINE void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl_result *out) {
   ae_cl_sample_bits(s, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
 }
 
 /* pdf of the classical distribution in pixel (x, y). */
-inline float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
+AE_CL_INLINE float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
   if (s->map->is_constant)
     return (float)AE_INV_4PI;
   uint tile = ae_cl_tile_of(s, x, y);
@@ -408,7 +425,7 @@ inline float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
 }
 
 /* pdf of a world-space direction (finite, non-zero); also its pixel. */
-inline float ae_cl_pdf_pixel(const ae_cl_sampler *s, const float dir[3], uint *ox, uint *oy) {
+AE_CL_INLINE float ae_cl_pdf_pixel(const ae_cl_sampler *s, const float dir[3], uint *ox, uint *oy) {
   uint x, y;
   ae_cl_world_dir_to_pixel(s, dir, &x, &y);
   *ox = x;
@@ -416,14 +433,14 @@ inline float ae_cl_pdf_pixel(const ae_cl_sampler *s, const float dir[3], uint *o
   return ae_cl_pdf_of_pixel(s, x, y);
 }
 
-inline float ae_cl_pdf(const ae_cl_sampler *s, const float dir[3]) {
+AE_CL_INLINE float ae_cl_pdf(const ae_cl_sampler *s, const float dir[3]) {
   uint x, y;
   return ae_cl_pdf_pixel(s, dir, &x, &y);
 }
 
 /* ---- the light grid ----------------------------------------------------- */
 
-inline uint ae_cl_cell_of_direction(const ae_cl_light_grid *g, const double d[3]) {
+AE_CL_INLINE uint ae_cl_cell_of_direction(const ae_cl_light_grid *g, const double d[3]) {
   __global const ae_cl_grid *G = g->grid;
   uint ix, iy;
   ae_cl_dir_to_cell(d, G->cells_x, G->cells_y, &ix, &iy);
@@ -431,7 +448,7 @@ inline uint ae_cl_cell_of_direction(const ae_cl_light_grid *g, const double d[3]
 }
 
 /* Cell of a world-space shading point (finite). */
-inline uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3]) {
+AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3]) {
   __global const ae_cl_grid *G = g->grid;
   double w[3], d[3];
   for (int i = 0; i < 3; ++i)
@@ -448,15 +465,21 @@ inline uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3]) {
   return ae_cl_cell_of_direction(g, d);
 }
 
-inline uint ae_cl_lg_nblocks(uint n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
-
-inline uint ae_cl_lg_cum(__global const uint *L, uint n, uint t) {
+AE_CL_INLINE uint ae_cl_lg_nblocks(uint n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
+      
+      /* Position of tile t's inclusive cumulative units in a cell CDF's two-level
+         layout (the core's ae__lg_pos). */
+      AE_CL_INLINE uint ae_cl_lg_pos(uint n, uint t) {
   uint b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
   uint len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  return L[j == len - 1 ? b : ae_cl_lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j];
+  return j == len - 1 ? b : ae_cl_lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j;
 }
 
-inline uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_lg_cum(__global const uint *L, uint n, uint t) {
+  return L[ae_cl_lg_pos(n, t)];
+}
+
+AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
   const uint nb = ae_cl_lg_nblocks(n);
   ulong X = (ulong)U * L[nb - 1];
   uint target = (uint)(X >> 32);
@@ -480,13 +503,13 @@ inline uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
   return b * AE_LG_BLOCK + j;
 }
 
-inline double ae_cl_lg_tile_prob(__global const uint *L, uint n, uint t) {
+AE_CL_INLINE double ae_cl_lg_tile_prob(__global const uint *L, uint n, uint t) {
   uint below = t ? ae_cl_lg_cum(L, n, t - 1) : 0u;
   return (double)(ae_cl_lg_cum(L, n, t) - below) / (double)L[ae_cl_lg_nblocks(n) - 1];
 }
 
 /* The cell's CDF, or 0 (NULL) for a cell that samples the classical distribution. */
-inline __global const uint *ae_cl_cell_cdf(const ae_cl_light_grid *g, uint cell) {
+AE_CL_INLINE __global const uint *ae_cl_cell_cdf(const ae_cl_light_grid *g, uint cell) {
   __global const ae_cl_grid *G = g->grid;
   if (!G->committed || cell >= G->num_cells)
     return 0;
@@ -496,8 +519,8 @@ inline __global const uint *ae_cl_cell_cdf(const ae_cl_light_grid *g, uint cell)
 
 /* Direction inside tile `tile` (with energy) from two 32-bit uniforms; q the
    pixel's units (0 on a constant map). */
-inline void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U0, uint U1,
-                                 ae_cl_result *out, uint *oq) {
+AE_CL_INLINE void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U0, uint U1,
+                                       ae_cl_result *out, uint *oq) {
   __global const ae_cl_tile *t = &s->tiles[tile];
   if (s->map->is_constant) {
     ae_cl_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U0, U1, out);
@@ -513,15 +536,15 @@ inline void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U0, uin
   ae_cl_pixel_direction(s, out->pixel_x, out->pixel_y, ua, ub, out->dir);
 }
 
-inline double ae_cl_in_tile_density(const ae_cl_sampler *s, uint tile, uint q, uint y) {
+AE_CL_INLINE double ae_cl_in_tile_density(const ae_cl_sampler *s, uint tile, uint q, uint y) {
   if (s->map->is_constant)
     return 1.0 / ae_cl_tile_solid_angle(s, tile);
   return ((double)q / (double)s->tiles[tile].units) / s->row_omega[y];
 }
 
 /* What ae_light_grid_sample computes, from 32-bit uniforms. */
-inline void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
-                                   uint U0, uint U1, ae_cl_result *out) {
+AE_CL_INLINE void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_light_grid *g,
+                                         uint cell, uint U0, uint U1, ae_cl_result *out) {
   __global const uint *cdf = ae_cl_cell_cdf(g, cell);
   if (!cdf) {
     ae_cl_sample_bits(s, U0, U1, out);
@@ -543,20 +566,18 @@ inline void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_light_gri
   }
 }
 
-inline void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
-                              float u0, float u1, ae_cl_result *out) {
+AE_CL_INLINE void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
+                                    float u0, float u1, ae_cl_result *out) {
   ae_cl_grid_sample_bits(s, g, cell, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
 }
 
-/* What ae_light_grid_pdf computes (dir finite, non-zero). */
-inline float ae_cl_grid_pdf(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
-                            const float dir[3]) {
+/* ae_cl_grid_pdf once the direction's pixel (x, y) is known. */
+AE_CL_INLINE float ae_cl_grid_pdf_of_pixel(const ae_cl_sampler *s, const ae_cl_light_grid *g,
+                                           uint cell, uint x, uint y) {
   __global const uint *cdf = ae_cl_cell_cdf(g, cell);
   if (!cdf)
-    return ae_cl_pdf(s, dir);
+    return ae_cl_pdf_of_pixel(s, x, y);
   const uint n = g->grid->num_tiles;
-  uint x, y;
-  ae_cl_world_dir_to_pixel(s, dir, &x, &y);
   uint tile = ae_cl_tile_of(s, x, y);
   double p = ae_cl_lg_tile_prob(cdf, n, tile);
   if (s->map->is_constant)
@@ -568,16 +589,24 @@ inline float ae_cl_grid_pdf(const ae_cl_sampler *s, const ae_cl_light_grid *g, u
   return (float)(p * ae_cl_in_tile_density(s, tile, q, y));
 }
 
+/* What ae_light_grid_pdf computes (dir finite, non-zero). */
+AE_CL_INLINE float ae_cl_grid_pdf(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
+                                  const float dir[3]) {
+  uint x, y;
+  ae_cl_world_dir_to_pixel(s, dir, &x, &y);
+  return ae_cl_grid_pdf_of_pixel(s, g, cell, x, y);
+}
+
 /* ---- learning ----------------------------------------------------------- */
 
-inline ulong ae_cl_lg_mix(ulong z) {
+AE_CL_INLINE ulong ae_cl_lg_mix(ulong z) {
   z += 0x9E3779B97F4A7C15ul;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ul;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBul;
   return z ^ (z >> 31);
 }
 
-inline ulong ae_cl_lg_hash(ulong seed, ulong k) {
+AE_CL_INLINE ulong ae_cl_lg_hash(ulong seed, ulong k) {
   return ae_cl_lg_mix(seed ^ ae_cl_lg_mix(k * 0xD1B54A32D192ED03ul + 0x632BE59BD9B4E019ul));
 }
 
@@ -585,7 +614,7 @@ inline ulong ae_cl_lg_hash(ulong seed, ulong k) {
    estimators: `tile` and `weight` are entry k of the host's ray list
    (ae_opencl_grid_buffers: ray_tiles, ray_weights). Same direction as
    ae_light_grid_learning_rays (within the direction bound). */
-inline void ae_cl_learning_ray(const ae_cl_sampler *s, ulong seed, uint tile, float dir[3]) {
+AE_CL_INLINE void ae_cl_learning_ray(const ae_cl_sampler *s, ulong seed, uint tile, float dir[3]) {
   ulong h = ae_cl_lg_hash(seed, tile);
   ae_cl_result smp;
   uint q;
@@ -598,8 +627,8 @@ inline void ae_cl_learning_ray(const ae_cl_sampler *s, ulong seed, uint tile, fl
 #ifndef AE_CL_NO_LEARNING
 /* One ray's report (value = V * max(0, cos), clamped to [0, 1]): the same
    32.32 fixed-point increment as ae_light_grid_report, added atomically. */
-inline void ae_cl_learn_report(__global ulong *acc, uint num_tiles, uint cell, uint tile,
-                               float weight, float value) {
+AE_CL_INLINE void ae_cl_learn_report(__global ulong *acc, uint num_tiles, uint cell, uint tile,
+                                     float weight, float value) {
   float v = value > 1.0f ? 1.0f : (value > 0.0f ? value : 0.0f);
   double x = (double)weight * (double)v * AE_LG_FIXED_SCALE;
   ulong f = (ulong)(x + 0.5);
@@ -608,7 +637,7 @@ inline void ae_cl_learn_report(__global ulong *acc, uint num_tiles, uint cell, u
 }
 
 /* Counts one learning point of `cell` with `rays` rays. */
-inline void ae_cl_learn_point(__global ulong *acc, uint num_tiles, uint cell, uint rays) {
+AE_CL_INLINE void ae_cl_learn_point(__global ulong *acc, uint num_tiles, uint cell, uint rays) {
   __global ulong *a = acc + (ulong)cell * AE_CL_ACC_STRIDE(num_tiles);
   atom_add(a, (ulong)1);
   atom_add(a + 1, (ulong)rays);

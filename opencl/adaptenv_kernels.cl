@@ -5,24 +5,28 @@
 #include "adaptenv.cl"
 #endif
 
+/* restrict: the buffers never overlap, which lets the compiler keep loads
+   across the kernels' stores. */
 #define AE_CL_SAMPLER_ARGS                                                              \
-  __global const ae_cl_map *map, __global const ae_cl_tile *tiles,                      \
-      __global const uint *tile_cdf, __global const uint *table,                        \
-      __global const uint *row_cdf, __global const double *cos_edge,                    \
-      __global const double *row_omega
+  __global const ae_cl_map *restrict map, __global const ae_cl_tile *restrict tiles,    \
+      __global const uint *restrict tile_cdf, __global const uint *restrict table,      \
+      __global const uint *restrict row_cdf, __global const double *restrict cos_edge,  \
+      __global const double *restrict row_omega
 #define AE_CL_SAMPLER_INIT(s)                                                           \
   ae_cl_sampler s;                                                                      \
   s.map = map; s.tiles = tiles; s.tile_cdf = tile_cdf; s.table = table;                 \
   s.row_cdf = row_cdf; s.cos_edge = cos_edge; s.row_omega = row_omega
 #define AE_CL_GRID_ARGS                                                                 \
-  __global const ae_cl_grid *grid, __global const uint *slot, __global const uint *cell_cdf
+  __global const ae_cl_grid *restrict grid, __global const uint *restrict slot,         \
+      __global const uint *restrict cell_cdf
 #define AE_CL_GRID_INIT(g)                                                              \
   ae_cl_light_grid g;                                                                   \
   g.grid = grid; g.slot = slot; g.cell_cdf = cell_cdf
 
 /* Outputs: dir 3 floats a sample (or 0), pdf, tile, pixel 2 uints (each may be 0). */
-inline void ae_cl_store_sample(const ae_cl_result *r, uint i, __global float *dir,
-                               __global float *pdf, __global uint *tile, __global uint *pixel) {
+AE_CL_INLINE void ae_cl_store_sample(const ae_cl_result *r, uint i, __global float *dir,
+                                     __global float *pdf, __global uint *tile,
+                                     __global uint *pixel) {
   if (dir) {
     dir[3 * (ulong)i] = r->dir[0];
     dir[3 * (ulong)i + 1] = r->dir[1];
@@ -38,10 +42,187 @@ inline void ae_cl_store_sample(const ae_cl_result *r, uint i, __global float *di
   }
 }
 
+/* Queries a work-item of ae_k_sample, ae_k_pdf and ae_k_grid_pdf: 1 on
+   GPUs; 8 on CPU devices (set by the host), where the direction arithmetic
+   of 8 queries runs in double8 vectors: a CPU runtime executes a
+   work-group's items one after the other and does not vectorise these
+   kernels across them. The vector code is the scalar code lane by lane (the
+   same IEEE operations, selects for the branches), so every result is the
+   same; the searches stay scalar, query by query. */
+#ifndef AE_CL_LANES
+#define AE_CL_LANES 1
+#endif
+
+#if AE_CL_LANES == 8
+typedef double8 ae_vd;
+typedef long8 ae_vm; /* comparison results: -1 true, 0 false */
+
+AE_CL_INLINE void ae_cl_sincos8(ae_vd phi, ae_vd *out_sin, ae_vd *out_cos) {
+  const ae_vd n = rint(phi * 6.36619772367581382433e-01);
+  const ae_vd r = (phi - n * 1.57079632673412561417e+00) - n * 6.07710050650619224932e-11;
+  const ae_vd z = r * r;
+  ae_vd ps = fma(z, (ae_vd)1.58969099521155010221e-10, (ae_vd)-2.50507602534068634195e-08);
+  ps = fma(z, ps, (ae_vd)2.75573137070700676789e-06);
+  ps = fma(z, ps, (ae_vd)-1.98412698298579493134e-04);
+  ps = fma(z, ps, (ae_vd)8.33333333332248946124e-03);
+  const ae_vd v = z * r;
+  const ae_vd sr = r + v * fma(z, ps, (ae_vd)-1.66666666666666324348e-01);
+  ae_vd pc = fma(z, (ae_vd)-1.13596475577881948265e-11, (ae_vd)2.08757232129817482790e-09);
+  pc = fma(z, pc, (ae_vd)-2.75573143513906633035e-07);
+  pc = fma(z, pc, (ae_vd)2.48015872894767294178e-05);
+  pc = fma(z, pc, (ae_vd)-1.38888888888741095749e-03);
+  pc = fma(z, pc, (ae_vd)4.16666666666666019037e-02);
+  const ae_vd hz = 0.5 * z;
+  const ae_vd w = 1.0 - hz;
+  const ae_vd cr = w + (((1.0 - w) - hz) + (z * z) * pc);
+  const ae_vd an = fabs(n);
+  const ae_vm odd = (an > 0.5) & (an < 1.5), two = an > 1.5;
+  const ae_vd sv = select(sr, cr, odd), cv = select(cr, sr, odd);
+  *out_sin = select(sv, -sv, two | (n < -0.5));
+  *out_cos = select(cv, -cv, two | (odd & (n > 0.5)));
+}
+
+AE_CL_INLINE ae_vd ae_cl_atan2_fast8(ae_vd y, ae_vd x) {
+  const ae_vd ax = fabs(x), ay = fabs(y);
+  const ae_vm swap = ay > ax;
+  const ae_vd num = select(ay, ax, swap), den = select(ax, ay, swap);
+  const ae_vm big = num > 0.66 * den;
+  const ae_vd xr = select(num, num - den, big) / select(den, num + den, big);
+  const ae_vd z = xr * xr;
+  ae_vd p = fma(z, (ae_vd)-8.750608600031904122785e-01, (ae_vd)-1.615753718733365076637e+01);
+  p = fma(z, p, (ae_vd)-7.500855792314704667340e+01);
+  p = fma(z, p, (ae_vd)-1.228866684490136173410e+02);
+  p = fma(z, p, (ae_vd)-6.485021904942025371773e+01);
+  ae_vd q = z + 2.485846490142306297962e+01;
+  q = fma(z, q, (ae_vd)1.650270098316988542046e+02);
+  q = fma(z, q, (ae_vd)4.328810604912902668951e+02);
+  q = fma(z, q, (ae_vd)4.853903996359136964868e+02);
+  q = fma(z, q, (ae_vd)1.945506571482613964425e+02);
+  ae_vd a = fma(xr, (z * p) / q, xr);
+  a = select(a, 7.853981633974483096157e-01 + (a + 3.061616997868382943065e-17), big);
+  a = select(a, (1.57079632679489655800e+00 - a) + 6.12323399573676603587e-17, swap);
+  a = select(a, (3.14159265358979311600e+00 - a) + 1.22464679914735317723e-16, signbit(x));
+  return select(a, -a, signbit(y));
+}
+
+/* ae_cl_dir_to_cell_fast of 8 directions: the mask of those it maps, and
+   their cells (0 where it does not). */
+AE_CL_INLINE ae_vm ae_cl_dir_to_cell_fast8(ae_vd d0, ae_vd d1, ae_vd d2, uint W, uint H,
+                                           uint8 *x, uint8 *y) {
+  const ae_vd m = fmax(fabs(d0), fmax(fabs(d1), fabs(d2)));
+  const ae_vd rxz = sqrt(d0 * d0 + d2 * d2);
+  ae_vm ok = (m > 0x1p-60) & (m < 0x1p60) & (rxz > 0.0);
+  const ae_vd u = 0.5 - ae_cl_atan2_fast8(d0, d2) / (2.0 * AE_PI);
+  const ae_vd v = ae_cl_atan2_fast8(rxz, d1) / AE_PI;
+  ae_vd fx = u * (double)W, fy = v * (double)H;
+  const ae_vd gx = fx - floor(fx), gy = fy - floor(fy);
+  ok &= (gx > AE_CL_PIXEL_MARGIN) & (gx < 1.0 - AE_CL_PIXEL_MARGIN) &
+        (gy > AE_CL_PIXEL_MARGIN) & (gy < 1.0 - AE_CL_PIXEL_MARGIN) & (fx > 0.0) & (fy > 0.0);
+  fx = select((ae_vd)0.0, fx, ok);
+  fy = select((ae_vd)0.0, fy, ok);
+  const uint8 ix = convert_uint8(fx), iy = convert_uint8(fy);
+  *x = select(ix, (uint8)0u, ix >= W);
+  *y = select(iy, (uint8)(H - 1), iy >= H);
+  return ok;
+}
+
+/* world -> map of 8 float directions, in double (ae_cl_world_to_map). */
+AE_CL_INLINE void ae_cl_world_to_map8(__global const ae_cl_map *m, float8 w0, float8 w1,
+                                      float8 w2, ae_vd *d0, ae_vd *d1, ae_vd *d2) {
+  const ae_vd a = convert_double8(w0), b = convert_double8(w1), c = convert_double8(w2);
+  if (!m->rotated) {
+    *d0 = a; *d1 = b; *d2 = c;
+    return;
+  }
+  __global const float *R = m->world_to_map;
+  *d0 = (double)R[0] * a + (double)R[1] * b + (double)R[2] * c;
+  *d1 = (double)R[3] * a + (double)R[4] * b + (double)R[5] * c;
+  *d2 = (double)R[6] * a + (double)R[7] * b + (double)R[8] * c;
+}
+#endif
+
 /* u: 2 floats a sample in [0, 1] (checked by the host API). */
-__kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *u,
-                          __global float *dir, __global float *pdf, __global uint *tile,
-                          __global uint *pixel) {
+__kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict u,
+                          __global float *restrict dir, __global float *restrict pdf,
+                          __global uint *restrict tile, __global uint *restrict pixel) {
+#if AE_CL_LANES == 8
+  const ulong i0 = (ulong)get_global_id(0) * 8;
+  if (i0 >= count)
+    return;
+  AE_CL_SAMPLER_INIT(s);
+  const uint nl = count - i0 < 8 ? (uint)(count - i0) : 8u;
+  ae_cl_result r;
+  if (map->is_constant) {
+    for (uint l = 0; l < nl; ++l) {
+      ae_cl_sample(&s, u[2 * (i0 + l)], u[2 * (i0 + l) + 1], &r);
+      ae_cl_store_sample(&r, (uint)(i0 + l), dir, pdf, tile, pixel);
+    }
+    return;
+  }
+  /* the searches, query by query (lanes past nl repeat the first query) */
+  uint t[8], px[8], py[8], pq[8];
+  double pa[8], pb[8], c0[8], c1[8];
+  for (uint l = 0; l < 8; ++l) {
+    const ulong i = l < nl ? i0 + l : i0;
+    uint rest, lx, ly, ua, ub;
+    t[l] = ae_cl_pick_tile(&s, ae_cl_u_bits(u[2 * i]), &rest);
+    __global const ae_cl_tile *tt = &tiles[t[l]];
+    ae_cl_pick_pixel(&s, tt, rest, ae_cl_u_bits(u[2 * i + 1]), &lx, &ly, &pq[l], &ua, &ub);
+    px[l] = tt->x0 + lx;
+    py[l] = tt->y0 + ly;
+    pa[l] = ae_cl_unit(ua);
+    pb[l] = ae_cl_unit(ub);
+    c0[l] = cos_edge[py[l]];
+    c1[l] = cos_edge[py[l] + 1];
+  }
+  /* the directions (ae_cl_pixel_point_dir) and their pixel check, 8 at once */
+  const uint8 vx = vload8(0, px), vy = vload8(0, py);
+  const ae_vd a = vload8(0, pa), b = vload8(0, pb), e0 = vload8(0, c0), e1 = vload8(0, c1);
+  const ae_vd z = e0 - a * (e0 - e1);
+  const ae_vd st = sqrt(fmax((ae_vd)0.0, (1.0 - z) * (1.0 + z)));
+  const ae_vd phi = AE_PI * (1.0 - 2.0 * ((convert_double8(vx) + b) / (double)map->width));
+  ae_vd sp, cp;
+  ae_cl_sincos8(phi, &sp, &cp);
+  const ae_vd d0 = sp * st, d2 = cp * st;
+  float8 o0, o1, o2;
+  if (!map->rotated) {
+    o0 = convert_float8(d0);
+    o1 = convert_float8(z);
+    o2 = convert_float8(d2);
+  } else {
+    __global const float *R = map->world_to_map;
+    o0 = convert_float8((double)R[0] * d0 + (double)R[3] * z + (double)R[6] * d2);
+    o1 = convert_float8((double)R[1] * d0 + (double)R[4] * z + (double)R[7] * d2);
+    o2 = convert_float8((double)R[2] * d0 + (double)R[5] * z + (double)R[8] * d2);
+  }
+  ae_vd m0, m1, m2;
+  ae_cl_world_to_map8(map, o0, o1, o2, &m0, &m1, &m2);
+  uint8 fx, fy;
+  const ae_vm ok = ae_cl_dir_to_cell_fast8(m0, m1, m2, map->width, map->height, &fx, &fy);
+  const int8 good = convert_int8(ok) & (fx == vx) & (fy == vy);
+  float w0[8], w1[8], w2[8];
+  int gd[8];
+  vstore8(o0, 0, w0);
+  vstore8(o1, 0, w1);
+  vstore8(o2, 0, w2);
+  vstore8(good, 0, gd);
+  for (uint l = 0; l < nl; ++l) {
+    r.dir[0] = w0[l];
+    r.dir[1] = w1[l];
+    r.dir[2] = w2[l];
+    if (!gd[l]) { /* what ae_cl_pixel_direction does after the fast check */
+      uint cx, cy;
+      ae_cl_world_dir_to_pixel(&s, r.dir, &cx, &cy);
+      if (cx != px[l] || cy != py[l])
+        ae_cl_pixel_point_dir(&s, px[l], py[l], 0.5, 0.5, r.dir);
+    }
+    r.pdf = (float)(ae_cl_pixel_probability(&s, t[l], pq[l]) / row_omega[py[l]]);
+    r.tile = t[l];
+    r.pixel_x = px[l];
+    r.pixel_y = py[l];
+    ae_cl_store_sample(&r, (uint)(i0 + l), dir, pdf, tile, pixel);
+  }
+#else
   uint i = get_global_id(0);
   if (i >= count)
     return;
@@ -49,14 +230,53 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
   ae_cl_result r;
   ae_cl_sample(&s, u[2 * (ulong)i], u[2 * (ulong)i + 1], &r);
   ae_cl_store_sample(&r, i, dir, pdf, tile, pixel);
+#endif
 }
 
 /* pdf in two passes: the fast direction -> pixel mapping here; the few
    directions near a pixel edge are appended to fix (fix[0] = their number)
    and done by ae_k_pdf_fix with the builtin atan2. (On CPU devices the
    vectorised work-item loop would otherwise evaluate both paths.) */
-__kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *dir,
-                       __global float *pdf, __global uint *pixel, __global uint *fix) {
+__kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
+                       __global float *restrict pdf, __global uint *restrict pixel,
+                       __global uint *restrict fix) {
+#if AE_CL_LANES == 8
+  const ulong i0 = (ulong)get_global_id(0) * 8;
+  if (i0 >= count)
+    return;
+  AE_CL_SAMPLER_INIT(s);
+  const uint nl = count - i0 < 8 ? (uint)(count - i0) : 8u;
+  float w0[8], w1[8], w2[8];
+  for (uint l = 0; l < 8; ++l) {
+    const ulong i = l < nl ? i0 + l : i0;
+    w0[l] = dir[3 * i];
+    w1[l] = dir[3 * i + 1];
+    w2[l] = dir[3 * i + 2];
+  }
+  ae_vd m0, m1, m2;
+  ae_cl_world_to_map8(map, vload8(0, w0), vload8(0, w1), vload8(0, w2), &m0, &m1, &m2);
+  uint8 fx, fy;
+  const int8 ok =
+      convert_int8(ae_cl_dir_to_cell_fast8(m0, m1, m2, map->width, map->height, &fx, &fy));
+  uint x[8], y[8];
+  int gd[8];
+  vstore8(fx, 0, x);
+  vstore8(fy, 0, y);
+  vstore8(ok, 0, gd);
+  for (uint l = 0; l < nl; ++l) {
+    const ulong i = i0 + l;
+    if (!gd[l]) {
+      uint k = atomic_inc(fix);
+      fix[1 + k] = (uint)i;
+      continue;
+    }
+    pdf[i] = ae_cl_pdf_of_pixel(&s, x[l], y[l]);
+    if (pixel) {
+      pixel[2 * i] = x[l];
+      pixel[2 * i + 1] = y[l];
+    }
+  }
+#else
   uint i = get_global_id(0);
   if (i >= count)
     return;
@@ -75,6 +295,7 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *dir
     pixel[2 * (ulong)i] = x;
     pixel[2 * (ulong)i + 1] = y;
   }
+#endif
 }
 
 __kernel void ae_k_pdf_fix(AE_CL_SAMPLER_ARGS, __global const float *dir, __global float *pdf,
@@ -107,14 +328,72 @@ __kernel void ae_k_grid_sample(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
   ae_cl_store_sample(&r, i, dir, pdf, tile, pixel);
 }
 
+/* Grid pdf in the same two passes as ae_k_pdf / ae_k_pdf_fix. */
 __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
-                            __global const uint *cells, __global const float *dir,
-                            __global float *pdf) {
+                            __global const uint *restrict cells, __global const float *restrict dir,
+                            __global float *restrict pdf, __global uint *restrict fix) {
+#if AE_CL_LANES == 8
+  const ulong i0 = (ulong)get_global_id(0) * 8;
+  if (i0 >= count)
+    return;
+  AE_CL_SAMPLER_INIT(s);
+  AE_CL_GRID_INIT(g);
+  const uint nl = count - i0 < 8 ? (uint)(count - i0) : 8u;
+  float w0[8], w1[8], w2[8];
+  for (uint l = 0; l < 8; ++l) {
+    const ulong i = l < nl ? i0 + l : i0;
+    w0[l] = dir[3 * i];
+    w1[l] = dir[3 * i + 1];
+    w2[l] = dir[3 * i + 2];
+  }
+  ae_vd m0, m1, m2;
+  ae_cl_world_to_map8(map, vload8(0, w0), vload8(0, w1), vload8(0, w2), &m0, &m1, &m2);
+  uint8 fx, fy;
+  const int8 ok =
+      convert_int8(ae_cl_dir_to_cell_fast8(m0, m1, m2, map->width, map->height, &fx, &fy));
+  uint x[8], y[8];
+  int gd[8];
+  vstore8(fx, 0, x);
+  vstore8(fy, 0, y);
+  vstore8(ok, 0, gd);
+  for (uint l = 0; l < nl; ++l) {
+    const ulong i = i0 + l;
+    if (!gd[l]) {
+      uint k = atomic_inc(fix);
+      fix[1 + k] = (uint)i;
+      continue;
+    }
+    pdf[i] = ae_cl_grid_pdf_of_pixel(&s, &g, cells[i], x[l], y[l]);
+  }
+#else
   uint i = get_global_id(0);
   if (i >= count)
     return;
   AE_CL_SAMPLER_INIT(s);
   AE_CL_GRID_INIT(g);
+  float d[3] = {dir[3 * (ulong)i], dir[3 * (ulong)i + 1], dir[3 * (ulong)i + 2]};
+  double md[3];
+  uint x, y;
+  ae_cl_world_to_map(&s, d, md);
+  if (!ae_cl_dir_to_cell_fast(md, map->width, map->height, &x, &y)) {
+    uint k = atomic_inc(fix);
+    fix[1 + k] = i;
+    return;
+  }
+  pdf[i] = ae_cl_grid_pdf_of_pixel(&s, &g, cells[i], x, y);
+#endif
+}
+
+__kernel void ae_k_grid_pdf_fix(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS,
+                                __global const uint *restrict cells,
+                                __global const float *restrict dir, __global float *restrict pdf,
+                                __global const uint *restrict fix) {
+  uint j = get_global_id(0);
+  if (j >= fix[0])
+    return;
+  AE_CL_SAMPLER_INIT(s);
+  AE_CL_GRID_INIT(g);
+  uint i = fix[1 + j];
   float d[3] = {dir[3 * (ulong)i], dir[3 * (ulong)i + 1], dir[3 * (ulong)i + 2]};
   pdf[i] = ae_cl_grid_pdf(&s, &g, cells[i], d);
 }
@@ -178,8 +457,15 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
    8-bit digits), +1 for positive weights left at 0, then the inclusive 2D
    prefix sums (rows in parallel, then columns in parallel). */
 #define AE_CL_SAT_WG 256
+/* Radix histogram: 0 counts with local atomics (GPUs); N > 0 gives N
+   work-items a private row each (the host sets 16 on CPU devices, where a
+   work-group runs on one thread and every local atomic is a locked
+   instruction). The selection, hence every integer, is the same. */
+#ifndef AE_CL_HIST_ROWS
+#define AE_CL_HIST_ROWS 0
+#endif
 
-inline uint ae_cl_fixed_bits(ulong n) {
+AE_CL_INLINE uint ae_cl_fixed_bits(ulong n) {
   uint log2n = 0;
   while (log2n < 62 && ((ulong)1 << log2n) < n)
     ++log2n;
@@ -187,7 +473,7 @@ inline uint ae_cl_fixed_bits(ulong n) {
   return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
 }
 
-inline ulong ae_cl_to_fixed(double w, double scale) {
+AE_CL_INLINE ulong ae_cl_to_fixed(double w, double scale) {
   if (!(w > 0.0))
     return 0;
   const double big = 0x1p52;
@@ -201,26 +487,37 @@ inline ulong ae_cl_to_fixed(double w, double scale) {
    0 only when h == 1). Returns the integer total; *energy_out = F / scale.
    Every barrier is unconditional (PoCL needs provably uniform barriers):
    a tile without energy or without a deficit runs through with empty loops. */
-inline uint ae_cl_quantize_scan(__global const float *pixels, uint width, uint channels, double c0,
-                                double c1, double c2, __global const double *row_omega,
-                                __global const double *weights, uint x0, uint y0, uint w, uint h,
-                                __global ulong *f, __global uint *q, __global uint *rows,
-                                __local double *lred, __local ulong *lsum, __local uint *lcnt,
-                                __local uint *hist, __local ulong *lstate, double *energy_out) {
+AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, uint channels,
+                                      double c0, double c1, double c2,
+                                      __global const double *row_omega,
+                                      __global const double *weights, uint x0, uint y0, uint w,
+                                      uint h, __global ulong *f, __global uint *q,
+                                      __global uint *rows, __local double *lred,
+                                      __local ulong *lsum, __local uint *lcnt, __local uint *hist,
+                                      __local uint *hrows, __local ulong *lstate,
+                                      double *energy_out) {
   const uint lid = get_local_id(0), L = get_local_size(0);
   const uint n = w * h;
   /* 1. weights (their bits parked in f) and the maximum */
   double mx = 0.0;
+  /* pixel (x, y) of entry k, stepped along without a division per entry */
+  const uint step_x = L % w, step_y = L / w;
+  uint x = x0 + lid % w, y = y0 + lid / w;
   for (uint k = lid; k < n; k += L) {
     double v;
     if (weights) {
       v = weights[k];
     } else {
-      uint x = x0 + k % w, y = y0 + k / w;
       __global const float *px = pixels + ((ulong)y * width + x) * channels;
       double omega = row_omega[y];
       v = channels == 1 ? (double)px[0] * omega
                         : ((c0 * (double)px[0] + c1 * (double)px[1]) + c2 * (double)px[2]) * omega;
+      x += step_x;
+      y += step_y;
+      if (x >= x0 + w) {
+        x -= w;
+        ++y;
+      }
     }
     f[k] = as_ulong(v);
     mx = v > mx ? v : mx;
@@ -315,16 +612,40 @@ inline uint ae_cl_quantize_scan(__global const float *pixels, uint width, uint c
   const uint bits = total ? 64 - (uint)clz(total) : 1;
   int shift = (int)(((bits - 1) / 8) * 8);
   for (int it = 0; it < 8; ++it) {
-    for (uint i = lid; i < 256; i += L)
+    const int done = lstate[6] != 0; /* uniform: written before the last barrier */
+    const ulong prefix = lstate[3], mask = lstate[4];
+#if AE_CL_HIST_ROWS
+    /* the first AE_CL_HIST_ROWS work-items count a contiguous share each
+       into a row of their own: plain increments, no atomics */
+    const uint R = L < AE_CL_HIST_ROWS ? L : AE_CL_HIST_ROWS;
+    if (lid < R && !done) {
+      __local uint *row = hrows + lid * 256u;
+      for (uint i = 0; i < 256; ++i)
+        row[i] = 0;
+      const uint k1 = (uint)(((ulong)n * (lid + 1)) / R);
+      for (uint k = (uint)(((ulong)n * lid) / R); k < k1; ++k) {
+        ulong r = f[k];
+        if ((r & mask) == prefix)
+          ++row[(r >> shift) & 255];
+      }
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    for (uint i = lid; !done && i < 256; i += L) {
+      uint c = 0;
+      for (uint j = 0; j < R; ++j)
+        c += hrows[j * 256u + i];
+      hist[i] = c;
+    }
+#else
+    for (uint i = lid; !done && i < 256; i += L)
       hist[i] = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
-    const int done = lstate[6] != 0;
-    const ulong prefix = lstate[3], mask = lstate[4];
     for (uint k = lid; !done && k < n; k += L) {
       ulong r = f[k];
       if ((r & mask) == prefix)
         atomic_inc(&hist[(r >> shift) & 255]);
     }
+#endif
     barrier(CLK_LOCAL_MEM_FENCE);
     if (lid == 0 && !done) {
       ulong rank = lstate[5];
@@ -410,13 +731,15 @@ __kernel void ae_k_sat_build(__global const float *pixels, uint width, uint chan
   __local ulong lsum[AE_CL_SAT_WG];
   __local uint lcnt[AE_CL_SAT_WG];
   __local uint hist[256];
+  __local uint hrows[AE_CL_HIST_ROWS ? AE_CL_HIST_ROWS * 256 : 1];
   __local ulong lstate[8];
   const uint ti = get_group_id(0);
   const ae_cl_tile t = tiles[ti];
   double e = 0.0;
   uint units = ae_cl_quantize_scan(pixels, width, channels, c0, c1, c2, row_omega, 0, t.x0, t.y0,
                                    t.w, t.h, scratch + t.offset, table + t.offset,
-                                   row_cdf + t.row_offset, lred, lsum, lcnt, hist, lstate, &e);
+                                   row_cdf + t.row_offset, lred, lsum, lcnt, hist, hrows, lstate,
+                                   &e);
   if (get_local_id(0) == 0) {
     tiles[ti].units = units;
     energy[ti] = e;
@@ -434,12 +757,151 @@ __kernel void ae_k_tile_cdf(__global const double *energy, uint n, uint rows_cou
   __local ulong lsum[AE_CL_SAT_WG];
   __local uint lcnt[AE_CL_SAT_WG];
   __local uint hist[256];
+  __local uint hrows[AE_CL_HIST_ROWS ? AE_CL_HIST_ROWS * 256 : 1];
   __local ulong lstate[8];
   double e = 0.0;
   /* cdf[0] serves as the single row's scratch, then becomes 0. */
   (void)ae_cl_quantize_scan(pixels, n, 1, 0.0, 0.0, 0.0, 0, energy, 0, 0, n, rows_count, scratch,
-                            cdf + 1, cdf, lred, lsum, lcnt, hist, lstate, &e);
+                            cdf + 1, cdf, lred, lsum, lcnt, hist, hrows, lstate, &e);
   barrier(CLK_GLOBAL_MEM_FENCE);
   if (get_local_id(0) == 0)
     cdf[0] = 0;
 }
+
+#ifndef AE_CL_NO_LEARNING
+/* ---- the light grid's commit on the device ---------------------------------
+   The arithmetic of lib/light_grid_commit.c on the device accumulators, with
+   the same operations in the same order (so the same doubles, hence the same
+   integers): pooling over the 3 x 3 neighbourhood (columns wrap), the
+   defensive mixture, the quantization of ae_k_tile_cdf, the estimated gain.
+   Three kernels: classify the cells, commit the candidates (one work-group
+   each), lay the adaptive cells' CDFs out in their slots. */
+
+/* state[c]: unvisited, few points or candidate (the host lists the candidates). */
+__kernel void ae_k_commit_classify(__global const ulong *restrict acc, uint num_tiles,
+                                   uint num_cells, uint min_points,
+                                   __global uint *restrict state) {
+  uint c = get_global_id(0);
+  if (c >= num_cells)
+    return;
+  ulong points = acc[(ulong)c * AE_CL_ACC_STRIDE(num_tiles)];
+  state[c] = points == 0 ? AE_CL_CELL_UNVISITED
+                         : (points < min_points ? AE_CL_CELL_FEW_POINTS : AE_CL_CELL_CANDIDATE);
+}
+
+/* Work-group g commits candidate first + g: cum (num_tiles entries a
+   candidate) receives its inclusive cumulative units in tile order, result
+   its state. own, w, f: num_tiles scratch entries a
+   work-group of the launch; rows: one. pixels = NULL and rows_count = 1 come
+   as arguments, as in ae_k_tile_cdf. Every barrier is unconditional. */
+__kernel void ae_k_commit_cell(__global const ulong *acc, uint num_tiles, uint cells_x,
+                               uint cells_y, __global const uint *cand, uint first,
+                               double pool_k, double alpha, double min_gain,
+                               __global const double *energy_share,
+                               __global const double *base_prob, __global double *own_s,
+                               __global double *w_s, __global ulong *f_s, __global uint *rows_s,
+                               uint rows_count, __global const float *pixels,
+                               __global uint *cum, __global uint *result) {
+  __local double lred[AE_CL_SAT_WG];
+  __local ulong lsum[AE_CL_SAT_WG];
+  __local uint lcnt[AE_CL_SAT_WG];
+  __local uint hist[256];
+  __local uint hrows[AE_CL_HIST_ROWS ? AE_CL_HIST_ROWS * 256 : 1];
+  __local ulong lstate[8];
+  __local double lsumd[1];
+  const uint lid = get_local_id(0), L = get_local_size(0);
+  const uint gi = get_group_id(0), ci = first + gi;
+  const uint nt = num_tiles, stride = AE_CL_ACC_STRIDE(num_tiles);
+  const uint cell = cand[ci];
+  const uint cx = cell % cells_x, cy = cell / cells_x;
+  __global double *own = own_s + (ulong)gi * nt;
+  __global double *w = w_s + (ulong)gi * nt;
+  __global const ulong *a = acc + (ulong)cell * stride;
+  /* The neighbourhood in the core's order: rows cy - 1 .. cy + 1, columns
+     cx, cx + 1, cx - 1 (distinct, wrapping). */
+  uint cols[3], ncols = 0;
+  cols[ncols++] = cx;
+  if (cells_x >= 2)
+    cols[ncols++] = (cx + 1) % cells_x;
+  if (cells_x >= 3)
+    cols[ncols++] = (cx + cells_x - 1) % cells_x;
+  uint nb[9], nn = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    long y = (long)cy + dy;
+    if (y < 0 || y >= (long)cells_y)
+      continue;
+    for (uint j = 0; j < ncols; ++j)
+      nb[nn++] = (uint)y * cells_x + cols[j];
+  }
+  double scale = 0.0;
+  if (pool_k > 0.0) {
+    double pool_points = 0.0;
+    for (uint j = 0; j < nn; ++j)
+      pool_points += (double)acc[(ulong)nb[j] * stride];
+    scale = pool_points > 0.0 ? pool_k / pool_points : 0.0;
+  }
+  for (uint t = lid; t < nt; t += L) {
+    double o = (double)a[2 + t];
+    if (pool_k > 0.0) {
+      double p = 0.0;
+      for (uint j = 0; j < nn; ++j)
+        p += (double)acc[(ulong)nb[j] * stride + 2 + t];
+      o += scale * p;
+    }
+    own[t] = o;
+  }
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  if (lid == 0) {
+    double sum = 0.0;
+    for (uint t = 0; t < nt; ++t)
+      sum += own[t];
+    lsumd[0] = sum;
+  }
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  const double sum = lsumd[0];
+  const int live = sum > 0.0; /* uniform */
+  for (uint t = lid; t < nt; t += L)
+    w[t] = live && base_prob[t] > 0.0
+               ? (1.0 - alpha) * (own[t] / sum) + alpha * energy_share[t]
+               : 0.0;
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  __global uint *q = cum + (ulong)ci * nt;
+  double e = 0.0;
+  const uint total = ae_cl_quantize_scan(pixels, nt, 1, 0.0, 0.0, 0.0, 0, w, 0, 0, nt, rows_count,
+                                         f_s + (ulong)gi * nt, q, rows_s + gi, lred, lsum, lcnt,
+                                         hist, hrows, lstate, &e);
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  if (lid == 0) {
+    uint st = AE_CL_CELL_OCCLUDED;
+    if (live && total == 0) {
+      st = AE_CL_CELL_FAILED;
+    } else if (live) {
+      double s_cell = 0.0, s_base = 0.0;
+      for (uint t = 0; t < nt; ++t) {
+        const uint units = q[t] - (t ? q[t - 1] : 0u);
+        if (!(own[t] > 0.0) || units == 0)
+          continue;
+        double m = energy_share[t] * (own[t] / sum);
+        s_cell += m / ((double)units / (double)total);
+        s_base += m / base_prob[t];
+      }
+      st = !(s_cell <= (1.0 - min_gain) * s_base) ? AE_CL_CELL_NO_GAIN : AE_CL_CELL_ADAPTIVE;
+    }
+    result[ci] = st;
+  }
+}
+
+/* Candidate i with slot[i] != AE_CL_NO_SLOT: its CDF in the two-level layout
+   at cell_cdf + slot[i] * num_tiles. One work-item a (candidate, tile). */
+__kernel void ae_k_commit_layout(uint num_tiles, ulong count, __global const uint *restrict slot,
+                                 __global const uint *restrict cum,
+                                 __global uint *restrict cell_cdf) {
+  ulong k = get_global_id(0);
+  if (k >= count)
+    return;
+  ulong i = k / num_tiles;
+  uint t = (uint)(k % num_tiles), s = slot[i];
+  if (s != AE_CL_NO_SLOT)
+    cell_cdf[(ulong)s * num_tiles + ae_cl_lg_pos(num_tiles, t)] = cum[k];
+}
+#endif

@@ -98,8 +98,8 @@ static void compare_tables(const char *name, const ae_sampler *s, ae_opencl_samp
       CHECK(tiles[i].x0 == t->x0 && tiles[i].y0 == t->y0 && tiles[i].w == t->w &&
                 tiles[i].h == t->h,
             "%s: tile %u geometry", name, i);
-      CHECK(tiles[i].units == t->units, "%s: tile %u units %u vs %u", name, i, tiles[i].units,
-            t->units);
+      CHECK(tiles[i].units == t->units, "%s: tile %u units %u vs %llu", name, i, tiles[i].units,
+            (unsigned long long)t->units);
       if (t->units == 0)
         continue;
       uint64_t n = (uint64_t)t->w * t->h;
@@ -194,9 +194,18 @@ static void compare_sampling(const char *name, const ae_sampler *s, ae_opencl_sa
   free(u); free(dir); free(pdf); free(pdf2); free(rnd); free(tile); free(pix); free(pix2);
 }
 
-static void test_grid(const char *name, const ae_sampler *s, int rotated_camera, int mis) {
+/* variant 1: no pooling, variant 2: a higher min_gain and alpha (the device
+   commit's parameters). */
+static void test_grid(const char *name, const ae_sampler *s, int rotated_camera, int mis,
+                      int variant) {
   ae_light_grid_config gc;
   ae_light_grid_config_init(&gc);
+  if (variant == 1)
+    gc.pool_points = 0.0f;
+  if (variant == 2) {
+    gc.min_gain = 0.1f;
+    gc.alpha = 0.4f;
+  }
   gc.cells_x = 20;
   gc.cells_y = 10;
   gc.camera_position[0] = 0.5f;
@@ -269,8 +278,32 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   CHECK(bad_rays <= rpp * points / 100000, "%s: %u learning ray directions differ", name, bad_rays);
   CHECK(ae_opencl_grid_report_batch(dg, points, rpp, cells, tiles, w, vals) == AE_SUCCESS,
         "report");
+  /* The commit on the device against the CPU's on the same reports: the
+     same slots and the same integers in every CDF. */
+  CHECK(ae_light_grid_commit(a) == AE_SUCCESS, "commit");
+  uint32_t dactive = 0;
+  CHECK(ae_opencl_grid_commit(dg, &dactive) == AE_SUCCESS, "%s: device commit", name);
+  ae_opencl_grid_buffers_get(dg, &gb);
+  CHECK(dactive == a->num_active, "%s: device commit: %u active cells, CPU %u", name, dactive,
+        a->num_active);
+  if (dactive == a->num_active) {
+    uint32_t *dslot = malloc(sizeof(uint32_t) * a->num_cells);
+    size_t ncdf = (size_t)a->num_active * a->num_tiles;
+    uint32_t *dcdf = malloc(sizeof(uint32_t) * (ncdf ? ncdf : 1));
+    read_buf(gb.slot, sizeof(uint32_t) * a->num_cells, dslot);
+    if (ncdf)
+      read_buf(gb.cell_cdf, sizeof(uint32_t) * ncdf, dcdf);
+    CHECK(memcmp(dslot, a->slot, sizeof(uint32_t) * a->num_cells) == 0, "%s: device slots differ",
+          name);
+    size_t bad_cdf = 0;
+    for (size_t k = 0; k < ncdf; ++k)
+      bad_cdf += dcdf[k] != a->cdf[k];
+    CHECK(bad_cdf == 0, "%s: device commit: %zu of %zu CDF entries differ", name, bad_cdf, ncdf);
+    free(dslot);
+    free(dcdf);
+  }
   CHECK(ae_opencl_grid_merge_learning(dg, b) == AE_SUCCESS, "merge");
-  CHECK(ae_light_grid_commit(a) == AE_SUCCESS && ae_light_grid_commit(b) == AE_SUCCESS, "commit");
+  CHECK(ae_light_grid_commit(b) == AE_SUCCESS, "commit");
   ae_light_grid_info ia, ib;
   ae_light_grid_get_info(a, &ia);
   ae_light_grid_get_info(b, &ib);
@@ -287,7 +320,7 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   CHECK(bad_prob == 0, "%s: %u cells' distributions differ after device learning", name, bad_prob);
   CHECK(ae_opencl_grid_update(dg, b) == AE_SUCCESS, "update");
   /* Sampling and pdf per cell. */
-  const uint32_t n = 50000;
+  const uint32_t n = 50005; /* not a multiple of the 8 queries a work-item */
   float *u = malloc(sizeof(float) * 2 * n), *dir = malloc(sizeof(float) * 3 * n);
   float *pdf = malloc(sizeof(float) * n), *pdf2 = malloc(sizeof(float) * n);
   uint32_t *tile = malloc(sizeof(uint32_t) * n), *pix = malloc(sizeof(uint32_t) * 2 * n);
@@ -313,10 +346,36 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   CHECK(bad_int == 0 && bad_pdf == 0 && bad_p2 == 0 && bad_dir <= n / 100000,
         "%s: grid sampling: %u int, %u pdf, %u dir, %u pdf-of-dir differ", name, bad_int, bad_pdf,
         bad_dir, bad_p2);
-  printf("  %s grid%s%s: %u cells identical, %u adaptive cells identical after device learning, "
-         "%u grid samples identical (%u dirs off)\n",
-         name, rotated_camera ? " (rotated camera)" : "", mis ? " (MIS)" : "", points,
-         ia.cells_adaptive, n, bad_dir);
+  /* Grid pdf of random directions, and of directions on pixel edges (the
+     equator of an even-height map, the axes, the poles, the seam), which the
+     fast mapping leaves to the fallback kernel with the builtin atan2. */
+  uint32_t edge = 0;
+  for (uint32_t i = 0; i < n; ++i) {
+    double z = 2.0 * aet_rng_double(&rng) - 1.0, phi = 2.0 * AE_PI * aet_rng_double(&rng);
+    double r = sqrt(fmax(0.0, 1.0 - z * z));
+    dir[3 * i] = (float)(r * cos(phi));
+    dir[3 * i + 1] = i % 8 == 0 ? 0.0f : (float)z;
+    dir[3 * i + 2] = (float)(r * sin(phi));
+  }
+  const float axes[8][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 0, 1}, {0, 0, -1},
+                            {0, 1, 0}, {0, -1, 0}, {1, 0, 1}, {-1, 0.5f, 1}};
+  memcpy(dir, axes, sizeof axes);
+  CHECK(ae_opencl_grid_pdf_batch(dg, n, qc, dir, pdf2) == AE_SUCCESS, "gpdf random");
+  uint32_t bad_rp = 0;
+  for (uint32_t i = 0; i < n; ++i) {
+    float p;
+    ae_light_grid_pdf(b, qc[i], dir + 3 * i, &p);
+    bad_rp += fbits(p) != fbits(pdf2[i]);
+    edge += dir[3 * i + 1] == 0.0f;
+  }
+  CHECK(bad_rp <= n / 100000, "%s: grid pdf of %u random directions (%u on the equator): %u "
+        "differ", name, n, edge, bad_rp);
+  printf("  %s grid%s%s%s: %u cells identical, %u adaptive cells identical after device learning "
+         "and after the device commit, %u grid samples identical (%u dirs off), grid pdf of %u "
+         "random directions (%u on the equator) identical\n",
+         name, rotated_camera ? " (rotated camera)" : "", mis ? " (MIS)" : "",
+         variant == 1 ? " (no pooling)" : (variant == 2 ? " (min_gain 0.1, alpha 0.4)" : ""),
+         points, ia.cells_adaptive, n, bad_dir, n, edge);
   free(u); free(dir); free(pdf); free(pdf2); free(tile); free(pix); free(qc);
   free(pa); free(pb); free(rays); free(vals); free(w); free(tiles); free(cells); free(pts);
   free(seeds); free(dcells); free(ddir);
@@ -463,12 +522,34 @@ int main(void) {
     CHECK(ae_opencl_sampler_build(g_cl, m, &sc, &built) == AE_SUCCESS, "%s: build", mc->name);
     if (s && up && built) {
       compare_tables(mc->name, s, built);
-      compare_sampling("uploaded", s, up, 200000, 1 + (uint64_t)ci);
+      /* From pixels already on the device (the stored pixels are the input's:
+         no clamping here); a buffer one float short is refused. */
+      const size_t pb = sizeof(float) * mc->w * mc->h * iv.channels;
+      cl_int e;
+      cl_mem dpx = clCreateBuffer(ae_opencl_context(g_cl), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                                  pb, (void *)iv.pixels, &e);
+      cl_mem small = clCreateBuffer(ae_opencl_context(g_cl), CL_MEM_READ_ONLY, pb - 4, NULL, &e);
+      ae_opencl_sampler *bm = NULL, *bad = NULL;
+      CHECK(ae_opencl_sampler_build_mem(g_cl, m, &sc, dpx, &bm) == AE_SUCCESS, "%s: build_mem",
+            mc->name);
+      char label[128];
+      snprintf(label, sizeof label, "%s, from device pixels", mc->name);
+      if (bm)
+        compare_tables(label, s, bm);
+      /* (a constant map reads no pixel) */
+      CHECK(m->info.is_constant || ae_opencl_sampler_build_mem(g_cl, m, &sc, small, &bad) ==
+                                       AE_ERROR_INVALID_ARGUMENT,
+            "%s: short pixel buffer accepted", mc->name);
+      CHECK(bad == NULL, "short pixel buffer: no sampler");
+      ae_opencl_sampler_release(bm);
+      clReleaseMemObject(dpx);
+      clReleaseMemObject(small);
+      compare_sampling("uploaded", s, up, 200003, 1 + (uint64_t)ci); /* not a multiple of 8 */
       compare_sampling("device-built", s, built, 200000, 100 + (uint64_t)ci);
       if (ci == 0 || ci == 1 || ci == 5)
-        test_grid(mc->name, s, ci == 1, 0);
+        test_grid(mc->name, s, ci == 1, 0, ci == 5 ? 1 : (ci == 1 ? 2 : 0));
       if (ci == 0)
-        test_grid(mc->name, s, 0, 1);
+        test_grid(mc->name, s, 0, 1, 0);
     }
     ae_opencl_sampler_release(up);
     ae_opencl_sampler_release(built);

@@ -5,8 +5,10 @@
    1. adaptenv_opencl makes (or takes) the OpenCL context and queue and builds
       the sampler's tables on the device (ae_opencl_sampler_build).
    2. A light grid learns on the device: learning rays drawn by the device,
-      the renderer's visibility values reported with 64-bit atomics, merged
-      into the CPU grid, committed there and uploaded again.
+      the renderer's visibility values reported with 64-bit atomics, and the
+      commit run on the device (ae_opencl_grid_commit). The same learning is
+      merged into the CPU grid and committed there too, only for the check
+      in step 4.
    3. The renderer builds ITS OWN program from ae_opencl_device_source() plus
       its kernel (shade.cl, next to this executable by default) and passes the
       library's buffers as kernel arguments (ae_opencl_sampler_set_args /
@@ -158,13 +160,20 @@ int main(int argc, char **argv) {
       lv[(size_t)i * rpp + k] = blocked ? 0.0f : c;
     }
   TRY(ae_opencl_grid_report_batch(dgrid, npts, rpp, cells, ltile, lw, lv));
+  uint32_t active = 0;
+  TRY(ae_opencl_grid_commit(dgrid, &active)); /* a GPU renderer stops here */
+  /* the reference for step 4: the same learning on the CPU grid */
   TRY(ae_opencl_grid_merge_learning(dgrid, grid));
-  TRY(ae_light_grid_commit(grid)); /* on the host */
-  TRY(ae_opencl_grid_update(dgrid, grid));
+  TRY(ae_light_grid_commit(grid));
   ae_light_grid_info info;
   TRY(ae_light_grid_get_info(grid, &info));
-  printf("learning: %u points x %u rays on the device, %u adaptive cells of %u\n", npts, rpp,
-         info.cells_adaptive, info.num_cells);
+  printf("learning: %u points x %u rays on the device, %u adaptive cells of %u (CPU commit: %u)\n",
+         npts, rpp, active, info.num_cells, info.cells_adaptive);
+  if (active != info.cells_adaptive) {
+    fprintf(stderr, "ae_opencl_shade: the device commit has %u adaptive cells, the CPU %u\n",
+            active, info.cells_adaptive);
+    return 1;
+  }
 
   /* the renderer's own program: adaptenv's device code + shade.cl */
   cl_int e;

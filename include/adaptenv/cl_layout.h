@@ -70,6 +70,16 @@ typedef double ae_cl_f64;
                [points, rays, a[0 .. num_tiles - 1]] (a in 32.32 fixed point) */
 #define AE_CL_ACC_STRIDE(num_tiles) ((num_tiles) + 2u)
 
+/* Cell states written by the device commit: the values of ae_cell_state
+   (light_grid.h; lib/opencl checks them), plus two of its own. */
+#define AE_CL_CELL_ADAPTIVE 0u
+#define AE_CL_CELL_UNVISITED 1u
+#define AE_CL_CELL_FEW_POINTS 2u
+#define AE_CL_CELL_OCCLUDED 3u
+#define AE_CL_CELL_NO_GAIN 4u
+#define AE_CL_CELL_CANDIDATE 254u /* enough points: the commit decides */
+#define AE_CL_CELL_FAILED 255u    /* nothing left after quantization (the core's error) */
+
 typedef struct ae_cl_tile {
   ae_cl_u32 x0, y0, w, h; /* pixels of the tile */
   ae_cl_u32 units;        /* Q_t; 0: no energy (never sampled, table unused) */

@@ -14,8 +14,8 @@
      own), device tables (uploaded from a CPU sampler, or built on the device
      by a parallel quantize + 2D prefix-sum kernel that reproduces the CPU's
      integers exactly), light grids (committed CDFs uploaded; learning
-     accumulated on the device with 64-bit atomics and merged into the CPU
-     grid, whose commit runs on the host), and batch sample / pdf calls.
+     accumulated on the device with 64-bit atomics, then committed on the
+     device or merged into the CPU grid), and batch sample / pdf calls.
 
    Same answers as the CPU: tiles, pixels, cells and SAT contents are
    identical; the pdf of a sample is bit-identical; directions are within
@@ -109,15 +109,28 @@ AE_API const char *ae_opencl_device_name(const ae_opencl *cl);
 
 /* ---- device tables ---- */
 
-/* Uploads a CPU sampler's tables (the sampler may be released afterwards). */
+/* Uploads a CPU sampler's tables (the sampler may be released afterwards).
+   The device code reads 32-bit tables only: a sampler created with
+   ae_sampler_config.table_bits = 64 gives AE_ERROR_UNSUPPORTED. */
 AE_API ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *sampler,
                                           ae_opencl_sampler **out);
 /* Builds the tables on the device from the map (which may be released
    afterwards): the same tiles, integers and tile CDF as ae_sampler_create
-   with the same config (tile counts; num_threads ignored). config may be NULL. */
+   with the same config (tile counts; num_threads ignored). config may be NULL.
+   config->table_bits 64 gives AE_ERROR_UNSUPPORTED (the device builds 32-bit
+   tables only), other values than 32 and 0 AE_ERROR_INVALID_ARGUMENT. */
 AE_API ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *map,
                                          const ae_sampler_config *config,
                                          ae_opencl_sampler **out);
+/* The same from pixels already on the device (a renderer that keeps its
+   environment map there): `pixels` must hold what the map stores, width *
+   height * info.channels floats, packed, top row first. That is the image
+   given to ae_envmap_create when it had 1 or 3 packed channels and the map's
+   info counts no negative_clamped or nonfinite_zeroed values. Only read
+   during the call; AE_ERROR_INVALID_ARGUMENT when it is too small. */
+AE_API ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *map,
+                                             const ae_sampler_config *config, cl_mem pixels,
+                                             ae_opencl_sampler **out);
 AE_API void ae_opencl_sampler_release(ae_opencl_sampler *sampler);
 
 /* The buffers a renderer's kernel passes to the device code (cl_layout.h).
@@ -143,8 +156,9 @@ AE_API ae_status ae_opencl_sample_batch(ae_opencl_sampler *sampler, size_t count
 /* dir: 3 floats a direction, finite and non-zero (checked). pixel may be NULL. */
 AE_API ae_status ae_opencl_pdf_batch(ae_opencl_sampler *sampler, size_t count, const float *dir,
                                      float *pdf, uint32_t *pixel);
-/* The same on device buffers (no checks, no transfers); waits for completion.
-   Output buffers may be NULL, except pdf in ae_opencl_pdf_batch_mem. */
+/* The same on device buffers (no checks, no transfers; distinct buffers);
+   waits for completion. Output buffers may be NULL, except pdf in
+   ae_opencl_pdf_batch_mem. */
 AE_API ae_status ae_opencl_sample_batch_mem(ae_opencl_sampler *sampler, size_t count, cl_mem u,
                                             cl_mem dir, cl_mem pdf, cl_mem tile, cl_mem pixel);
 AE_API ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *sampler, size_t count, cl_mem dir,
@@ -153,7 +167,8 @@ AE_API ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *sampler, size_t coun
 /* ---- light grid ---- */
 
 /* Device copy of a grid: the tables of the sampler it samples (its own under
-   MIS compensation), its committed CDFs, learning accumulators (zero). */
+   MIS compensation), its committed CDFs, learning accumulators (zero). A grid
+   over a 64-bit sampler (table_bits 64) gives AE_ERROR_UNSUPPORTED. */
 AE_API ae_status ae_opencl_grid_create(ae_opencl *cl, const ae_light_grid *grid,
                                        ae_opencl_grid **out);
 /* Uploads the grid's committed state again (after ae_light_grid_commit). */
@@ -202,6 +217,16 @@ AE_API ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dgrid, size_t point
    been made there) and clears them. Then ae_light_grid_commit(grid) on the
    host and ae_opencl_grid_update. */
 AE_API ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dgrid, ae_light_grid *grid);
+/* Commits on the device from the device accumulators (what was reported
+   through ae_opencl_grid_report_batch since the grid was created or last
+   merged): the same integer CDFs, slots and cell states as
+   ae_light_grid_commit on a CPU grid holding the same reports, without
+   moving the accumulators or CDFs to the host (only 4 bytes a cell each way,
+   to order the cells). The device grid then samples the new distributions;
+   the CPU grid is not touched. out_active_cells (may be NULL): cells with
+   their own distribution. AE_ERROR_UNSUPPORTED without
+   cl_khr_int64_base_atomics. */
+AE_API ae_status ae_opencl_grid_commit(ae_opencl_grid *dgrid, uint32_t *out_active_cells);
 
 AE_EXTERN_C_END
 

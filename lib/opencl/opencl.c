@@ -1,7 +1,12 @@
 /* adaptenv_opencl: host side of the OpenCL backend (include/adaptenv/opencl.h).
-   Reads the core's internal structs (same source tree, same version) to export
-   their buffers; the device code is embedded at build time (ae_cl_source.c). */
+   It is a library of its own on top of libadaptenv, yet it reads the core's
+   internal structs (sampler, map, light grid, learning accumulators) to
+   export their buffers without copies: it is only valid against the core of
+   the same source tree, which ae_opencl_create checks through the version
+   (AE_ERROR_MISMATCH otherwise). The device code is embedded at build time
+   (ae_cl_source.c). */
 #include <adaptenv/opencl.h>
+#include <adaptenv/version.h>
 
 #include "../light_grid_internal.h"
 #include "../sampler_internal.h"
@@ -15,6 +20,12 @@ _Static_assert(sizeof(ae_cl_tile) == 40, "ae_cl_tile layout");
 _Static_assert(sizeof(ae_cl_map) == 80, "ae_cl_map layout");
 _Static_assert(sizeof(ae_cl_grid) == 128, "ae_cl_grid layout");
 _Static_assert(AE_CL_NO_SLOT == AE_LG_NO_SLOT, "no-slot marker");
+_Static_assert(AE_CL_CELL_ADAPTIVE == AE_CELL_ADAPTIVE &&
+                   AE_CL_CELL_UNVISITED == AE_CELL_UNVISITED &&
+                   AE_CL_CELL_FEW_POINTS == AE_CELL_FEW_POINTS &&
+                   AE_CL_CELL_OCCLUDED == AE_CELL_OCCLUDED &&
+                   AE_CL_CELL_NO_GAIN == AE_CELL_NO_GAIN,
+               "cell states");
 
 /* Embedded sources (generated from opencl/ at build time). */
 extern const char ae__cl_device_source[];
@@ -23,13 +34,17 @@ extern const char ae__cl_kernels_source[];
 
 enum {
   K_SAMPLE, K_PDF, K_GRID_SAMPLE, K_GRID_PDF, K_CELL_OF_POINT, K_LEARNING_RAYS, K_LEARN_REPORT,
-  K_SAT_BUILD, K_TILE_CDF, K_PDF_FIX, K_COUNT
+  K_SAT_BUILD, K_TILE_CDF, K_PDF_FIX, K_GRID_PDF_FIX, K_COMMIT_CLASSIFY, K_COMMIT_CELL,
+  K_COMMIT_LAYOUT, K_COUNT
 };
+/* The kernels that need cl_khr_int64_base_atomics (built without AE_CL_NO_LEARNING). */
+#define AE_K_LEARNING(k) ((k) == K_LEARN_REPORT || (k) >= K_COMMIT_CLASSIFY)
 static const char *const ae_kernel_names[K_COUNT] = {
     "ae_k_sample",        "ae_k_pdf",           "ae_k_grid_sample",
     "ae_k_grid_pdf",      "ae_k_cell_of_point", "ae_k_learning_rays",
     "ae_k_learn_report",  "ae_k_sat_build",     "ae_k_tile_cdf",
-    "ae_k_pdf_fix"};
+    "ae_k_pdf_fix",       "ae_k_grid_pdf_fix",  "ae_k_commit_classify",
+    "ae_k_commit_cell",   "ae_k_commit_layout"};
 
 struct ae_opencl {
   cl_platform_id platform;
@@ -39,6 +54,7 @@ struct ae_opencl {
   cl_program program;
   cl_kernel kernels[K_COUNT];
   int has_int64_atomics;
+  uint32_t lanes; /* queries a work-item of the sample / pdf kernels (AE_CL_LANES) */
   size_t batch_local; /* work-group size of the batch kernels (0: the runtime's choice) */
   size_t max_wg;
   uint64_t max_alloc, max_total, used;
@@ -66,8 +82,13 @@ struct ae_opencl_grid {
   ae_opencl *cl;
   ae_opencl_sampler *sampler;
   cl_mem grid, slot, cell_cdf, acc, ray_tiles, ray_weights;
+  cl_mem energy_share, base_prob; /* per tile, for the device commit */
   uint32_t num_cells, num_tiles, rays_per_point;
   size_t cdf_entries, bytes;
+  ae_cl_grid host_grid;           /* what the grid buffer holds */
+  /* the commit's parameters, as the core's commit converts them */
+  double pool_k, alpha, min_gain;
+  uint32_t min_points;
   ae_io io;
 };
 
@@ -193,8 +214,27 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
   cl->program = clCreateProgramWithSource(cl->context, 3, srcs, NULL, &e);
   if (e != CL_SUCCESS)
     return ae_cl_fail(e, fn, "clCreateProgramWithSource");
+  /* On a CPU device a work-group runs on one thread, where every local
+     atomic is a locked instruction: the table build's histograms count in
+     per-work-item rows there instead. AE_OPENCL_HIST_ROWS (testing) forces
+     a row count, 0 for the atomics. */
+  cl_device_type type = 0;
+  clGetDeviceInfo(cl->device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
+  int hist_rows = (type & CL_DEVICE_TYPE_CPU) ? 16 : 0;
+  const char *env = getenv("AE_OPENCL_HIST_ROWS");
+  if (env && atoi(env) >= 0 && atoi(env) <= 64)
+    hist_rows = atoi(env);
+  /* The same reason for 8 queries a work-item in the sample and pdf kernels
+     there: their direction arithmetic runs in double8, which a CPU runtime
+     does not do by itself across work-items. AE_OPENCL_LANES=1 (testing)
+     keeps one. */
+  cl->lanes = (type & CL_DEVICE_TYPE_CPU) ? 8 : 1;
+  env = getenv("AE_OPENCL_LANES");
+  if (env && (atoi(env) == 1 || atoi(env) == 8))
+    cl->lanes = (uint32_t)atoi(env);
   char options[1024];
-  snprintf(options, sizeof options, "%s %s", cl->has_int64_atomics ? "" : "-DAE_CL_NO_LEARNING",
+  snprintf(options, sizeof options, "%s -DAE_CL_HIST_ROWS=%d -DAE_CL_LANES=%u %s",
+           cl->has_int64_atomics ? "" : "-DAE_CL_NO_LEARNING", hist_rows, cl->lanes,
            cfg->build_options ? cfg->build_options : "");
   e = clBuildProgram(cl->program, 1, &cl->device, options, NULL, NULL);
   if (e != CL_SUCCESS) {
@@ -217,7 +257,7 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
     return st;
   }
   for (int k = 0; k < K_COUNT; ++k) {
-    if (!cl->has_int64_atomics && k == K_LEARN_REPORT)
+    if (!cl->has_int64_atomics && AE_K_LEARNING(k))
       continue;
     cl->kernels[k] = clCreateKernel(cl->program, ae_kernel_names[k], &e);
     if (e != CL_SUCCESS)
@@ -231,6 +271,11 @@ ae_status ae_opencl_create(const ae_opencl_config *config, ae_opencl **out_cl) {
   if (!out_cl)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: out_cl is NULL", fn);
   *out_cl = NULL;
+  if (ae_version() != AE_VERSION)
+    return ae_report_error(AE_ERROR_MISMATCH,
+                           "%s: adaptenv_opencl %s reads the core's internals and needs "
+                           "libadaptenv %s, but %s is loaded",
+                           fn, AE_VERSION_STRING, AE_VERSION_STRING, ae_version_string());
   ae_opencl_config cfg;
   ae_opencl_config_init(&cfg);
   if (config) {
@@ -476,6 +521,11 @@ ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *s, ae_opencl
   *out = NULL;
   if (!cl || !s)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  if (s->info.table_bits != 32)
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "%s: the sampler has %u-bit tables; the device code reads 32-bit "
+                           "tables only (create the sampler with table_bits 32)",
+                           fn, s->info.table_bits);
   ae_opencl_sampler *d = ae_sampler_new(cl);
   if (!d)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
@@ -551,9 +601,10 @@ static ae_status ae_run_tile_cdf(ae_opencl_sampler *d, cl_mem energy, cl_mem scr
   return st;
 }
 
-ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
-                                  const ae_sampler_config *config, ae_opencl_sampler **out) {
-  const char *fn = "ae_opencl_sampler_build";
+/* dev_pixels: the map's pixels already on the device, or NULL to upload them. */
+static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
+                                       const ae_sampler_config *config, cl_mem dev_pixels,
+                                       const char *fn, ae_opencl_sampler **out) {
   if (!out)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: out is NULL", fn);
   *out = NULL;
@@ -566,6 +617,11 @@ ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
   uint32_t rows = config ? config->tile_rows : 0, cols = config ? config->tile_cols : 0;
   if (config && config->struct_size != sizeof *config)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: bad ae_sampler_config.struct_size", fn);
+  if (config && config->table_bits != 32 && config->table_bits != 0)
+    return ae_report_error(config->table_bits == 64 ? AE_ERROR_UNSUPPORTED
+                                                    : AE_ERROR_INVALID_ARGUMENT,
+                           "%s: table_bits %u: the device builds 32-bit tables only", fn,
+                           config->table_bits);
   if (rows == 0)
     rows = AE_DEFAULT_TILE_ROWS < m->height ? AE_DEFAULT_TILE_ROWS : m->height;
   if (cols == 0)
@@ -638,14 +694,25 @@ ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
   if (st == AE_SUCCESS)
     st = ae_buffer(cl, fn, CL_MEM_READ_WRITE,
                    sizeof(uint64_t) * (offset > nt ? offset : nt), NULL, &scratch, NULL);
+  const size_t pixel_bytes = sizeof(float) * (size_t)m->width * m->height * m->channels;
+  if (st == AE_SUCCESS && !constant && dev_pixels) {
+    size_t have = 0;
+    cl_int e = clGetMemObjectInfo(dev_pixels, CL_MEM_SIZE, sizeof have, &have, NULL);
+    if (e != CL_SUCCESS)
+      st = ae_cl_fail(e, fn, "clGetMemObjectInfo(pixels)");
+    else if (have < pixel_bytes)
+      st = ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: the pixel buffer holds %zu bytes, the %ux%u map with %u channels "
+                           "needs %zu",
+                           fn, have, m->width, m->height, m->channels, pixel_bytes);
+  }
   if (st == AE_SUCCESS && !constant) {
-    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY,
-                   sizeof(float) * (size_t)m->width * m->height * m->channels, m->pixels, &pixels,
-                   NULL);
+    if (!dev_pixels)
+      st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, pixel_bytes, m->pixels, &pixels, NULL);
     cl_kernel k = cl->kernels[K_SAT_BUILD];
     cl_uint width = m->width, channels = m->channels;
     double c0 = m->coeff[0], c1 = m->coeff[1], c2 = m->coeff[2];
-    if (st == AE_SUCCESS) st = ae_set_mem(k, 0, pixels, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 0, dev_pixels ? dev_pixels : pixels, fn);
     if (st == AE_SUCCESS) st = ae_set_arg(k, 1, sizeof width, &width, fn);
     if (st == AE_SUCCESS) st = ae_set_arg(k, 2, sizeof channels, &channels, fn);
     if (st == AE_SUCCESS) st = ae_set_arg(k, 3, sizeof c0, &c0, fn);
@@ -673,6 +740,23 @@ ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
   }
   *out = d;
   return AE_SUCCESS;
+}
+
+ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
+                                  const ae_sampler_config *config, ae_opencl_sampler **out) {
+  return ae_sampler_build_impl(cl, m, config, NULL, "ae_opencl_sampler_build", out);
+}
+
+ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *m,
+                                      const ae_sampler_config *config, cl_mem pixels,
+                                      ae_opencl_sampler **out) {
+  if (!pixels) {
+    if (out)
+      *out = NULL;
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_opencl_sampler_build_mem: pixels is NULL");
+  }
+  return ae_sampler_build_impl(cl, m, config, pixels, "ae_opencl_sampler_build_mem", out);
 }
 
 void ae_opencl_sampler_release(ae_opencl_sampler *d) {
@@ -743,6 +827,24 @@ static ae_status ae_check_dirs(size_t count, const float *d, const char *fn) {
   return AE_SUCCESS;
 }
 
+/* The list of directions near a pixel edge that ae_k_pdf and ae_k_grid_pdf
+   leave to their fix kernels: room for `count`, its length set to 0. */
+static ae_status ae_fix_prepare(ae_opencl_sampler *d, size_t count, const char *fn) {
+  ae_opencl *cl = d->cl;
+  if (d->fix_size < 4 * (count + 1)) {
+    ae_release_mem(cl, &d->fix);
+    d->fix_size = 0;
+    ae_status st = ae_buffer(cl, fn, CL_MEM_READ_WRITE, 4 * (count + 1), NULL, &d->fix, NULL);
+    if (st != AE_SUCCESS)
+      return st;
+    d->fix_size = 4 * (count + 1);
+  }
+  static const cl_uint zero = 0; /* static: the write is not waited for */
+  cl_int e =
+      clEnqueueWriteBuffer(cl->queue, d->fix, CL_FALSE, 0, sizeof zero, &zero, 0, NULL, NULL);
+  return e == CL_SUCCESS ? AE_SUCCESS : ae_cl_fail(e, fn, "clEnqueueWriteBuffer");
+}
+
 ae_status ae_opencl_sample_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem u, cl_mem dir,
                                      cl_mem pdf, cl_mem tile, cl_mem pixel) {
   const char *fn = "ae_opencl_sample_batch";
@@ -758,7 +860,8 @@ ae_status ae_opencl_sample_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem 
   if (st == AE_SUCCESS) st = ae_set_mem(k, 10, pdf, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 11, tile, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 12, pixel, fn);
-  if (st == AE_SUCCESS) st = ae_run(d->cl, k, count, 0, fn);
+  const size_t lanes = d->cl->lanes;
+  if (st == AE_SUCCESS) st = ae_run(d->cl, k, (count + lanes - 1) / lanes, 0, fn);
   return st;
 }
 
@@ -771,18 +874,9 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = d->cl;
-  if (d->fix_size < 4 * (count + 1)) {
-    ae_release_mem(cl, &d->fix);
-    d->fix_size = 0;
-    st = ae_buffer(cl, fn, CL_MEM_READ_WRITE, 4 * (count + 1), NULL, &d->fix, NULL);
-    if (st != AE_SUCCESS)
-      return st;
-    d->fix_size = 4 * (count + 1);
-  }
-  cl_uint zero = 0, nfix = 0;
-  cl_int e = clEnqueueWriteBuffer(cl->queue, d->fix, CL_FALSE, 0, sizeof zero, &zero, 0, NULL, NULL);
-  if (e != CL_SUCCESS)
-    return ae_cl_fail(e, fn, "clEnqueueWriteBuffer");
+  if ((st = ae_fix_prepare(d, count, fn)) != AE_SUCCESS)
+    return st;
+  cl_uint nfix = 0;
   cl_kernel k = cl->kernels[K_PDF];
   cl_uint n = (cl_uint)count;
   st = ae_opencl_sampler_set_args(d, k, 0);
@@ -791,7 +885,7 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st == AE_SUCCESS) st = ae_set_mem(k, 9, pdf, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 10, pixel, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 11, d->fix, fn);
-  if (st == AE_SUCCESS) st = ae_run(cl, k, count, 0, fn);
+  if (st == AE_SUCCESS) st = ae_run(cl, k, (count + cl->lanes - 1) / cl->lanes, 0, fn);
   if (st == AE_SUCCESS) st = ae_read(cl, d->fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {
     k = cl->kernels[K_PDF_FIX];
@@ -873,6 +967,7 @@ static ae_status ae_grid_upload_committed(ae_opencl_grid *dg, const ae_light_gri
   hg.rotated = (ae_cl_u32)g->rotated;
   hg.committed = (ae_cl_u32)(g->committed && g->slot);
   hg.num_active = hg.committed ? g->num_active : 0;
+  dg->host_grid = hg;
   ae_release_mem(cl, &dg->slot);
   ae_release_mem(cl, &dg->cell_cdf);
   ae_status st = AE_SUCCESS;
@@ -898,12 +993,21 @@ ae_status ae_opencl_grid_create(ae_opencl *cl, const ae_light_grid *g, ae_opencl
   *out = NULL;
   if (!cl || !g)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  if (g->sampler->info.table_bits != 32)
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "%s: the grid's sampler has %u-bit tables; the device code reads "
+                           "32-bit tables only (create the sampler with table_bits 32)",
+                           fn, g->sampler->info.table_bits);
   ae_opencl_grid *dg = (ae_opencl_grid *)calloc(1, sizeof *dg);
   if (!dg)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
   dg->cl = cl;
   dg->num_cells = g->num_cells;
   dg->num_tiles = g->num_tiles;
+  dg->pool_k = g->cfg.pool_points;
+  dg->alpha = g->cfg.alpha;
+  dg->min_gain = g->cfg.min_gain;
+  dg->min_points = g->cfg.min_points;
   ae_status st = ae_opencl_sampler_upload(cl, g->sampler, &dg->sampler);
   if (st == AE_SUCCESS)
     st = ae_grid_upload_committed(dg, g, fn);
@@ -928,6 +1032,12 @@ ae_status ae_opencl_grid_create(ae_opencl *cl, const ae_light_grid *g, ae_opencl
                    &dg->bytes);
   free(rt);
   free(rw);
+  if (st == AE_SUCCESS && cl->has_int64_atomics)
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(double) * g->num_tiles, g->energy_share,
+                   &dg->energy_share, &dg->bytes);
+  if (st == AE_SUCCESS && cl->has_int64_atomics)
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(double) * g->num_tiles, g->base_prob,
+                   &dg->base_prob, &dg->bytes);
   if (st == AE_SUCCESS && cl->has_int64_atomics) {
     size_t bytes = sizeof(uint64_t) * (size_t)g->num_cells * AE_CL_ACC_STRIDE(g->num_tiles);
     st = ae_buffer(cl, fn, CL_MEM_READ_WRITE, bytes, NULL, &dg->acc, &dg->bytes);
@@ -963,8 +1073,9 @@ void ae_opencl_grid_release(ae_opencl_grid *dg) {
     return;
   ae_opencl *cl = dg->cl;
   ae_io_free(cl, &dg->io);
-  cl_mem *ms[6] = {&dg->grid, &dg->slot, &dg->cell_cdf, &dg->acc, &dg->ray_tiles, &dg->ray_weights};
-  for (int i = 0; i < 6; ++i)
+  cl_mem *ms[8] = {&dg->grid,      &dg->slot,        &dg->cell_cdf,     &dg->acc,
+                   &dg->ray_tiles, &dg->ray_weights, &dg->energy_share, &dg->base_prob};
+  for (int i = 0; i < 8; ++i)
     ae_release_mem(cl, ms[i]);
   ae_opencl_sampler_release(dg->sampler);
   free(dg);
@@ -1063,15 +1174,29 @@ ae_status ae_opencl_grid_pdf_batch(ae_opencl_grid *dg, size_t count, const uint3
   if (st == AE_SUCCESS) st = ae_io_get(cl, io, 1, 12 * count, fn);
   if (st == AE_SUCCESS) st = ae_io_get(cl, io, 2, 4 * count, fn);
   if (st == AE_SUCCESS) st = ae_write(cl, io->mem[1], 12 * count, dir, fn);
+  if (st == AE_SUCCESS) st = ae_fix_prepare(dg->sampler, count, fn);
   cl_kernel k = cl->kernels[K_GRID_PDF];
-  cl_uint n = (cl_uint)count;
+  cl_uint n = (cl_uint)count, nfix = 0;
+  cl_mem fix = dg->sampler->fix;
   if (st == AE_SUCCESS) st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
   if (st == AE_SUCCESS) st = ae_opencl_grid_set_args(dg, k, 7);
   if (st == AE_SUCCESS) st = ae_set_arg(k, 10, sizeof n, &n, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 11, mcells, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 12, io->mem[1], fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 13, io->mem[2], fn);
-  if (st == AE_SUCCESS) st = ae_run(cl, k, count, 0, fn);
+  if (st == AE_SUCCESS) st = ae_set_mem(k, 14, fix, fn);
+  if (st == AE_SUCCESS) st = ae_run(cl, k, (count + cl->lanes - 1) / cl->lanes, 0, fn);
+  if (st == AE_SUCCESS) st = ae_read(cl, fix, sizeof nfix, &nfix, fn);
+  if (st == AE_SUCCESS && nfix) {
+    k = cl->kernels[K_GRID_PDF_FIX];
+    st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
+    if (st == AE_SUCCESS) st = ae_opencl_grid_set_args(dg, k, 7);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 10, mcells, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 11, io->mem[1], fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 12, io->mem[2], fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 13, fix, fn);
+    if (st == AE_SUCCESS) st = ae_run(cl, k, nfix, 0, fn);
+  }
   if (st == AE_SUCCESS) st = ae_read(cl, io->mem[2], 4 * count, pdf, fn);
   ae_release_mem(cl, &mcells);
   return st;
@@ -1225,5 +1350,139 @@ ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
     if (e != CL_SUCCESS)
       st = ae_cl_fail(e, fn, "clEnqueueFillBuffer");
   }
+  return st;
+}
+
+/* ---- the commit on the device ---------------------------------------------- */
+
+/* Candidates a launch of ae_k_commit_cell takes (its scratch: 24 bytes a
+   tile each). */
+#define AE_COMMIT_CHUNK 1024u
+
+ae_status ae_opencl_grid_commit(ae_opencl_grid *dg, uint32_t *out_active_cells) {
+  const char *fn = "ae_opencl_grid_commit";
+  if (!dg)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  if (!dg->acc)
+    return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: device %s lacks cl_khr_int64_base_atomics",
+                           fn, dg->cl->name);
+  ae_opencl *cl = dg->cl;
+  const uint32_t nc = dg->num_cells, nt = dg->num_tiles;
+  uint32_t *state = (uint32_t *)malloc(sizeof(uint32_t) * nc); /* then: per candidate */
+  uint32_t *cand = (uint32_t *)malloc(sizeof(uint32_t) * nc);
+  uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
+  cl_mem mstate = NULL, mcand = NULL, mcum = NULL, mres = NULL, mown = NULL, mw = NULL, mf = NULL,
+         mrows = NULL, mslot = NULL, mcdf = NULL, mcs = NULL;
+  ae_status st = state && cand && slot
+                     ? AE_SUCCESS
+                     : ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
+  /* 1. which cells have enough points; the host lists them (4 bytes a cell
+     each way: the accumulators and CDFs stay on the device) */
+  cl_uint unt = nt, unc = nc, minp = dg->min_points;
+  cl_kernel k = cl->kernels[K_COMMIT_CLASSIFY];
+  if (st == AE_SUCCESS)
+    st = ae_buffer(cl, fn, CL_MEM_READ_WRITE, 4 * (size_t)nc, NULL, &mstate, NULL);
+  if (st == AE_SUCCESS) st = ae_set_mem(k, 0, dg->acc, fn);
+  if (st == AE_SUCCESS) st = ae_set_arg(k, 1, sizeof unt, &unt, fn);
+  if (st == AE_SUCCESS) st = ae_set_arg(k, 2, sizeof unc, &unc, fn);
+  if (st == AE_SUCCESS) st = ae_set_arg(k, 3, sizeof minp, &minp, fn);
+  if (st == AE_SUCCESS) st = ae_set_mem(k, 4, mstate, fn);
+  if (st == AE_SUCCESS) st = ae_run(cl, k, nc, 0, fn);
+  if (st == AE_SUCCESS) st = ae_read(cl, mstate, 4 * (size_t)nc, state, fn);
+  uint32_t ncand = 0;
+  for (uint32_t c = 0; st == AE_SUCCESS && c < nc; ++c) {
+    slot[c] = AE_LG_NO_SLOT;
+    if (state[c] == AE_CL_CELL_CANDIDATE)
+      cand[ncand++] = c;
+  }
+  /* 2. the candidates' distributions and states */
+  const uint32_t chunk = ncand < AE_COMMIT_CHUNK ? ncand : AE_COMMIT_CHUNK;
+  if (st == AE_SUCCESS && ncand) {
+    const cl_mem_flags rw = CL_MEM_READ_WRITE;
+    const size_t per_chunk = (size_t)chunk * nt;
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * (size_t)ncand, cand, &mcand, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 4 * (size_t)ncand * nt, NULL, &mcum, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 4 * (size_t)ncand, NULL, &mres, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 8 * per_chunk, NULL, &mown, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 8 * per_chunk, NULL, &mw, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 8 * per_chunk, NULL, &mf, NULL);
+    if (st == AE_SUCCESS) st = ae_buffer(cl, fn, rw, 4 * (size_t)chunk, NULL, &mrows, NULL);
+    k = cl->kernels[K_COMMIT_CELL];
+    cl_uint cx = dg->host_grid.cells_x, cy = dg->host_grid.cells_y, one = 1;
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 0, dg->acc, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 1, sizeof unt, &unt, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 2, sizeof cx, &cx, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 3, sizeof cy, &cy, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 4, mcand, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 6, sizeof dg->pool_k, &dg->pool_k, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 7, sizeof dg->alpha, &dg->alpha, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 8, sizeof dg->min_gain, &dg->min_gain, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 9, dg->energy_share, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 10, dg->base_prob, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 11, mown, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 12, mw, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 13, mf, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 14, mrows, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 15, sizeof one, &one, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 16, NULL, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 17, mcum, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 18, mres, fn);
+    const uint32_t L = ae_wg(cl, k);
+    for (uint32_t first = 0; st == AE_SUCCESS && first < ncand; first += chunk) {
+      cl_uint f0 = first;
+      uint32_t groups = ncand - first < chunk ? ncand - first : chunk;
+      st = ae_set_arg(k, 5, sizeof f0, &f0, fn);
+      if (st == AE_SUCCESS) st = ae_run(cl, k, (size_t)groups * L, L, fn);
+    }
+    if (st == AE_SUCCESS) st = ae_read(cl, mres, 4 * (size_t)ncand, state, fn);
+  }
+  /* 3. slots in cell order, as the core compacts them; state[i] becomes
+     candidate i's slot */
+  uint32_t active = 0;
+  for (uint32_t i = 0; st == AE_SUCCESS && i < ncand; ++i) {
+    if (state[i] == AE_CL_CELL_FAILED)
+      st = ae_report_error(AE_ERROR_ZERO_ENERGY, "%s: cell %u could not be quantized", fn, cand[i]);
+    else if (state[i] == AE_CL_CELL_ADAPTIVE)
+      slot[cand[i]] = active++;
+    state[i] = slot[cand[i]];
+  }
+  const size_t cdf_n = (size_t)active * nt;
+  if (st == AE_SUCCESS)
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * nc, slot, &mslot, NULL);
+  if (st == AE_SUCCESS)
+    st = ae_buffer(cl, fn, CL_MEM_READ_WRITE, sizeof(uint32_t) * cdf_n, NULL, &mcdf, NULL);
+  if (st == AE_SUCCESS && active) {
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * (size_t)ncand, state, &mcs, NULL);
+    cl_ulong count = (cl_ulong)ncand * nt;
+    k = cl->kernels[K_COMMIT_LAYOUT];
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 0, sizeof unt, &unt, fn);
+    if (st == AE_SUCCESS) st = ae_set_arg(k, 1, sizeof count, &count, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 2, mcs, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 3, mcum, fn);
+    if (st == AE_SUCCESS) st = ae_set_mem(k, 4, mcdf, fn);
+    if (st == AE_SUCCESS) st = ae_run(cl, k, (size_t)count, 0, fn);
+  }
+  ae_cl_grid hg = dg->host_grid;
+  hg.committed = 1;
+  hg.num_active = active;
+  if (st == AE_SUCCESS) st = ae_write(cl, dg->grid, sizeof hg, &hg, fn);
+  if (st == AE_SUCCESS) {
+    ae_release_mem(cl, &dg->slot);
+    ae_release_mem(cl, &dg->cell_cdf);
+    dg->slot = mslot;
+    dg->cell_cdf = mcdf;
+    mslot = mcdf = NULL;
+    dg->cdf_entries = cdf_n;
+    dg->host_grid = hg;
+    if (out_active_cells)
+      *out_active_cells = active;
+  }
+  cl_mem *ms[11] = {&mstate, &mcand, &mcum, &mres, &mown, &mw,
+                    &mf,     &mrows, &mslot, &mcdf, &mcs};
+  for (int i = 0; i < 11; ++i)
+    ae_release_mem(cl, ms[i]);
+  free(state);
+  free(cand);
+  free(slot);
   return st;
 }
