@@ -2,15 +2,19 @@
    A benchmark, not a test: one `name: value` line per figure, or with --json
    one JSON object on stdout.
 
-     ae_bench_light_grid [--quick] [--json]
+     ae_bench_light_grid [--quick] [--json] [--repeat N] [--map sunsky|sky|noise]
+                         [--width W] [--no-sweep]
 
    Figures:
-   - throughput (single thread, 2048x1024 sun-and-sky map, 16x32 tiles, a full
-     default 100x50 grid whose every cell learned a different half-space
-     visibility): classical ae_sampler_sample / ae_sampler_pdf against
-     ae_light_grid_sample / ae_light_grid_pdf with random cells and with
-     coherent cells (runs of 256 samples per cell), M/s, median of 3, and the
-     ratios adaptive/classical measured in the same run (target >= 0.7);
+   - throughput (single thread, 2048x1024 sun-and-sky map unless --map and
+     --width say otherwise (height W / 2; sky and noise as in testmaps.h),
+     16x32 tiles, a full default 100x50 grid whose every cell learned a
+     different half-space visibility): classical ae_sampler_sample /
+     ae_sampler_pdf against ae_light_grid_sample / ae_light_grid_pdf with
+     random cells and with coherent cells (runs of 256 samples per cell), M/s
+     in thread CPU time, median of --repeat (default 5), and the ratios
+     adaptive/classical, each the median of the per-repeat ratios (target
+     >= 0.7); --no-sweep skips the learning-budget sweep below;
    - memory: committed bytes of that full grid (target <= 10.5 MB) and of an
      unvisited default grid (~0), learning accumulators;
    - commit time of the full grid, all cores and 1 thread;
@@ -75,6 +79,21 @@ static int cmp_double(const void *a, const void *b) {
   return x < y ? -1 : x > y;
 }
 
+/* CPU time of the calling thread (the throughput loops are single-threaded). */
+static double cpu_now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Median of n values (sorts a copy). */
+static double median_n(const double *v, int n) {
+  double c[101];
+  memcpy(c, v, sizeof(double) * (size_t)n);
+  qsort(c, (size_t)n, sizeof c[0], cmp_double);
+  return n % 2 ? c[n / 2] : 0.5 * (c[n / 2 - 1] + c[n / 2]);
+}
+
 static double median3(double a, double b, double c) {
   double v[3] = {a, b, c};
   qsort(v, 3, sizeof v[0], cmp_double);
@@ -108,9 +127,11 @@ static float synthetic_visibility(uint32_t cell, const float d[3]) {
 
 static volatile float g_sink;
 
-static void bench_throughput(int quick) {
-  const uint32_t W = quick ? 1024 : 2048, H = W / 2;
-  float *pix = aet_make_sun_sky(W, H, 1e4, 0.5, 1.0, 0.0);
+static void bench_throughput(int quick, const char *kind, uint32_t width, int repeat) {
+  const uint32_t W = width ? width : (quick ? 1024 : 2048), H = W / 2;
+  float *pix = !strcmp(kind, "sky")     ? aet_make_sky(W, H)
+               : !strcmp(kind, "noise") ? aet_make_noise(W, H, 7, 0.1f, 10.0f)
+                                        : aet_make_sun_sky(W, H, 1e4, 0.5, 1.0, 0.0);
   ae_image_view view = {pix, W, H, 3, 0};
   ae_envmap *map = NULL;
   ae_sampler *s = NULL;
@@ -188,54 +209,63 @@ static void bench_throughput(int quick) {
       run_cell = (uint32_t)(aet_rng_next_u64(&rng) % info.num_cells);
     coherent[i] = run_cell;
   }
-  double cs[3], cp[3], as[3], ap[3], hs[3], hp[3];
-  for (int r = 0; r < 3; ++r) {
+  /* Thread CPU time, and each ratio the median of per-repeat ratios (the six
+     loops of a repeat run back to back): far less disturbed by other load on
+     a shared machine than wall time and medians taken apart. */
+  enum { MAXR = 101 };
+  double t[6][MAXR], rt[4][MAXR];
+  for (int r = 0; r < repeat; ++r) {
     ae_sample smp;
     float acc = 0.0f, p;
-    double t0 = now();
+    double t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_sampler_sample(s, u + 2 * i, &smp);
       memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
       acc += smp.pdf;
     }
-    cs[r] = N / (now() - t0) / 1e6;
-    t0 = now();
+    t[0][r] = cpu_now() - t0;
+    t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_sampler_pdf(s, dirs + 3 * i, &p);
       acc += p;
     }
-    cp[r] = N / (now() - t0) / 1e6;
-    t0 = now();
+    t[1][r] = cpu_now() - t0;
+    t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_light_grid_sample(g, cells[i], u + 2 * i, &smp);
       memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
       acc += smp.pdf;
     }
-    as[r] = N / (now() - t0) / 1e6;
-    t0 = now();
+    t[2][r] = cpu_now() - t0;
+    t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_light_grid_pdf(g, cells[i], dirs + 3 * i, &p);
       acc += p;
     }
-    ap[r] = N / (now() - t0) / 1e6;
-    t0 = now();
+    t[3][r] = cpu_now() - t0;
+    t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_light_grid_sample(g, coherent[i], u + 2 * i, &smp);
       memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
       acc += smp.pdf;
     }
-    hs[r] = N / (now() - t0) / 1e6;
-    t0 = now();
+    t[4][r] = cpu_now() - t0;
+    t0 = cpu_now();
     for (uint32_t i = 0; i < N; ++i) {
       ae_light_grid_pdf(g, coherent[i], dirs + 3 * i, &p);
       acc += p;
     }
-    hp[r] = N / (now() - t0) / 1e6;
+    t[5][r] = cpu_now() - t0;
     g_sink = acc;
+    rt[0][r] = t[0][r] / t[2][r];
+    rt[1][r] = t[1][r] / t[3][r];
+    rt[2][r] = t[0][r] / t[4][r];
+    rt[3][r] = t[1][r] / t[5][r];
   }
-  double mcs = median3(cs[0], cs[1], cs[2]), mcp = median3(cp[0], cp[1], cp[2]);
-  double mas = median3(as[0], as[1], as[2]), map_ = median3(ap[0], ap[1], ap[2]);
-  double mhs = median3(hs[0], hs[1], hs[2]), mhp = median3(hp[0], hp[1], hp[2]);
+  double mt[6];
+  for (int k = 0; k < 6; ++k)
+    mt[k] = N / median_n(t[k], repeat) / 1e6;
+  double mcs = mt[0], mcp = mt[1], mas = mt[2], map_ = mt[3], mhs = mt[4], mhp = mt[5];
   fig("throughput_map_width", W);
   fig("classical_sample_msps", mcs);
   fig("classical_pdf_msps", mcp);
@@ -243,10 +273,10 @@ static void bench_throughput(int quick) {
   fig("adaptive_pdf_random_cells_msps", map_);
   fig("adaptive_sample_coherent_cells_msps", mhs);
   fig("adaptive_pdf_coherent_cells_msps", mhp);
-  fig("ratio_sample_random_cells", mas / mcs);
-  fig("ratio_pdf_random_cells", map_ / mcp);
-  fig("ratio_sample_coherent_cells", mhs / mcs);
-  fig("ratio_pdf_coherent_cells", mhp / mcp);
+  fig("ratio_sample_random_cells", median_n(rt[0], repeat));
+  fig("ratio_pdf_random_cells", median_n(rt[1], repeat));
+  fig("ratio_sample_coherent_cells", median_n(rt[2], repeat));
+  fig("ratio_pdf_coherent_cells", median_n(rt[3], repeat));
   free(u);
   free(cells);
   free(coherent);
@@ -507,19 +537,38 @@ static void bench_window(int quick) {
 }
 
 int main(int argc, char **argv) {
-  int quick = 0;
+  int quick = 0, repeat = 5, no_sweep = 0;
+  const char *kind = "sunsky";
+  uint32_t width = 0;
   for (int i = 1; i < argc; ++i) {
+    const char *v = i + 1 < argc ? argv[i + 1] : NULL;
     if (!strcmp(argv[i], "--quick"))
       quick = 1;
     else if (!strcmp(argv[i], "--json"))
       g_json = 1;
-    else {
-      fprintf(stderr, "usage: %s [--quick] [--json]\n", argv[0]);
+    else if (!strcmp(argv[i], "--no-sweep"))
+      no_sweep = 1;
+    else if (!strcmp(argv[i], "--repeat") && v && atoi(v) >= 1 && atoi(v) <= 101) {
+      repeat = atoi(v);
+      ++i;
+    } else if (!strcmp(argv[i], "--width") && v && atoi(v) >= 2) {
+      width = (uint32_t)atoi(v);
+      ++i;
+    } else if (!strcmp(argv[i], "--map") && v &&
+               (!strcmp(v, "sunsky") || !strcmp(v, "sky") || !strcmp(v, "noise"))) {
+      kind = v;
+      ++i;
+    } else {
+      fprintf(stderr,
+              "usage: %s [--quick] [--json] [--repeat N] [--map sunsky|sky|noise] "
+              "[--width W] [--no-sweep]\n",
+              argv[0]);
       return 2;
     }
   }
-  bench_throughput(quick);
-  bench_window(quick);
+  bench_throughput(quick, kind, width, repeat);
+  if (!no_sweep)
+    bench_window(quick);
   if (g_json) {
     printf("{");
     for (int i = 0; i < g_nfig; ++i)

@@ -2,14 +2,21 @@
    path, measured in the same run (issue 5). A benchmark, not a test: one
    `name: value` line per figure, or with --json one JSON object.
 
-     ae_bench_simd [--size WxH] [--samples N] [--repeat N] [--no-build] [--json [PATH]]
+     ae_bench_simd [--size WxH] [--map sunsky|sky|noise] [--samples N] [--repeat N]
+                   [--no-build] [--json [PATH]]
+
+   Maps (aet_* in testmaps.h): sunsky (default) a sun of contrast 1e5 over a
+   sky, most samples in the sun's few tiles; sky, smooth, samples spread over
+   the whole sphere (the upper half brighter); noise, random pixels, samples
+   and pdfs all over the map.
 
    Figures (M/s = million queries per second, median of --repeat):
    - sample_<isa>_1t_mps / _2t_mps: ae_sampler_sample_batch on pre-generated
      uniforms, one thread / one thread per online core (each thread its own
      share of the batch, wall time of the whole);
    - pdf_<isa>_1t_mps / _2t_mps: ae_sampler_pdf_batch on the sampled directions;
-   - <query>_<isa>_over_scalar_<1t|2t>: ratio to the scalar batch path;
+   - <query>_<isa>_over_scalar_<1t|2t>: ratio to the scalar batch path, the
+     median of per-repeat ratios (each repeat runs every ISA back to back);
    - the same with _1t_cpu: one thread timed by its own CPU time
      (CLOCK_THREAD_CPUTIME_ID), far less disturbed on a shared machine; the
      build figures also come as build_<isa>_1t_cpu_ms / _over_floor_1t_cpu;
@@ -222,6 +229,7 @@ int main(int argc, char **argv) {
   int repeat = 5;
   const char *json_path = NULL;
   int no_build = 0;
+  const char *map_kind = "sunsky";
   for (int i = 1; i < argc; ++i) {
     const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
     if (!strcmp(a, "--size") && v) {
@@ -238,6 +246,13 @@ int main(int argc, char **argv) {
       repeat = atoi(v);
       if (repeat < 1 || repeat > 1000) repeat = 5;
       ++i;
+    } else if (!strcmp(a, "--map") && v) {
+      if (strcmp(v, "sunsky") && strcmp(v, "sky") && strcmp(v, "noise")) {
+        fprintf(stderr, "ae_bench_simd: bad --map '%s' (sunsky, sky or noise)\n", v);
+        return 2;
+      }
+      map_kind = v;
+      ++i;
     } else if (!strcmp(a, "--no-build")) {
       no_build = 1;
     } else if (!strcmp(a, "--json")) {
@@ -248,7 +263,8 @@ int main(int argc, char **argv) {
         g_json = 1;
       }
     } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      printf("usage: ae_bench_simd [--size WxH] [--samples N] [--repeat N] [--json [PATH]]\n");
+      printf("usage: ae_bench_simd [--size WxH] [--map sunsky|sky|noise] [--samples N] "
+             "[--repeat N] [--no-build] [--json [PATH]]\n");
       return 0;
     } else {
       fprintf(stderr, "ae_bench_simd: bad argument '%s'\n", a);
@@ -261,12 +277,15 @@ int main(int argc, char **argv) {
   snprintf(size_tag, sizeof size_tag, "%ux%u", w, h);
   fig_text("library_version", ae_version_string());
   fig_text("map", size_tag);
+  fig_text("map_kind", map_kind);
   fig_text("default_isa", ae_isa_name(ae_batch_isa()));
   fig_add("online_cores", (double)cores, 0);
   fig_add("samples_per_repeat", (double)n, 0);
   fig_add("repeat", (double)repeat, 0);
 
-  float *rgb = aet_make_sun_sky(w, h, 1e5, 0.5, 1.0, 0.0);
+  float *rgb = !strcmp(map_kind, "sky")     ? aet_make_sky(w, h)
+               : !strcmp(map_kind, "noise") ? aet_make_noise(w, h, 7, 0.1f, 10.0f)
+                                            : aet_make_sun_sky(w, h, 1e5, 0.5, 1.0, 0.0);
   if (!rgb) {
     fprintf(stderr, "ae_bench_simd: cannot make the map\n");
     return 1;
@@ -456,69 +475,77 @@ int main(int argc, char **argv) {
     if (sink < 0.0) printf("impossible\n");
   }
 
+  /* Each repeat runs the scalar path and every ISA back to back, and a
+     ratio is the median of the per-repeat ratios: a shared machine's load
+     changes over seconds, which would otherwise favour whichever ISA ran
+     when it was lighter. */
   static const char *qname[5] = {"sample", "pdf", "grid_sample", "grid_pdf", "cell_lookup"};
-  double scalar_mps[5][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-  double *tc = (double *)xmalloc(sizeof(double) * (size_t)repeat);
-  for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
+  enum { NISA = AE_ISA_AVX512 + 1 };
+  for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa)
     if (!ae_isa_supported((ae_isa)isa)) {
       char nm[96];
       snprintf(nm, sizeof nm, "%s_supported", ae_isa_name((ae_isa)isa));
       fig_text(nm, "no");
-      continue;
     }
-    for (int q = 0; q < 5; ++q) {
-      run_job job;
-      memset(&job, 0, sizeof job);
-      job.s = s;
-      job.g = grid;
-      job.cells = cells;
-      job.pdf = q;
-      job.u0 = u0;
-      job.u1 = u1;
-      job.dir = dir;
-      job.pdfs = pdfs;
-      job.tile = tile;
-      job.px = tile + n;
-      job.py = tile + 2 * n;
-      ae_batch_options_init(&job.opt);
-      job.opt.isa = (ae_isa)isa;
-      if (q == 1 || q == 3) /* pdf on directions sampled by this ISA */
-        run_batch(&(run_job){.s = s, .g = grid, .cells = cells, .pdf = q - 1, .u0 = u0, .u1 = u1,
-                             .dir = dir, .pdfs = pdfs, .tile = tile, .px = tile + n,
-                             .py = tile + 2 * n, .opt = job.opt},
-                  n, 1);
-      if (q == 4) { /* the points, in the direction buffer */
-        memcpy(dir, points, 3 * n * sizeof(float));
-        job.tile = tile + n; /* keep tiles apart from cells written */
-      }
-      /* th: 0 = one thread (wall), 1 = all cores (wall), 2 = one thread (CPU time) */
-      for (int th = 0; th < 3; ++th) {
-        uint32_t threads = th == 1 ? cores : 1;
-        if (th == 2) {
-          for (int r = 0; r < repeat; ++r) {
+  double *ti = (double *)xmalloc(sizeof(double) * (size_t)repeat * NISA);
+  double *rr = (double *)xmalloc(sizeof(double) * (size_t)repeat);
+  for (int q = 0; q < 5; ++q) {
+    run_job job;
+    memset(&job, 0, sizeof job);
+    job.s = s;
+    job.g = grid;
+    job.cells = cells;
+    job.pdf = q;
+    job.u0 = u0;
+    job.u1 = u1;
+    job.dir = dir;
+    job.pdfs = pdfs;
+    job.tile = tile;
+    job.px = tile + n;
+    job.py = tile + 2 * n;
+    ae_batch_options_init(&job.opt);
+    if (q == 1 || q == 3) /* pdf on sampled directions (every ISA gives the same ones) */
+      run_batch(&(run_job){.s = s, .g = grid, .cells = cells, .pdf = q - 1, .u0 = u0, .u1 = u1,
+                           .dir = dir, .pdfs = pdfs, .tile = tile, .px = tile + n,
+                           .py = tile + 2 * n, .opt = job.opt},
+                n, 1);
+    if (q == 4) { /* the points, in the direction buffer */
+      memcpy(dir, points, 3 * n * sizeof(float));
+      job.tile = tile + n; /* keep tiles apart from cells written */
+    }
+    /* th: 0 = one thread (wall), 1 = all cores (wall), 2 = one thread (CPU time) */
+    for (int th = 0; th < 3; ++th) {
+      const uint32_t threads = th == 1 ? cores : 1;
+      for (int r = 0; r < repeat; ++r)
+        for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
+          if (!ae_isa_supported((ae_isa)isa)) continue;
+          job.opt.isa = (ae_isa)isa;
+          if (th == 2) {
             double c0 = cpu_seconds();
             run_batch(&job, n, 1);
-            tc[r] = cpu_seconds() - c0;
+            ti[isa * repeat + r] = cpu_seconds() - c0;
+          } else {
+            ti[isa * repeat + r] = run_batch(&job, n, threads);
           }
-        } else {
-          for (int r = 0; r < repeat; ++r) t[r] = run_batch(&job, n, threads);
         }
-        double mps = (double)n / median(th == 2 ? tc : t, repeat) * 1e-6;
-        static const char *tag[3] = {"1t", "2t", "1t_cpu"};
+      static const char *tag[3] = {"1t", "2t", "1t_cpu"};
+      for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
+        if (!ae_isa_supported((ae_isa)isa)) continue;
         char nm[96];
         snprintf(nm, sizeof nm, "%s_%s_%s_mps", qname[q], ae_isa_name((ae_isa)isa), tag[th]);
-        fig_add(nm, mps, 2);
-        if (isa == AE_ISA_SCALAR) {
-          scalar_mps[q][th] = mps;
-        } else {
-          snprintf(nm, sizeof nm, "%s_%s_over_scalar_%s", qname[q], ae_isa_name((ae_isa)isa),
-                   tag[th]);
-          fig_add(nm, mps / scalar_mps[q][th], 2);
-        }
+        /* median() sorts: on a copy, the ratios below pair runs by repeat */
+        memcpy(rr, ti + isa * repeat, sizeof(double) * (size_t)repeat);
+        fig_add(nm, (double)n / median(rr, repeat) * 1e-6, 2);
+        if (isa == AE_ISA_SCALAR) continue;
+        for (int r = 0; r < repeat; ++r) rr[r] = ti[AE_ISA_SCALAR * repeat + r] / ti[isa * repeat + r];
+        snprintf(nm, sizeof nm, "%s_%s_over_scalar_%s", qname[q], ae_isa_name((ae_isa)isa),
+                 tag[th]);
+        fig_add(nm, median(rr, repeat), 2);
       }
     }
   }
-  free(tc);
+  free(ti);
+  free(rr);
   free(t);
   free(cells);
   free(points);

@@ -78,6 +78,7 @@ typedef __m256d MD;
 
 static inline VD vd_set1(double x) { return _mm256_set1_pd(x); }
 static inline VD vd_load(const double *p) { return _mm256_loadu_pd(p); }
+static inline VD vd_load_f(const float *p) { return _mm256_cvtps_pd(_mm_loadu_ps(p)); }
 static inline VD vd_from_u32(const uint32_t *p) {
   return ae_u2d(_mm_loadu_si128((const __m128i *)(const void *)p));
 }
@@ -116,11 +117,13 @@ static inline VD vd_abs(VD a) { return _mm256_andnot_pd(_mm256_set1_pd(-0.0), a)
 static inline VD vd_neg(VD a) { return _mm256_xor_pd(_mm256_set1_pd(-0.0), a); }
 static inline MD vd_gt(VD a, VD b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
 static inline MD vd_lt(VD a, VD b) { return _mm256_cmp_pd(a, b, _CMP_LT_OQ); }
-/* lanes whose sign bit is set (-0.0 included) */
-static inline MD vd_sign_bits(VD a) {
-  return _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_setzero_si256(), _mm256_castpd_si256(a)));
-}
 static inline VD vd_sel(MD m, VD a, VD b) { return _mm256_blendv_pd(b, a, m); }
+/* a where m's sign bit is set, else b (blendv reads only the sign bits) */
+static inline VD vd_sel_sign(VD m, VD a, VD b) { return _mm256_blendv_pd(b, a, m); }
+/* a where m, +0 elsewhere */
+static inline VD vd_keep(MD m, VD a) { return _mm256_and_pd(m, a); }
+/* a (sign bit clear) with the sign of s */
+static inline VD vd_or_sign(VD a, VD s) { return _mm256_or_pd(a, _mm256_and_pd(s, _mm256_set1_pd(-0.0))); }
 static inline MD md_and(MD a, MD b) { return _mm256_and_pd(a, b); }
 static inline MD md_or(MD a, MD b) { return _mm256_or_pd(a, b); }
 static inline unsigned md_bits(MD m) { return (unsigned)_mm256_movemask_pd(m); }

@@ -74,6 +74,7 @@ typedef __mmask8 MD;
 
 static inline VD vd_set1(double x) { return _mm512_set1_pd(x); }
 static inline VD vd_load(const double *p) { return _mm512_loadu_pd(p); }
+static inline VD vd_load_f(const float *p) { return _mm512_cvtps_pd(_mm256_loadu_ps(p)); }
 static inline VD vd_from_u32(const uint32_t *p) {
   return _mm512_cvtepu32_pd(_mm256_loadu_si256((const __m256i *)(const void *)p));
 }
@@ -112,10 +113,15 @@ static inline VD vd_abs(VD a) { return _mm512_abs_pd(a); }
 static inline VD vd_neg(VD a) { return _mm512_xor_pd(_mm512_set1_pd(-0.0), a); }
 static inline MD vd_gt(VD a, VD b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
 static inline MD vd_lt(VD a, VD b) { return _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ); }
-static inline MD vd_sign_bits(VD a) {
-  return _mm512_cmplt_epi64_mask(_mm512_castpd_si512(a), _mm512_setzero_si512());
-}
 static inline VD vd_sel(MD m, VD a, VD b) { return _mm512_mask_blend_pd(m, b, a); }
+/* a where m's sign bit is set, else b */
+static inline VD vd_sel_sign(VD m, VD a, VD b) {
+  return _mm512_mask_blend_pd(_mm512_movepi64_mask(_mm512_castpd_si512(m)), b, a);
+}
+/* a where m, +0 elsewhere */
+static inline VD vd_keep(MD m, VD a) { return _mm512_maskz_mov_pd(m, a); }
+/* a (sign bit clear) with the sign of s */
+static inline VD vd_or_sign(VD a, VD s) { return _mm512_or_pd(a, _mm512_and_pd(s, _mm512_set1_pd(-0.0))); }
 static inline MD md_and(MD a, MD b) { return (MD)(a & b); }
 static inline MD md_or(MD a, MD b) { return (MD)(a | b); }
 static inline unsigned md_bits(MD m) { return (unsigned)m; }

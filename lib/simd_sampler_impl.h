@@ -9,12 +9,13 @@
                         vi_le vi_gt (unsigned) vi_sel vi_and_m vi_gather
                         vi_max vi_div_hilo
      DLV, VD, MD        double vector of DLV lanes and its mask, with
-                        vd_set1 vd_from_u32 vd_gather vd_add vd_sub vd_mul
-                        vd_div vd_sqrt vd_fma vd_floor vd_nearest vd_min vd_max
-                        vd_abs vd_neg vd_gt vd_lt vd_sel md_and md_or md_bits
-                        vd_sign_bits vd_store_f vd_store_u32 vd_store, and
-                        vi_srl4, vd_rcp, vd_rsqrt (estimates refined by
-                        Newton steps, for the pixel and cell lookups only)
+                        vd_set1 vd_load vd_load_f vd_from_u32 vd_gather vd_add
+                        vd_sub vd_mul vd_div vd_sqrt vd_fma vd_floor vd_nearest
+                        vd_min vd_max vd_abs vd_neg vd_gt vd_lt vd_sel
+                        vd_sel_sign vd_keep vd_or_sign md_and md_or md_bits
+                        vd_store_f vd_store_u32, and vi_srl4, vd_rcp, vd_rsqrt
+                        (estimates refined by Newton steps, for the pixel and
+                        cell lookups only)
      AE_SIMD_VECTORS    integer vectors processed in lockstep per block
 
    Integer choices (tile, row, column, the remapped uniforms) are exact: the
@@ -89,13 +90,12 @@ static inline void AE_SIMD_FN(sincos)(VD phi, VD *out_sin, VD *out_cos) {
 /* ---- atan2(y, x) (Cephes atan on [0, 1]), within ~1e-15 rad ---- */
 static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   const VD ax = vd_abs(x), ay = vd_abs(y);
-  const MD swap = vd_gt(ay, ax);
-  const VD num = vd_sel(swap, ax, ay), den = vd_sel(swap, ay, ax); /* num / den in [0, 1] */
+  const VD num = vd_min(ax, ay), den = vd_max(ax, ay); /* num / den in [0, 1] */
   /* ratio > 0.66: atan(r) = pi/4 + atan((r - 1) / (r + 1)), one division either way */
   const MD big = vd_gt(num, vd_mul(vd_set1(0.66), den));
   /* reciprocal estimates instead of divisions: the callers' edge margins
      cover their error (see vd_rcp) */
-  const VD xr = vd_mul(vd_sel(big, vd_sub(num, den), num), vd_rcp(vd_sel(big, vd_add(num, den), den)));
+  const VD xr = vd_mul(vd_sub(num, vd_keep(big, den)), vd_rcp(vd_add(den, vd_keep(big, num))));
   const VD z = vd_mul(xr, xr);
   VD p = vd_fma(z, vd_set1(-8.750608600031904122785e-01), vd_set1(-1.615753718733365076637e+01));
   p = vd_fma(z, p, vd_set1(-7.500855792314704667340e+01));
@@ -108,13 +108,15 @@ static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   q = vd_fma(z, q, vd_set1(1.945506571482613964425e+02));
   const VD t = vd_mul(vd_mul(z, p), vd_rcp(q));
   VD a = vd_fma(xr, t, xr);
-  a = vd_add(vd_sel(big, vd_set1(7.853981633974483096157e-01), vd_set1(0.0)),
-             vd_add(a, vd_sel(big, vd_set1(3.061616997868382943065e-17), vd_set1(0.0))));
-  a = vd_sel(swap, vd_add(vd_sub(vd_set1(1.57079632679489655800e+00), a),
-                          vd_set1(6.12323399573676603587e-17)), a);
-  a = vd_sel(vd_sign_bits(x), vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
-                                     vd_set1(1.22464679914735317723e-16)), a);
-  return vd_sel(vd_sign_bits(y), vd_neg(a), a);
+  a = vd_add(vd_keep(big, vd_set1(7.853981633974483096157e-01)),
+             vd_add(a, vd_keep(big, vd_set1(3.061616997868382943065e-17))));
+  /* |y| > |x| exactly where ax - ay is negative */
+  a = vd_sel_sign(vd_sub(ax, ay), vd_add(vd_sub(vd_set1(1.57079632679489655800e+00), a),
+                                         vd_set1(6.12323399573676603587e-17)), a);
+  a = vd_sel_sign(x, vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
+                            vd_set1(1.22464679914735317723e-16)), a);
+  /* a >= +0 here: the sign of y is the result's */
+  return vd_or_sign(a, y);
 }
 
 /* Lanes whose largest component lies in (2^-60, 2^60): there the float
@@ -126,13 +128,12 @@ static inline MD AE_SIMD_FN(in_range)(VD a0, VD a1, VD a2) {
   return md_and(vd_gt(mx, vd_set1(0x1p-60)), vd_lt(mx, vd_set1(0x1p60)));
 }
 
-/* floor(a / n) for integers 0 <= a < 2^40, 1 <= n <= 2^20 (exact). */
-static inline VD AE_SIMD_FN(idiv)(VD a, double n, double inv_n) {
-  VD q = vd_floor(vd_mul(a, vd_set1(inv_n)));
-  const VD N = vd_set1(n);
-  q = vd_sel(vd_gt(vd_mul(q, N), a), vd_sub(q, vd_set1(1.0)), q);
-  q = vd_sel(vd_gt(vd_mul(vd_add(q, vd_set1(1.0)), N), a), q, vd_add(q, vd_set1(1.0)));
-  return q;
+/* floor(a / n) for integers 0 <= a < 2^40 and n >= 1, given a + 1/2 and
+   1 / n (rounded): exact without a correction step, because (a + 1/2) / n
+   lies at least 1 / (2n) from an integer, while the two roundings move it by
+   at most about (a + 1/2) / n * 2^-52, less than 1 / (2n) for a < 2^50. */
+static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
+  return vd_floor(vd_mul(a_half, vd_set1(inv_n)));
 }
 
 /* ---- sampling ---- */
@@ -330,21 +331,33 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
    Returns bit 0: some lane classical, bit 1: some lane adaptive. */
 static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
                                   size_t i0, size_t cnt, uint32_t *isg, uint32_t *base) {
-  int any = 0;
-  for (size_t k = 0; k < AE_NL; ++k) {
-    const uint32_t cell = cells[(i0 + (k < cnt ? k : 0)) * cs];
-    const uint32_t slot = g->committed ? g->slot[cell] : AE_LG_NO_SLOT;
-    if (slot == AE_LG_NO_SLOT) {
-      isg[k] = 0;
-      base[k] = 0;
-      any |= 1;
-    } else {
-      isg[k] = 1;
-      base[k] = slot * g->num_tiles;
-      any |= 2;
+  if (!g->committed) {
+    memset(isg, 0, sizeof(uint32_t) * AE_NL);
+    memset(base, 0, sizeof(uint32_t) * AE_NL);
+    return 1;
+  }
+  if (cs == 1 && cnt == AE_NL) {
+    const VI none = vi_set1(AE_LG_NO_SLOT), zero = vi_set1(0), one = vi_set1(1);
+    const VI n = vi_set1(g->num_tiles);
+    for (int v = 0; v < AE_NL; v += NLV) {
+      const VI slot = vi_gather(g->slot, vi_load(cells + i0 + v));
+      const MI own = vi_gt(none, slot);
+      vi_store(isg + v, vi_sel(own, one, zero));
+      vi_store(base + v, vi_sel(own, vi_mullo(slot, n), zero));
+    }
+  } else {
+    for (size_t k = 0; k < AE_NL; ++k) {
+      const uint32_t slot = g->slot[cells[(i0 + (k < cnt ? k : 0)) * cs]];
+      isg[k] = slot != AE_LG_NO_SLOT;
+      base[k] = isg[k] ? slot * g->num_tiles : 0u;
     }
   }
-  return any;
+  uint32_t some = 0, all = 1;
+  for (size_t k = 0; k < AE_NL; ++k) {
+    some |= isg[k];
+    all &= isg[k];
+  }
+  return (all ? 0 : 1) | (some ? 2 : 0);
 }
 
 static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
@@ -460,175 +473,250 @@ void AE_SIMD_FN(ae__lg_sample_batch)(const ae_light_grid *g, const uint32_t *cel
 
 /* ---- pdf ---- */
 
-static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
-                                 const uint32_t *cells, size_t cs, size_t begin, size_t end,
-                                 const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+/* A pdf block between its two stages: what the direction -> pixel stage
+   found (pixel row, tile, the table entries of the pixel and of the one
+   above it, the tile's units) and, for the light grid, where the tile's
+   cumulative units lie in each lane's cell layout. The first stage also
+   prefetches all of those, so that a block's misses are in flight while the
+   next block's arithmetic runs. */
+typedef struct {
+  uint32_t py[AE_NL], tile[AE_NL], units[AE_NL], lx[AE_NL], ly[AE_NL];
+  uint32_t base[AE_NL], up[AE_NL];
+  uint32_t isg[AE_NL], gbase[AE_NL], pos0[AE_NL], pos1[AE_NL], top[AE_NL];
+  uint64_t ok; /* bit k: lane k's vector pixel is the scalar one */
+  int any;     /* as grid_lanes returns it */
+} AE_SIMD_FN(pdf_block);
+
+_Static_assert(AE_NL <= 64, "pdf_block.ok holds one bit per lane");
+
+/* Direction -> pixel -> table entries of a block of directions
+   [i0, i0 + cnt); lanes past cnt repeat lane 0. */
+static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
+                                  const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
+                                  const ae_batch_directions *d, size_t ds,
+                                  AE_SIMD_FN(pdf_block) *B) {
   const ae_envmap *m = s->map;
-  uint32_t isg[AE_NL], gbase[AE_NL];
-  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   const double W = (double)m->width, H = (double)m->height;
   const double TR = (double)s->tile_rows, TC = (double)s->tile_cols;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
-  /* two blocks in flight: the direction -> pixel stage of block k + 1 runs
-     before the table reads of block k and prefetches their cache lines, so
-     that those misses overlap with arithmetic instead of stalling it */
-  double wb[2][3][AE_NL];
-  uint32_t pb[2][3][AE_NL];
-  unsigned ob[2][AE_NL / DLV];
-  size_t step = 0;
-  for (size_t f0 = begin; f0 < end + AE_NL; f0 += AE_NL, ++step) {
-   const int fbuf = (int)(step & 1);
-   if (f0 < end) {
-    const size_t i0 = f0;
-    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
-    double *w0 = wb[fbuf][0], *w1 = wb[fbuf][1], *w2 = wb[fbuf][2];
-    uint32_t *px = pb[fbuf][0], *py = pb[fbuf][1], *pt = pb[fbuf][2];
-    unsigned *okb = ob[fbuf];
+  /* whole blocks of packed arrays are read by vector loads */
+  const int packed = ds == 1 && cnt == AE_NL;
+  double w[3][AE_NL];
+  if (!packed)
     for (size_t k = 0; k < AE_NL; ++k) {
-      size_t i = (i0 + (k < cnt ? k : 0)) * ds;
-      w0[k] = (double)d->x[i];
-      w1[k] = (double)d->y[i];
-      w2[k] = (double)d->z[i];
+      const size_t i = (i0 + (k < cnt ? k : 0)) * ds;
+      w[0][k] = (double)d->x[i];
+      w[1][k] = (double)d->y[i];
+      w[2][k] = (double)d->z[i];
     }
-    for (int c = 0; c < AE_NL; c += DLV) {
-      VD a0 = vd_load(w0 + c), a1 = vd_load(w1 + c), a2 = vd_load(w2 + c);
-      if (rotated) {
-        VD b[3];
-        for (int k = 0; k < 3; ++k)
-          b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
-                               vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
-                        vd_mul(vd_set1((double)R[3 * k + 2]), a2));
-        a0 = b[0];
-        a1 = b[1];
-        a2 = b[2];
-      }
-      const VD phi = AE_SIMD_FN(atan2)(a0, a2);
-      const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
-      const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
-      const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
-      /* multiplications by the reciprocals: lanes this could move across a
-         pixel edge fail the margin test below and take the scalar path */
-      const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
-      const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
-      const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
-      const VD fx = vd_floor(fu), fy = vd_floor(fv);
-      const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
-      const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
-      const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
-                                  md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
-                           md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
-      okb[c / DLV] = md_bits(ok);
-      /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
-      VD x = vd_max(fx, vd_set1(0.0));
-      x = vd_sel(vd_lt(x, vd_set1(W)), x, vd_set1(0.0));
-      VD y = vd_max(fy, vd_set1(0.0));
-      y = vd_min(y, vd_set1(H - 1.0));
-      x = vd_sel(ok, x, vd_set1(0.0));
-      y = vd_sel(ok, y, vd_set1(0.0));
-      /* tile_of: floor(a / n) for integers a, n < 2^53, by a reciprocal
-         estimate corrected to the exact quotient (all products exact) */
-      const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
-                                            vd_set1(1.0)), H, 1.0 / H);
-      const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
-                                            vd_set1(1.0)), W, 1.0 / W);
-      vd_store_u32(px + c, x);
-      vd_store_u32(py + c, y);
-      vd_store_u32(pt + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
+  uint32_t px[AE_NL];
+  uint64_t okm = 0;
+  for (int c = 0; c < AE_NL; c += DLV) {
+    VD a0, a1, a2;
+    if (packed) {
+      a0 = vd_load_f(d->x + i0 + c);
+      a1 = vd_load_f(d->y + i0 + c);
+      a2 = vd_load_f(d->z + i0 + c);
+    } else {
+      a0 = vd_load(w[0] + c);
+      a1 = vd_load(w[1] + c);
+      a2 = vd_load(w[2] + c);
     }
-    for (size_t k = 0; k < cnt; ++k) {
-      if (!((okb[k / DLV] >> (k % DLV)) & 1u))
-        continue;
-      const ae_tile *tt = &s->tiles[pt[k]];
-      if (!tt->units)
-        continue;
-      const uint32_t *e = s->table + tt->offset + (size_t)(py[k] - tt->y0) * tt->w + (px[k] - tt->x0);
-      __builtin_prefetch(e);
-      if (py[k] > tt->y0)
-        __builtin_prefetch(e - tt->w);
+    if (rotated) {
+      VD b[3];
+      for (int k = 0; k < 3; ++k)
+        b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
+                             vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
+                      vd_mul(vd_set1((double)R[3 * k + 2]), a2));
+      a0 = b[0];
+      a1 = b[1];
+      a2 = b[2];
     }
-   }
-   if (f0 == begin)
-     continue;
-   {
-    const size_t i0 = f0 - AE_NL;
-    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
-    const int bb = fbuf ^ 1;
-    const double *w0 = wb[bb][0], *w1 = wb[bb][1], *w2 = wb[bb][2];
-    const uint32_t *px = pb[bb][0], *py = pb[bb][1], *pt = pb[bb][2];
-    const unsigned *okb = ob[bb];
-    /* units of each pixel from the four corners of its tile's table, by
-       gathers (lanes without a table read entry 0 and are zeroed) */
-    uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
-    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase) : 1;
-    {
-      const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles, *tab = s->table;
-      const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
-      for (int v = 0; v < AE_NL; v += NLV) {
-        const VI t = vi_load(pt + v), x = vi_load(px + v), y = vi_load(py + v);
-        const VI ti = vi_mullo(t, TS);
-        const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
-        const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4))));
-        const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4))));
-        const VI w = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
-        const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
-        const MI has = vi_gt(un, zero);
-        const VI lx = vi_sub(x, x0), ly = vi_sub(y, y0);
-        const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, w), lx)), zero);
-        const MI left = vi_and_m(has, vi_gt(lx, zero)), up = vi_and_m(has, vi_gt(ly, zero));
-        const MI diag = vi_and_m(left, up);
-        const VI A = vi_gather(tab, base);
-        const VI B = vi_sel(left, vi_gather(tab, vi_sel(left, vi_sub(base, one), base)), zero);
-        const VI C = vi_sel(up, vi_gather(tab, vi_sel(up, vi_sub(base, w), base)), zero);
-        const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(vi_sub(base, w), one), base)), zero);
-        vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, B), C), D), zero));
-        vi_store(units + v, vi_sel(has, un, one));
-        const VI cw = vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t));
-        if (!(any & 2)) {
-          vi_store(tw + v, cw);
-          continue;
-        }
-        /* the tile's units in its cell's layout: cum(t) - cum(t - 1) */
-        const uint32_t n = g->num_tiles, nb = ae__lg_nblocks(n);
-        const VI isgv = vi_load(isg + v), gb = vi_load(gbase + v);
-        const MI gm = vi_gt(isgv, zero);
-        const VI BL = vi_set1(AE_LG_BLOCK);
-        VI cum[2];
-        for (int h = 0; h < 2; ++h) {
-          const VI tt = h ? vi_sub(vi_max(t, one), one) : t;
-          const VI b = vi_srl4(tt), jj = vi_andv(tt, vi_set1(AE_LG_BLOCK - 1));
-          const VI rem = vi_sub(vi_set1(n), vi_mullo(b, BL));
-          const VI len = vi_sel(vi_le(rem, BL), rem, BL);
-          const MI last = vi_le(vi_sub(len, one), jj);
-          const VI pos = vi_sel(last, b, vi_add(vi_add(vi_set1(nb), vi_mullo(b, vi_set1(AE_LG_BLOCK - 1))), jj));
-          cum[h] = vi_gather(g->cdf, vi_add(gb, pos));
-        }
-        const VI below = vi_sel(vi_gt(t, zero), cum[1], zero);
-        vi_store(tw + v, vi_sel(gm, vi_sub(cum[0], below), cw));
-        vi_store(ttot + v, vi_sel(gm, vi_gather(g->cdf, vi_add(gb, vi_set1(nb - 1))),
-                                  vi_set1(s->tile_total)));
-      }
+    const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+    const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+    const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
+    const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+    /* multiplications by the reciprocals: lanes this could move across a
+       pixel edge fail the margin test below and take the scalar path */
+    const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+    const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+    const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
+    const VD fx = vd_floor(fu), fy = vd_floor(fv);
+    const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+    const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+    const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                         md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
+    okm |= (uint64_t)md_bits(ok) << c;
+    /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
+    VD x = vd_max(fx, vd_set1(0.0));
+    x = vd_keep(md_and(ok, vd_lt(x, vd_set1(W))), x);
+    VD y = vd_max(fy, vd_set1(0.0));
+    y = vd_keep(ok, vd_min(y, vd_set1(H - 1.0)));
+    /* tile_of: floor(((y + 1) * rows - 1) / H), the same for columns (all
+       products exact) */
+    const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
+                                          vd_set1(0.5)), 1.0 / H);
+    const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
+                                          vd_set1(0.5)), 1.0 / W);
+    vd_store_u32(px + c, x);
+    vd_store_u32(B->py + c, y);
+    vd_store_u32(B->tile + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
+  }
+  B->ok = okm;
+  /* the pixel's entry in its tile's table and the one above it (lanes of a
+     tile without a table, and those of rejected lanes, read valid entries
+     and are zeroed or replaced later) */
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
+  const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), x = vi_load(px + v), y = vi_load(B->py + v);
+    const VI ti = vi_mullo(t, TS);
+    const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+    const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4))));
+    const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4))));
+    const VI wv = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+    /* low halves of the 64-bit offsets (tables < 2^31 entries) */
+    const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+    const MI has = vi_gt(un, zero);
+    const VI lx = vi_sub(x, x0), ly = vi_sub(y, y0);
+    const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, wv), lx)), zero);
+    vi_store(B->units + v, un);
+    vi_store(B->lx + v, lx);
+    vi_store(B->ly + v, ly);
+    vi_store(B->base + v, base);
+    vi_store(B->up + v, vi_sel(vi_and_m(has, vi_gt(ly, zero)), vi_sub(base, wv), base));
+  }
+  const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase) : 1;
+  B->any = any;
+  for (size_t k = 0; k < AE_NL; ++k) {
+    __builtin_prefetch(s->table + B->base[k]);
+    __builtin_prefetch(s->table + B->up[k]);
+  }
+  if (!(any & 2))
+    return;
+  /* positions of cum(t), cum(t - 1) and the total in each lane's layout
+     (classical lanes: in slot 0's, valid and unused) */
+  const uint32_t n = g->num_tiles, nb = ae__lg_nblocks(n);
+  const VI BL = vi_set1(AE_LG_BLOCK);
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), gb = vi_load(B->gbase + v);
+    for (int h = 0; h < 2; ++h) {
+      const VI tt = h ? vi_sub(vi_max(t, one), one) : t;
+      const VI b = vi_srl4(tt), jj = vi_andv(tt, vi_set1(AE_LG_BLOCK - 1));
+      const VI rem = vi_sub(vi_set1(n), vi_mullo(b, BL));
+      const VI len = vi_sel(vi_le(rem, BL), rem, BL);
+      const MI last = vi_le(vi_sub(len, one), jj);
+      const VI pos = vi_sel(last, b, vi_add(vi_add(vi_set1(nb), vi_mullo(b, vi_set1(AE_LG_BLOCK - 1))), jj));
+      vi_store((h ? B->pos1 : B->pos0) + v, vi_add(gb, pos));
     }
-    float pf[AE_NL], pg[AE_NL];
-    for (int c = 0; c < AE_NL; c += DLV) {
-      const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
-                                                          : vd_set1((double)s->tile_total));
-      const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
-      const VD omega = vd_gather(m->row_omega, py + c);
-      if (any & 1)
-        vd_store_f(pf + c, vd_div(vd_mul(tp, pq), omega));
-      if (any & 2)
-        vd_store_f(pg + c, vd_mul(tp, vd_div(pq, omega)));
+    vi_store(B->top + v, vi_add(gb, vi_set1(nb - 1)));
+  }
+  for (size_t k = 0; k < AE_NL; ++k)
+    if (B->isg[k]) {
+      __builtin_prefetch(g->cdf + B->top[k]);
+      __builtin_prefetch(g->cdf + B->pos0[k]);
+      __builtin_prefetch(g->cdf + B->pos1[k]);
     }
-    for (size_t k = 0; k < cnt; ++k) {
-      float p = (any & 2) && isg[k] ? pg[k] : pf[k];
-      if (!((okb[k / DLV] >> (k % DLV)) & 1u)) {
-        const float dir[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};
-        p = g ? ae__lg_pdf_of(g, cells[(i0 + k) * cs], dir) : ae__pdf_of(s, dir);
-      }
-      pdf[(i0 + k) * ps] = p;
+}
+
+/* Table reads and pdfs of a block the first stage prepared; lanes it
+   rejected are recomputed by the scalar path. */
+static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
+                                 const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
+                                 const ae_batch_directions *d, size_t ds, float *pdf, size_t ps,
+                                 const AE_SIMD_FN(pdf_block) *B) {
+  const ae_envmap *m = s->map;
+  const int any = B->any;
+  const uint32_t *tab = s->table;
+  const VI zero = vi_set1(0), one = vi_set1(1);
+  uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
+  /* units of each pixel from the four corners of its tile's table, by
+     gathers (lanes without a table read entry 0 and are zeroed) */
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), un = vi_load(B->units + v);
+    const VI base = vi_load(B->base + v), upb = vi_load(B->up + v);
+    const MI has = vi_gt(un, zero);
+    const MI left = vi_and_m(has, vi_gt(vi_load(B->lx + v), zero));
+    const MI up = vi_and_m(has, vi_gt(vi_load(B->ly + v), zero));
+    const MI diag = vi_and_m(left, up);
+    const VI A = vi_gather(tab, base);
+    const VI Bv = vi_sel(left, vi_gather(tab, vi_sel(left, vi_sub(base, one), base)), zero);
+    const VI C = vi_sel(up, vi_gather(tab, upb), zero);
+    const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(upb, one), base)), zero);
+    vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, Bv), C), D), zero));
+    vi_store(units + v, vi_sel(has, un, one));
+    const VI cw = vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t));
+    if (!(any & 2)) {
+      vi_store(tw + v, cw);
+      continue;
     }
-   }
+    /* the tile's units in its cell's layout: cum(t) - cum(t - 1) */
+    const MI gm = vi_gt(vi_load(B->isg + v), zero);
+    const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
+    vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
+    vi_store(ttot + v, vi_sel(gm, vi_gather(g->cdf, vi_load(B->top + v)), vi_set1(s->tile_total)));
+  }
+  float pf[AE_NL], pg[AE_NL];
+  for (int c = 0; c < AE_NL; c += DLV) {
+    const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
+                                                        : vd_set1((double)s->tile_total));
+    const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
+    const VD omega = vd_gather(m->row_omega, B->py + c);
+    if (any & 1)
+      vd_store_f(pf + c, vd_div(vd_mul(tp, pq), omega));
+    if (any & 2)
+      vd_store_f(pg + c, vd_mul(tp, vd_div(pq, omega)));
+  }
+  if (ps == 1 && cnt == AE_NL) {
+    float *o = pdf + i0;
+    if (!(any & 2)) {
+      memcpy(o, pf, sizeof pf);
+    } else if (!(any & 1)) {
+      memcpy(o, pg, sizeof pg);
+    } else {
+      for (int v = 0; v < AE_NL; v += NLV)
+        vi_store((uint32_t *)(void *)(o + v),
+                 vi_sel(vi_gt(vi_load(B->isg + v), zero),
+                        vi_load((const uint32_t *)(const void *)(pg + v)),
+                        vi_load((const uint32_t *)(const void *)(pf + v))));
+    }
+  } else {
+    for (size_t k = 0; k < cnt; ++k)
+      pdf[(i0 + k) * ps] = (any & 2) && B->isg[k] ? pg[k] : pf[k];
+  }
+  uint64_t bad = ~B->ok & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
+  while (bad) {
+    const size_t k = (size_t)__builtin_ctzll(bad);
+    bad &= bad - 1;
+    const size_t i = (i0 + k) * ds;
+    const float dir[3] = {d->x[i], d->y[i], d->z[i]};
+    pdf[(i0 + k) * ps] = g ? ae__lg_pdf_of(g, cells[(i0 + k) * cs], dir) : ae__pdf_of(s, dir);
+  }
+}
+
+/* Blocks whose first stage runs ahead of their second: one covers the
+   misses (two measured no better). */
+#define AE_PDF_AHEAD 1
+
+static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
+                                 const uint32_t *cells, size_t cs, size_t begin, size_t end,
+                                 const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
+  AE_SIMD_FN(pdf_block) blk[AE_PDF_AHEAD + 1];
+  for (size_t step = 0;; ++step) {
+    const size_t f0 = begin + step * AE_NL;
+    if (f0 < end)
+      AE_SIMD_FN(pdf_front)(s, g, cells, cs, f0, end - f0 < AE_NL ? end - f0 : AE_NL, d, ds,
+                            &blk[step % (AE_PDF_AHEAD + 1)]);
+    if (step < AE_PDF_AHEAD)
+      continue;
+    const size_t b0 = f0 - (size_t)AE_PDF_AHEAD * AE_NL;
+    if (b0 >= end)
+      break;
+    AE_SIMD_FN(pdf_back)(s, g, cells, cs, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf,
+                         ps, &blk[(step - AE_PDF_AHEAD) % (AE_PDF_AHEAD + 1)]);
   }
 }
 
@@ -719,4 +807,5 @@ void AE_SIMD_FN(ae__lg_cells_batch)(const ae_light_grid *g, int points, size_t b
   }
 }
 
+#undef AE_PDF_AHEAD
 #undef AE_NL

@@ -228,6 +228,22 @@ static void check_isa(const char *label, ae_sampler *s, const ae_envmap *m, ae_i
       printf("  %s %s: pdf of dir %zu (%a %a %a): %a vs scalar %a\n", label, ae_isa_name(isa),
              i, (double)d[0], (double)d[1], (double)d[2], (double)pdf2[i], (double)r);
   }
+  /* the same directions from an offset that is no multiple of a SIMD block,
+     an odd count (a partial last block) and strided pdfs */
+  if (n > 16) {
+    const size_t off = 5, cnt = n - off - 6;
+    float *p3 = (float *)malloc(sizeof(float) * 3 * cnt);
+    TU_CHECK(p3 != NULL, "out of memory");
+    if (!p3)
+      return;
+    ae_batch_directions D3 = {rx + off, ry + off, rz + off, 1};
+    TU_OK(ae_sampler_pdf_batch(s, cnt, &D3, p3, 3, &opt));
+    for (size_t i = 0; i < cnt; ++i)
+      if (!tu_same_float(p3[3 * i], pdf2[off + i]) && bad++ < 5)
+        printf("  %s %s: strided pdf %zu: %a vs %a\n", label, ae_isa_name(isa), off + i,
+               (double)p3[3 * i], (double)pdf2[off + i]);
+    free(p3);
+  }
   TU_CHECK(bad == 0, "%s %s: %llu batch pdf mismatches", label, ae_isa_name(isa),
            (unsigned long long)bad);
   st->samples += n;

@@ -183,6 +183,26 @@ static void check_isa(const char *label, const ae_light_grid *g, const ae_envmap
       printf("  %s %s: pdf of dir %zu (%a %a %a) cell %u: %a vs %a\n", label, in, i,
              (double)d[0], (double)d[1], (double)d[2], cell2[2 * i], (double)pdf2[i], (double)r);
   }
+  /* packed directions and cells from an offset that is no multiple of a SIMD
+     block, an odd count (a partial last block) and strided pdfs */
+  if (n > 16) {
+    const size_t off = 3, cnt = n - off - 6;
+    float *p3 = (float *)malloc(sizeof(float) * 2 * cnt);
+    TU_CHECK(p3 != NULL, "out of memory");
+    if (!p3)
+      return;
+    ae_batch_directions D3 = {rx + off, ry + off, rz + off, 1};
+    TU_OK(ae_light_grid_pdf_batch(g, cnt, cells + off, 1, &D3, p3, 2, &opt));
+    for (size_t i = 0; i < cnt; ++i) {
+      float r = -1.0f;
+      const float d[3] = {rx[off + i], ry[off + i], rz[off + i]};
+      TU_OK(ae_light_grid_pdf(g, cells[off + i], d, &r));
+      if (!tu_same_float(r, p3[2 * i]) && bad++ < 5)
+        printf("  %s %s: strided pdf of dir %zu cell %u: %a vs %a\n", label, in, off + i,
+               cells[off + i], (double)p3[2 * i], (double)r);
+    }
+    free(p3);
+  }
   TU_CHECK(bad == 0, "%s %s: %llu batch pdf mismatches", label, in, (unsigned long long)bad);
 
   /* cell lookup: the same arrays as camera-space directions, then as points
