@@ -14,6 +14,7 @@
             A x (4 + 4 * num_tiles): cell index, inclusive cumulative units
      end-8  FNV-1a 64 of every byte before it */
 #include "light_grid_internal.h"
+#include "memory.h"
 #include "quantize.h"
 
 #include <stdlib.h>
@@ -182,7 +183,9 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   uint8_t *state = (uint8_t *)malloc(nc);
   float *gain = (float *)malloc(sizeof(float) * nc);
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
-  uint32_t *cdf = active ? (uint32_t *)malloc(sizeof(uint32_t) * (size_t)active * nt) : NULL;
+  /* huge pages, as at commit (light_grid_commit.c) */
+  uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) * (size_t)active * nt)
+                         : NULL;
   if (!state || !gain || !slot || (active && !cdf)) {
     free(state); free(gain); free(slot); free(cdf);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
