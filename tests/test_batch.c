@@ -468,6 +468,8 @@ int main(void) {
     check_threads(m);
     check_tables("sunsky 2048x1024 16x32", m, 0, 0);
     check_tables("sunsky 2048x1024 5x11", m, 5, 11);
+    /* tiles of 2^19 pixels, larger than the L2 */
+    check_tables("sunsky 2048x1024 2x2", m, 2, 2);
     check_map("sunsky 2048x1024 16x32", m, 0, 0, N_RANDOM, &st);
     check_map("sunsky 2048x1024 8x16", m, 8, 16, N_RANDOM / 4, &st);
     ae_envmap_release(m);
@@ -488,6 +490,7 @@ int main(void) {
         rgb[3 * ((size_t)y * 640 + x) + 1] = 1e-3f * (float)(x % 7);
     ae_envmap *m = make_map(rgb, 640, 320, NULL);
     check_tables("hot+band 640x320 16x32", m, 16, 32);
+    check_tables("hot+band 640x320 1x1", m, 1, 1);
     check_map("hot+band 640x320 16x32", m, 16, 32, N_RANDOM / 2, &st);
     ae_envmap_release(m);
   }
@@ -517,7 +520,30 @@ int main(void) {
     free(lum);
     check_tables("1-channel 777x389 16x32", m, 0, 0);
     check_tables("1-channel 777x389 3x3", m, 3, 3);
+    check_tables("1-channel 777x389 1x1", m, 1, 1);
     check_map("1-channel 777x389 3x3", m, 3, 3, N_RANDOM / 4, &st);
+    ae_envmap_release(m);
+  }
+  {
+    /* period 8 across rows, a divisor of every vector width: lanes see
+       different remainders, and long runs of equal ones in the same lane */
+    uint32_t w = 1024, h = 256;
+    float *lum = (float *)malloc(sizeof(float) * w * h);
+    for (uint32_t y = 0; y < h; ++y)
+      for (uint32_t x = 0; x < w; ++x)
+        lum[(size_t)y * w + x] =
+            x % 8 == 0 ? 3.0f + 1e-3f * (float)(y % 5) : 1.0f + 0.1f * (float)(x % 3);
+    ae_image_view view;
+    memset(&view, 0, sizeof view);
+    view.pixels = lum;
+    view.width = w;
+    view.height = h;
+    view.channels = 1;
+    ae_envmap *m = NULL;
+    TU_OK(ae_envmap_create(&view, NULL, &m));
+    free(lum);
+    check_tables("period-8 1024x256 1x1", m, 1, 1);
+    check_tables("period-8 1024x256 2x1", m, 2, 1);
     ae_envmap_release(m);
   }
   {
