@@ -50,6 +50,20 @@ ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads);
    map has no table: use ae__build_tables for it. */
 ae_status ae__build_tables_wide(ae_sampler *s, uint32_t num_threads);
 
+/* Steps both builds share (tile_table.c). Tiles' rectangles and table
+   offsets, and the table sizes, from the map and tile counts: */
+void ae__layout_tiles(ae_sampler *s);
+/* Drops the storage of tiles without energy (never sampled) from *table,
+   whose entries are entry_bytes wide, and shrinks it: */
+void ae__compact_tables(ae_sampler *s, void **table, size_t entry_bytes);
+/* The tile CDF from the tiles' energies: */
+ae_status ae__build_tile_cdf(ae_sampler *s);
+/* One row of importance weights (their double bits in out) times omega;
+   returns the largest of max_in and them (sat_kernels.h, scalar): */
+double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
+                              const double coeff[3], double omega, uint64_t *out,
+                              double max_in);
+
 /* Tile index of a pixel. */
 static inline uint32_t ae__tile_of(const ae_sampler *s, uint32_t x, uint32_t y) {
   const ae_envmap *m = s->map;

@@ -17,7 +17,7 @@ typedef struct {
 
 /* ---- the scalar kernels (the reference; see sat_kernels.h) ---- */
 
-static double ae_weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
+double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
                                     const double coeff[3], double omega, uint64_t *row,
                                     double max) {
   if (channels == 1) {
@@ -69,7 +69,7 @@ static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
   return run;
 }
 
-static const ae_sat_kernels ae_sat_kernels_scalar = {ae_weights_row_scalar, ae_fixed_sum_scalar,
+static const ae_sat_kernels ae_sat_kernels_scalar = {ae__weights_row_scalar, ae_fixed_sum_scalar,
                                                      {NULL, NULL, NULL, NULL},
                                                      ae_adjust_scan_row_scalar};
 
@@ -115,7 +115,7 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   t->units = units;
 }
 
-static void ae_layout_tiles(ae_sampler *s) {
+void ae__layout_tiles(ae_sampler *s) {
   const ae_envmap *m = s->map;
   uint64_t offset = 0, row_offset = 0;
   for (uint32_t r = 0; r < s->tile_rows; ++r) {
@@ -139,8 +139,8 @@ static void ae_layout_tiles(ae_sampler *s) {
   s->row_entries = (size_t)row_offset;
 }
 
-/* Drops the storage of tiles without energy: they are never sampled. */
-static void ae_compact_tables(ae_sampler *s) {
+void ae__compact_tables(ae_sampler *s, void **table, size_t entry_bytes) {
+  uint8_t *base = (uint8_t *)*table;
   uint64_t dst = 0;
   for (uint32_t i = 0; i < s->num_tiles; ++i) {
     ae_tile *t = &s->tiles[i];
@@ -150,19 +150,19 @@ static void ae_compact_tables(ae_sampler *s) {
     }
     uint64_t n = (uint64_t)t->w * t->h;
     if (dst != t->offset)
-      memmove(s->table + dst, s->table + t->offset, sizeof(uint32_t) * n);
+      memmove(base + dst * entry_bytes, base + t->offset * entry_bytes, entry_bytes * n);
     t->offset = dst;
     dst += n;
   }
   if (dst != s->table_entries) {
-    uint32_t *shrunk = (uint32_t *)realloc(s->table, sizeof(uint32_t) * (dst ? dst : 1));
+    void *shrunk = realloc(base, entry_bytes * (dst ? dst : 1));
     if (shrunk)
-      s->table = shrunk;
+      *table = shrunk;
     s->table_entries = (size_t)dst;
   }
 }
 
-static ae_status ae_build_tile_cdf(ae_sampler *s) {
+ae_status ae__build_tile_cdf(ae_sampler *s) {
   double *energy = (double *)malloc(sizeof(double) * s->num_tiles);
   uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * s->num_tiles);
   if (!energy || !units) {
@@ -199,7 +199,7 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
   s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
   if (!s->tiles || !s->tile_cdf)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
-  ae_layout_tiles(s);
+  ae__layout_tiles(s);
 
   uint64_t largest = 0;
   for (uint32_t i = 0; i < s->num_tiles; ++i) {
@@ -225,7 +225,7 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
     }
     s->table_entries = 0;
     s->row_entries = 0;
-    return ae_build_tile_cdf(s);
+    return ae__build_tile_cdf(s);
   }
 
   s->table = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * s->table_entries);
@@ -255,6 +255,8 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_sampler_create: out of memory for a %zu-entry table",
                            s->table_entries);
-  ae_compact_tables(s);
-  return ae_build_tile_cdf(s);
+  void *table = s->table;
+  ae__compact_tables(s, &table, sizeof(uint32_t));
+  s->table = (uint32_t *)table;
+  return ae__build_tile_cdf(s);
 }

@@ -24,8 +24,8 @@
    tiles' energies E_t, which agree with the 32-bit build's to about 2^-40),
    so the tiles are chosen as on a 32-bit sampler of the same map.
 
-   The layout, compaction and tile CDF below follow tile_table.c's (kept in
-   step by hand: that file's helpers are private to it). */
+   The weights, layout, compaction and tile CDF are tile_table.c's own
+   steps. */
 #include "memory.h"
 #include "parallel.h"
 #include "quantize.h"
@@ -52,20 +52,12 @@ static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
   uint64_t *rows = s->row_cdf64 + t->row_offset;
   const uint32_t w = t->w, n = t->w * t->h;
 
-  /* Weights exactly as tile_table.c computes them (same IEEE operations),
-     parked as their bits in the tile's own table, and their maximum. */
+  /* Weights exactly as tile_table.c computes them, parked as their bits in
+     the tile's own table, and their maximum. */
   double max = 0.0;
-  for (uint32_t y = 0; y < t->h; ++y) {
-    const float *px = ae__pixel(m, t->x0, t->y0 + y);
-    const double omega = m->row_omega[t->y0 + y];
-    uint64_t *row = f + (size_t)y * w;
-    for (uint32_t x = 0; x < w; ++x) {
-      double v = (m->channels == 1 ? (double)px[x] : ae__importance3(m->coeff, px + (size_t)x * 3)) *
-                 omega;
-      memcpy(&row[x], &v, sizeof v);
-      max = v > max ? v : max;
-    }
-  }
+  for (uint32_t y = 0; y < t->h; ++y)
+    max = ae__weights_row_scalar(ae__pixel(m, t->x0, t->y0 + y), w, m->channels, m->coeff,
+                                 m->row_omega[t->y0 + y], f + (size_t)y * w, max);
   if (!(max > 0.0)) {
     t->units = 0;
     t->energy = 0.0;
@@ -93,86 +85,12 @@ static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
   t->energy = (double)total / scale;
 }
 
-static void ae_wide_layout(ae_sampler *s) {
-  const ae_envmap *m = s->map;
-  uint64_t offset = 0, row_offset = 0;
-  for (uint32_t r = 0; r < s->tile_rows; ++r) {
-    uint32_t y0 = (uint32_t)((uint64_t)r * m->height / s->tile_rows);
-    uint32_t y1 = (uint32_t)((uint64_t)(r + 1) * m->height / s->tile_rows);
-    for (uint32_t c = 0; c < s->tile_cols; ++c) {
-      uint32_t x0 = (uint32_t)((uint64_t)c * m->width / s->tile_cols);
-      uint32_t x1 = (uint32_t)((uint64_t)(c + 1) * m->width / s->tile_cols);
-      ae_tile *t = &s->tiles[r * s->tile_cols + c];
-      t->x0 = x0;
-      t->y0 = y0;
-      t->w = x1 - x0;
-      t->h = y1 - y0;
-      t->offset = offset;
-      t->row_offset = row_offset;
-      offset += (uint64_t)t->w * t->h;
-      row_offset += t->h;
-    }
-  }
-  s->table_entries = (size_t)offset;
-  s->row_entries = (size_t)row_offset;
-}
-
-/* Drops the storage of tiles without energy: they are never sampled. */
-static void ae_wide_compact(ae_sampler *s) {
-  uint64_t dst = 0;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    ae_tile *t = &s->tiles[i];
-    if (t->units == 0) {
-      t->offset = AE_NO_TABLE;
-      continue;
-    }
-    uint64_t n = (uint64_t)t->w * t->h;
-    if (dst != t->offset)
-      memmove(s->table64 + dst, s->table64 + t->offset, sizeof(uint64_t) * n);
-    t->offset = dst;
-    dst += n;
-  }
-  if (dst != s->table_entries) {
-    uint64_t *shrunk = (uint64_t *)realloc(s->table64, sizeof(uint64_t) * (dst ? dst : 1));
-    if (shrunk)
-      s->table64 = shrunk;
-    s->table_entries = (size_t)dst;
-  }
-}
-
-static ae_status ae_wide_tile_cdf(ae_sampler *s) {
-  double *energy = (double *)malloc(sizeof(double) * s->num_tiles);
-  uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * s->num_tiles);
-  if (!energy || !units) {
-    free(energy);
-    free(units);
-    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
-  }
-  double total = 0.0;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    energy[i] = s->tiles[i].energy;
-    total += energy[i];
-  }
-  uint32_t sum = 0;
-  ae_status st = ae__quantize_weights(energy, s->num_tiles, units, &sum);
-  if (st == AE_SUCCESS) {
-    s->tile_cdf[0] = 0;
-    for (uint32_t i = 0; i < s->num_tiles; ++i)
-      s->tile_cdf[i + 1] = s->tile_cdf[i] + units[i];
-    s->tile_total = sum;
-    s->total_energy = total;
-  }
-  free(energy);
-  free(units);
-  return st;
-}
-
 ae_status ae__build_tables_wide(ae_sampler *s, uint32_t num_threads) {
   s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
   s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
   if (!s->tiles || !s->tile_cdf)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
-  ae_wide_layout(s);
+  ae__layout_tiles(s);
   for (uint32_t i = 0; i < s->num_tiles; ++i)
     if ((uint64_t)s->tiles[i].w * s->tiles[i].h > AE_MAX_QUANTIZE_COUNT)
       return ae_report_error(AE_ERROR_TOO_LARGE,
@@ -192,6 +110,8 @@ ae_status ae__build_tables_wide(ae_sampler *s, uint32_t num_threads) {
                            s->table_entries, sizeof(uint64_t) * s->table_entries);
   ae__parallel_for(ae__parallel_workers(num_threads, s->num_tiles), s->num_tiles, ae_wide_tile,
                    s);
-  ae_wide_compact(s);
-  return ae_wide_tile_cdf(s);
+  void *table = s->table64;
+  ae__compact_tables(s, &table, sizeof(uint64_t));
+  s->table64 = (uint64_t *)table;
+  return ae__build_tile_cdf(s);
 }
