@@ -237,14 +237,13 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
    directions near a pixel edge are appended to fix (fix[0] = their number)
    and done by ae_k_pdf_fix with the builtin atan2. (On CPU devices the
    vectorised work-item loop would otherwise evaluate both paths.) */
-__kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
-                       __global float *restrict pdf, __global uint *restrict pixel,
-                       __global uint *restrict fix) {
 #if AE_CL_LANES == 8
-  const ulong i0 = (ulong)get_global_id(0) * 8;
-  if (i0 >= count)
-    return;
-  AE_CL_SAMPLER_INIT(s);
+/* The pixels of the (up to) 8 directions from i0 by the fast mapping, in
+   double8; returns how many directions there are. ok[l] == 0: the fast
+   mapping cannot decide (near a pixel edge), the fix-up kernel will. */
+AE_CL_INLINE uint ae_cl_fast_pixels8(__global const ae_cl_map *restrict map,
+                                     __global const float *restrict dir, ulong i0, uint count,
+                                     uint *x, uint *y, int *ok) {
   const uint nl = count - i0 < 8 ? (uint)(count - i0) : 8u;
   float w0[8], w1[8], w2[8];
   for (uint l = 0; l < 8; ++l) {
@@ -256,13 +255,26 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
   ae_vd m0, m1, m2;
   ae_cl_world_to_map8(map, vload8(0, w0), vload8(0, w1), vload8(0, w2), &m0, &m1, &m2);
   uint8 fx, fy;
-  const int8 ok =
+  const int8 good =
       convert_int8(ae_cl_dir_to_cell_fast8(m0, m1, m2, map->width, map->height, &fx, &fy));
-  uint x[8], y[8];
-  int gd[8];
   vstore8(fx, 0, x);
   vstore8(fy, 0, y);
-  vstore8(ok, 0, gd);
+  vstore8(good, 0, ok);
+  return nl;
+}
+#endif
+
+__kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
+                       __global float *restrict pdf, __global uint *restrict pixel,
+                       __global uint *restrict fix) {
+#if AE_CL_LANES == 8
+  const ulong i0 = (ulong)get_global_id(0) * 8;
+  if (i0 >= count)
+    return;
+  AE_CL_SAMPLER_INIT(s);
+  uint x[8], y[8];
+  int gd[8];
+  const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
   for (uint l = 0; l < nl; ++l) {
     const ulong i = i0 + l;
     if (!gd[l]) {
@@ -338,24 +350,9 @@ __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
     return;
   AE_CL_SAMPLER_INIT(s);
   AE_CL_GRID_INIT(g);
-  const uint nl = count - i0 < 8 ? (uint)(count - i0) : 8u;
-  float w0[8], w1[8], w2[8];
-  for (uint l = 0; l < 8; ++l) {
-    const ulong i = l < nl ? i0 + l : i0;
-    w0[l] = dir[3 * i];
-    w1[l] = dir[3 * i + 1];
-    w2[l] = dir[3 * i + 2];
-  }
-  ae_vd m0, m1, m2;
-  ae_cl_world_to_map8(map, vload8(0, w0), vload8(0, w1), vload8(0, w2), &m0, &m1, &m2);
-  uint8 fx, fy;
-  const int8 ok =
-      convert_int8(ae_cl_dir_to_cell_fast8(m0, m1, m2, map->width, map->height, &fx, &fy));
   uint x[8], y[8];
   int gd[8];
-  vstore8(fx, 0, x);
-  vstore8(fy, 0, y);
-  vstore8(ok, 0, gd);
+  const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
   for (uint l = 0; l < nl; ++l) {
     const ulong i = i0 + l;
     if (!gd[l]) {
