@@ -137,6 +137,11 @@ class build_ext(_build_ext):
             rpath = "$ORIGIN"
         # DT_RPATH (not RUNPATH): also used for the libraries' own dependencies.
         ext.extra_link_args = [f"-Wl,-rpath,{rpath}", "-Wl,--disable-new-dtags"]
+        # Always compile and link: pip builds in the source tree's build/, and
+        # cffi leaves an unchanged C file untouched, so setuptools would keep
+        # the extension of an earlier build against the other library (its
+        # RPATH, the bundled copies next to it) when only the mode changed.
+        self.force = True
         _build_ext.run(self)
 
         dest = os.path.dirname(self.get_ext_fullpath(EXT_NAME))

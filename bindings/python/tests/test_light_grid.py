@@ -276,3 +276,30 @@ def test_bad_reports(sky_sampler):
         ae.LightGrid(sky_sampler, estimator="psychic")
     with pytest.raises(ae.AdaptenvError):
         ae.LightGrid(sky_sampler, cells_x=0)
+
+
+def test_mis_compensation(sky_map, sky_sampler):
+    """MIS compensation: the grid samples max(0, I - mean I): pdf 0 below the
+    mean (the dim ground), pdf(sample) == sample.pdf > 0, the pdf integrates
+    to 1 before and after learning; a constant map keeps the classical one."""
+    g = make_grid(sky_sampler, mis_compensation=True)
+    info = g.info
+    assert info.mis_compensated and not info.mis_skipped
+    assert not make_grid(sky_sampler).info.mis_compensated
+    ground = np.array([[0.3, -0.9, 0.1]], np.float32)
+    assert g.pdf(5, ground)[0] == 0.0 and sky_sampler.pdf(ground)[0] > 0
+    learn(g, cells=range(8, 16), points=10)
+    g.commit()
+    h, w = sky_map.shape
+    omega = sky_map.row_solid_angle(np.arange(h))[:, None]
+    for cell in (10, 30):
+        s = g.sample(cell, uniforms(5000, 27))
+        assert np.all(s["pdf"] > 0)
+        np.testing.assert_array_equal(g.pdf(cell, s["direction"]), s["pdf"])
+        pdf = g.pdf(cell, map_directions(w, h)).reshape(h, w)
+        assert float((pdf * omega).sum()) == pytest.approx(1.0, abs=2e-4)
+    const = ae.Sampler(ae.EnvMap(np.full((16, 32, 3), 2.0, np.float32)))
+    gc = ae.LightGrid(const, cells_x=4, cells_y=2, mis_compensation=True)
+    assert gc.info.mis_skipped and not gc.info.mis_compensated
+    u = uniforms(500, 28)
+    np.testing.assert_array_equal(gc.sample(3, u)["pdf"], const.sample(u)["pdf"])

@@ -21,7 +21,7 @@ from __future__ import annotations
 from ._common import (AdaptenvError, ClosedError, CorruptDataError, FileIOError,
                       InvalidArgumentError, InvalidPixelError, MismatchError, OutOfMemoryError,
                       OutOfRangeError, Rect, Status, TooLargeError, UnsupportedError,
-                      ZeroEnergyError, error_class, ffi, last_error_message, lib)
+                      ZeroEnergyError, error_class, ffi, last_error_message, lib, report_error)
 from .envmap import ENVMAP_DEFAULTS, EnvMap, EnvMapInfo, Importance, NonfinitePolicy
 from .light_grid import (LEARNING_RAY_DTYPE, LIGHT_GRID_DEFAULTS, CellInfo, CellState,
                          LearningEstimator, LightGrid, LightGridInfo)
@@ -29,7 +29,7 @@ from .sampler import (BATCH_DEFAULTS, HAS_BATCH, SAMPLE_DTYPE, SAMPLER_DEFAULTS,
                       SamplerInfo, TileInfo)
 
 if HAS_BATCH:
-    from .sampler import batch_isa, isa_supported  # noqa: F401
+    from .sampler import batch_isa, isa_name, isa_supported  # noqa: F401
 
 #: Version of this package (the C library's version it was built from).
 __version__: str = "{}.{}.{}".format(lib.AE_VERSION_MAJOR, lib.AE_VERSION_MINOR, lib.AE_VERSION_PATCH)
@@ -69,8 +69,8 @@ __all__ = [
     "AdaptenvError", "InvalidArgumentError", "OutOfRangeError", "TooLargeError",
     "OutOfMemoryError", "InvalidPixelError", "ZeroEnergyError", "FileIOError",
     "CorruptDataError", "UnsupportedError", "MismatchError", "ClosedError",
-    "error_class", "last_error_message", "library_version", "library_version_string",
+    "error_class", "last_error_message", "report_error", "library_version", "library_version_string",
     "defaults", "HAS_EXR", "HAS_BATCH", "HEADER_VERSION", "__version__",
 ]
 if HAS_BATCH:
-    __all__ += ["batch_isa", "isa_supported"]
+    __all__ += ["batch_isa", "isa_name", "isa_supported"]

@@ -136,6 +136,15 @@ def last_error_message() -> str:
     return ffi.string(lib.ae_last_error_message()).decode("utf-8", "replace")
 
 
+def report_error(status: int, message: str) -> int:
+    """``ae_report_error``: records `message` as this thread's
+    ``ae_last_error_message()`` (for code layered on the library, e.g. a
+    Python visibility callback reporting its own failure the library's way)
+    and returns `status`."""
+    msg = ffi.new("char[]", str(message).encode("utf-8"))
+    return int(lib.ae_report_error(int(status), b"%s", msg))
+
+
 def make_error(status: int, index: Optional[int] = None) -> AdaptenvError:
     """The exception for a failed call; reads this thread's message at once."""
     return error_class(status)(status, last_error_message(), index)

@@ -15,19 +15,22 @@ Learning rays come back as numpy structured arrays of
 :data:`LEARNING_RAY_DTYPE` (exactly ``ae_learning_ray``: ``direction``,
 ``tile``, ``weight``) and are handed back to ``report`` without a copy.
 sample, pdf and the cell lookups go through the C batch API (adaptenv/batch.h:
-SIMD, one call per array, the same answers as the single calls).
+SIMD, one call per array, the same answers as the single calls): inputs
+without copies where the layout allows (as Sampler.sample), results written
+by C into the returned array or a caller's ``out=`` array; ``isa=`` forces the
+kernels' instruction set.
 """
 from __future__ import annotations
 
 import enum
-from typing import Any, Callable, Dict, Optional, Union
+from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 import numpy as np
 
 from . import _common as c
 from ._common import ffi, lib
-from .sampler import (HAS_BATCH, SAMPLE_DTYPE, Sampler, _batch_options, _samples_struct,
-                      _strided_rows, pdf_loop, sample_loop)
+from .sampler import (_DEFAULT_ISA, HAS_BATCH, SAMPLE_DTYPE, Sampler, _batch_options,
+                      _samples_struct, _strided_rows, flat_run, out_array)
 
 
 class LearningEstimator(enum.IntEnum):
@@ -196,30 +199,42 @@ class LightGrid(c.Owned):
                     raise c.make_error(st, i if out.ndim else None)
         return int(out) if out.ndim == 0 else out
 
-    def _cell_batch(self, batch_fn: Any, fn: Any, vectors: Any, what: str) -> Any:
-        if not HAS_BATCH or np.ndim(vectors) < 2:
-            return self._cell_loop(fn, vectors, what)
+    def _cell_batch(self, batch_fn: Any, fn: Any, vectors: Any, what: str, isa: Any,
+                    out: Optional[np.ndarray]) -> Any:
+        if batch_fn is None or (np.ndim(vectors) < 2 and out is None):
+            res = self._cell_loop(fn, vectors, what)
+            if out is None:
+                return res
+            out_array(out, np.shape(res), np.uint32)[0][...] = res
+            return out
         flat, rs, cs = _strided_rows(vectors, 3, what)
-        out = np.empty(np.shape(vectors)[:-1], np.uint32)
+        res, oflat, ostride = out_array(out, np.shape(vectors)[:-1], np.uint32)
         n = flat.shape[0]
         if n:
             base = ffi.cast("float *", flat.ctypes.data)
             db = ffi.new("ae_batch_directions *")
             db.x, db.y, db.z, db.stride = base, base + cs, base + 2 * cs, rs
-            c.check(batch_fn(self._h(), n, db, c.ptr("uint32_t *", out), 1, _batch_options(None)))
+            c.check(batch_fn(self._h(), n, db, ffi.cast("uint32_t *", oflat.ctypes.data), ostride,
+                             _batch_options(isa)))
         del flat
-        return out
+        return res
 
-    def cell_of_point(self, points: Any) -> Any:
+    def cell_of_point(self, points: Any, *, isa: Any = _DEFAULT_ISA,
+                      out: Optional[np.ndarray] = None) -> Any:
         """Cell index (uint32 array of shape points.shape[:-1], an int for one
-        point) of world-space points (..., 3)."""
+        point) of world-space points (..., 3). Arrays go through
+        ``ae_light_grid_cell_of_point_batch`` (`isa`, and `out`: a uint32
+        array of that shape to write into and return)."""
         return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_point_batch", None),
-                                lib.ae_light_grid_cell_of_point, points, "points")
+                                lib.ae_light_grid_cell_of_point, points, "points", isa, out)
 
-    def cell_of_direction(self, directions: Any) -> Any:
-        """Cell index of camera-space directions (..., 3)."""
+    def cell_of_direction(self, directions: Any, *, isa: Any = _DEFAULT_ISA,
+                          out: Optional[np.ndarray] = None) -> Any:
+        """Cell index of camera-space directions (..., 3), as cell_of_point
+        (``ae_light_grid_cell_of_direction_batch``)."""
         return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_direction_batch", None),
-                                lib.ae_light_grid_cell_of_direction, directions, "directions")
+                                lib.ae_light_grid_cell_of_direction, directions, "directions",
+                                isa, out)
 
     # ---- learning ------------------------------------------------------------
 
@@ -292,60 +307,94 @@ class LightGrid(c.Owned):
 
     # ---- rendering -------------------------------------------------------------
 
-    def sample(self, cell: Any, u: Any) -> np.ndarray:
+    def _cells(self, cell: Any, shape: Tuple[int, ...]) -> Tuple[np.ndarray, int]:
+        """The cell indices broadcast to `shape`, as a 1-D uint32 run and its
+        stride (no copy for a uint32 array of that shape with a usable layout)."""
+        cells = np.broadcast_to(c.index_array(cell, "cell"), shape)
+        run = flat_run(cells)
+        if run is None:
+            run = np.ascontiguousarray(cells.reshape(-1)), 1
+        return run
+
+    def sample(self, cell: Any, u: Any, *, isa: Any = _DEFAULT_ISA,
+               out: Optional[np.ndarray] = None) -> np.ndarray:
         """Draws directions for shading points: `cell` an int or an array that
         broadcasts against u.shape[:-1]; u (..., 2) in [0, 1]. Returns a
-        SAMPLE_DTYPE array. Cells without their own distribution sample
-        exactly like Sampler.sample."""
-        uu = c.float_rows(u, 2, np.float32, "u")
-        cells = np.asarray(np.broadcast_to(c.index_array(cell, "cell"), uu.shape[:-1]), order="C")
+        SAMPLE_DTYPE array (or fills and returns `out`, a SAMPLE_DTYPE array
+        of shape u.shape[:-1]). Cells without their own distribution sample
+        exactly like Sampler.sample. One u row: ``ae_light_grid_sample``;
+        arrays: ``ae_light_grid_sample_batch`` (`isa` as in Sampler.sample)."""
+        shape = np.shape(u)[:-1]
         h = self._h()
-        if cells.ndim == 0:
-            return sample_loop(lib.ae_light_grid_sample, (h, int(cells)), uu)
-        out = np.empty(uu.shape[:-1], SAMPLE_DTYPE)
-        if out.size and HAS_BATCH:
-            flat, rs, cs = _strided_rows(uu, 2, "u")
-            cl = np.ascontiguousarray(cells.reshape(-1), dtype=np.uint32)
+        if shape == ():
+            uu = c.float_rows(u, 2, np.float32, "u")
+            cl = int(np.broadcast_to(c.index_array(cell, "cell"), ()))
+            res, oflat, _ = out_array(out, (), SAMPLE_DTYPE)
+            c.check(lib.ae_light_grid_sample(h, cl, c.ptr("float *", uu),
+                                             ffi.cast("ae_sample *", oflat.ctypes.data)))
+            return res
+        if not HAS_BATCH:
+            uu = c.float_rows(u, 2, np.float32, "u")
+            cells = np.broadcast_to(c.index_array(cell, "cell"), shape).reshape(-1)
+            res, _, _ = out_array(out, shape, SAMPLE_DTYPE)
+            tmp = np.empty(shape, SAMPLE_DTYPE)
+            up = c.ptr("float *", uu)
+            op = ffi.cast("ae_sample *", ffi.from_buffer(tmp, require_writable=True))
+            for i, cl in enumerate(cells.tolist()):
+                st = lib.ae_light_grid_sample(h, cl, up + 2 * i, op + i)
+                if st:
+                    raise c.make_error(st, i)
+            res[...] = tmp
+            return res
+        flat, rs, cs = _strided_rows(u, 2, "u")
+        cl, cstride = self._cells(cell, shape)
+        res, oflat, ostride = out_array(out, shape, SAMPLE_DTYPE)
+        n = flat.shape[0]
+        if n:
             base = ffi.cast("float *", flat.ctypes.data)
             ub = ffi.new("ae_batch_uniforms *")
             ub.u0, ub.u1, ub.stride = base, base + cs, rs
-            c.check(lib.ae_light_grid_sample_batch(h, flat.shape[0], c.ptr("uint32_t *", cl), 1, ub,
-                                                   _samples_struct(out), _batch_options(None)))
-        elif out.size:
-            up = c.ptr("float *", uu)
-            op = ffi.cast("ae_sample *", ffi.from_buffer(out, require_writable=True))
-            f = lib.ae_light_grid_sample
-            for i, cl in enumerate(cells.reshape(-1).tolist()):
-                st = f(h, cl, up + 2 * i, op + i)
-                if st:
-                    raise c.make_error(st, i)
-        return out
+            c.check(lib.ae_light_grid_sample_batch(h, n, ffi.cast("uint32_t *", cl.ctypes.data),
+                                                   cstride, ub, _samples_struct(oflat, ostride),
+                                                   _batch_options(isa)))
+        del flat, cl
+        return res
 
-    def pdf(self, cell: Any, directions: Any) -> np.ndarray:
+    def pdf(self, cell: Any, directions: Any, *, isa: Any = _DEFAULT_ISA,
+            out: Optional[np.ndarray] = None) -> np.ndarray:
         """Solid-angle pdf (float32) of each cell's distribution for
         world-space directions (..., 3); `cell` broadcasts against
-        directions.shape[:-1]. pdf(cell, s["direction"]) == s["pdf"]."""
-        d = c.float_rows(directions, 3, np.float32, "directions")
-        cells = np.asarray(np.broadcast_to(c.index_array(cell, "cell"), d.shape[:-1]), order="C")
+        directions.shape[:-1]. pdf(cell, s["direction"]) == s["pdf"] (the
+        field view is passed without a copy). `out`: a float32 array of shape
+        directions.shape[:-1] to fill and return (strided views included).
+        One direction: ``ae_light_grid_pdf``; arrays: ``ae_light_grid_pdf_batch``."""
+        shape = np.shape(directions)[:-1]
         h = self._h()
-        if cells.ndim == 0:
-            return pdf_loop(lib.ae_light_grid_pdf, (h, int(cells)), d)
-        out = np.empty(d.shape[:-1], np.float32)
-        if out.size and HAS_BATCH:
-            flat, rs, cs = _strided_rows(d, 3, "directions")
-            cl = np.ascontiguousarray(cells.reshape(-1), dtype=np.uint32)
+        if shape == () or not HAS_BATCH:
+            d = c.float_rows(directions, 3, np.float32, "directions")
+            cells = np.broadcast_to(c.index_array(cell, "cell"), shape).reshape(-1)
+            res, _, _ = out_array(out, shape, np.float32)
+            tmp = np.empty(shape, np.float32)
+            dp, op, f = c.ptr("float *", d), c.ptr("float *", tmp), lib.ae_light_grid_pdf
+            for i, cl in enumerate(cells.tolist()):
+                st = f(h, cl, dp + 3 * i, op + i)
+                if st:
+                    raise c.make_error(st, i if shape else None)
+            res[...] = tmp
+            return res
+        flat, rs, cs = _strided_rows(directions, 3, "directions")
+        cl, cstride = self._cells(cell, shape)
+        res, oflat, ostride = out_array(out, shape, np.float32)
+        n = flat.shape[0]
+        if n:
             base = ffi.cast("float *", flat.ctypes.data)
             db = ffi.new("ae_batch_directions *")
             db.x, db.y, db.z, db.stride = base, base + cs, base + 2 * cs, rs
-            c.check(lib.ae_light_grid_pdf_batch(h, flat.shape[0], c.ptr("uint32_t *", cl), 1, db,
-                                                c.ptr("float *", out), 1, _batch_options(None)))
-        elif out.size:
-            dp, op, f = c.ptr("float *", d), c.ptr("float *", out), lib.ae_light_grid_pdf
-            for i, cl in enumerate(cells.reshape(-1).tolist()):
-                st = f(h, cl, dp + 3 * i, op + i)
-                if st:
-                    raise c.make_error(st, i)
-        return out
+            c.check(lib.ae_light_grid_pdf_batch(h, n, ffi.cast("uint32_t *", cl.ctypes.data), cstride,
+                                                db, ffi.cast("float *", oflat.ctypes.data), ostride,
+                                                _batch_options(isa)))
+        del flat, cl
+        return res
 
     def tile_probabilities(self, cell: int) -> np.ndarray:
         """The cell's tile probabilities exactly as sampled (float64, (num_tiles,))."""

@@ -8,8 +8,11 @@ Sampler.sample and Sampler.pdf use the C batch API (adaptenv/batch.h: SIMD
 kernels, one C call per array, the GIL released): the numpy arrays are handed
 to C through strides, without copies when they are float32 with strides that
 are multiples of 4 bytes (any (N, 2) / (N, 3) view, e.g. ``s["direction"]`` of
-a sample array). The other vectorised calls (tiles, rectangles, the light
-grid) loop in Python over the single C calls, which release the GIL too.
+a sample array). Results are written by C into the returned array itself, or
+into a caller's array passed as ``out=`` (also strided, e.g. ``s["pdf"]``).
+The light grid's sample, pdf and cell lookups take the same path; the other
+vectorised calls (tiles, rectangles, per-pixel queries) loop in Python over
+the single C calls, which release the GIL too.
 """
 from __future__ import annotations
 
@@ -63,6 +66,11 @@ if HAS_BATCH:
     def isa_supported(isa: Union["Isa", str]) -> bool:
         """Whether this build and CPU can run `isa`."""
         return bool(lib.ae_isa_supported(_isa_value(isa)))
+
+    def isa_name(isa: Union["Isa", str]) -> str:
+        """The library's name of `isa` (``ae_isa_name``): "auto", "scalar",
+        "avx2", "avx512"; "unknown" for other values."""
+        return ffi.string(lib.ae_isa_name(_isa_value(isa))).decode("ascii")
 else:  # an older installed library without batch.h
     Isa = None  # type: ignore[assignment,misc]
     BATCH_DEFAULTS = {}
@@ -112,14 +120,59 @@ def _strided_rows(a: Any, width: int, what: str) -> Tuple[np.ndarray, int, int]:
     return flat, rs, cs
 
 
-def _samples_struct(out: np.ndarray) -> Any:
-    """An ae_batch_samples writing into a SAMPLE_DTYPE array."""
+def flat_run(arr: np.ndarray) -> Optional[Tuple[np.ndarray, int]]:
+    """(1-D view, stride in 4-byte words) of `arr` when its elements, in C
+    order, form one run with a positive stride of whole 4-byte words that
+    numpy reaches without a copy; None otherwise."""
+    flat = arr.reshape(-1)
+    if arr.size and not np.may_share_memory(flat, arr):
+        return None  # reshape had to copy
+    if flat.ctypes.data % 4:
+        return None
+    if flat.size <= 1:
+        return flat, 1
+    s = flat.strides[0]
+    if s <= 0 or s % 4:
+        return None
+    return flat, s // 4
+
+
+def out_array(out: Optional[np.ndarray], shape: Tuple[int, ...], dtype: np.dtype,
+              what: str = "out") -> Tuple[np.ndarray, np.ndarray, int]:
+    """The array a batch call writes into: a new one, or the caller's `out`,
+    which must have exactly `dtype` and `shape`, be writable and be one
+    strided run (see flat_run) so that C writes into it in place. Returns
+    (array to return, its 1-D view, stride in 4-byte words)."""
+    dtype = np.dtype(dtype)
+    if out is None:
+        arr = np.empty(shape, dtype)
+    else:
+        if not isinstance(out, np.ndarray) or out.dtype != dtype or out.shape != tuple(shape):
+            got = (f"dtype {out.dtype}, shape {out.shape}" if isinstance(out, np.ndarray)
+                   else type(out).__name__)
+            raise c.invalid_argument(f"{what}: expected an array of dtype {dtype} and shape "
+                                     f"{tuple(shape)}, got {got}")
+        if not out.flags.writeable:
+            raise c.invalid_argument(f"{what}: the array is read-only")
+        arr = out
+    run = flat_run(arr)
+    if run is None:
+        raise c.invalid_argument(f"{what}: cannot be written in place (its elements are not one "
+                                 "run with a positive stride of whole 4-byte words); pass a "
+                                 "C-contiguous array")
+    return arr, run[0], run[1]
+
+
+def _samples_struct(out: np.ndarray, stride: Optional[int] = None) -> Any:
+    """An ae_batch_samples writing into a 1-D SAMPLE_DTYPE array (or view)
+    whose elements are `stride` 4-byte words apart (default: contiguous)."""
     b = ffi.new("ae_batch_samples *")
     if out.size == 0:
         return b
-    fp = ffi.cast("float *", ffi.from_buffer(out, require_writable=True))
+    fp = ffi.cast("float *", out.ctypes.data)
     up = ffi.cast("uint32_t *", fp)
-    stride = SAMPLE_DTYPE.itemsize // 4
+    if stride is None:
+        stride = SAMPLE_DTYPE.itemsize // 4
     off = {name: SAMPLE_DTYPE.fields[name][1] // 4 for name in SAMPLE_DTYPE.names}
     b.dir_x, b.dir_y, b.dir_z = fp + off["direction"], fp + off["direction"] + 1, fp + off["direction"] + 2
     b.dir_stride = stride
@@ -172,6 +225,10 @@ class Sampler(c.Owned):
             (8 bytes per pixel: each tile's exact fixed-point weights, for
             tiles that hold a very bright source next to dim pixels, e.g. a
             1e8 sun; sampled by the scalar kernels only, no OpenCL upload).
+        build_isa: run the table build's loops of this :class:`Isa`
+            (``ae_sampler_create_isa``; the tables are identical on every
+            ISA, this exists to test and measure that). None (the default):
+            ``ae_sampler_create``, the process-wide choice.
 
     Every default is the C library's (``ae_sampler_config_init``).
 
@@ -179,13 +236,15 @@ class Sampler(c.Owned):
         ZeroEnergyError: the map has no pixel with positive importance.
         InvalidArgumentError: a tiling larger than the map, or table_bits
             other than 32 and 64.
+        UnsupportedError: a `build_isa` this CPU or build lacks.
     """
 
     def __init__(self, envmap: EnvMap, *,
                  tile_rows: int = _D["tile_rows"],
                  tile_cols: int = _D["tile_cols"],
                  num_threads: int = _D["num_threads"],
-                 table_bits: int = _D["table_bits"]) -> None:
+                 table_bits: int = _D["table_bits"],
+                 build_isa: Optional[Union["Isa", str]] = None) -> None:
         if not isinstance(envmap, EnvMap):
             raise TypeError(f"envmap: expected an adaptenv.EnvMap, got {type(envmap).__name__}")
         cfg = c.new_config("ae_sampler_config", lib.ae_sampler_config_init, {
@@ -193,7 +252,13 @@ class Sampler(c.Owned):
             "table_bits": table_bits})
         map_h = envmap._h()
         out = ffi.new("ae_sampler **")
-        c.check(lib.ae_sampler_create(map_h, cfg, out))
+        if build_isa is None:
+            c.check(lib.ae_sampler_create(map_h, cfg, out))
+        else:
+            if not HAS_BATCH:
+                raise c.UnsupportedError(lib.AE_ERROR_UNSUPPORTED,
+                                         "this library has no ae_sampler_create_isa")
+            c.check(lib.ae_sampler_create_isa(map_h, cfg, _isa_value(build_isa), out))
         self._cdata = c.gc_handle(out[0], lib.ae_sampler_release, map_h)
         self._envmap = envmap
         self._num_tiles = None
@@ -240,7 +305,8 @@ class Sampler(c.Owned):
 
     # ---- sampling ------------------------------------------------------------
 
-    def sample(self, u: Any, *, isa: Any = _DEFAULT_ISA) -> np.ndarray:
+    def sample(self, u: Any, *, isa: Any = _DEFAULT_ISA,
+               out: Optional[np.ndarray] = None) -> np.ndarray:
         """Draws one direction per row of `u` (shape (..., 2), values in
         [0, 1]; float32 used without a copy). Returns a SAMPLE_DTYPE array of
         shape u.shape[:-1] (``out["direction"]``, ``out["pdf"]``, ...).
@@ -248,48 +314,64 @@ class Sampler(c.Owned):
         Element i is exactly what ``ae_sampler_sample`` gives for u[i] (the
         batch kernels' directions within 1 ulp). `isa` forces the batch
         kernels' instruction set (:class:`Isa`; default: the process's choice).
+        `out`: a SAMPLE_DTYPE array of that shape to write into (and return)
+        instead of a new one; C writes into it in place.
 
         Raises:
-            OutOfRangeError: a u outside [0, 1] or NaN (nothing is returned).
+            OutOfRangeError: a u outside [0, 1] or NaN (nothing is written).
             UnsupportedError: an `isa` this CPU or build lacks.
+            InvalidArgumentError: an `out` of another dtype or shape, read-only,
+                or with a layout C cannot write in place.
         """
         h = self._h()
         if not HAS_BATCH:
-            return sample_loop(lib.ae_sampler_sample, (h,), u)
+            res = sample_loop(lib.ae_sampler_sample, (h,), u)
+            if out is None:
+                return res
+            out_array(out, res.shape, SAMPLE_DTYPE)[0][...] = res
+            return out
         flat, rs, cs = _strided_rows(u, 2, "u")
-        shape = np.shape(u)[:-1]
-        out = np.empty(shape, SAMPLE_DTYPE)
+        res, oflat, ostride = out_array(out, np.shape(u)[:-1], SAMPLE_DTYPE)
         n = flat.shape[0]
         if n:
             base = ffi.cast("float *", flat.ctypes.data)
             ub = ffi.new("ae_batch_uniforms *")
             ub.u0, ub.u1, ub.stride = base, base + cs, rs
-            c.check(lib.ae_sampler_sample_batch(h, n, ub, _samples_struct(out), _batch_options(isa)))
+            c.check(lib.ae_sampler_sample_batch(h, n, ub, _samples_struct(oflat, ostride),
+                                                _batch_options(isa)))
         del flat
-        return out
+        return res
 
-    def pdf(self, directions: Any, *, isa: Any = _DEFAULT_ISA) -> np.ndarray:
+    def pdf(self, directions: Any, *, isa: Any = _DEFAULT_ISA,
+            out: Optional[np.ndarray] = None) -> np.ndarray:
         """Solid-angle pdf (float32, shape (...)) of world-space directions
         (..., 3), exactly ``ae_sampler_pdf`` of each;
         ``pdf(s["direction"]) == s["pdf"]`` bit for bit (that field view is
-        passed without a copy).
+        passed without a copy). `out`: a float32 array of shape (...) to write
+        into (and return), strided views included (e.g. ``s["pdf"]``).
 
         Raises:
-            InvalidArgumentError: a zero or non-finite direction.
+            InvalidArgumentError: a zero or non-finite direction, or an
+                unusable `out` (as in :meth:`sample`).
         """
         h = self._h()
         if not HAS_BATCH:
-            return pdf_loop(lib.ae_sampler_pdf, (h,), directions)
+            res = pdf_loop(lib.ae_sampler_pdf, (h,), directions)
+            if out is None:
+                return res
+            out_array(out, res.shape, np.float32)[0][...] = res
+            return out
         flat, rs, cs = _strided_rows(directions, 3, "directions")
-        out = np.empty(np.shape(directions)[:-1], np.float32)
+        res, oflat, ostride = out_array(out, np.shape(directions)[:-1], np.float32)
         n = flat.shape[0]
         if n:
             base = ffi.cast("float *", flat.ctypes.data)
             db = ffi.new("ae_batch_directions *")
             db.x, db.y, db.z, db.stride = base, base + cs, base + 2 * cs, rs
-            c.check(lib.ae_sampler_pdf_batch(h, n, db, c.ptr("float *", out), 1, _batch_options(isa)))
+            c.check(lib.ae_sampler_pdf_batch(h, n, db, ffi.cast("float *", oflat.ctypes.data),
+                                             ostride, _batch_options(isa)))
         del flat
-        return out
+        return res
 
     def sample_tile(self, tile: int, u: Any) -> np.ndarray:
         """Draws inside one tile from its table; pdf is conditional on the tile.

@@ -131,6 +131,27 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
+/// `ae_report_error`: records `message` as this thread's
+/// `ae_last_error_message()` and returns `status`, for code layered on the
+/// library that reports its own failures the library's way (e.g. a renderer
+/// callback whose error should read like the library's). A message with a NUL
+/// byte is cut at the NUL.
+pub fn report_error(status: Status, message: &str) -> Status {
+    let bytes = message.as_bytes();
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    let msg = std::ffi::CString::new(&bytes[..end]).expect("no NUL before `end`");
+    // SAFETY: a "%s" format with one NUL-terminated string argument.
+    let raw = unsafe { sys::ae_report_error(status.to_raw(), c"%s".as_ptr(), msg.as_ptr()) };
+    Status::from_raw(raw).unwrap_or(status)
+}
+
+/// This thread's `ae_last_error_message()` (empty if no call failed yet on
+/// this thread); [`Error::message`] already holds it for a failed call.
+pub fn last_error_message() -> String {
+    // SAFETY: never NULL; copied at once.
+    unsafe { CStr::from_ptr(sys::ae_last_error_message()) }.to_string_lossy().into_owned()
+}
+
 /// `Result` with this crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 

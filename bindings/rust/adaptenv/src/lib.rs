@@ -28,8 +28,9 @@
 //! `EnvMap` and `Sampler` are `Send + Sync` (immutable after creation; every
 //! query may run on any number of threads at once). `LightGrid` is
 //! `Send + Sync` too: learning, reports, sampling and queries take `&self`
-//! and are documented thread-safe, while commit, reset and load take
-//! `&mut self`.
+//! and are documented thread-safe, while commit, reset, load and
+//! drop_learning take `&mut self`. The reasons are written beside each
+//! `unsafe impl`.
 //!
 //! # Example
 //!
@@ -54,7 +55,7 @@ mod light_grid;
 mod sampler;
 
 pub use envmap::{EnvMap, EnvMapInfo, EnvMapOptions, Image, Importance, NonFinite};
-pub use error::{Error, Result, Status};
+pub use error::{Error, Result, Status, last_error_message, report_error};
 pub use light_grid::{CellInfo, CellState, Estimator, LearningRay, LightGrid, LightGridConfig, LightGridInfo};
 pub use sampler::{BatchOptions, Isa, Rect, Sample, Sampler, SamplerConfig, SamplerInfo, TileInfo};
 

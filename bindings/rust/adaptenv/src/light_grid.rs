@@ -241,8 +241,9 @@ enum SamplerRef<'a> {
 ///
 /// Learning ([`learning_rays`](Self::learning_rays), [`report`](Self::report)),
 /// sampling and every query take `&self` and may run on many threads at once;
-/// [`commit`](Self::commit), [`reset`](Self::reset) and [`load`](Self::load)
-/// change the grid and take `&mut self`, so the borrow checker enforces the
+/// [`commit`](Self::commit), [`reset`](Self::reset), [`load`](Self::load) and
+/// [`drop_learning`](Self::drop_learning) change the grid and take
+/// `&mut self`, so the borrow checker enforces the
 /// header's "while no other call on the grid is running".
 #[derive(Debug)]
 pub struct LightGrid<'a> {
@@ -256,7 +257,9 @@ unsafe impl Send for LightGrid<'_> {}
 // pdf and every query may run from any number of threads at once" (reports
 // use lock-free atomic adds). Those are exactly the &self methods. "commit,
 // reset and load change the grid: call them while no other call on the grid
-// is running" — they take &mut self, which excludes every other call.
+// is running" — they take &mut self, which excludes every other call, and so
+// does drop_learning, of which the header says "like commit, call it while no
+// other call on the grid is running".
 unsafe impl Sync for LightGrid<'_> {}
 
 impl Drop for LightGrid<'_> {
@@ -394,6 +397,38 @@ impl<'a> LightGrid<'a> {
         Ok(rays)
     }
 
+    /// Progressive passes (`ae_light_grid_learning_rays_in_cell`): the shadow
+    /// rays of one learning point of `cell`, drawn from the cell's committed
+    /// distribution (the classical one if it has none) and weighted so that
+    /// they can be reported with [`report`](Self::report) beside the
+    /// estimator's rays, then committed again. Same seed, same rays. `out` as
+    /// in [`learning_rays`](Self::learning_rays); returns how many were written.
+    pub fn learning_rays_in_cell(&self, cell: u32, seed: u64, out: &mut [LearningRay]) -> Result<usize> {
+        let capacity = u32::try_from(out.len()).unwrap_or(u32::MAX);
+        let mut count = 0u32;
+        // SAFETY: as in learning_rays; the cell is checked by C.
+        check(unsafe {
+            sys::ae_light_grid_learning_rays_in_cell(
+                self.as_raw(),
+                cell,
+                seed,
+                out.as_mut_ptr().cast(),
+                capacity,
+                &mut count,
+            )
+        })?;
+        Ok(count as usize)
+    }
+
+    /// [`learning_rays_in_cell`](Self::learning_rays_in_cell) into a new vector.
+    pub fn learning_rays_in_cell_vec(&self, cell: u32, seed: u64) -> Result<Vec<LearningRay>> {
+        let n = self.info()?.rays_per_point as usize;
+        let mut rays = vec![LearningRay::default(); n];
+        let count = self.learning_rays_in_cell(cell, seed, &mut rays)?;
+        rays.truncate(count);
+        Ok(rays)
+    }
+
     /// Reports one learning point of `cell`: its rays and, per ray,
     /// `V * max(0, cos)` (volume points: `V`), clamped to `[0, 1]`; NaN is
     /// refused. Lock-free: call it from any number of threads.
@@ -451,6 +486,17 @@ impl<'a> LightGrid<'a> {
     /// `out[i]` for `(cells[i], u[i])`, bit-identical to the single call
     /// (directions within 1 ulp). Bad input anywhere: an error, nothing written.
     pub fn sample_batch(&self, cells: &[u32], u: &[[f32; 2]], out: &mut [Sample]) -> Result<()> {
+        self.sample_batch_with(cells, u, out, &BatchOptions::new())
+    }
+
+    /// [`sample_batch`](Self::sample_batch) with options (e.g. a forced ISA).
+    pub fn sample_batch_with(
+        &self,
+        cells: &[u32],
+        u: &[[f32; 2]],
+        out: &mut [Sample],
+        options: &BatchOptions,
+    ) -> Result<()> {
         if cells.len() != u.len() || u.len() != out.len() {
             return Err(invalid(format!(
                 "adaptenv::LightGrid::sample_batch: {} cells, {} uniforms, {} output samples",
@@ -466,7 +512,6 @@ impl<'a> LightGrid<'a> {
         // SAFETY: within the first pair; stride 2 walks the slice.
         let uniforms = sys::ae_batch_uniforms { u0: up, u1: unsafe { up.add(1) }, stride: 2 };
         let samples = samples_descriptor(out);
-        let options = BatchOptions::new();
         // SAFETY: the descriptors cover exactly cells.len() == u.len() == out.len() elements.
         check(unsafe {
             sys::ae_light_grid_sample_batch(self.as_raw(), u.len(), cells.as_ptr(), 1, &uniforms, &samples,
@@ -477,6 +522,17 @@ impl<'a> LightGrid<'a> {
     /// Batch of [`pdf`](Self::pdf) (`ae_light_grid_pdf_batch`, SIMD):
     /// `out[i]` for `(cells[i], dirs[i])`, bit-identical to the single call.
     pub fn pdf_batch(&self, cells: &[u32], dirs: &[[f32; 3]], out: &mut [f32]) -> Result<()> {
+        self.pdf_batch_with(cells, dirs, out, &BatchOptions::new())
+    }
+
+    /// [`pdf_batch`](Self::pdf_batch) with options.
+    pub fn pdf_batch_with(
+        &self,
+        cells: &[u32],
+        dirs: &[[f32; 3]],
+        out: &mut [f32],
+        options: &BatchOptions,
+    ) -> Result<()> {
         if cells.len() != dirs.len() || dirs.len() != out.len() {
             return Err(invalid(format!(
                 "adaptenv::LightGrid::pdf_batch: {} cells, {} directions, {} output pdfs",
@@ -491,12 +547,69 @@ impl<'a> LightGrid<'a> {
         let d = dirs.as_ptr().cast::<f32>();
         // SAFETY: pointers into the first triple; stride 3 walks the slice.
         let directions = unsafe { sys::ae_batch_directions { x: d, y: d.add(1), z: d.add(2), stride: 3 } };
-        let options = BatchOptions::new();
         // SAFETY: the descriptors cover exactly cells.len() == dirs.len() == out.len() elements.
         check(unsafe {
             sys::ae_light_grid_pdf_batch(self.as_raw(), dirs.len(), cells.as_ptr(), 1, &directions,
                                          out.as_mut_ptr(), 1, &options.raw)
         })
+    }
+
+    /// Batch of [`cell_of_point`](Self::cell_of_point)
+    /// (`ae_light_grid_cell_of_point_batch`, SIMD): `out[i]` is the cell of
+    /// world-space point `points[i]`, exactly as the single call. A
+    /// non-finite point: an error, nothing written.
+    pub fn cell_of_point_batch(&self, points: &[[f32; 3]], out: &mut [u32]) -> Result<()> {
+        self.cell_of_point_batch_with(points, out, &BatchOptions::new())
+    }
+
+    /// [`cell_of_point_batch`](Self::cell_of_point_batch) with options.
+    pub fn cell_of_point_batch_with(&self, points: &[[f32; 3]], out: &mut [u32], options: &BatchOptions) -> Result<()> {
+        self.cells_batch(sys::ae_light_grid_cell_of_point_batch, "cell_of_point_batch", points, out, options)
+    }
+
+    /// Batch of [`cell_of_direction`](Self::cell_of_direction)
+    /// (`ae_light_grid_cell_of_direction_batch`, SIMD): `out[i]` is the cell
+    /// of camera-space direction `dirs[i]`. A zero or non-finite direction:
+    /// an error, nothing written.
+    pub fn cell_of_direction_batch(&self, dirs: &[[f32; 3]], out: &mut [u32]) -> Result<()> {
+        self.cell_of_direction_batch_with(dirs, out, &BatchOptions::new())
+    }
+
+    /// [`cell_of_direction_batch`](Self::cell_of_direction_batch) with options.
+    pub fn cell_of_direction_batch_with(&self, dirs: &[[f32; 3]], out: &mut [u32], options: &BatchOptions) -> Result<()> {
+        self.cells_batch(sys::ae_light_grid_cell_of_direction_batch, "cell_of_direction_batch", dirs, out, options)
+    }
+
+    fn cells_batch(
+        &self,
+        f: unsafe extern "C" fn(
+            *const sys::ae_light_grid,
+            usize,
+            *const sys::ae_batch_directions,
+            *mut u32,
+            usize,
+            *const sys::ae_batch_options,
+        ) -> sys::ae_status,
+        what: &str,
+        vectors: &[[f32; 3]],
+        out: &mut [u32],
+        options: &BatchOptions,
+    ) -> Result<()> {
+        if vectors.len() != out.len() {
+            return Err(invalid(format!(
+                "adaptenv::LightGrid::{what}: {} vectors but {} output cells",
+                vectors.len(),
+                out.len()
+            )));
+        }
+        if vectors.is_empty() {
+            return Ok(());
+        }
+        let v = vectors.as_ptr().cast::<f32>();
+        // SAFETY: pointers into the first triple; stride 3 walks the slice.
+        let descr = unsafe { sys::ae_batch_directions { x: v, y: v.add(1), z: v.add(2), stride: 3 } };
+        // SAFETY: the descriptor and `out` cover exactly vectors.len() == out.len() elements.
+        check(unsafe { f(self.as_raw(), vectors.len(), &descr, out.as_mut_ptr(), 1, &options.raw) })
     }
 
     /// The cell's tile probabilities exactly as sampled (one per tile).

@@ -301,14 +301,32 @@ impl<'m> Sampler<'m> {
         Self::create(MapRef::Borrowed(map), config)
     }
 
+    /// Like [`Sampler::with_config`], with the table build running the loops
+    /// of `isa` (`ae_sampler_create_isa`; [`Isa::Auto`]: the process-wide
+    /// choice). The tables are identical on every ISA: this exists to test
+    /// and measure that. [`Status::Unsupported`](crate::Status::Unsupported)
+    /// if this CPU or build lacks `isa`.
+    pub fn with_config_isa(map: &'m EnvMap, config: &SamplerConfig, isa: Isa) -> Result<Sampler<'m>> {
+        Self::create_isa(MapRef::Borrowed(map), config, Some(isa))
+    }
+
     fn create(map: MapRef<'m>, config: &SamplerConfig) -> Result<Sampler<'m>> {
+        Self::create_isa(map, config, None)
+    }
+
+    fn create_isa(map: MapRef<'m>, config: &SamplerConfig, isa: Option<Isa>) -> Result<Sampler<'m>> {
         let map_ptr = match &map {
             MapRef::Borrowed(m) => m.as_raw(),
             MapRef::Shared(m) => m.as_raw(),
         };
         let mut out = ptr::null_mut();
         // SAFETY: valid map (kept alive by `map` for the sampler's life), config, out.
-        check(unsafe { sys::ae_sampler_create(map_ptr, &config.raw, &mut out) })?;
+        check(unsafe {
+            match isa {
+                None => sys::ae_sampler_create(map_ptr, &config.raw, &mut out),
+                Some(isa) => sys::ae_sampler_create_isa(map_ptr, &config.raw, isa.to_raw(), &mut out),
+            }
+        })?;
         let raw = NonNull::new(out).expect("ae_sampler_create succeeded with a NULL sampler");
         Ok(Sampler { raw, map })
     }
