@@ -57,8 +57,8 @@ static int load_scene(const char *name, rt_scene_desc *sc) {
 
 /* Renders `images` independent images; per block of bs x bs pixels, the mean
    over images of the block's mean luminance and its standard error. */
-static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h, uint32_t spp,
-                         int images, uint32_t bs, double *mean, double *se) {
+static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
+                           uint32_t spp, uint32_t light_samples, int images, uint32_t bs, double *mean, double *se) {
   env_light_config ec;
   mode_config(mode, &ec, sc);
   char err[512];
@@ -80,6 +80,7 @@ static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode
     s.threads = 2;
     s.progress = 0;
     s.learn_spp = 0.5;
+    s.light_samples = light_samples;
     rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
     rt_render_stats st;
     if (!r || rt_render(r, rgb, &st, err, sizeof err)) {
@@ -110,6 +111,11 @@ static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode
   free(rgb);
   env_light_release(env);
   return 0;
+}
+
+static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h, uint32_t spp,
+                         int images, uint32_t bs, double *mean, double *se) {
+  return render_blocks_k(sc, map, mode, w, h, spp, 1, images, bs, mean, se);
 }
 
 /* One adaptive render of the scene with `threads` threads. */
@@ -212,6 +218,23 @@ int main(void) {
     printf("occluded scene: classical vs adaptive worst |z| %.2f, vs adaptive-comp %.2f; mean block variance "
            "ratio classical/adaptive %.2f\n",
            worst, worst_c, vr);
+    /* several light samples per vertex (MIS with sample counts K and 1): the
+       same expectation, classical and adaptive */
+    double mk[16], sk[16], mck[16], sck[16];
+    int okk = ok && !render_blocks_k(&occ, map, 3, 64, 64, 8, 4, 8, 16, mk, sk) &&
+              !render_blocks_k(&occ, map, 1, 64, 64, 8, 4, 8, 16, mck, sck);
+    CHECK(okk, "occluded renders with 4 light samples");
+    double worst_k = 0.0;
+    for (int b = 0; okk && b < 16; ++b) {
+      double z = fabs(mc[b] - mk[b]) / sqrt(sc[b] * sc[b] + sk[b] * sk[b] + 1e-12);
+      double zc = fabs(mc[b] - mck[b]) / sqrt(sc[b] * sc[b] + sck[b] * sck[b] + 1e-12);
+      worst_k = fmax(worst_k, fmax(z, zc));
+      CHECK(z < 4.5, "occluded block %d: classical %.5f +- %.5f, adaptive with 4 light samples %.5f +- %.5f", b, mc[b],
+            sc[b], mk[b], sk[b]);
+      CHECK(zc < 4.5, "occluded block %d: classical %.5f +- %.5f, classical with 4 light samples %.5f +- %.5f", b,
+            mc[b], sc[b], mck[b], sck[b]);
+    }
+    printf("occluded scene, 4 light samples per vertex (classical and adaptive) against 1: worst |z| %.2f\n", worst_k);
     /* deterministic for a seed, whatever the number of threads (learning included) */
     float *a = map ? render_once(&occ, map, 1) : NULL, *b = map ? render_once(&occ, map, 3) : NULL;
     CHECK(a && b && !memcmp(a, b, 48 * 32 * 3 * sizeof(float)), "adaptive render differs between 1 and 3 threads");

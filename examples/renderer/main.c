@@ -42,6 +42,7 @@ static void usage(void) {
       "  --spp N               samples per pixel (default 16)\n"
       "  --time S              equal-time mode: learning + 1-spp passes until S seconds\n"
       "  --depth D             bounces with light gathered (1 = direct light only; default 3)\n"
+      "  --light-samples K     environment samples per vertex, MIS-weighted (default 1)\n"
       "  --seed S --threads N --quiet (no progress bar)\n"
       "output:\n"
       "  --out PREFIX          writes PREFIX.exr and PREFIX.png (default out/render)\n"
@@ -129,6 +130,7 @@ int main(int argc, char **argv) {
     else if (!strcmp(a, "--spp")) s.spp = (uint32_t)strtoul(v, NULL, 10);
     else if (!strcmp(a, "--time")) s.time_budget = strtod(v, NULL);
     else if (!strcmp(a, "--depth")) s.max_depth = (uint32_t)strtoul(v, NULL, 10);
+    else if (!strcmp(a, "--light-samples")) s.light_samples = (uint32_t)strtoul(v, NULL, 10);
     else if (!strcmp(a, "--seed")) s.seed = strtoull(v, NULL, 10);
     else if (!strcmp(a, "--threads")) s.threads = (uint32_t)strtoul(v, NULL, 10);
     else if (!strcmp(a, "--out")) out = v;
@@ -146,6 +148,10 @@ int main(int argc, char **argv) {
   else if (!strcmp(mode, "adaptive-comp")) ec.mode = ENV_ADAPTIVE, ec.mis_compensation = 1;
   else {
     fprintf(stderr, "ae_render: unknown mode %s\n", mode);
+    return 2;
+  }
+  if (!s.light_samples || s.light_samples > 1024) {
+    fprintf(stderr, "ae_render: --light-samples must be in [1, 1024]\n");
     return 2;
   }
   if (!s.width || !s.height || s.width > 16384 || s.height > 16384 || (!s.spp && s.time_budget <= 0)) {
@@ -309,13 +315,13 @@ int main(int argc, char **argv) {
             es->rays_per_visited_cell, es->rays_per_adaptive_cell,
             (double)es->learning_rays / ((double)s.width * s.height), es->bytes, es->commit_seconds);
   if (json)
-    printf("{\"scene\": \"%s\", \"mode\": \"%s\", \"width\": %u, \"height\": %u, \"spp\": %u, \"depth\": %u, "
+    printf("{\"scene\": \"%s\", \"mode\": \"%s\", \"width\": %u, \"height\": %u, \"spp\": %u, \"depth\": %u, \"light_samples\": %u, "
            "\"seed\": %llu, \"learn_s\": %.6f, \"render_s\": %.6f, \"time_s\": %.6f, \"build_s\": %.6f, "
            "\"learn_cpu_s\": %.6f, \"render_cpu_s\": %.6f, \"cpu_s\": %.6f, "
            "\"camera_rays\": %llu, \"shadow_rays\": %llu, \"learning_rays_traced\": %llu, "
            "\"learning_points\": %llu, \"learning_rays\": %llu, \"cells_visited\": %u, \"cells_adaptive\": %u, "
            "\"rays_per_visited_cell\": %.1f, \"rays_per_adaptive_cell\": %.1f, \"grid_bytes\": %zu}\n",
-           scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth,
+           scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, s.light_samples,
            (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
            rs.learn_cpu_seconds, rs.render_cpu_seconds, rs.learn_cpu_seconds + rs.render_cpu_seconds,
            (unsigned long long)rs.camera_rays, (unsigned long long)rs.shadow_rays,

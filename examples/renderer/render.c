@@ -20,6 +20,7 @@ void rt_settings_init(rt_settings *s) {
   s->height = 360;
   s->spp = 16;
   s->max_depth = 3;
+  s->light_samples = 1;
   s->seed = 1;
   s->progress = 1;
   s->learn_rays_per_cell = 4096.0;
@@ -281,6 +282,8 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
   uint32_t prev_cell = 0;
   const rt_fog *fog = &r->desc.fog;
   float sigma_t = fog->sigma_s + fog->sigma_a;
+  const uint32_t nl = r->s.light_samples ? r->s.light_samples : 1;
+  const float fl = (float)nl;
   for (uint32_t depth = 0;; ++depth) {
     hit h = intersect(r, o, d);
     cnt->camera++;
@@ -296,15 +299,16 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
         vec3 p = v_add(o, v_scale(d, t));
         uint32_t cell = env_light_cell(r->env, p);
         const float phase = 1.0f / (4.0f * RT_PI);
-        vec3 wl;
-        float pl;
-        float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-        if (env_light_sample(r->env, cell, u0, u1, &wl, &pl)) {
+        for (uint32_t k = 0; k < nl; ++k) {
+          vec3 wl;
+          float pl;
+          float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
+          if (!env_light_sample(r->env, cell, u0, u1, &wl, &pl)) continue;
           float tr = env_transmittance(r, p, wl);
           cnt->shadow++;
           if (tr > 0.0f) {
             vec3 Le = env_light_eval(r->env, wl);
-            L = v_add(L, v_scale(v_mul(beta, Le), phase * tr / pl * mis(pl, phase)));
+            L = v_add(L, v_scale(v_mul(beta, Le), phase * tr / (fl * pl) * mis(fl * pl, phase)));
           }
         }
         o = p;
@@ -317,7 +321,7 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
     if (!h.valid) {
       vec3 Le = env_light_eval(r->env, d);
       float w = 1.0f;
-      if (prev_pdf > 0.0f) w = mis(prev_pdf, env_light_pdf(r->env, prev_cell, d));
+      if (prev_pdf > 0.0f) w = mis(prev_pdf, fl * env_light_pdf(r->env, prev_cell, d));
       L = v_add(L, v_scale(v_mul(beta, Le), w));
       break;
     }
@@ -326,22 +330,23 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
     vec3 wo = v_scale(d, -1.0f);
     vec3 p = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
     uint32_t cell = env_light_cell(r->env, h.p);
-    /* next-event estimation */
-    vec3 wl;
-    float pl;
-    float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-    if (env_light_sample(r->env, cell, u0, u1, &wl, &pl)) {
+    /* next-event estimation: nl light samples, MIS-weighted against one BSDF
+       sample (the power heuristic with sample counts nl and 1) */
+    for (uint32_t k = 0; k < nl; ++k) {
+      vec3 wl;
+      float pl;
+      float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
+      if (!env_light_sample(r->env, cell, u0, u1, &wl, &pl)) continue;
       vec3 f;
       float pb;
       bsdf_eval(m, h.n, wo, wl, &f, &pb);
-      if (pb > 0.0f) {
-        float tr = env_transmittance(r, p, wl);
-        cnt->shadow++;
-        if (tr > 0.0f) {
-          vec3 Le = env_light_eval(r->env, wl);
-          float cosl = v_dot(h.n, wl);
-          L = v_add(L, v_scale(v_mul(v_mul(beta, f), Le), cosl * tr / pl * mis(pl, pb)));
-        }
+      if (!(pb > 0.0f)) continue;
+      float tr = env_transmittance(r, p, wl);
+      cnt->shadow++;
+      if (tr > 0.0f) {
+        vec3 Le = env_light_eval(r->env, wl);
+        float cosl = v_dot(h.n, wl);
+        L = v_add(L, v_scale(v_mul(v_mul(beta, f), Le), cosl * tr / (fl * pl) * mis(fl * pl, pb)));
       }
     }
     /* BSDF sampling */

@@ -15,6 +15,7 @@ typedef struct rt_settings {
   uint32_t spp;          /* samples per pixel (ignored when time_budget > 0) */
   double time_budget;    /* > 0: render 1-spp passes until learning + render >= this (s) */
   uint32_t max_depth;    /* bounces with light gathered: 1 = direct light only; default 3 */
+  uint32_t light_samples; /* environment samples per vertex (next-event estimation); default 1 */
   uint64_t seed;
   uint32_t threads;      /* 0 = all cores */
   int progress;          /* progress bar on stderr */
