@@ -116,6 +116,11 @@ def main():
                     help="instead: the supplement's Table 1 sweep (T_u, G_y) plus an alpha sweep of the adaptive "
                          "mode on --scenes at --sweep-spp, as ratios of time to equal error against the defaults")
     ap.add_argument("--sweep-spp", type=int, default=8)
+    ap.add_argument("--why", action="store_true",
+                    help="instead: where each scene's error comes from. Renders classical and adaptive at --sweep-spp "
+                         "with 1 and --why-light-samples environment samples per vertex and splits each error into "
+                         "light-sampling noise and the rest of the path's (floor F + N / K)")
+    ap.add_argument("--why-light-samples", type=int, default=16)
     a = ap.parse_args()
     global TKEY
     TKEY = "cpu_s" if a.clock == "cpu" else "time_s"
@@ -139,6 +144,8 @@ def main():
     t_start = time.time()
     if a.sweep_table1:
         return sweep_table1(a, cfg, exe, common, log, t_start)
+    if a.why:
+        return why_analysis(a, cfg, exe, common, log, t_start)
     jobs = [(s, cfg["depth"]) for s in cfg["scenes"]] + [(s, 1) for s in cfg["direct"]]
     records = []
     for scene, depth in jobs:
@@ -314,6 +321,66 @@ def sweep_table1(a, cfg, exe, common, log, t_start):
         lines.append(f"| {name} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
     md = "\n".join(lines) + f"\n\nwall {time.time() - t_start:.0f} s\n"
     with open(os.path.join(a.out, f"table1{a.tag}.md"), "w") as f:
+        f.write(md)
+    print(md)
+
+
+def why_analysis(a, cfg, exe, common, log, t_start):
+    """Splits each mode's relative MSE at a fixed sample count into a part that the environment sampler can
+    remove and a part it cannot. With K light samples per vertex (MIS with sample counts K and 1), the
+    model err(K) = F + N / K from K = 1 and K = a.why_light_samples gives the light-sampling noise N and the
+    floor F (the BSDF/phase sampling, distance sampling and pixel noise of the same integrator). The
+    smaller of the two modes' floors bounds what any light sampler can reach at equal samples: c1 / F."""
+    W, H = cfg["width"], cfg["height"]
+    K, spp = a.why_light_samples, a.sweep_spp
+    rows = []
+    for scene in cfg["scenes"]:
+        depth = cfg["depth"]
+        base = common + ["--scene", scene, "--depth", str(depth)]
+        ref, ref_noise = reference(a, exe, base, scene, W, H, depth, cfg["ref_spp"], log)
+        r = {}
+        for mode in ("classical", "adaptive"):
+            for k in (1, K):
+                pfm = os.path.join(a.out, "renders", f"why_{scene}_{mode}_k{k}.pfm")
+                rec = run_render(exe, base + ["--mode", mode, "--spp", str(spp), "--seed", "1", "--light-samples",
+                                              str(k), "--pfm", pfm, "--out", ""], log)
+                rel, _, _ = errors(read_pfm(pfm), ref, ref_noise)
+                r[mode, k] = (rel, rec)
+                print(f"[why] {scene:10s} {mode:10s} light samples {k:3d}  relMSE {rel:.4e}  cpu {rec['cpu_s']:.2f}s "
+                      f"(learn {rec['learn_cpu_s']:.2f}s)", flush=True)
+        split = {}
+        for mode in ("classical", "adaptive"):
+            e1, eK = r[mode, 1][0], r[mode, K][0]
+            n = max(e1 - eK, 0.0) * K / (K - 1)
+            split[mode] = (n, max(e1 - n, 1e-30))
+        c1, a1 = r["classical", 1][0], r["adaptive", 1][0]
+        floor = min(split["classical"][1], split["adaptive"][1])
+        tc, ta = r["classical", 1][1], r["adaptive", 1][1]
+        render_cost = ta["render_cpu_s"] / tc["render_cpu_s"]
+        learn_share = ta["learn_cpu_s"] / ta["cpu_s"]
+        rows.append(dict(scene=scene, spp=spp, light_samples=K, classical_rel_mse=c1, adaptive_rel_mse=a1,
+                         classical_light_noise=split["classical"][0], classical_floor=split["classical"][1],
+                         adaptive_light_noise=split["adaptive"][0], adaptive_floor=split["adaptive"][1],
+                         light_share_of_classical_error=split["classical"][0] / c1,
+                         equal_spp_ratio=c1 / a1, equal_spp_bound=c1 / floor,
+                         render_cost_ratio=render_cost, learning_share=learn_share,
+                         speedup_at_this_spp=(c1 * tc["cpu_s"]) / (a1 * ta["cpu_s"]),
+                         speedup_bound_at_this_cost=c1 / floor / render_cost))
+    with open(os.path.join(a.out, f"why{a.tag}.json"), "w") as f:
+        json.dump(dict(width=W, height=H, spp=spp, light_samples=K, clock="cpu", rows=rows), f, indent=1)
+    lines = [f"Where the error comes from ({W}x{H}, {spp} spp, depth {cfg['depth']}, cpu time): err(K) = F + N / K "
+             f"from K = 1 and {K} light samples per vertex", "",
+             "| scene | classical relMSE | light share of it | adaptive relMSE | adaptive light noise N | floor F "
+             "(min of both) | equal-spp ratio | its bound c1 / F | render cost adaptive / classical | learning "
+             "share | speedup at this spp | bound at this cost |", "|---|" + "---|" * 11]
+    for q in rows:
+        lines.append(f"| {q['scene']} | {q['classical_rel_mse']:.3e} | {q['light_share_of_classical_error']:.2f} | "
+                     f"{q['adaptive_rel_mse']:.3e} | {q['adaptive_light_noise']:.3e} | "
+                     f"{min(q['classical_floor'], q['adaptive_floor']):.3e} | {q['equal_spp_ratio']:.2f} | "
+                     f"{q['equal_spp_bound']:.2f} | {q['render_cost_ratio']:.2f} | {q['learning_share']:.2f} | "
+                     f"{q['speedup_at_this_spp']:.2f} | {q['speedup_bound_at_this_cost']:.2f} |")
+    md = "\n".join(lines) + f"\n\nwall {time.time() - t_start:.0f} s\n"
+    with open(os.path.join(a.out, f"why{a.tag}.md"), "w") as f:
         f.write(md)
     print(md)
 
