@@ -27,6 +27,8 @@ void ae_light_grid_config_init(ae_light_grid_config *config) {
 void ae__lg_free_committed(ae_light_grid *g) {
   free(g->slot);
   free(g->cdf);
+  free(g->guide);
+  g->guide = NULL;
   free(g->state);
   free(g->gain);
   g->slot = NULL;
@@ -35,6 +37,31 @@ void ae__lg_free_committed(ae_light_grid *g) {
   g->gain = NULL;
   g->num_active = 0;
   g->committed = 0;
+}
+
+void ae__lg_build_guide(ae_light_grid *g) {
+  free(g->guide);
+  g->guide = NULL;
+  const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
+  if (!g->num_active || nb > 256)
+    return;
+  uint8_t *guide = (uint8_t *)malloc((size_t)g->num_active * AE_LG_GUIDE_BINS);
+  if (!guide)
+    return;
+  for (uint32_t a = 0; a < g->num_active; ++a) {
+    const uint32_t *L = g->cdf + (size_t)a * nt;
+    const uint64_t tot = L[nb - 1];
+    uint32_t b = 0;
+    for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
+      /* the block ae__lg_pick_layout_w finds for U = k 2^32 / BINS */
+      const uint64_t U = ((uint64_t)k << 32) / AE_LG_GUIDE_BINS;
+      const uint32_t target = (uint32_t)((U * tot) >> 32);
+      while (L[b] <= target)
+        ++b;
+      guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)b;
+    }
+  }
+  g->guide = guide;
 }
 
 void ae_light_grid_release(ae_light_grid *grid) {
@@ -294,7 +321,8 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   if (grid->committed)
     info.committed_bytes = sizeof(uint32_t) * (size_t)grid->num_active * grid->num_tiles +
                            (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
-                               (size_t)grid->num_cells;
+                               (size_t)grid->num_cells +
+                           (grid->guide ? (size_t)grid->num_active * AE_LG_GUIDE_BINS : 0);
   info.learning_bytes = visited * ae_lg_acc_bytes(grid);
   info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
                sizeof(*grid->acc) * (size_t)grid->num_cells + info.committed_bytes +

@@ -16,6 +16,7 @@
 /* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
    the largest ray weight (AE_LG_MAX_WEIGHT) are in cl_layout.h: a ray adds at
    most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
+#define AE_LG_GUIDE_BINS 32u
 #define AE_LG_BLOCK_ROWS 2u
 #define AE_LG_BLOCK_COLS 4u
 
@@ -47,6 +48,11 @@ struct ae_light_grid {
   uint32_t *slot;        /* num_cells: index into cdf, or AE_LG_NO_SLOT */
   uint32_t *cdf;         /* num_active * num_tiles inclusive cumulative units */
   uint32_t num_active;
+  /* num_active * AE_LG_GUIDE_BINS: per adaptive cell, the block that
+     U = k 2^32 / AE_LG_GUIDE_BINS falls in (NULL: none). Only a prefetch
+     hint, so it never changes an answer; it stays in cache where the CDFs
+     do not (see ae__lg_pick_layout_w). */
+  uint8_t *guide;
   uint8_t *state;        /* num_cells ae_cell_state */
   float *gain;           /* num_cells estimated gain (1 for classical cells) */
   double commit_seconds;
@@ -106,12 +112,25 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
    the tile's units cum(t) - cum(t-1) and the layout's total, from which its
    probability follows without reading the layout again. */
 static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
-                                            uint32_t *rest, uint32_t *width, uint32_t *total) {
+                                            const uint8_t *guide, uint32_t *rest,
+                                            uint32_t *width, uint32_t *total) {
   const uint32_t nb = ae__lg_nblocks(n);
   /* Random cells miss the cache: ask for both lines of the first level at
      once rather than one after the other as the search walks them. */
   __builtin_prefetch(L);
   __builtin_prefetch(L + nb - 1);
+  if (guide) {
+    /* The cell's guide brackets the block U falls in: its second-level lines
+       can load together with the first level instead of after it. */
+    const uint32_t k = U / (uint32_t)(((uint64_t)1 << 32) / AE_LG_GUIDE_BINS);
+    const uint32_t b0 = guide[k], b1 = k + 1 < AE_LG_GUIDE_BINS ? guide[k + 1] : nb - 1;
+    __builtin_prefetch(L + nb + b0 * (AE_LG_BLOCK - 1));
+    __builtin_prefetch(L + nb + b0 * (AE_LG_BLOCK - 1) + AE_LG_BLOCK - 2);
+    if (b1 != b0) {
+      __builtin_prefetch(L + nb + b1 * (AE_LG_BLOCK - 1));
+      __builtin_prefetch(L + nb + b1 * (AE_LG_BLOCK - 1) + AE_LG_BLOCK - 2);
+    }
+  }
   const uint32_t tot = L[nb - 1];
   uint64_t X = (uint64_t)U * tot;
   uint32_t target = (uint32_t)(X >> 32);
@@ -146,7 +165,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
                                           uint32_t *rest) {
   uint32_t width, total;
-  return ae__lg_pick_layout_w(L, n, U, rest, &width, &total);
+  return ae__lg_pick_layout_w(L, n, U, NULL, rest, &width, &total);
 }
 
 /* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
@@ -189,6 +208,11 @@ static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t c
     return NULL;
   uint32_t slot = g->slot[cell];
   return slot == AE_LG_NO_SLOT ? NULL : g->cdf + (size_t)slot * g->num_tiles;
+}
+
+/* The guide of a cell with a CDF (NULL where the grid has none). */
+static inline const uint8_t *ae__lg_cell_guide(const ae_light_grid *g, uint32_t cell) {
+  return g->guide ? g->guide + (size_t)g->slot[cell] * AE_LG_GUIDE_BINS : NULL;
 }
 
 /* P_c(t) of a cell's layout, exactly as ae_light_grid_sample and
@@ -239,7 +263,8 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
     return;
   }
   uint32_t rest, width, total;
-  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, &rest, &width, &total);
+  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__lg_cell_guide(g, cell), &rest,
+                                       &width, &total);
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
@@ -301,6 +326,9 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
 /* Internal entry points shared between the files. */
 ae_status ae__lg_build_compensated(ae_light_grid *g);
 void ae__lg_free_committed(ae_light_grid *g);
+/* Fills g->guide from the committed CDFs; leaves it NULL where the blocks do
+   not fit a byte or memory is short (it is only a hint). */
+void ae__lg_build_guide(ae_light_grid *g);
 uint64_t ae__lg_fingerprint(const ae_light_grid *g);
 
 #endif

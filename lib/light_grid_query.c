@@ -26,7 +26,8 @@ ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const f
     return st;
   const ae_sampler *s = grid->sampler;
   uint32_t rest, width, total;
-  uint32_t tile = ae__lg_pick_layout_w(cdf, grid->num_tiles, U[0], &rest, &width, &total);
+  uint32_t tile = ae__lg_pick_layout_w(cdf, grid->num_tiles, U[0], ae__lg_cell_guide(grid, cell),
+                                       &rest, &width, &total);
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U[1], out_sample->direction, &x, &y, &q);

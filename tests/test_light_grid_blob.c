@@ -1,8 +1,11 @@
-/* Light grid save / load: a round trip reproduces every sample bit for bit;
-   corrupt, truncated and mismatched blobs (other map, other grid size, other
-   camera, other format version) are refused with the documented status and
-   leave the grid unchanged. */
+/* Light grid save / load: a round trip reproduces every sample bit for bit
+   (and the search guide that commit builds); corrupt, truncated and
+   mismatched blobs (other map, other grid size, other camera, other format
+   version) are refused with the documented status and leave the grid
+   unchanged. */
 #include "test_light_grid_common.h"
+
+#include "../lib/light_grid_internal.h"
 
 #define CAP 1024
 
@@ -51,6 +54,36 @@ static int same_cells(const ae_light_grid *a, const ae_light_grid *b, uint32_t c
   return 1;
 }
 
+/* Every adaptive cell's guide brackets the block its search finds: bin k's
+   entry is the block of U = k 2^32 / BINS, and any U in bin k lands between
+   it and the next bin's (the last block for the last bin). The guide is only
+   a prefetch hint, so a wrong one would cost speed silently: hence this. */
+static int guide_brackets(const ae_light_grid *g) {
+  if (!g->guide)
+    return 0;
+  const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
+  const uint32_t bin = (uint32_t)((1ull << 32) / AE_LG_GUIDE_BINS);
+  aet_rng rng;
+  aet_rng_seed(&rng, 11);
+  for (uint32_t a = 0; a < g->num_active; ++a) {
+    const uint32_t *L = g->cdf + (size_t)a * nt;
+    const uint8_t *gd = g->guide + (size_t)a * AE_LG_GUIDE_BINS;
+    for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
+      const uint32_t hi = k + 1 < AE_LG_GUIDE_BINS ? gd[k + 1] : nb - 1;
+      uint32_t rest;
+      if (ae__lg_pick_layout(L, nt, k * bin, &rest) / AE_LG_BLOCK != gd[k])
+        return 0;
+      for (int i = 0; i < 64; ++i) {
+        const uint32_t U = k * bin + (uint32_t)(aet_rng_next_u64(&rng) % bin);
+        const uint32_t b = ae__lg_pick_layout(L, nt, i ? U : k * bin + bin - 1, &rest) / AE_LG_BLOCK;
+        if (b < gd[k] || b > hi)
+          return 0;
+      }
+    }
+  }
+  return 1;
+}
+
 int main(void) {
   tg_env e, other;
   if (!tg_env_create(&e, 128, 64, 0) || !tg_env_create(&other, 128, 64, 1)) {
@@ -81,6 +114,10 @@ int main(void) {
   ae_light_grid *h = make_grid(&e, 8, 4, 0.0f);
   TU_OK(ae_light_grid_load(h, blob, size));
   TU_CHECK(same_cells(g, h, 32), "loaded grid samples bit for bit like the saved one");
+  TU_CHECK(guide_brackets(g), "the committed grid's guide brackets every search");
+  TU_CHECK(h->guide && g->num_active == h->num_active &&
+               memcmp(g->guide, h->guide, (size_t)g->num_active * AE_LG_GUIDE_BINS) == 0,
+           "load rebuilds the same guide");
   ae_light_grid_info hi;
   ae_light_grid_get_info(h, &hi);
   TU_CHECK(hi.committed && hi.cells_adaptive == info.cells_adaptive &&
