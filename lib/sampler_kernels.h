@@ -103,6 +103,19 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
   const uint32_t row_units = at - below;
   out->ua = ae_remap(X, below, row_units);
 
+  /* The column search below walks rows y - 1 and y one dependent load at a
+     time, and with random tiles each of its first steps misses the cache:
+     ask for the lines of its first three levels at once (every line of a
+     row of up to 128 entries) so that the misses overlap. */
+  {
+    const uint32_t *row = s->table + t->offset + (uint64_t)y * t->w + x0;
+    const uint64_t span = x1 - x0;
+    for (uint32_t j = 0; j < 8; ++j) {
+      __builtin_prefetch(row + (span * j >> 3));
+      if (y)
+        __builtin_prefetch(row - t->w + (span * j >> 3));
+    }
+  }
   /* Cumulative units of row y from column x0: C(x). */
   const uint32_t left = ae__prefix(s, t, (int64_t)x0 - 1, y) -
                         ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
