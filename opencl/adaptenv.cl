@@ -323,6 +323,21 @@ AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_
   const uint below = y ? rows[y - 1] : 0u;
   const uint row_units = rows[y] - below;
   *oua = ae_cl_remap(X, below, row_units);
+#if defined(AE_CL_PREFETCH) && defined(__has_builtin)
+#if __has_builtin(__builtin_prefetch)
+  /* CPU devices (the host defines AE_CL_PREFETCH there): the C core's
+     prefetch of the column search's first lines (lib/sampler_kernels.h), so
+     that their cache misses overlap. */
+  {
+    __global const uint *row = s->table + t->offset + (ulong)y * t->w;
+    for (uint j = 0; j < 8; ++j) {
+      __builtin_prefetch(row + ((ulong)t->w * j >> 3));
+      if (y)
+        __builtin_prefetch(row - t->w + ((ulong)t->w * j >> 3));
+    }
+  }
+#endif
+#endif
   X = (ulong)U1 * row_units;
   target = (uint)(X >> 32);
   lo = 0;

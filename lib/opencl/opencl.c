@@ -227,14 +227,16 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
   /* The same reason for 8 queries a work-item in the sample and pdf kernels
      there: their direction arithmetic runs in double8, which a CPU runtime
      does not do by itself across work-items. AE_OPENCL_LANES=1 (testing)
-     keeps one. */
+     keeps one. CPU devices also get the in-tile search's prefetches
+     (AE_CL_PREFETCH): a GPU hides its misses with other warps instead. */
   cl->lanes = (type & CL_DEVICE_TYPE_CPU) ? 8 : 1;
   env = getenv("AE_OPENCL_LANES");
   if (env && (atoi(env) == 1 || atoi(env) == 8))
     cl->lanes = (uint32_t)atoi(env);
   char options[1024];
-  snprintf(options, sizeof options, "%s -DAE_CL_HIST_ROWS=%d -DAE_CL_LANES=%u %s",
+  snprintf(options, sizeof options, "%s -DAE_CL_HIST_ROWS=%d -DAE_CL_LANES=%u %s %s",
            cl->has_int64_atomics ? "" : "-DAE_CL_NO_LEARNING", hist_rows, cl->lanes,
+           (type & CL_DEVICE_TYPE_CPU) ? "-DAE_CL_PREFETCH" : "",
            cfg->build_options ? cfg->build_options : "");
   e = clBuildProgram(cl->program, 1, &cl->device, options, NULL, NULL);
   if (e != CL_SUCCESS) {
