@@ -50,15 +50,11 @@ void ae__lg_build_guide(ae_light_grid *g) {
     return;
   for (uint32_t a = 0; a < g->num_active; ++a) {
     const uint32_t *L = g->cdf + (size_t)a * nt;
-    const uint64_t tot = L[nb - 1];
-    uint32_t b = 0;
     for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
-      /* the block ae__lg_pick_layout_w finds for U = k 2^32 / BINS */
-      const uint64_t U = ((uint64_t)k << 32) / AE_LG_GUIDE_BINS;
-      const uint32_t target = (uint32_t)((U * tot) >> 32);
-      while (L[b] <= target)
-        ++b;
-      guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)b;
+      /* the block the search itself finds at the bin's lower end */
+      uint32_t rest;
+      const uint32_t tile = ae__lg_pick_layout(L, nt, k * AE_LG_GUIDE_SPAN, &rest);
+      guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)(tile / AE_LG_BLOCK);
     }
   }
   g->guide = guide;

@@ -17,6 +17,8 @@
    the largest ray weight (AE_LG_MAX_WEIGHT) are in cl_layout.h: a ray adds at
    most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
 #define AE_LG_GUIDE_BINS 32u
+/* The width of one guide bin in U: bin k holds U in [k, k + 1) * SPAN. */
+#define AE_LG_GUIDE_SPAN ((uint32_t)((1ull << 32) / AE_LG_GUIDE_BINS))
 #define AE_LG_BLOCK_ROWS 2u
 #define AE_LG_BLOCK_COLS 4u
 
@@ -111,6 +113,14 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
 /* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32; also
    the tile's units cum(t) - cum(t-1) and the layout's total, from which its
    probability follows without reading the layout again. */
+/* A block's AE_LG_BLOCK - 1 second-level entries mostly straddle two cache
+   lines: asks for both at once. */
+static inline void ae__lg_prefetch_block(const uint32_t *L, uint32_t nb, uint32_t b) {
+  const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  __builtin_prefetch(inner);
+  __builtin_prefetch(inner + AE_LG_BLOCK - 2);
+}
+
 static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
                                             const uint8_t *guide, uint32_t *rest,
                                             uint32_t *width, uint32_t *total) {
@@ -122,14 +132,11 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
   if (guide) {
     /* The cell's guide brackets the block U falls in: its second-level lines
        can load together with the first level instead of after it. */
-    const uint32_t k = U / (uint32_t)(((uint64_t)1 << 32) / AE_LG_GUIDE_BINS);
+    const uint32_t k = U / AE_LG_GUIDE_SPAN;
     const uint32_t b0 = guide[k], b1 = k + 1 < AE_LG_GUIDE_BINS ? guide[k + 1] : nb - 1;
-    __builtin_prefetch(L + nb + b0 * (AE_LG_BLOCK - 1));
-    __builtin_prefetch(L + nb + b0 * (AE_LG_BLOCK - 1) + AE_LG_BLOCK - 2);
-    if (b1 != b0) {
-      __builtin_prefetch(L + nb + b1 * (AE_LG_BLOCK - 1));
-      __builtin_prefetch(L + nb + b1 * (AE_LG_BLOCK - 1) + AE_LG_BLOCK - 2);
-    }
+    ae__lg_prefetch_block(L, nb, b0);
+    if (b1 != b0)
+      ae__lg_prefetch_block(L, nb, b1);
   }
   const uint32_t tot = L[nb - 1];
   uint64_t X = (uint64_t)U * tot;
@@ -148,9 +155,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
   const uint32_t len =
       n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
   const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
-  /* a block's 15 entries mostly straddle two lines: ask for both at once */
-  __builtin_prefetch(inner);
-  __builtin_prefetch(inner + AE_LG_BLOCK - 2);
+  ae__lg_prefetch_block(L, nb, b);
   uint32_t j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
   while (j < len - 1 && inner[j] <= target)
     ++j;

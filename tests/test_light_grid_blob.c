@@ -62,7 +62,7 @@ static int guide_brackets(const ae_light_grid *g) {
   if (!g->guide)
     return 0;
   const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
-  const uint32_t bin = (uint32_t)((1ull << 32) / AE_LG_GUIDE_BINS);
+  const uint32_t bin = AE_LG_GUIDE_SPAN;
   aet_rng rng;
   aet_rng_seed(&rng, 11);
   for (uint32_t a = 0; a < g->num_active; ++a) {
