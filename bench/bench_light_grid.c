@@ -14,7 +14,13 @@
      random cells and with coherent cells (runs of 256 samples per cell), M/s
      in thread CPU time, median of --repeat (default 5), and the ratios
      adaptive/classical, each the median of the per-repeat ratios (target
-     >= 0.7); --no-sweep skips the learning-budget sweep below;
+     >= 0.7); the same through the batch calls (ae_sampler_sample_batch /
+     ae_light_grid_sample_batch and the pdf ones, all N at once) on the
+     scalar path and on the process's default ISA, whose loops ask for the
+     layouts of cells ahead while they compute earlier samples (single calls
+     cannot look ahead: a random cell's layout is then one cache-miss round
+     before its tile is known); --no-sweep skips the learning-budget sweep
+     below;
    - memory: committed bytes of that full grid (target <= 10.5 MB) and of an
      unvisited default grid (~0), learning accumulators;
    - commit time of the full grid, all cores and 1 thread;
@@ -33,6 +39,7 @@
      cell; a cell's budget takes its first points. */
 #define _POSIX_C_SOURCE 200809L /* clock_gettime */
 #include <adaptenv/adaptenv.h>
+#include <adaptenv/batch.h>
 
 #include "testmaps.h"
 
@@ -214,6 +221,17 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
      a shared machine than wall time and medians taken apart. */
   enum { MAXR = 101 };
   double t[6][MAXR], rt[4][MAXR];
+  /* batch: per ISA (scalar, default), classical sample, adaptive sample
+     random / coherent cells, classical pdf, adaptive pdf random cells */
+  const ae_isa isas[2] = {AE_ISA_SCALAR, ae_batch_isa()};
+  double bt[2][5][MAXR], brt[2][3][MAXR];
+  float *bdir[2] = {(float *)malloc(sizeof(float) * 3 * N), (float *)malloc(sizeof(float) * 3 * N)};
+  float *bpdf = (float *)malloc(sizeof(float) * N);
+  if (!u || !cells || !coherent || !dirs || !bdir[0] || !bdir[1] || !bpdf) {
+    fprintf(stderr, "bench_light_grid: out of memory\n");
+    exit(1);
+  }
+  const ae_batch_uniforms bu = {u, u + 1, 2};
   for (int r = 0; r < repeat; ++r) {
     ae_sample smp;
     float acc = 0.0f, p;
@@ -256,6 +274,39 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
       acc += p;
     }
     t[5][r] = cpu_now() - t0;
+    for (int k = 0; k < 2; ++k) {
+      ae_batch_options o;
+      ae_batch_options_init(&o);
+      o.isa = isas[k];
+      ae_batch_samples bs[2];
+      ae_batch_directions bd[2];
+      for (int j = 0; j < 2; ++j) {
+        ae_batch_samples z = {bdir[j], bdir[j] + 1, bdir[j] + 2, 3, bpdf, NULL, NULL, NULL, 1};
+        ae_batch_directions dj = {bdir[j], bdir[j] + 1, bdir[j] + 2, 3};
+        bs[j] = z;
+        bd[j] = dj;
+      }
+      t0 = cpu_now();
+      CHECK(ae_sampler_sample_batch(s, N, &bu, &bs[0], &o));
+      bt[k][0][r] = cpu_now() - t0;
+      t0 = cpu_now();
+      CHECK(ae_light_grid_sample_batch(g, N, cells, 1, &bu, &bs[1], &o));
+      bt[k][1][r] = cpu_now() - t0;
+      t0 = cpu_now();
+      CHECK(ae_sampler_pdf_batch(s, N, &bd[0], bpdf, 1, &o));
+      bt[k][3][r] = cpu_now() - t0;
+      acc += bpdf[N / 2];
+      t0 = cpu_now();
+      CHECK(ae_light_grid_pdf_batch(g, N, cells, 1, &bd[1], bpdf, 1, &o));
+      bt[k][4][r] = cpu_now() - t0;
+      acc += bpdf[N / 3];
+      t0 = cpu_now();
+      CHECK(ae_light_grid_sample_batch(g, N, coherent, 1, &bu, &bs[0], &o));
+      bt[k][2][r] = cpu_now() - t0;
+      brt[k][0][r] = bt[k][0][r] / bt[k][1][r];
+      brt[k][1][r] = bt[k][3][r] / bt[k][4][r];
+      brt[k][2][r] = bt[k][0][r] / bt[k][2][r];
+    }
     g_sink = acc;
     rt[0][r] = t[0][r] / t[2][r];
     rt[1][r] = t[1][r] / t[3][r];
@@ -277,6 +328,26 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
   fig("ratio_pdf_random_cells", median_n(rt[1], repeat));
   fig("ratio_sample_coherent_cells", median_n(rt[2], repeat));
   fig("ratio_pdf_coherent_cells", median_n(rt[3], repeat));
+  for (int k = 0; k < 2; ++k) {
+    char name[96];
+    const char *in = ae_isa_name(isas[k]);
+    static const char *const what[5] = {"classical_sample", "adaptive_sample_random_cells",
+                                        "adaptive_sample_coherent_cells", "classical_pdf",
+                                        "adaptive_pdf_random_cells"};
+    for (int j = 0; j < 5; ++j) {
+      snprintf(name, sizeof name, "batch_%s_%s_msps", in, what[j]);
+      fig(name, N / median_n(bt[k][j], repeat) / 1e6);
+    }
+    snprintf(name, sizeof name, "batch_%s_ratio_sample_random_cells", in);
+    fig(name, median_n(brt[k][0], repeat));
+    snprintf(name, sizeof name, "batch_%s_ratio_pdf_random_cells", in);
+    fig(name, median_n(brt[k][1], repeat));
+    snprintf(name, sizeof name, "batch_%s_ratio_sample_coherent_cells", in);
+    fig(name, median_n(brt[k][2], repeat));
+  }
+  free(bdir[0]);
+  free(bdir[1]);
+  free(bpdf);
   free(u);
   free(cells);
   free(coherent);

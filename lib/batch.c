@@ -260,6 +260,9 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
 #endif
   default:
     for (size_t i = 0, us = u->stride ? u->stride : 1; i < count; ++i) {
+      const size_t a = i + AE_LG_SAMPLE_AHEAD;
+      if (a < count)
+        ae__lg_prefetch_sample(grid, cells[a * cs], ae__u_bits(u->u0[a * us]));
       ae_sample smp;
       ae__lg_sample_bits(grid, cells[i * cs], ae__u_bits(u->u0[i * us]),
                          ae__u_bits(u->u1[i * us]), &smp);

@@ -27,8 +27,9 @@ void ae_light_grid_config_init(ae_light_grid_config *config) {
 void ae__lg_free_committed(ae_light_grid *g) {
   free(g->slot);
   free(g->cdf);
-  free(g->guide);
+  free(g->guide); /* and cell_total, in the same block */
   g->guide = NULL;
+  g->cell_total = NULL;
   free(g->state);
   free(g->gain);
   g->slot = NULL;
@@ -39,15 +40,18 @@ void ae__lg_free_committed(ae_light_grid *g) {
   g->committed = 0;
 }
 
-void ae__lg_build_guide(ae_light_grid *g) {
+void ae__lg_build_search_hints(ae_light_grid *g) {
   free(g->guide);
   g->guide = NULL;
+  g->cell_total = NULL;
   const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
   if (!g->num_active || nb > 256)
     return;
-  uint8_t *guide = (uint8_t *)malloc((size_t)g->num_active * AE_LG_GUIDE_BINS);
+  const size_t na = g->num_active;
+  uint8_t *guide = (uint8_t *)malloc(na * (AE_LG_GUIDE_BINS + sizeof(uint32_t)));
   if (!guide)
     return;
+  uint32_t *total = (uint32_t *)(void *)(guide + na * AE_LG_GUIDE_BINS);
   for (uint32_t a = 0; a < g->num_active; ++a) {
     const uint32_t *L = g->cdf + (size_t)a * nt;
     for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
@@ -56,8 +60,10 @@ void ae__lg_build_guide(ae_light_grid *g) {
       const uint32_t tile = ae__lg_pick_layout(L, nt, k * AE_LG_GUIDE_SPAN, &rest);
       guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)(tile / AE_LG_BLOCK);
     }
+    total[a] = L[nb - 1];
   }
   g->guide = guide;
+  g->cell_total = total;
 }
 
 void ae_light_grid_release(ae_light_grid *grid) {
@@ -318,7 +324,9 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
     info.committed_bytes = sizeof(uint32_t) * (size_t)grid->num_active * grid->num_tiles +
                            (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
                                (size_t)grid->num_cells +
-                           (grid->guide ? (size_t)grid->num_active * AE_LG_GUIDE_BINS : 0);
+                           (grid->guide ? (size_t)grid->num_active *
+                                              (AE_LG_GUIDE_BINS + sizeof(uint32_t))
+                                        : 0);
   info.learning_bytes = visited * ae_lg_acc_bytes(grid);
   info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
                sizeof(*grid->acc) * (size_t)grid->num_cells + info.committed_bytes +

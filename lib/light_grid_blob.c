@@ -244,6 +244,6 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   grid->cdf = cdf;
   grid->num_active = active;
   grid->committed = 1;
-  ae__lg_build_guide(grid);
+  ae__lg_build_search_hints(grid);
   return AE_SUCCESS;
 }

@@ -217,7 +217,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   g->cdf = units;
   g->num_active = active;
   g->committed = 1;
-  ae__lg_build_guide(g);
+  ae__lg_build_search_hints(g);
   g->commit_seconds = ae_lg_now() - start;
   return AE_SUCCESS;
 }

@@ -55,6 +55,11 @@ struct ae_light_grid {
      hint, so it never changes an answer; it stays in cache where the CDFs
      do not (see ae__lg_pick_layout_w). */
   uint8_t *guide;
+  /* num_active: each adaptive cell's total units (its layout's L[nb - 1]),
+     in the guide's allocation (NULL with it). A pdf needs the total and
+     two entries near its tile: read from here, the entries are one line of
+     the layout to wait for instead of two. */
+  uint32_t *cell_total;
   uint8_t *state;        /* num_cells ae_cell_state */
   float *gain;           /* num_cells estimated gain (1 for classical cells) */
   double commit_seconds;
@@ -110,34 +115,46 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
   return L[ae__lg_pos(n, t)];
 }
 
-/* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32; also
-   the tile's units cum(t) - cum(t-1) and the layout's total, from which its
-   probability follows without reading the layout again. */
+/* For the helpers below that only prefetch: GCC (12) finds such a function
+   pure (it models no effect of a prefetch), so unless it is inlined first a
+   call to it is deleted as dead, prefetches and all. */
+#define AE_LG_PREFETCH_FN static inline __attribute__((always_inline)) void
+
 /* A block's AE_LG_BLOCK - 1 second-level entries mostly straddle two cache
    lines: asks for both at once. */
-static inline void ae__lg_prefetch_block(const uint32_t *L, uint32_t nb, uint32_t b) {
+AE_LG_PREFETCH_FN ae__lg_prefetch_block(const uint32_t *L, uint32_t nb, uint32_t b) {
   const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
   __builtin_prefetch(inner);
   __builtin_prefetch(inner + AE_LG_BLOCK - 2);
 }
 
+/* Asks for every line a search of layout L at U reads: both lines of the
+   first level and, by the cell's guide (if any), the second-level lines of
+   the blocks that bracket U, so that they load together instead of one
+   after the other. */
+AE_LG_PREFETCH_FN ae__lg_prefetch_pick(const uint32_t *L, uint32_t nb, const uint8_t *guide,
+                                        uint32_t U) {
+  __builtin_prefetch(L);
+  __builtin_prefetch(L + nb - 1);
+  if (guide) {
+    const uint32_t k = U / AE_LG_GUIDE_SPAN;
+    const uint32_t b0 = guide[k], b1 = k + 1 < AE_LG_GUIDE_BINS ? guide[k + 1] : nb - 1;
+    /* no test for b1 == b0: a branch on a guide that misses the cache,
+       mispredicted, would hold back everything after it until the guide
+       arrives (a repeated prefetch costs next to nothing) */
+    ae__lg_prefetch_block(L, nb, b0);
+    ae__lg_prefetch_block(L, nb, b1);
+  }
+}
+
+/* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32; also
+   the tile's units cum(t) - cum(t-1) and the layout's total, from which its
+   probability follows without reading the layout again. */
 static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
                                             const uint8_t *guide, uint32_t *rest,
                                             uint32_t *width, uint32_t *total) {
   const uint32_t nb = ae__lg_nblocks(n);
-  /* Random cells miss the cache: ask for both lines of the first level at
-     once rather than one after the other as the search walks them. */
-  __builtin_prefetch(L);
-  __builtin_prefetch(L + nb - 1);
-  if (guide) {
-    /* The cell's guide brackets the block U falls in: its second-level lines
-       can load together with the first level instead of after it. */
-    const uint32_t k = U / AE_LG_GUIDE_SPAN;
-    const uint32_t b0 = guide[k], b1 = k + 1 < AE_LG_GUIDE_BINS ? guide[k + 1] : nb - 1;
-    ae__lg_prefetch_block(L, nb, b0);
-    if (b1 != b0)
-      ae__lg_prefetch_block(L, nb, b1);
-  }
+  ae__lg_prefetch_pick(L, nb, guide, U);
   const uint32_t tot = L[nb - 1];
   uint64_t X = (uint64_t)U * tot;
   uint32_t target = (uint32_t)(X >> 32);
@@ -220,11 +237,35 @@ static inline const uint8_t *ae__lg_cell_guide(const ae_light_grid *g, uint32_t 
   return g->guide ? g->guide + (size_t)g->slot[cell] * AE_LG_GUIDE_BINS : NULL;
 }
 
-/* P_c(t) of a cell's layout, exactly as ae_light_grid_sample and
-   ae_light_grid_pdf compute it (shared with the batch paths). */
-static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
+/* How many samples ahead a batch asks for a cell's layout: random cells miss
+   the cache, and one sample's work does not cover the miss. */
+#define AE_LG_SAMPLE_AHEAD 8u
+
+/* A batch's look-ahead: requests the lines ae__lg_sample_bits(g, cell, U0,
+   ...) will search first, while earlier samples are computed (nothing for a
+   cell without its own layout). */
+AE_LG_PREFETCH_FN ae__lg_prefetch_sample(const ae_light_grid *g, uint32_t cell, uint32_t U0) {
+  const uint32_t *L = ae__lg_cell_cdf(g, cell);
+  if (L)
+    ae__lg_prefetch_pick(L, ae__lg_nblocks(g->num_tiles), ae__lg_cell_guide(g, cell), U0);
+}
+
+/* P_c(t) of a layout whose total units are `total`, exactly as the
+   samples' pdfs are computed (shared by every path). */
+static inline double ae__lg_tile_prob_t(const uint32_t *L, uint32_t n, uint32_t t,
+                                        uint32_t total) {
   uint32_t below = t ? ae__lg_cum(L, n, t - 1) : 0u;
-  return (double)(ae__lg_cum(L, n, t) - below) / (double)L[ae__lg_nblocks(n) - 1];
+  return (double)(ae__lg_cum(L, n, t) - below) / (double)total;
+}
+
+static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
+  return ae__lg_tile_prob_t(L, n, t, L[ae__lg_nblocks(n) - 1]);
+}
+
+/* The total units of a cell with layout L: the same integer either way. */
+static inline uint32_t ae__lg_cell_total(const ae_light_grid *g, uint32_t cell,
+                                         const uint32_t *L) {
+  return g->cell_total ? g->cell_total[g->slot[cell]] : L[ae__lg_nblocks(g->num_tiles) - 1];
 }
 
 /* Cell of a camera-space direction (the arithmetic of light_grid.c's cell
@@ -295,7 +336,7 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
   uint32_t x, y;
   ae__world_dir_to_pixel(s->map, dir, &x, &y);
   uint32_t tile = ae__tile_of(s, x, y);
-  double p = ae__lg_tile_prob(cdf, g->num_tiles, tile);
+  double p = ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
   if (s->constant)
     return (float)(p * ae__lg_in_tile_density(s, tile, 0, y));
   const ae_tile *t = &s->tiles[tile];
@@ -331,9 +372,10 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
 /* Internal entry points shared between the files. */
 ae_status ae__lg_build_compensated(ae_light_grid *g);
 void ae__lg_free_committed(ae_light_grid *g);
-/* Fills g->guide from the committed CDFs; leaves it NULL where the blocks do
-   not fit a byte or memory is short (it is only a hint). */
-void ae__lg_build_guide(ae_light_grid *g);
+/* Fills g->guide and g->cell_total from the committed CDFs; leaves both
+   NULL where the blocks do not fit a byte or memory is short (they only
+   save cache misses: every reader falls back on the layout itself). */
+void ae__lg_build_search_hints(ae_light_grid *g);
 uint64_t ae__lg_fingerprint(const ae_light_grid *g);
 
 #endif

@@ -327,13 +327,16 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
 }
 
 /* Cells of a light-grid block: per lane 1 where the cell has its own layout
-   (base = slot * num_tiles), 0 where it uses the classical distribution.
-   Returns bit 0: some lane classical, bit 1: some lane adaptive. */
+   (base = slot * num_tiles, and the slot itself in slots[]), 0 where it uses
+   the classical distribution (base and slot 0). Returns bit 0: some lane
+   classical, bit 1: some lane adaptive. */
 static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
-                                  size_t i0, size_t cnt, uint32_t *isg, uint32_t *base) {
+                                  size_t i0, size_t cnt, uint32_t *isg, uint32_t *base,
+                                  uint32_t *slots) {
   if (!g->committed) {
     memset(isg, 0, sizeof(uint32_t) * AE_NL);
     memset(base, 0, sizeof(uint32_t) * AE_NL);
+    memset(slots, 0, sizeof(uint32_t) * AE_NL);
     return 1;
   }
   if (cs == 1 && cnt == AE_NL) {
@@ -344,12 +347,14 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
       const MI own = vi_gt(none, slot);
       vi_store(isg + v, vi_sel(own, one, zero));
       vi_store(base + v, vi_sel(own, vi_mullo(slot, n), zero));
+      vi_store(slots + v, vi_sel(own, slot, zero));
     }
   } else {
     for (size_t k = 0; k < AE_NL; ++k) {
       const uint32_t slot = g->slot[cells[(i0 + (k < cnt ? k : 0)) * cs]];
       isg[k] = slot != AE_LG_NO_SLOT;
       base[k] = isg[k] ? slot * g->num_tiles : 0u;
+      slots[k] = isg[k] ? slot : 0u;
     }
   }
   uint32_t some = 0, all = 1;
@@ -376,7 +381,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
   AE_SIMD_FN(lanes) L;
   float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
   unsigned safe[AE_NL / DLV];
-  uint32_t isg[AE_NL], gbase[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
+  uint32_t isg[AE_NL], gbase[AE_NL], gslot[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
@@ -384,7 +389,15 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
       U0[k] = ae__u_bits(u->u0[i * us]);
       U1[k] = ae__u_bits(u->u1[i * us]);
     }
-    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase) : 1;
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
+    if (g) {
+      /* the next block's cell layouts: random cells miss the cache, and this
+         block's work covers their misses (as AE_LG_SAMPLE_AHEAD does for
+         the scalar loop) */
+      const size_t a1 = end - i0 > 2 * AE_NL ? i0 + 2 * AE_NL : end;
+      for (size_t a = i0 + AE_NL; a < a1; ++a)
+        ae__lg_prefetch_sample(g, cells[a * cs], ae__u_bits(u->u0[a * us]));
+    }
     if (any & 1)
       AE_SIMD_FN(pick_tiles)(s, U0, &L);
     for (size_t k = 0; k < AE_NL; ++k)
@@ -482,6 +495,8 @@ void AE_SIMD_FN(ae__lg_sample_batch)(const ae_light_grid *g, const uint32_t *cel
 typedef struct {
   uint32_t py[AE_NL], tile[AE_NL], units[AE_NL], lx[AE_NL], ly[AE_NL];
   uint32_t base[AE_NL], up[AE_NL];
+  /* top: where the lane's total units are, in g->cell_total (the slot)
+     where the grid has it, else in g->cdf (the layout's last top entry) */
   uint32_t isg[AE_NL], gbase[AE_NL], pos0[AE_NL], pos1[AE_NL], top[AE_NL];
   uint64_t ok; /* bit k: lane k's vector pixel is the scalar one */
   int any;     /* as grid_lanes returns it */
@@ -588,7 +603,7 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
     vi_store(B->base + v, base);
     vi_store(B->up + v, vi_sel(vi_and_m(has, vi_gt(ly, zero)), vi_sub(base, wv), base));
   }
-  const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase) : 1;
+  const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase, B->top) : 1;
   B->any = any;
   for (size_t k = 0; k < AE_NL; ++k) {
     __builtin_prefetch(s->table + B->base[k]);
@@ -611,11 +626,13 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
       const VI pos = vi_sel(last, b, vi_add(vi_add(vi_set1(nb), vi_mullo(b, vi_set1(AE_LG_BLOCK - 1))), jj));
       vi_store((h ? B->pos1 : B->pos0) + v, vi_add(gb, pos));
     }
-    vi_store(B->top + v, vi_add(gb, vi_set1(nb - 1)));
+    if (!g->cell_total)
+      vi_store(B->top + v, vi_add(gb, vi_set1(nb - 1)));
   }
+  const uint32_t *tops = g->cell_total ? g->cell_total : g->cdf;
   for (size_t k = 0; k < AE_NL; ++k)
     if (B->isg[k]) {
-      __builtin_prefetch(g->cdf + B->top[k]);
+      __builtin_prefetch(tops + B->top[k]);
       __builtin_prefetch(g->cdf + B->pos0[k]);
       __builtin_prefetch(g->cdf + B->pos1[k]);
     }
@@ -656,7 +673,8 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const MI gm = vi_gt(vi_load(B->isg + v), zero);
     const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
     vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
-    vi_store(ttot + v, vi_sel(gm, vi_gather(g->cdf, vi_load(B->top + v)), vi_set1(s->tile_total)));
+    const uint32_t *tops = g->cell_total ? g->cell_total : g->cdf;
+    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tile_total)));
   }
   float pf[AE_NL], pg[AE_NL];
   for (int c = 0; c < AE_NL; c += DLV) {

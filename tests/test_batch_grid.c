@@ -471,6 +471,10 @@ int main(void) {
       {"noise 300x150 1x1 tile, 6x3 cells", 300, 150, 2, 1, 1, 6, 3, 0, 0, 1, 2, 1u << 16},
       {"sunsky 512x256 uncommitted", 512, 256, 0, 0, 0, 100, 50, 0, 0, 0, 1, 1u << 16},
       {"constant 300x150, 10x5 cells", 300, 150, 1, 0, 0, 10, 5, 1, 0, 1, 2, 1u << 15},
+      /* over 256 blocks of tiles: the grid keeps no search hints (guide,
+         cell totals), and every path reads the layouts alone */
+      {"noise 1024x512 64x80 (5120 tiles), 6x3 cells", 1024, 512, 2, 64, 80, 6, 3, 0, 0, 1, 2,
+       1u << 15},
   };
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i)
     run_case(&cases[i], &st, i == 0);

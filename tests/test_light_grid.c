@@ -262,9 +262,9 @@ static void test_learned(const tg_env *e, int constant) {
            info.cells_few_points);
   TU_CHECK(info.learning_points == 16 * 40 + 1, "learning points %llu",
            (unsigned long long)info.learning_points);
-  TU_CHECK(info.committed_bytes <= (size_t)info.cells_adaptive * (512 * 4 + 32) + 32 * 9,
-           "committed bytes %zu: 4 B per tile and a 32 B search guide per adaptive cell, "
-           "9 B per cell", info.committed_bytes);
+  TU_CHECK(info.committed_bytes <= (size_t)info.cells_adaptive * (512 * 4 + 32 + 4) + 32 * 9,
+           "committed bytes %zu: 4 B per tile, a 32 B search guide and a 4 B total per "
+           "adaptive cell, 9 B per cell", info.committed_bytes);
   TU_OK(ae_light_grid_get_cell_info(g, 0, &ci));
   TU_CHECK(ci.state == AE_CELL_FEW_POINTS && ci.points == 1, "cell 0 few points");
   TU_CHECK(matches_classical(e, g, 0), "few-points cell samples like classical");

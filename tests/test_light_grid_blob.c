@@ -84,6 +84,18 @@ static int guide_brackets(const ae_light_grid *g) {
   return 1;
 }
 
+/* Every adaptive cell's stored total is its layout's own (the pdf paths
+   read it instead of the layout's last top entry). */
+static int totals_match(const ae_light_grid *g) {
+  if (!g->cell_total)
+    return 0;
+  const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
+  for (uint32_t a = 0; a < g->num_active; ++a)
+    if (g->cell_total[a] != g->cdf[(size_t)a * nt + nb - 1])
+      return 0;
+  return 1;
+}
+
 int main(void) {
   tg_env e, other;
   if (!tg_env_create(&e, 128, 64, 0) || !tg_env_create(&other, 128, 64, 1)) {
@@ -118,6 +130,7 @@ int main(void) {
   TU_CHECK(h->guide && g->num_active == h->num_active &&
                memcmp(g->guide, h->guide, (size_t)g->num_active * AE_LG_GUIDE_BINS) == 0,
            "load rebuilds the same guide");
+  TU_CHECK(totals_match(g) && totals_match(h), "the cells' totals are their layouts' own");
   ae_light_grid_info hi;
   ae_light_grid_get_info(h, &hi);
   TU_CHECK(hi.committed && hi.cells_adaptive == info.cells_adaptive &&
