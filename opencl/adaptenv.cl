@@ -306,8 +306,12 @@ AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
 
 /* A pixel of a whole tile (units > 0): row by the row sums, then column.
    Tile-local x, y; q its units; ua, ub the uniforms left for the position. */
-AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
-                                   uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
+/* The two halves of ae_cl_pick_pixel: a row by the tile's cumulative row
+   sums (its units *orow, the rest of U0 *oua), then a column of that row.
+   Kernels that pick several pixels run every row first, so that the column
+   searches' cache misses (prefetched on CPU devices) overlap. */
+AE_CL_INLINE uint ae_cl_pick_row(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
+                                 uint *orow, uint *oua) {
   __global const uint *rows = s->row_cdf + t->row_offset;
   ulong X = (ulong)U0 * t->units;
   uint target = (uint)(X >> 32);
@@ -321,8 +325,8 @@ AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_
   }
   const uint y = lo;
   const uint below = y ? rows[y - 1] : 0u;
-  const uint row_units = rows[y] - below;
-  *oua = ae_cl_remap(X, below, row_units);
+  *orow = rows[y] - below;
+  *oua = ae_cl_remap(X, below, *orow);
 #if defined(AE_CL_PREFETCH) && defined(__has_builtin)
 #if __has_builtin(__builtin_prefetch)
   /* CPU devices (the host defines AE_CL_PREFETCH there): the C core's
@@ -338,10 +342,14 @@ AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_
   }
 #endif
 #endif
-  X = (ulong)U1 * row_units;
-  target = (uint)(X >> 32);
-  lo = 0;
-  hi = t->w - 1;
+  return y;
+}
+
+AE_CL_INLINE void ae_cl_pick_col(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint y,
+                                 uint row_units, uint U1, uint *ox, uint *oq, uint *oub) {
+  const ulong X = (ulong)U1 * row_units;
+  const uint target = (uint)(X >> 32);
+  uint lo = 0, hi = t->w - 1;
   while (lo < hi) {
     uint mid = lo + (hi - lo) / 2;
     uint c = ae_cl_prefix(s, t, mid, y) - ae_cl_prefix(s, t, mid, (long)y - 1);
@@ -356,9 +364,15 @@ AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_
                   : 0u;
   uint cat = ae_cl_prefix(s, t, x, y) - ae_cl_prefix(s, t, x, (long)y - 1);
   *ox = x;
-  *oy = y;
   *oq = cat - cbelow;
   *oub = ae_cl_remap(X, cbelow, *oq);
+}
+
+AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
+                                   uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
+  uint row_units;
+  *oy = ae_cl_pick_row(s, t, U0, &row_units, oua);
+  ae_cl_pick_col(s, t, *oy, row_units, U1, ox, oq, oub);
 }
 
 /* Uniform direction over rows [y0, y1) x columns [x0, x1) of a constant map. */
@@ -427,16 +441,40 @@ AE_CL_INLINE void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl
   ae_cl_sample_bits(s, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
 }
 
-/* pdf of the classical distribution in pixel (x, y). */
-AE_CL_INLINE float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
+/* CPU devices (AE_CL_PREFETCH): requests the table lines that pixel
+   (x, y)'s units are read from (its row and the one above), so that a
+   kernel looking up several pixels has their cache misses overlap; nothing
+   elsewhere. */
+AE_CL_INLINE void ae_cl_prefetch_pixel(const ae_cl_sampler *s, uint tile, uint x, uint y) {
+#if defined(AE_CL_PREFETCH) && defined(__has_builtin)
+#if __has_builtin(__builtin_prefetch)
+  if (s->map->is_constant)
+    return;
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  if (t->units == 0)
+    return;
+  __global const uint *p = s->table + t->offset + (ulong)(y - t->y0) * t->w + (x - t->x0);
+  __builtin_prefetch(p);
+  if (y > t->y0)
+    __builtin_prefetch(p - t->w);
+#endif
+#endif
+}
+
+/* pdf of the classical distribution in pixel (x, y) of tile `tile`. */
+AE_CL_INLINE float ae_cl_pdf_of_tile_pixel(const ae_cl_sampler *s, uint tile, uint x, uint y) {
   if (s->map->is_constant)
     return (float)AE_INV_4PI;
-  uint tile = ae_cl_tile_of(s, x, y);
   __global const ae_cl_tile *t = &s->tiles[tile];
   if (t->units == 0)
     return 0.0f;
   uint q = ae_cl_pixel_units(s, t, x - t->x0, y - t->y0);
   return (float)(ae_cl_pixel_probability(s, tile, q) / s->row_omega[y]);
+}
+
+/* pdf of the classical distribution in pixel (x, y). */
+AE_CL_INLINE float ae_cl_pdf_of_pixel(const ae_cl_sampler *s, uint x, uint y) {
+  return ae_cl_pdf_of_tile_pixel(s, ae_cl_tile_of(s, x, y), x, y);
 }
 
 /* pdf of a world-space direction (finite, non-zero); also its pixel. */
@@ -587,13 +625,13 @@ AE_CL_INLINE void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_gr
 }
 
 /* ae_cl_grid_pdf once the direction's pixel (x, y) is known. */
-AE_CL_INLINE float ae_cl_grid_pdf_of_pixel(const ae_cl_sampler *s, const ae_cl_light_grid *g,
-                                           uint cell, uint x, uint y) {
+AE_CL_INLINE float ae_cl_grid_pdf_of_tile_pixel(const ae_cl_sampler *s,
+                                                const ae_cl_light_grid *g, uint cell, uint tile,
+                                                uint x, uint y) {
   __global const uint *cdf = ae_cl_cell_cdf(g, cell);
   if (!cdf)
-    return ae_cl_pdf_of_pixel(s, x, y);
+    return ae_cl_pdf_of_tile_pixel(s, tile, x, y);
   const uint n = g->grid->num_tiles;
-  uint tile = ae_cl_tile_of(s, x, y);
   double p = ae_cl_lg_tile_prob(cdf, n, tile);
   if (s->map->is_constant)
     return (float)(p * ae_cl_in_tile_density(s, tile, 0, y));
@@ -602,6 +640,12 @@ AE_CL_INLINE float ae_cl_grid_pdf_of_pixel(const ae_cl_sampler *s, const ae_cl_l
     return 0.0f;
   uint q = ae_cl_pixel_units(s, t, x - t->x0, y - t->y0);
   return (float)(p * ae_cl_in_tile_density(s, tile, q, y));
+}
+
+/* ae_cl_grid_pdf once the direction's pixel (x, y) is known. */
+AE_CL_INLINE float ae_cl_grid_pdf_of_pixel(const ae_cl_sampler *s, const ae_cl_light_grid *g,
+                                           uint cell, uint x, uint y) {
+  return ae_cl_grid_pdf_of_tile_pixel(s, g, cell, ae_cl_tile_of(s, x, y), x, y);
 }
 
 /* What ae_light_grid_pdf computes (dir finite, non-zero). */

@@ -159,18 +159,26 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
     }
     return;
   }
-  /* the searches, query by query (lanes past nl repeat the first query) */
-  uint t[8], px[8], py[8], pq[8];
+  /* the searches (lanes past nl repeat the first query): every lane's tile
+     and row first, whose tables stay in cache, then every lane's column,
+     so that the table rows the columns read (prefetched on CPU devices)
+     load side by side rather than one lane after the other */
+  uint t[8], px[8], py[8], pq[8], ru[8];
   double pa[8], pb[8], c0[8], c1[8];
   for (uint l = 0; l < 8; ++l) {
     const ulong i = l < nl ? i0 + l : i0;
-    uint rest, lx, ly, ua, ub;
+    uint rest, ua;
     t[l] = ae_cl_pick_tile(&s, ae_cl_u_bits(u[2 * i]), &rest);
-    __global const ae_cl_tile *tt = &tiles[t[l]];
-    ae_cl_pick_pixel(&s, tt, rest, ae_cl_u_bits(u[2 * i + 1]), &lx, &ly, &pq[l], &ua, &ub);
-    px[l] = tt->x0 + lx;
-    py[l] = tt->y0 + ly;
+    py[l] = ae_cl_pick_row(&s, &tiles[t[l]], rest, &ru[l], &ua);
     pa[l] = ae_cl_unit(ua);
+  }
+  for (uint l = 0; l < 8; ++l) {
+    const ulong i = l < nl ? i0 + l : i0;
+    __global const ae_cl_tile *tt = &tiles[t[l]];
+    uint lx, ub;
+    ae_cl_pick_col(&s, tt, py[l], ru[l], ae_cl_u_bits(u[2 * i + 1]), &lx, &pq[l], &ub);
+    px[l] = tt->x0 + lx;
+    py[l] += tt->y0;
     pb[l] = ae_cl_unit(ub);
     c0[l] = cos_edge[py[l]];
     c1[l] = cos_edge[py[l] + 1];
@@ -264,6 +272,20 @@ AE_CL_INLINE uint ae_cl_fast_pixels8(__global const ae_cl_map *restrict map,
 }
 #endif
 
+#if AE_CL_LANES == 8
+/* The tiles of the lanes ae_cl_fast_pixels8 decided (0 for the others),
+   with their table lines requested at once on CPU devices, before any lane
+   reads them, so that the lanes' cache misses overlap. */
+AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, uint nl, const uint *x,
+                                    const uint *y, const int *ok, uint *tile) {
+  for (uint l = 0; l < nl; ++l) {
+    tile[l] = ok[l] ? ae_cl_tile_of(s, x[l], y[l]) : 0u;
+    if (ok[l])
+      ae_cl_prefetch_pixel(s, tile[l], x[l], y[l]);
+  }
+}
+#endif
+
 __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
                        __global float *restrict pdf, __global uint *restrict pixel,
                        __global uint *restrict fix) {
@@ -272,9 +294,10 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
   if (i0 >= count)
     return;
   AE_CL_SAMPLER_INIT(s);
-  uint x[8], y[8];
+  uint x[8], y[8], tl[8];
   int gd[8];
   const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
+  ae_cl_lane_tiles8(&s, nl, x, y, gd, tl);
   for (uint l = 0; l < nl; ++l) {
     const ulong i = i0 + l;
     if (!gd[l]) {
@@ -282,7 +305,7 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
       fix[1 + k] = (uint)i;
       continue;
     }
-    pdf[i] = ae_cl_pdf_of_pixel(&s, x[l], y[l]);
+    pdf[i] = ae_cl_pdf_of_tile_pixel(&s, tl[l], x[l], y[l]);
     if (pixel) {
       pixel[2 * i] = x[l];
       pixel[2 * i + 1] = y[l];
@@ -350,9 +373,10 @@ __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
     return;
   AE_CL_SAMPLER_INIT(s);
   AE_CL_GRID_INIT(g);
-  uint x[8], y[8];
+  uint x[8], y[8], tl[8];
   int gd[8];
   const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
+  ae_cl_lane_tiles8(&s, nl, x, y, gd, tl);
   for (uint l = 0; l < nl; ++l) {
     const ulong i = i0 + l;
     if (!gd[l]) {
@@ -360,7 +384,7 @@ __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
       fix[1 + k] = (uint)i;
       continue;
     }
-    pdf[i] = ae_cl_grid_pdf_of_pixel(&s, &g, cells[i], x[l], y[l]);
+    pdf[i] = ae_cl_grid_pdf_of_tile_pixel(&s, &g, cells[i], tl[l], x[l], y[l]);
   }
 #else
   uint i = get_global_id(0);
