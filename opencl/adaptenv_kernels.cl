@@ -284,22 +284,37 @@ AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, uint nl, const uint 
       ae_cl_prefetch_pixel(s, tile[l], x[l], y[l]);
   }
 }
+
+/* The first half of a pdf work-item: the pixels and tiles of its up to
+   8 * AE_CL_PDF_GROUPS directions from q0, every group's table lines
+   requested before the second half reads any. Returns how many there are
+   (query q0 + j in entry j). */
+AE_CL_INLINE uint ae_cl_pdf_front(const ae_cl_sampler *s, __global const float *restrict dir,
+                                  ulong q0, uint count, uint *x, uint *y, uint *tile, int *ok) {
+  uint n = 0;
+  for (uint h = 0; h < AE_CL_PDF_GROUPS && q0 + 8 * h < count; ++h) {
+    const uint o = 8 * h;
+    const uint nl = ae_cl_fast_pixels8(s->map, dir, q0 + o, count, x + o, y + o, ok + o);
+    ae_cl_lane_tiles8(s, nl, x + o, y + o, ok + o, tile + o);
+    n += nl;
+  }
+  return n;
+}
 #endif
 
 __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
                        __global float *restrict pdf, __global uint *restrict pixel,
                        __global uint *restrict fix) {
 #if AE_CL_LANES == 8
-  const ulong i0 = (ulong)get_global_id(0) * 8;
-  if (i0 >= count)
+  const ulong q0 = (ulong)get_global_id(0) * (8 * AE_CL_PDF_GROUPS);
+  if (q0 >= count)
     return;
   AE_CL_SAMPLER_INIT(s);
-  uint x[8], y[8], tl[8];
-  int gd[8];
-  const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
-  ae_cl_lane_tiles8(&s, nl, x, y, gd, tl);
-  for (uint l = 0; l < nl; ++l) {
-    const ulong i = i0 + l;
+  uint x[8 * AE_CL_PDF_GROUPS], y[8 * AE_CL_PDF_GROUPS], tl[8 * AE_CL_PDF_GROUPS];
+  int gd[8 * AE_CL_PDF_GROUPS];
+  const uint nq = ae_cl_pdf_front(&s, dir, q0, count, x, y, tl, gd);
+  for (uint l = 0; l < nq; ++l) {
+    const ulong i = q0 + l;
     if (!gd[l]) {
       uint k = atomic_inc(fix);
       fix[1 + k] = (uint)i;
@@ -368,17 +383,16 @@ __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
                             __global const uint *restrict cells, __global const float *restrict dir,
                             __global float *restrict pdf, __global uint *restrict fix) {
 #if AE_CL_LANES == 8
-  const ulong i0 = (ulong)get_global_id(0) * 8;
-  if (i0 >= count)
+  const ulong q0 = (ulong)get_global_id(0) * (8 * AE_CL_PDF_GROUPS);
+  if (q0 >= count)
     return;
   AE_CL_SAMPLER_INIT(s);
   AE_CL_GRID_INIT(g);
-  uint x[8], y[8], tl[8];
-  int gd[8];
-  const uint nl = ae_cl_fast_pixels8(map, dir, i0, count, x, y, gd);
-  ae_cl_lane_tiles8(&s, nl, x, y, gd, tl);
-  for (uint l = 0; l < nl; ++l) {
-    const ulong i = i0 + l;
+  uint x[8 * AE_CL_PDF_GROUPS], y[8 * AE_CL_PDF_GROUPS], tl[8 * AE_CL_PDF_GROUPS];
+  int gd[8 * AE_CL_PDF_GROUPS];
+  const uint nq = ae_cl_pdf_front(&s, dir, q0, count, x, y, tl, gd);
+  for (uint l = 0; l < nq; ++l) {
+    const ulong i = q0 + l;
     if (!gd[l]) {
       uint k = atomic_inc(fix);
       fix[1 + k] = (uint)i;

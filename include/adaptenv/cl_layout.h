@@ -39,6 +39,13 @@ typedef double ae_cl_f64;
 #define AE_FIXED_BITS 40u
 #define AE_MAX_QUANTIZE_COUNT (1u << 31)
 
+/* ---- kernel launch shape (lib/opencl/opencl.c, opencl/) ----
+   Queries a work-item of the pdf kernels takes on CPU devices (with
+   AE_CL_LANES 8): this many groups of 8, every group's table lines
+   requested before any group reads them, so that the later groups'
+   arithmetic covers the earlier ones' cache misses. */
+#define AE_CL_PDF_GROUPS 4u
+
 /* ---- light grid (lib/light_grid_internal.h) ----
    Cell CDF layout: blocks of AE_LG_BLOCK tiles (see ae__lg_pos). Learning
    accumulators: 32.32 fixed point, ray weights at most AE_LG_MAX_WEIGHT. */

@@ -480,6 +480,12 @@ static ae_status ae_run(ae_opencl *cl, cl_kernel k, size_t global, size_t local,
   return e == CL_SUCCESS ? AE_SUCCESS : ae_cl_fail(e, fn, "clEnqueueNDRangeKernel");
 }
 
+/* Work-items of a pdf kernel for `count` queries (AE_CL_PDF_GROUPS). */
+static size_t ae_pdf_work_items(const ae_opencl *cl, size_t count) {
+  const size_t per = cl->lanes == 8 ? 8 * (size_t)AE_CL_PDF_GROUPS : cl->lanes;
+  return (count + per - 1) / per;
+}
+
 /* ---- device samplers ------------------------------------------------------ */
 
 static void ae_fill_map(const ae_envmap *m, uint32_t rows, uint32_t cols, int constant,
@@ -887,7 +893,7 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st == AE_SUCCESS) st = ae_set_mem(k, 9, pdf, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 10, pixel, fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 11, d->fix, fn);
-  if (st == AE_SUCCESS) st = ae_run(cl, k, (count + cl->lanes - 1) / cl->lanes, 0, fn);
+  if (st == AE_SUCCESS) st = ae_run(cl, k, ae_pdf_work_items(cl, count), 0, fn);
   if (st == AE_SUCCESS) st = ae_read(cl, d->fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {
     k = cl->kernels[K_PDF_FIX];
@@ -1187,7 +1193,7 @@ ae_status ae_opencl_grid_pdf_batch(ae_opencl_grid *dg, size_t count, const uint3
   if (st == AE_SUCCESS) st = ae_set_mem(k, 12, io->mem[1], fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 13, io->mem[2], fn);
   if (st == AE_SUCCESS) st = ae_set_mem(k, 14, fix, fn);
-  if (st == AE_SUCCESS) st = ae_run(cl, k, (count + cl->lanes - 1) / cl->lanes, 0, fn);
+  if (st == AE_SUCCESS) st = ae_run(cl, k, ae_pdf_work_items(cl, count), 0, fn);
   if (st == AE_SUCCESS) st = ae_read(cl, fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {
     k = cl->kernels[K_GRID_PDF_FIX];
