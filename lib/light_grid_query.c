@@ -3,8 +3,6 @@
    answered by the classical sampler itself. */
 #include "light_grid_internal.h"
 
-#include <string.h>
-
 ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const float u[2],
                                ae_sample *out_sample) {
   if (!grid || !u || !out_sample)
