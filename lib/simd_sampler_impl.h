@@ -327,16 +327,17 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
 }
 
 /* Cells of a light-grid block: per lane 1 where the cell has its own layout
-   (base = slot * num_tiles, and the slot itself in slots[]), 0 where it uses
-   the classical distribution (base and slot 0). Returns bit 0: some lane
-   classical, bit 1: some lane adaptive. */
+   (base = slot * num_tiles, and the slot itself in slots[] unless slots is
+   NULL), 0 where it uses the classical distribution (base and slot 0).
+   Returns bit 0: some lane classical, bit 1: some lane adaptive. */
 static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
                                   size_t i0, size_t cnt, uint32_t *isg, uint32_t *base,
                                   uint32_t *slots) {
   if (!g->committed) {
     memset(isg, 0, sizeof(uint32_t) * AE_NL);
     memset(base, 0, sizeof(uint32_t) * AE_NL);
-    memset(slots, 0, sizeof(uint32_t) * AE_NL);
+    if (slots)
+      memset(slots, 0, sizeof(uint32_t) * AE_NL);
     return 1;
   }
   if (cs == 1 && cnt == AE_NL) {
@@ -347,14 +348,16 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
       const MI own = vi_gt(none, slot);
       vi_store(isg + v, vi_sel(own, one, zero));
       vi_store(base + v, vi_sel(own, vi_mullo(slot, n), zero));
-      vi_store(slots + v, vi_sel(own, slot, zero));
+      if (slots)
+        vi_store(slots + v, vi_sel(own, slot, zero));
     }
   } else {
     for (size_t k = 0; k < AE_NL; ++k) {
       const uint32_t slot = g->slot[cells[(i0 + (k < cnt ? k : 0)) * cs]];
       isg[k] = slot != AE_LG_NO_SLOT;
       base[k] = isg[k] ? slot * g->num_tiles : 0u;
-      slots[k] = isg[k] ? slot : 0u;
+      if (slots)
+        slots[k] = isg[k] ? slot : 0u;
     }
   }
   uint32_t some = 0, all = 1;
@@ -381,7 +384,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
   AE_SIMD_FN(lanes) L;
   float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
   unsigned safe[AE_NL / DLV];
-  uint32_t isg[AE_NL], gbase[AE_NL], gslot[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
+  uint32_t isg[AE_NL], gbase[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
@@ -389,7 +392,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
       U0[k] = ae__u_bits(u->u0[i * us]);
       U1[k] = ae__u_bits(u->u1[i * us]);
     }
-    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, NULL) : 1;
     if (g) {
       /* the next block's cell layouts: random cells miss the cache, and this
          block's work covers their misses (as AE_LG_SAMPLE_AHEAD does for
@@ -503,6 +506,11 @@ typedef struct {
 } AE_SIMD_FN(pdf_block);
 
 _Static_assert(AE_NL <= 64, "pdf_block.ok holds one bit per lane");
+
+/* The array pdf_block.top indexes: the grid's cell totals, or its layouts. */
+static const uint32_t *AE_SIMD_FN(grid_tops)(const ae_light_grid *g) {
+  return g->cell_total ? g->cell_total : g->cdf;
+}
 
 /* Direction -> pixel -> table entries of a block of directions
    [i0, i0 + cnt); lanes past cnt repeat lane 0. */
@@ -629,7 +637,7 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
     if (!g->cell_total)
       vi_store(B->top + v, vi_add(gb, vi_set1(nb - 1)));
   }
-  const uint32_t *tops = g->cell_total ? g->cell_total : g->cdf;
+  const uint32_t *tops = AE_SIMD_FN(grid_tops)(g);
   for (size_t k = 0; k < AE_NL; ++k)
     if (B->isg[k]) {
       __builtin_prefetch(tops + B->top[k]);
@@ -649,6 +657,7 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
   const uint32_t *tab = s->table;
   const VI zero = vi_set1(0), one = vi_set1(1);
   uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
+  const uint32_t *tops = (any & 2) ? AE_SIMD_FN(grid_tops)(g) : NULL;
   /* units of each pixel from the four corners of its tile's table, by
      gathers (lanes without a table read entry 0 and are zeroed) */
   for (int v = 0; v < AE_NL; v += NLV) {
@@ -673,7 +682,6 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const MI gm = vi_gt(vi_load(B->isg + v), zero);
     const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
     vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
-    const uint32_t *tops = g->cell_total ? g->cell_total : g->cdf;
     vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tile_total)));
   }
   float pf[AE_NL], pg[AE_NL];
