@@ -304,8 +304,6 @@ AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
   return lo;
 }
 
-/* A pixel of a whole tile (units > 0): row by the row sums, then column.
-   Tile-local x, y; q its units; ua, ub the uniforms left for the position. */
 /* The two halves of ae_cl_pick_pixel: a row by the tile's cumulative row
    sums (its units *orow, the rest of U0 *oua), then a column of that row.
    Kernels that pick several pixels run every row first, so that the column
@@ -368,6 +366,8 @@ AE_CL_INLINE void ae_cl_pick_col(const ae_cl_sampler *s, __global const ae_cl_ti
   *oub = ae_cl_remap(X, cbelow, *oq);
 }
 
+/* A pixel of a whole tile (units > 0): row by the row sums, then column.
+   Tile-local x, y; q its units; ua, ub the uniforms left for the position. */
 AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint U0,
                                    uint U1, uint *ox, uint *oy, uint *oq, uint *oua, uint *oub) {
   uint row_units;
@@ -624,7 +624,7 @@ AE_CL_INLINE void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_gr
   ae_cl_grid_sample_bits(s, g, cell, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
 }
 
-/* ae_cl_grid_pdf once the direction's pixel (x, y) is known. */
+/* ae_cl_grid_pdf once the direction's pixel (x, y) and its tile are known. */
 AE_CL_INLINE float ae_cl_grid_pdf_of_tile_pixel(const ae_cl_sampler *s,
                                                 const ae_cl_light_grid *g, uint cell, uint tile,
                                                 uint x, uint y) {

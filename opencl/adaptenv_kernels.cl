@@ -279,9 +279,11 @@ AE_CL_INLINE uint ae_cl_fast_pixels8(__global const ae_cl_map *restrict map,
 AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, uint nl, const uint *x,
                                     const uint *y, const int *ok, uint *tile) {
   for (uint l = 0; l < nl; ++l) {
-    tile[l] = ok[l] ? ae_cl_tile_of(s, x[l], y[l]) : 0u;
-    if (ok[l])
+    tile[l] = 0u;
+    if (ok[l]) {
+      tile[l] = ae_cl_tile_of(s, x[l], y[l]);
       ae_cl_prefetch_pixel(s, tile[l], x[l], y[l]);
+    }
   }
 }
 

@@ -1,8 +1,8 @@
 /* Light grid save / load: a round trip reproduces every sample bit for bit
-   (and the search guide that commit builds); corrupt, truncated and
-   mismatched blobs (other map, other grid size, other camera, other format
-   version) are refused with the documented status and leave the grid
-   unchanged. */
+   (and the search hints that commit builds: guide and cell totals); corrupt,
+   truncated and mismatched blobs (other map, other grid size, other camera,
+   other format version) are refused with the documented status and leave the
+   grid unchanged. */
 #include "test_light_grid_common.h"
 
 #include "../lib/light_grid_internal.h"
