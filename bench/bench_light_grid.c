@@ -11,7 +11,9 @@
      16x32 tiles, a full default 100x50 grid whose every cell learned a
      different half-space visibility): classical ae_sampler_sample /
      ae_sampler_pdf against ae_light_grid_sample / ae_light_grid_pdf with
-     random cells and with coherent cells (runs of 256 samples per cell), M/s
+     random cells, with random cells among 256 (their layouts fit the L2,
+     as all of them fit a large L3: the tile search without the miss on the
+     layout) and with coherent cells (runs of 256 samples per cell), M/s
      in thread CPU time, median of --repeat (default 5), and the ratios
      adaptive/classical, each the median of the per-repeat ratios (target
      >= 0.7); the same through the batch calls (ae_sampler_sample_batch /
@@ -210,6 +212,14 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
     u[2 * i + 1] = aet_rng_float(&rng);
     cells[i] = (uint32_t)(aet_rng_next_u64(&rng) % info.num_cells);
   }
+  /* random cells among 256 (their layouts, 512 KB, fit the L2): the cost of
+     the tile search itself, without the miss on a random cell's layout */
+  uint32_t *few = (uint32_t *)malloc(sizeof(uint32_t) * N);
+  uint32_t pool[256];
+  for (uint32_t k = 0; k < 256; ++k)
+    pool[k] = (uint32_t)(aet_rng_next_u64(&rng) % info.num_cells);
+  for (uint32_t i = 0; few && i < N; ++i)
+    few[i] = pool[aet_rng_next_u64(&rng) % 256];
   uint32_t run_cell = 0;
   for (uint32_t i = 0; i < N; ++i) {
     if (i % 256 == 0)
@@ -220,14 +230,14 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
      loops of a repeat run back to back): far less disturbed by other load on
      a shared machine than wall time and medians taken apart. */
   enum { MAXR = 101 };
-  double t[6][MAXR], rt[4][MAXR];
+  double t[8][MAXR], rt[6][MAXR];
   /* batch: per ISA (scalar, default), classical sample, adaptive sample
      random / coherent cells, classical pdf, adaptive pdf random cells */
   const ae_isa isas[2] = {AE_ISA_SCALAR, ae_batch_isa()};
   double bt[2][5][MAXR], brt[2][3][MAXR];
   float *bdir[2] = {(float *)malloc(sizeof(float) * 3 * N), (float *)malloc(sizeof(float) * 3 * N)};
   float *bpdf = (float *)malloc(sizeof(float) * N);
-  if (!u || !cells || !coherent || !dirs || !bdir[0] || !bdir[1] || !bpdf) {
+  if (!u || !cells || !coherent || !few || !dirs || !bdir[0] || !bdir[1] || !bpdf) {
     fprintf(stderr, "bench_light_grid: out of memory\n");
     exit(1);
   }
@@ -274,6 +284,19 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
       acc += p;
     }
     t[5][r] = cpu_now() - t0;
+    t0 = cpu_now();
+    for (uint32_t i = 0; i < N; ++i) {
+      ae_light_grid_sample(g, few[i], u + 2 * i, &smp);
+      memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
+      acc += smp.pdf;
+    }
+    t[6][r] = cpu_now() - t0;
+    t0 = cpu_now();
+    for (uint32_t i = 0; i < N; ++i) {
+      ae_light_grid_pdf(g, few[i], dirs + 3 * i, &p);
+      acc += p;
+    }
+    t[7][r] = cpu_now() - t0;
     for (int k = 0; k < 2; ++k) {
       ae_batch_options o;
       ae_batch_options_init(&o);
@@ -312,9 +335,11 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
     rt[1][r] = t[1][r] / t[3][r];
     rt[2][r] = t[0][r] / t[4][r];
     rt[3][r] = t[1][r] / t[5][r];
+    rt[4][r] = t[0][r] / t[6][r];
+    rt[5][r] = t[1][r] / t[7][r];
   }
-  double mt[6];
-  for (int k = 0; k < 6; ++k)
+  double mt[8];
+  for (int k = 0; k < 8; ++k)
     mt[k] = N / median_n(t[k], repeat) / 1e6;
   double mcs = mt[0], mcp = mt[1], mas = mt[2], map_ = mt[3], mhs = mt[4], mhp = mt[5];
   fig("throughput_map_width", W);
@@ -328,6 +353,10 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
   fig("ratio_pdf_random_cells", median_n(rt[1], repeat));
   fig("ratio_sample_coherent_cells", median_n(rt[2], repeat));
   fig("ratio_pdf_coherent_cells", median_n(rt[3], repeat));
+  fig("adaptive_sample_random_of_256_cells_msps", mt[6]);
+  fig("adaptive_pdf_random_of_256_cells_msps", mt[7]);
+  fig("ratio_sample_random_of_256_cells", median_n(rt[4], repeat));
+  fig("ratio_pdf_random_of_256_cells", median_n(rt[5], repeat));
   for (int k = 0; k < 2; ++k) {
     char name[96];
     const char *in = ae_isa_name(isas[k]);
@@ -351,6 +380,7 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
   free(u);
   free(cells);
   free(coherent);
+  free(few);
   free(dirs);
   ae_light_grid_release(g);
   ae_sampler_release(s);
