@@ -495,12 +495,17 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
    prefix sums (rows in parallel, then columns in parallel). */
 #define AE_CL_SAT_WG 256
 /* Radix histogram: 0 counts with local atomics (GPUs); N > 0 gives N
-   work-items a private row each (the host sets 16 on CPU devices, where a
+   work-items a private row each (the host sets 2 on CPU devices, where a
    work-group runs on one thread and every local atomic is a locked
-   instruction). The selection, hence every integer, is the same. */
+   instruction: more rows there only add rows to clear and merge). The
+   selection, hence every integer, is the same. */
 #ifndef AE_CL_HIST_ROWS
 #define AE_CL_HIST_ROWS 0
 #endif
+/* The most candidates a digit's bucket may hold for the selection to pick
+   among them directly (fits lsum and lcnt; their pairwise comparisons cost
+   about one pass over a table's remainders). */
+#define AE_CL_FEW 64u
 
 AE_CL_INLINE uint ae_cl_fixed_bits(ulong n) {
   uint log2n = 0;
@@ -694,9 +699,45 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
       lstate[3] = prefix | ((ulong)d << shift);
       lstate[4] = mask | ((ulong)255 << shift);
       lstate[5] = rank;
-      lstate[6] = (rank == hist[d] || shift == 0) ? 1 : 0;
+      lstate[6] = (rank == hist[d] || shift == 0) ? 1 : (hist[d] <= AE_CL_FEW ? 2 : 0);
+      lcnt[AE_CL_SAT_WG - 1] = 0;
     }
     shift = shift >= 8 ? shift - 8 : 0;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    /* A bucket of at most AE_CL_FEW candidates: the rank-th largest of them
+       directly (gathered into lsum, each one's count of larger and of equal
+       ones in lcnt and hist), instead of a pass over all n per digit left. */
+    const int gather = lstate[6] == 2; /* uniform */
+    const ulong fprefix = lstate[3], fmask = lstate[4];
+    for (uint k = lid; gather && k < n; k += L) {
+      ulong r = f[k];
+      if ((r & fmask) == fprefix)
+        lsum[atomic_inc(&lcnt[AE_CL_SAT_WG - 1])] = r;
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    const uint c = gather ? lcnt[AE_CL_SAT_WG - 1] : 0;
+    for (uint i = lid; i < c; i += L) {
+      const ulong v = lsum[i];
+      uint gt = 0, eq = 0;
+      for (uint j = 0; j < c; ++j) {
+        gt += lsum[j] > v;
+        eq += lsum[j] == v;
+      }
+      lcnt[i] = gt;
+      hist[i] = eq;
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (lid == 0 && gather) {
+      const ulong rank = lstate[5];
+      for (uint i = 0; i < c; ++i)
+        if (lcnt[i] < rank && rank <= (ulong)lcnt[i] + hist[i]) {
+          lstate[3] = lsum[i];
+          lstate[4] = ~(ulong)0;
+          lstate[5] = rank - lcnt[i];
+          break;
+        }
+      lstate[6] = 1;
+    }
     barrier(CLK_LOCAL_MEM_FENCE);
   }
   const ulong prefix = lstate[3], mask = lstate[4], need = lstate[5];

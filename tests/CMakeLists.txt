@@ -133,12 +133,12 @@ if(TARGET adaptenv_opencl)
   ae_add_test(NAME test_opencl SOURCES test_opencl.c LIBS adaptenv_opencl OpenCL::OpenCL LABELS opencl)
   set_tests_properties(test_opencl PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
     ENVIRONMENT "POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
-  # The same with 32-wide table-build work-groups (more work-groups per tile
-  # row than one vector: exercises the kernel's barriers differently on PoCL),
-  # and the GPU paths on PoCL: local-atomic histograms, one query a work-item.
-  add_test(NAME test_opencl_wg32 COMMAND test_opencl)
-  set_tests_properties(test_opencl_wg32 PROPERTIES LABELS opencl SKIP_RETURN_CODE 77 TIMEOUT 600
-    ENVIRONMENT "AE_OPENCL_SAT_WG=32;AE_OPENCL_HIST_ROWS=0;AE_OPENCL_LANES=1;POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+  # The same in a GPU's shape on PoCL: 256-wide table-build and commit
+  # work-groups (CPU devices get 16), local-atomic histograms, one query a
+  # work-item.
+  add_test(NAME test_opencl_gpu_shape COMMAND test_opencl)
+  set_tests_properties(test_opencl_gpu_shape PROPERTIES LABELS opencl SKIP_RETURN_CODE 77 TIMEOUT 600
+    ENVIRONMENT "AE_OPENCL_SAT_WG=256;AE_OPENCL_HIST_ROWS=0;AE_OPENCL_LANES=1;POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 endif()
 
 # ---- 64-bit table entries (issue 9: ae_sampler_config.table_bits) ----

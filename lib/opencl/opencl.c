@@ -55,6 +55,7 @@ struct ae_opencl {
   cl_kernel kernels[K_COUNT];
   int has_int64_atomics;
   uint32_t lanes; /* queries a work-item of the sample / pdf kernels (AE_CL_LANES) */
+  uint32_t build_wg; /* work-group size of the table build and commit kernels */
   size_t batch_local; /* work-group size of the batch kernels (0: the runtime's choice) */
   size_t max_wg;
   uint64_t max_alloc, max_total, used;
@@ -220,7 +221,10 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
      a row count, 0 for the atomics. */
   cl_device_type type = 0;
   clGetDeviceInfo(cl->device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
-  int hist_rows = (type & CL_DEVICE_TYPE_CPU) ? 16 : 0;
+  /* Two rows, not one: with a single row PoCL 3.1 returned wrong tile CDFs
+     in test_opencl (any work-group size; 2, 4 and 16 rows are right), a
+     fault not tracked down yet. */
+  int hist_rows = (type & CL_DEVICE_TYPE_CPU) ? 2 : 0;
   const char *env = getenv("AE_OPENCL_HIST_ROWS");
   if (env && atoi(env) >= 0 && atoi(env) <= 64)
     hist_rows = atoi(env);
@@ -230,6 +234,12 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
      keeps one. CPU devices also get the in-tile search's prefetches
      (AE_CL_PREFETCH): a GPU hides its misses with other warps instead. */
   cl->lanes = (type & CL_DEVICE_TYPE_CPU) ? 8 : 1;
+  /* A CPU runtime also runs a work-group's work-items one after the other
+     between barriers: a table of 4096 entries or a cell of 512 tiles gains
+     nothing from 256 of them, only the cost of stepping all of them through
+     each of the build's barriers (PoCL, paired runs: build 38-40 -> 24 ms,
+     commit 110-155 -> 61-71 ms with 16). */
+  cl->build_wg = (type & CL_DEVICE_TYPE_CPU) ? 16 : 256;
   env = getenv("AE_OPENCL_LANES");
   if (env && (atoi(env) == 1 || atoi(env) == 8))
     cl->lanes = (uint32_t)atoi(env);
@@ -583,9 +593,9 @@ static uint32_t ae_wg(ae_opencl *cl, cl_kernel k) {
       CL_SUCCESS)
     kw = 1;
   size_t lim = kw < cl->max_wg ? kw : cl->max_wg;
-  uint32_t L = 256;
-  const char *env = getenv("AE_OPENCL_SAT_WG"); /* testing: smaller work-groups */
-  if (env && atoi(env) > 0 && atoi(env) < 256)
+  uint32_t L = cl->build_wg;
+  const char *env = getenv("AE_OPENCL_SAT_WG"); /* testing: other work-group sizes */
+  if (env && atoi(env) > 0 && atoi(env) <= 256)
     L = (uint32_t)atoi(env);
   while (L > 1 && L > lim)
     L >>= 1;
