@@ -136,6 +136,32 @@ static float synthetic_visibility(uint32_t cell, const float d[3]) {
 
 static volatile float g_sink;
 
+/* Thread CPU time of ae_light_grid_sample over N (cell, u) pairs; writes the
+   directions (for the pdf loop after it) and adds the pdfs to *acc. */
+static double time_grid_sample(const ae_light_grid *g, const uint32_t *cells, const float *u,
+                               uint32_t N, float *dirs, float *acc) {
+  ae_sample smp;
+  const double t0 = cpu_now();
+  for (uint32_t i = 0; i < N; ++i) {
+    ae_light_grid_sample(g, cells[i], u + 2 * i, &smp);
+    memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
+    *acc += smp.pdf;
+  }
+  return cpu_now() - t0;
+}
+
+/* Thread CPU time of ae_light_grid_pdf over N (cell, direction) pairs. */
+static double time_grid_pdf(const ae_light_grid *g, const uint32_t *cells, const float *dirs,
+                            uint32_t N, float *acc) {
+  float p;
+  const double t0 = cpu_now();
+  for (uint32_t i = 0; i < N; ++i) {
+    ae_light_grid_pdf(g, cells[i], dirs + 3 * i, &p);
+    *acc += p;
+  }
+  return cpu_now() - t0;
+}
+
 static void bench_throughput(int quick, const char *kind, uint32_t width, int repeat) {
   const uint32_t W = width ? width : (quick ? 1024 : 2048), H = W / 2;
   float *pix = !strcmp(kind, "sky")     ? aet_make_sky(W, H)
@@ -258,45 +284,12 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
       acc += p;
     }
     t[1][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_sample(g, cells[i], u + 2 * i, &smp);
-      memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
-      acc += smp.pdf;
-    }
-    t[2][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_pdf(g, cells[i], dirs + 3 * i, &p);
-      acc += p;
-    }
-    t[3][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_sample(g, coherent[i], u + 2 * i, &smp);
-      memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
-      acc += smp.pdf;
-    }
-    t[4][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_pdf(g, coherent[i], dirs + 3 * i, &p);
-      acc += p;
-    }
-    t[5][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_sample(g, few[i], u + 2 * i, &smp);
-      memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
-      acc += smp.pdf;
-    }
-    t[6][r] = cpu_now() - t0;
-    t0 = cpu_now();
-    for (uint32_t i = 0; i < N; ++i) {
-      ae_light_grid_pdf(g, few[i], dirs + 3 * i, &p);
-      acc += p;
-    }
-    t[7][r] = cpu_now() - t0;
+    t[2][r] = time_grid_sample(g, cells, u, N, dirs, &acc);
+    t[3][r] = time_grid_pdf(g, cells, dirs, N, &acc);
+    t[4][r] = time_grid_sample(g, coherent, u, N, dirs, &acc);
+    t[5][r] = time_grid_pdf(g, coherent, dirs, N, &acc);
+    t[6][r] = time_grid_sample(g, few, u, N, dirs, &acc);
+    t[7][r] = time_grid_pdf(g, few, dirs, N, &acc);
     for (int k = 0; k < 2; ++k) {
       ae_batch_options o;
       ae_batch_options_init(&o);
