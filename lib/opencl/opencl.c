@@ -221,9 +221,12 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
      a row count, 0 for the atomics. */
   cl_device_type type = 0;
   clGetDeviceInfo(cl->device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
-  /* Two rows, not one: with a single row PoCL 3.1 returned wrong tile CDFs
-     in test_opencl (any work-group size; 2, 4 and 16 rows are right), a
-     fault not tracked down yet. */
+  /* Two rows, not one: with a single row PoCL 3.1 returns the tile CDF
+     kernel's floors (its one row, n = tiles, h = 1) unscanned and without
+     the rounding's extra units, as if work-item 0's last row pass never ran;
+     with or without the few-candidates step, with either PoCL work-group
+     method, at every work-group size above 1. The table build and the
+     commit came out right, and 2, 4 and 16 rows are right everywhere. */
   int hist_rows = (type & CL_DEVICE_TYPE_CPU) ? 2 : 0;
   const char *env = getenv("AE_OPENCL_HIST_ROWS");
   if (env && atoi(env) >= 0 && atoi(env) <= 64)
