@@ -507,6 +507,28 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
    about one pass over a table's remainders). */
 #define AE_CL_FEW 64u
 
+/* CPU devices (AE_CL_LANES 8) run the elementwise passes in 8-wide vectors,
+   the same IEEE and integer operations lane by lane (selects for the
+   branches): a CPU runtime does not vectorise across work-items. Entries
+   [0, n8) go in chunks of 8, the rest one by one; tiles narrower than 8
+   pixels go one by one. */
+#if AE_CL_LANES == 8
+#define AE_CL_BUILD_VEC(n, w) ((w) >= 8 ? (n) & ~7u : 0u)
+#define AE_CL_GATHER8(T, p, i)                                                  \
+  ((T)((p)[(i).s0], (p)[(i).s1], (p)[(i).s2], (p)[(i).s3], (p)[(i).s4], (p)[(i).s5], \
+       (p)[(i).s6], (p)[(i).s7]))
+#define AE_CL_LANES_SUM(acc, v)                                                 \
+  (acc) += (((v).s0 + (v).s1) + ((v).s2 + (v).s3)) + (((v).s4 + (v).s5) + ((v).s6 + (v).s7))
+#define AE_CL_LANES_MAX(m, v)                                                   \
+  do {                                                                          \
+    const double ae_l_[8] = {(v).s0, (v).s1, (v).s2, (v).s3, (v).s4, (v).s5, (v).s6, (v).s7}; \
+    for (int ae_i_ = 0; ae_i_ < 8; ++ae_i_)                                     \
+      (m) = ae_l_[ae_i_] > (m) ? ae_l_[ae_i_] : (m);                            \
+  } while (0)
+#else
+#define AE_CL_BUILD_VEC(n, w) 0u
+#endif
+
 AE_CL_INLINE uint ae_cl_fixed_bits(ulong n) {
   uint log2n = 0;
   while (log2n < 62 && ((ulong)1 << log2n) < n)
@@ -542,10 +564,63 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   const uint n = w * h;
   /* 1. weights (their bits parked in f) and the maximum */
   double mx = 0.0;
+  /* entries [0, n8) in chunks of 8, the rest one by one */
+  const uint n8 = AE_CL_BUILD_VEC(n, w);
+#if AE_CL_LANES == 8
+  {
+    ae_vd mx8 = 0.0;
+    const uint sx = (8 * L) % w, sy = (8 * L) / w;
+    uint xo = (8 * lid) % w, yo = (8 * lid) / w;
+    for (uint k = 8 * lid; k < n8; k += 8 * L) {
+      ae_vd v;
+      if (weights) {
+        v = vload8(0, weights + k);
+      } else {
+        /* maps hold 1 or 3 channels */
+        ae_vd r, g = 0.0, b = 0.0, omega;
+        if (xo + 8 <= w) {
+          /* contiguous: vector loads (a CPU's gathers are slow), RGB split */
+          __global const float *px = pixels + ((ulong)(y0 + yo) * width + x0 + xo) * channels;
+          omega = row_omega[y0 + yo];
+          if (channels == 1) {
+            r = convert_double8(vload8(0, px));
+          } else {
+            const float8 p0 = vload8(0, px), p1 = vload8(1, px), p2 = vload8(2, px);
+            r = convert_double8((float8)(p0.s036, p1.s147, p2.s25));
+            g = convert_double8((float8)(p0.s147, p1.s25, p2.s036));
+            b = convert_double8((float8)(p0.s25, p1.s036, p2.s147));
+          }
+        } else {
+          /* the chunk wraps into the next row (once: w >= 8) */
+          const uint8 xl = (uint8)xo + (uint8)(0, 1, 2, 3, 4, 5, 6, 7);
+          const uint8 wrap = as_uint8(xl >= w);
+          const uint8 yl = (uint8)(y0 + yo) - wrap, xs = (uint8)x0 + xl - (wrap & (uint8)w);
+          const ulong8 i = (convert_ulong8(yl) * width + convert_ulong8(xs)) * channels;
+          omega = AE_CL_GATHER8(double8, row_omega, yl);
+          r = convert_double8(AE_CL_GATHER8(float8, pixels, i));
+          if (channels != 1) {
+            g = convert_double8(AE_CL_GATHER8(float8, pixels + 1, i));
+            b = convert_double8(AE_CL_GATHER8(float8, pixels + 2, i));
+          }
+        }
+        v = channels == 1 ? r * omega : ((c0 * r + c1 * g) + c2 * b) * omega;
+        xo += sx;
+        yo += sy;
+        if (xo >= w) {
+          xo -= w;
+          ++yo;
+        }
+      }
+      vstore8(as_ulong8(v), 0, f + k);
+      mx8 = select(mx8, v, v > mx8);
+    }
+    AE_CL_LANES_MAX(mx, mx8);
+  }
+#endif
   /* pixel (x, y) of entry k, stepped along without a division per entry */
   const uint step_x = L % w, step_y = L / w;
-  uint x = x0 + lid % w, y = y0 + lid / w;
-  for (uint k = lid; k < n; k += L) {
+  uint x = x0 + (n8 + lid) % w, y = y0 + (n8 + lid) / w;
+  for (uint k = n8 + lid; k < n; k += L) {
     double v;
     if (weights) {
       v = weights[k];
@@ -582,7 +657,27 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   /* 2. fixed point, exact total, positive count */
   ulong tot = 0;
   uint pos = 0;
-  for (uint k = lid; live && k < n; k += L) {
+#if AE_CL_LANES == 8
+  {
+    ulong8 tot8 = 0;
+    long8 pos8 = 0;
+    for (uint k = 8 * lid; live && k < n8; k += 8 * L) {
+      const ae_vd wv = as_double8(vload8(0, f + k));
+      const ae_vd r = (wv * scale + 0x1p52) - 0x1p52;
+      ulong8 fk = as_ulong8(convert_long8(r));
+      fk = select((ulong8)1, fk, fk != 0);
+      fk = select((ulong8)0, fk, wv > 0.0);
+      vstore8(fk, 0, f + k);
+      tot8 += fk;
+      pos8 -= fk != 0;
+    }
+    AE_CL_LANES_SUM(tot, tot8);
+    long p8 = 0;
+    AE_CL_LANES_SUM(p8, pos8);
+    pos += (uint)p8;
+  }
+#endif
+  for (uint k = n8 + lid; live && k < n; k += L) {
     ulong fk = ae_cl_to_fixed(as_double(f[k]), scale);
     f[k] = fk;
     tot += fk;
@@ -611,7 +706,29 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   const double ratio = live ? (double)budget / (double)(long)total : 0.0;
   const long big = (long)total;
   ulong floors = 0;
-  for (uint k = lid; k < n; k += L) {
+#if AE_CL_LANES == 8
+  {
+    ulong8 fl8 = 0;
+    for (uint k = 8 * lid; k < n8; k += 8 * L) {
+      const ulong8 fk = vload8(0, f + k);
+      long8 qk = convert_long8(convert_double8(as_long8(fk)) * ratio);
+      long8 rem = as_long8(fk * budget - as_ulong8(qk) * total);
+      const long8 neg = rem < 0;
+      qk += neg;
+      rem = select(rem, rem + big, neg);
+      const long8 over = rem >= big;
+      qk -= over;
+      rem = select(rem, rem - big, over);
+      qk = live ? qk : (long8)0;
+      rem = live ? rem : (long8)0;
+      vstore8(convert_uint8(qk), 0, q + k);
+      vstore8(as_ulong8(rem), 0, f + k);
+      fl8 += as_ulong8(qk);
+    }
+    AE_CL_LANES_SUM(floors, fl8);
+  }
+#endif
+  for (uint k = n8 + lid; k < n; k += L) {
     if (!live) {
       q[k] = 0;
       f[k] = 0;
@@ -650,9 +767,13 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   /* 4. which remainders earn one more unit: those above the deficit-th
      largest, and of those equal to it the first `need` by index. Radix
      selection on 8-bit digits from the top (at most 8 rounds); it stops early
-     once a whole digit bucket is taken (the same outcome). */
+     once a whole digit bucket is taken (the same outcome). The first digit is
+     the top 8 bits of the remainders' bound, so that it spreads them over 128
+     buckets or more (byte-aligned digits could leave it 1 or 2, hence one more
+     pass); where the last digit overlaps bits already fixed, the candidates
+     share those and the bucket order is still theirs. */
   const uint bits = total ? 64 - (uint)clz(total) : 1;
-  int shift = (int)(((bits - 1) / 8) * 8);
+  int shift = bits > 8 ? (int)bits - 8 : 0;
   for (int it = 0; it < 8; ++it) {
     const int done = lstate[6] != 0; /* uniform: written before the last barrier */
     const ulong prefix = lstate[3], mask = lstate[4];
@@ -745,9 +866,18 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
      elements equal to the threshold are ranked in index order through
      per-row counts (parked in `rows`). */
   const int ranked = deficit != 0 && rows != 0;
+  const uint w8 = n8 ? w & ~7u : 0; /* a row's chunks of 8: [0, w8) */
   for (uint y = lid; ranked && y < h; y += L) {
     uint eq = 0;
-    for (uint x = 0; x < w; ++x)
+#if AE_CL_LANES == 8
+    long8 eq8 = 0;
+    for (uint x = 0; x < w8; x += 8)
+      eq8 -= (vload8(0, f + (ulong)y * w + x) & mask) == prefix;
+    long e8 = 0;
+    AE_CL_LANES_SUM(e8, eq8);
+    eq = (uint)e8;
+#endif
+    for (uint x = w8; x < w; ++x)
       eq += (f[(ulong)y * w + x] & mask) == prefix;
     rows[y] = eq;
   }
@@ -764,7 +894,33 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   for (uint y = lid; y < h; y += L) {
     ulong eqrank = ranked ? rows[y] : 0;
     uint run = 0;
-    for (uint x = 0; x < w; ++x) {
+#if AE_CL_LANES == 8
+    /* the scalar loop below, 8 at a time: the equal ones ranked by an
+       in-vector prefix count, the row's run by an in-vector prefix sum */
+    for (uint x = 0; x < w8; x += 8) {
+      const ulong k = (ulong)y * w + x;
+      const ulong8 r = vload8(0, f + k);
+      uint8 qq = vload8(0, q + k);
+      const ulong8 m = r & mask;
+      const long8 eq = deficit ? (m == prefix) : (long8)0;
+      long8 ec = -eq; /* inclusive count of equal ones */
+      ec += (long8)((long)0, ec.s012, ec.s3456);
+      ec += (long8)((long2)0, ec.s0123, ec.s45);
+      ec += (long8)((long4)0, ec.s0123);
+      const long8 plus =
+          deficit ? ((m > prefix) | (eq & ((long8)eqrank + ec + eq < (long8)need))) : (long8)0;
+      qq += convert_uint8(-plus);
+      qq = select(qq, (uint8)1, (qq == 0) & convert_int8(r != 0));
+      qq += (uint8)(0u, qq.s012, qq.s3456);
+      qq += (uint8)((uint2)0u, qq.s0123, qq.s45);
+      qq += (uint8)((uint4)0u, qq.s0123);
+      qq += run;
+      vstore8(qq, 0, q + k);
+      run = qq.s7;
+      eqrank += (ulong)ec.s7;
+    }
+#endif
+    for (uint x = w8; x < w; ++x) {
       ulong k = (ulong)y * w + x;
       ulong r = f[k];
       uint qq = q[k];
@@ -785,7 +941,17 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     }
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
-  for (uint x = lid; x < w; x += L) {
+#if AE_CL_LANES == 8
+  for (uint x = 8 * lid; x < w8; x += 8 * L) {
+    uint8 acc = 0;
+    for (uint y = 0; y < h; ++y) {
+      __global uint *p = q + (ulong)y * w + x;
+      acc += vload8(0, p);
+      vstore8(acc, 0, p);
+    }
+  }
+#endif
+  for (uint x = w8 + lid; x < w; x += L) {
     uint acc = 0;
     for (uint y = 0; y < h; ++y) {
       ulong k = (ulong)y * w + x;

@@ -481,6 +481,8 @@ int main(void) {
       {"sky 64x32 1x1", aet_make_sky(64, 32), 64, 32, 0, 1, 1},
       {"constant 128x64", aet_make_constant(128, 64, 0.7f), 128, 64, 0, 0, 0},
       {"half-constant 640x320", NULL, 640, 320, 0, 0, 0},
+      /* tiles 6-7 pixels wide: narrower than the build's 8-wide passes */
+      {"noise 200x90", aet_make_noise(200, 90, 3, 0.0f, 2.0f), 200, 90, 0, 0, 0},
   };
   const int ncases = (int)(sizeof cases / sizeof cases[0]);
   /* Large constant regions (ties in the largest-remainder rounding) and a

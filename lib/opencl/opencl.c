@@ -56,6 +56,7 @@ struct ae_opencl {
   int has_int64_atomics;
   uint32_t lanes; /* queries a work-item of the sample / pdf kernels (AE_CL_LANES) */
   uint32_t build_wg; /* work-group size of the table build and commit kernels */
+  int host_memory; /* a CPU device: its buffers are host memory */
   size_t batch_local; /* work-group size of the batch kernels (0: the runtime's choice) */
   size_t max_wg;
   uint64_t max_alloc, max_total, used;
@@ -233,16 +234,20 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
     hist_rows = atoi(env);
   /* The same reason for 8 queries a work-item in the sample and pdf kernels
      there: their direction arithmetic runs in double8, which a CPU runtime
-     does not do by itself across work-items. AE_OPENCL_LANES=1 (testing)
-     keeps one. CPU devices also get the in-tile search's prefetches
+     does not do by itself across work-items; for the same reason the table
+     build's and the commit's elementwise passes run 8 entries at a time
+     there. AE_OPENCL_LANES=1 (testing) keeps one. CPU devices also get the in-tile search's prefetches
      (AE_CL_PREFETCH): a GPU hides its misses with other warps instead. */
   cl->lanes = (type & CL_DEVICE_TYPE_CPU) ? 8 : 1;
   /* A CPU runtime also runs a work-group's work-items one after the other
      between barriers: a table of 4096 entries or a cell of 512 tiles gains
-     nothing from 256 of them, only the cost of stepping all of them through
-     each of the build's barriers (PoCL, paired runs: build 38-40 -> 24 ms,
-     commit 110-155 -> 61-71 ms with 16). */
-  cl->build_wg = (type & CL_DEVICE_TYPE_CPU) ? 16 : 256;
+     nothing from more of them, only the cost of stepping each through the
+     build's barriers, and with one the passes run straight through in 8-wide
+     vectors (PoCL, paired runs, 2048x1024 map: table build 27 ms with 256,
+     13-15 with 16, 11-12 with 1; commit 1.0 -> 1.3-1.4x the CPU's speed
+     from 16 to 1). */
+  cl->build_wg = (type & CL_DEVICE_TYPE_CPU) ? 1 : 256;
+  cl->host_memory = (type & CL_DEVICE_TYPE_CPU) != 0;
   env = getenv("AE_OPENCL_LANES");
   if (env && (atoi(env) == 1 || atoi(env) == 8))
     cl->lanes = (uint32_t)atoi(env);
@@ -422,8 +427,9 @@ static ae_status ae_buffer(ae_opencl *cl, const char *fn, cl_mem_flags flags, si
                            fn, bytes, cl->name, (unsigned long long)cl->max_alloc,
                            (unsigned long long)cl->max_total, (unsigned long long)cl->used);
   cl_int e;
-  *out = clCreateBuffer(cl->context, flags | (host ? CL_MEM_COPY_HOST_PTR : 0), bytes,
-                        (void *)host, &e);
+  if (host && !(flags & CL_MEM_USE_HOST_PTR))
+    flags |= CL_MEM_COPY_HOST_PTR;
+  *out = clCreateBuffer(cl->context, flags, bytes, (void *)host, &e);
   if (e != CL_SUCCESS) {
     *out = NULL;
     return ae_cl_fail(e, fn, "clCreateBuffer");
@@ -728,8 +734,11 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
                            fn, have, m->width, m->height, m->channels, pixel_bytes);
   }
   if (st == AE_SUCCESS && !constant) {
+    /* A CPU device reads the map where it is (the buffer is gone before
+       this returns); a GPU gets a copy. */
     if (!dev_pixels)
-      st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, pixel_bytes, m->pixels, &pixels, NULL);
+      st = ae_buffer(cl, fn, CL_MEM_READ_ONLY | (cl->host_memory ? CL_MEM_USE_HOST_PTR : 0),
+                     pixel_bytes, m->pixels, &pixels, NULL);
     cl_kernel k = cl->kernels[K_SAT_BUILD];
     cl_uint width = m->width, channels = m->channels;
     double c0 = m->coeff[0], c1 = m->coeff[1], c2 = m->coeff[2];
