@@ -292,13 +292,15 @@ AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
   const uint n = s->map->num_tiles;
   ulong X = (ulong)U * cdf[n];
   uint target = (uint)(X >> 32);
-  uint lo = 0, hi = n; /* cdf[lo] <= target < cdf[hi] */
-  while (hi - lo > 1) {
-    uint mid = lo + (hi - lo) / 2;
-    if (cdf[mid] <= target)
-      lo = mid;
-    else
-      hi = mid;
+  /* the one lo with cdf[lo] <= target < cdf[lo + 1], within [lo, lo + len).
+     The searches here take the same number of steps for every target (the
+     loop depends on the length only: no divergence on a GPU), each step a
+     select; the answer is the same as any bisection's. */
+  uint lo = 0;
+  for (uint len = n; len > 1;) {
+    const uint step = len >> 1;
+    lo = cdf[lo + step] <= target ? lo + step : lo;
+    len -= step;
   }
   *rest = ae_cl_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
   return lo;
@@ -313,13 +315,11 @@ AE_CL_INLINE uint ae_cl_pick_row(const ae_cl_sampler *s, __global const ae_cl_ti
   __global const uint *rows = s->row_cdf + t->row_offset;
   ulong X = (ulong)U0 * t->units;
   uint target = (uint)(X >> 32);
-  uint lo = 0, hi = t->h - 1; /* smallest y with R(y) > target */
-  while (lo < hi) {
-    uint mid = lo + (hi - lo) / 2;
-    if (rows[mid] > target)
-      hi = mid;
-    else
-      lo = mid + 1;
+  uint lo = 0; /* the smallest y with R(y) > target, within [lo, lo + len) */
+  for (uint len = t->h; len > 1;) {
+    const uint step = len >> 1;
+    lo = rows[lo + step - 1] <= target ? lo + step : lo;
+    len -= step;
   }
   const uint y = lo;
   const uint below = y ? rows[y - 1] : 0u;
@@ -347,14 +347,12 @@ AE_CL_INLINE void ae_cl_pick_col(const ae_cl_sampler *s, __global const ae_cl_ti
                                  uint row_units, uint U1, uint *ox, uint *oq, uint *oub) {
   const ulong X = (ulong)U1 * row_units;
   const uint target = (uint)(X >> 32);
-  uint lo = 0, hi = t->w - 1;
-  while (lo < hi) {
-    uint mid = lo + (hi - lo) / 2;
-    uint c = ae_cl_prefix(s, t, mid, y) - ae_cl_prefix(s, t, mid, (long)y - 1);
-    if (c > target)
-      hi = mid;
-    else
-      lo = mid + 1;
+  uint lo = 0; /* the smallest x whose row prefix exceeds target */
+  for (uint len = t->w; len > 1;) {
+    const uint step = len >> 1, mid = lo + step - 1;
+    const uint c = ae_cl_prefix(s, t, mid, y) - ae_cl_prefix(s, t, mid, (long)y - 1);
+    lo = c <= target ? lo + step : lo;
+    len -= step;
   }
   const uint x = lo;
   uint cbelow = x ? ae_cl_prefix(s, t, (long)x - 1, y) - ae_cl_prefix(s, t, (long)x - 1,
