@@ -21,8 +21,11 @@
      scalar path and on the process's default ISA, whose loops ask for the
      layouts of cells ahead while they compute earlier samples (single calls
      cannot look ahead: a random cell's layout is then one cache-miss round
-     before its tile is known); --no-sweep skips the learning-budget sweep
-     below;
+     before its tile is known), and single calls on random cells with
+     ae_light_grid_prefetch of the next call's cell before each call
+     (`*_random_cells_prefetched`: what a renderer gets that issues the hint
+     when it finds a hit's cell, before shading it); --no-sweep skips the
+     learning-budget sweep below;
    - memory: committed bytes of that full grid (target <= 10.5 MB) and of an
      unvisited default grid (~0), learning accumulators;
    - commit time of the full grid, all cores and 1 thread;
@@ -137,12 +140,16 @@ static float synthetic_visibility(uint32_t cell, const float d[3]) {
 static volatile float g_sink;
 
 /* Thread CPU time of ae_light_grid_sample over N (cell, u) pairs; writes the
-   directions (for the pdf loop after it) and adds the pdfs to *acc. */
+   directions (for the pdf loop after it) and adds the pdfs to *acc. With
+   `ahead`, each call is preceded by ae_light_grid_prefetch of the next
+   (cell, u), as a renderer can issue it when it finds a hit's cell. */
 static double time_grid_sample(const ae_light_grid *g, const uint32_t *cells, const float *u,
-                               uint32_t N, float *dirs, float *acc) {
+                               uint32_t N, int ahead, float *dirs, float *acc) {
   ae_sample smp;
   const double t0 = cpu_now();
   for (uint32_t i = 0; i < N; ++i) {
+    if (ahead && i + 1 < N)
+      ae_light_grid_prefetch(g, cells[i + 1], u + 2 * (i + 1));
     ae_light_grid_sample(g, cells[i], u + 2 * i, &smp);
     memcpy(dirs + 3 * i, smp.direction, sizeof smp.direction);
     *acc += smp.pdf;
@@ -252,11 +259,11 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
       run_cell = (uint32_t)(aet_rng_next_u64(&rng) % info.num_cells);
     coherent[i] = run_cell;
   }
-  /* Thread CPU time, and each ratio the median of per-repeat ratios (the six
+  /* Thread CPU time, and each ratio the median of per-repeat ratios (the
      loops of a repeat run back to back): far less disturbed by other load on
      a shared machine than wall time and medians taken apart. */
   enum { MAXR = 101 };
-  double t[8][MAXR], rt[6][MAXR];
+  double t[9][MAXR], rt[7][MAXR];
   /* batch: per ISA (scalar, default), classical sample, adaptive sample
      random / coherent cells, classical pdf, adaptive pdf random cells */
   const ae_isa isas[2] = {AE_ISA_SCALAR, ae_batch_isa()};
@@ -284,12 +291,13 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
       acc += p;
     }
     t[1][r] = cpu_now() - t0;
-    t[2][r] = time_grid_sample(g, cells, u, N, dirs, &acc);
+    t[2][r] = time_grid_sample(g, cells, u, N, 0, dirs, &acc);
     t[3][r] = time_grid_pdf(g, cells, dirs, N, &acc);
-    t[4][r] = time_grid_sample(g, coherent, u, N, dirs, &acc);
+    t[4][r] = time_grid_sample(g, coherent, u, N, 0, dirs, &acc);
     t[5][r] = time_grid_pdf(g, coherent, dirs, N, &acc);
-    t[6][r] = time_grid_sample(g, few, u, N, dirs, &acc);
+    t[6][r] = time_grid_sample(g, few, u, N, 0, dirs, &acc);
     t[7][r] = time_grid_pdf(g, few, dirs, N, &acc);
+    t[8][r] = time_grid_sample(g, cells, u, N, 1, dirs, &acc);
     for (int k = 0; k < 2; ++k) {
       ae_batch_options o;
       ae_batch_options_init(&o);
@@ -330,9 +338,10 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
     rt[3][r] = t[1][r] / t[5][r];
     rt[4][r] = t[0][r] / t[6][r];
     rt[5][r] = t[1][r] / t[7][r];
+    rt[6][r] = t[0][r] / t[8][r];
   }
-  double mt[8];
-  for (int k = 0; k < 8; ++k)
+  double mt[9];
+  for (int k = 0; k < 9; ++k)
     mt[k] = N / median_n(t[k], repeat) / 1e6;
   double mcs = mt[0], mcp = mt[1], mas = mt[2], map_ = mt[3], mhs = mt[4], mhp = mt[5];
   fig("throughput_map_width", W);
@@ -350,6 +359,8 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
   fig("adaptive_pdf_random_of_256_cells_msps", mt[7]);
   fig("ratio_sample_random_of_256_cells", median_n(rt[4], repeat));
   fig("ratio_pdf_random_of_256_cells", median_n(rt[5], repeat));
+  fig("adaptive_sample_random_cells_prefetched_msps", mt[8]);
+  fig("ratio_sample_random_cells_prefetched", median_n(rt[6], repeat));
   for (int k = 0; k < 2; ++k) {
     char name[96];
     const char *in = ae_isa_name(isas[k]);

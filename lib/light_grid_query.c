@@ -18,6 +18,11 @@ ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const f
   return AE_SUCCESS;
 }
 
+void ae_light_grid_prefetch(const ae_light_grid *grid, uint32_t cell, const float u[2]) {
+  if (grid && u && cell < grid->num_cells && ae__u_ok(u[0]))
+    ae__lg_prefetch_sample(grid, cell, ae__u_bits(u[0]));
+}
+
 ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const float dir[3],
                             float *out_pdf) {
   if (!grid || !dir || !out_pdf)

@@ -238,6 +238,8 @@ static void test_learned(const tg_env *e, int constant) {
     return;
   /* Before any commit: classical everywhere. */
   TU_CHECK(matches_classical(e, g, 3), "uncommitted grid samples like classical");
+  const float half_u[2] = {0.5f, 0.5f};
+  ae_light_grid_prefetch(g, 3, half_u); /* nothing to fetch yet */
   ae_light_grid_cell_info ci;
   TU_OK(ae_light_grid_get_cell_info(g, 3, &ci));
   TU_CHECK(ci.state == AE_CELL_UNCOMMITTED, "uncommitted state");
@@ -326,6 +328,29 @@ static void test_learned(const tg_env *e, int constant) {
     double integral = pdf_integral(e, g, cell);
     TU_CHECK(fabs(integral - 1.0) < 2e-4, "after the pass: pdf integrates to %.6f", integral);
     chi_square_cell(e, g, cell, 200000);
+  }
+
+  /* The prefetch hint changes no answer; bad input is ignored (ASan checks
+     that nothing out of range is read). */
+  {
+    aet_rng rng;
+    aet_rng_seed(&rng, 5);
+    for (int i = 0; i < 2000; ++i) {
+      const uint32_t cell = (uint32_t)(aet_rng_next_u64(&rng) % 32);
+      float uu[2] = {aet_rng_float(&rng), aet_rng_float(&rng)};
+      ae_sample a, b;
+      TU_OK(ae_light_grid_sample(g, cell, uu, &a));
+      ae_light_grid_prefetch(g, cell, uu);
+      TU_OK(ae_light_grid_sample(g, cell, uu, &b));
+      TU_CHECK(same_sample(&a, &b), "cell %u: a prefetch changed the sample", cell);
+    }
+    const float nan_u[2] = {NAN, 0.5f}, big_u[2] = {2.0f, 0.5f}, ok_u[2] = {0.5f, 0.5f};
+    ae_light_grid_prefetch(NULL, 0, ok_u);
+    ae_light_grid_prefetch(g, 0, NULL);
+    ae_light_grid_prefetch(g, 32, ok_u);
+    ae_light_grid_prefetch(g, UINT32_MAX, ok_u);
+    ae_light_grid_prefetch(g, 8, nan_u);
+    ae_light_grid_prefetch(g, 8, big_u);
   }
 
   /* Bad input. */

@@ -212,6 +212,14 @@ AE_API ae_status ae_light_grid_reset(ae_light_grid *grid);
    while no other call on the grid is running. */
 AE_API ae_status ae_light_grid_drop_learning(ae_light_grid *grid);
 
+/* A hint: starts loading the memory that ae_light_grid_sample(grid, cell, u)
+   reads first (the cell's distribution near u[0]), and returns at once. It
+   changes no state and no answer, and ignores what it cannot use (NULL
+   arguments, a cell out of range, u[0] outside [0, 1]). Random cells miss
+   the cache: a renderer that knows a vertex's cell and u before its shading
+   work can call it there, and the sample afterwards need not wait. */
+AE_API void ae_light_grid_prefetch(const ae_light_grid *grid, uint32_t cell, const float u[2]);
+
 /* Draws a direction for a shading point in `cell`; u as in ae_sampler_sample
    (u[0] picks tile and row, u[1] column). Cells without their own distribution
    sample exactly like ae_sampler_sample. */

@@ -143,6 +143,7 @@ def test_arrays_match_single_calls(sky_sampler, learned):
     cells = rng.integers(0, learned.num_cells, 3000).astype(np.uint32)
     s = learned.sample(cells, u)
     for i in range(0, 3000, 97):
+        learned.prefetch(int(cells[i]), u[i])  # a hint: the same answer after it
         one = learned.sample(int(cells[i]), u[i])
         assert one["tile"] == s["tile"][i] and one["pdf"] == s["pdf"][i]
         assert one["pixel_x"] == s["pixel_x"][i] and one["pixel_y"] == s["pixel_y"][i]
@@ -155,6 +156,9 @@ def test_arrays_match_single_calls(sky_sampler, learned):
     assert all(learned.cell_of_point(pts[i]) == got[i] for i in range(500))
     with pytest.raises(ae.OutOfRangeError):
         learned.sample(np.full(4, learned.num_cells, np.uint32), u[:4])
+    learned.prefetch(learned.num_cells, [0.5, 0.5])  # ignored, as in C
+    learned.prefetch(0, [np.nan, 0.5])
+    learned.prefetch(-1, [0.5, 0.5])
 
 
 def test_unbiased_and_better_than_classical(sky_map, sky_sampler, learned):

@@ -360,6 +360,16 @@ class LightGrid(c.Owned):
         del flat, cl
         return res
 
+    def prefetch(self, cell: int, u: Any) -> None:
+        """``ae_light_grid_prefetch``: a hint that starts loading what
+        sample(cell, u) reads first; changes no answer, ignores a cell out of
+        range or a u[0] outside [0, 1]. For parity with the C API: a Python
+        call costs more than the cache miss it hides."""
+        cell = int(cell)
+        if 0 <= cell < 1 << 32:
+            uu = c.float_rows(u, 2, np.float32, "u")
+            lib.ae_light_grid_prefetch(self._h(), cell, c.ptr("float *", uu))
+
     def pdf(self, cell: Any, directions: Any, *, isa: Any = _DEFAULT_ISA,
             out: Optional[np.ndarray] = None) -> np.ndarray:
         """Solid-angle pdf (float32) of each cell's distribution for

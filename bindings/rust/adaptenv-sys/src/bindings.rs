@@ -789,6 +789,9 @@ unsafe extern "C" {
     pub fn ae_light_grid_drop_learning(grid: *mut ae_light_grid) -> ae_status;
 }
 unsafe extern "C" {
+    pub fn ae_light_grid_prefetch(grid: *const ae_light_grid, cell: u32, u: *const f32);
+}
+unsafe extern "C" {
     pub fn ae_light_grid_sample(
         grid: *const ae_light_grid,
         cell: u32,

@@ -474,6 +474,16 @@ impl<'a> LightGrid<'a> {
         Ok(s)
     }
 
+    /// A hint (`ae_light_grid_prefetch`): starts loading what
+    /// [`sample`](Self::sample)`(cell, u)` reads first, so that a renderer that
+    /// knows a vertex's cell and `u` before shading it does not wait on a
+    /// random cell's cache miss later. Changes no answer; a cell out of range
+    /// or a `u[0]` outside [0, 1] is ignored.
+    pub fn prefetch(&self, cell: u32, u: [f32; 2]) {
+        // SAFETY: 2 floats in; the call only reads.
+        unsafe { sys::ae_light_grid_prefetch(self.as_raw(), cell, u.as_ptr()) }
+    }
+
     /// Solid-angle pdf of the cell's distribution; `pdf(cell, s.direction) == s.pdf`.
     pub fn pdf(&self, cell: u32, dir: [f32; 3]) -> Result<f32> {
         let mut pdf = 0.0f32;

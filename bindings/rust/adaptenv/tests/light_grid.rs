@@ -66,6 +66,7 @@ fn learned_cells_are_consistent_and_chi_square() {
         }
         // The batch calls give what the single calls give.
         for i in (0..n as usize).step_by(997) {
+            grid.prefetch(cell, u[i]); // a hint: the same answer after it
             let one = grid.sample(cell, u[i]).unwrap();
             assert_eq!((one.tile, one.pixel_x, one.pixel_y), (out[i].tile, out[i].pixel_x, out[i].pixel_y));
             assert_eq!(one.pdf.to_bits(), out[i].pdf.to_bits());
@@ -74,6 +75,9 @@ fn learned_cells_are_consistent_and_chi_square() {
         let (stat, dof) = chi2(&counts, &probs, n);
         assert!(stat < chi2_bound(dof, 4.5), "cell {cell}: chi2 {stat:.1}, {dof} dof");
     }
+    // Out-of-range hints are ignored.
+    grid.prefetch(u32::MAX, [0.5, 0.5]);
+    grid.prefetch(0, [f32::NAN, 0.5]);
     // The learned distributions moved probability away from what is blocked:
     // cells of the left half see nothing with x > 0.
     let left = *adaptive.iter().find(|&&c| c % 8 < 4).expect("an adaptive left cell");
