@@ -517,6 +517,13 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
 #define AE_CL_GATHER8(T, p, i)                                                  \
   ((T)((p)[(i).s0], (p)[(i).s1], (p)[(i).s2], (p)[(i).s3], (p)[(i).s4], (p)[(i).s5], \
        (p)[(i).s6], (p)[(i).s7]))
+/* v (a T8) becomes its inclusive prefix sum over the lanes: three shifts */
+#define AE_CL_SCAN8(v, T)                                                       \
+  do {                                                                          \
+    (v) += (T##8)((T)0, (v).s012, (v).s3456);                                   \
+    (v) += (T##8)((T##2)0, (v).s0123, (v).s45);                                 \
+    (v) += (T##8)((T##4)0, (v).s0123);                                          \
+  } while (0)
 #define AE_CL_LANES_SUM(acc, v)                                                 \
   (acc) += (((v).s0 + (v).s1) + ((v).s2 + (v).s3)) + (((v).s4 + (v).s5) + ((v).s6 + (v).s7))
 #define AE_CL_LANES_MAX(m, v)                                                   \
@@ -904,16 +911,12 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
       const ulong8 m = r & mask;
       const long8 eq = deficit ? (m == prefix) : (long8)0;
       long8 ec = -eq; /* inclusive count of equal ones */
-      ec += (long8)((long)0, ec.s012, ec.s3456);
-      ec += (long8)((long2)0, ec.s0123, ec.s45);
-      ec += (long8)((long4)0, ec.s0123);
+      AE_CL_SCAN8(ec, long);
       const long8 plus =
           deficit ? ((m > prefix) | (eq & ((long8)eqrank + ec + eq < (long8)need))) : (long8)0;
       qq += convert_uint8(-plus);
       qq = select(qq, (uint8)1, (qq == 0) & convert_int8(r != 0));
-      qq += (uint8)(0u, qq.s012, qq.s3456);
-      qq += (uint8)((uint2)0u, qq.s0123, qq.s45);
-      qq += (uint8)((uint4)0u, qq.s0123);
+      AE_CL_SCAN8(qq, uint);
       qq += run;
       vstore8(qq, 0, q + k);
       run = qq.s7;

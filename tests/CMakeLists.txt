@@ -134,7 +134,7 @@ if(TARGET adaptenv_opencl)
   set_tests_properties(test_opencl PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
     ENVIRONMENT "POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
   # The same in a GPU's shape on PoCL: 256-wide table-build and commit
-  # work-groups (CPU devices get 16), local-atomic histograms, one query a
+  # work-groups (CPU devices get 1), local-atomic histograms, one query a
   # work-item.
   add_test(NAME test_opencl_gpu_shape COMMAND test_opencl)
   set_tests_properties(test_opencl_gpu_shape PROPERTIES LABELS opencl SKIP_RETURN_CODE 77 TIMEOUT 600

@@ -236,8 +236,9 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
      there: their direction arithmetic runs in double8, which a CPU runtime
      does not do by itself across work-items; for the same reason the table
      build's and the commit's elementwise passes run 8 entries at a time
-     there. AE_OPENCL_LANES=1 (testing) keeps one. CPU devices also get the in-tile search's prefetches
-     (AE_CL_PREFETCH): a GPU hides its misses with other warps instead. */
+     there. AE_OPENCL_LANES=1 (testing) keeps one. CPU devices also get the
+     in-tile search's prefetches (AE_CL_PREFETCH): a GPU hides its misses
+     with other warps instead. */
   cl->lanes = (type & CL_DEVICE_TYPE_CPU) ? 8 : 1;
   /* A CPU runtime also runs a work-group's work-items one after the other
      between barriers: a table of 4096 entries or a cell of 512 tiles gains
