@@ -139,35 +139,39 @@ static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
 /* ---- sampling ---- */
 
 /* Tile stage of a block: the classical distribution over tiles (the
-   sampler's exclusive CDF), by a lockstep branch-free search. */
+   sampler's exclusive CDF, cdf[0] = 0), by a lockstep branch-free search
+   that keeps the last probe it moved past: cdf[k] itself. */
 static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
                                    AE_SIMD_FN(lanes) *L) {
   enum { V = AE_SIMD_VECTORS };
   const uint32_t *cdf = s->tile_cdf;
   const VI one = vi_set1(1), total = vi_set1(s->tile_total);
-  VI tgt[V], xlo[V], lo[V];
+  VI tgt[V], xlo[V], lo[V], lower[V];
   for (int v = 0; v < V; ++v) {
     const VI U0 = vi_load(U0a + v * NLV);
     tgt[v] = vi_mulhi(U0, total);
     xlo[v] = vi_mullo(U0, total);
     lo[v] = vi_set1(0);
+    lower[v] = vi_set1(0);
   }
   /* the largest k in [0, num_tiles) with cdf[k] <= target */
   for (uint32_t len = s->num_tiles; len > 1;) {
     const uint32_t half = len >> 1;
     const VI h = vi_set1(half);
     for (int v = 0; v < V; ++v) {
-      VI val = vi_gather(cdf, vi_add(lo[v], h));
-      lo[v] = vi_sel(vi_le(val, tgt[v]), vi_add(lo[v], h), lo[v]);
+      const VI val = vi_gather(cdf, vi_add(lo[v], h));
+      const MI go = vi_le(val, tgt[v]);
+      lo[v] = vi_sel(go, vi_add(lo[v], h), lo[v]);
+      lower[v] = vi_sel(go, val, lower[v]);
     }
     len -= half;
   }
   for (int v = 0; v < V; ++v) {
-    const VI lower = vi_gather(cdf, lo[v]), upper = vi_gather(cdf, vi_add(lo[v], one));
-    const VI width = vi_sub(upper, lower);
+    const VI upper = vi_gather(cdf, vi_add(lo[v], one));
+    const VI width = vi_sub(upper, lower[v]);
     vi_store(L->tile + v * NLV, lo[v]);
     vi_store(L->tw + v * NLV, width);
-    vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower), xlo[v], width));
+    vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower[v]), xlo[v], width));
   }
 }
 
@@ -175,14 +179,17 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
    cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
    base[k] = slot * n: a lockstep search over the block tops, then one over
    the block's inner entries. Writes tile, rest, tw (the tile's units) and
-   tot (the layout's total). */
+   tot (the layout's total). The entry below the tile is the last probe that
+   moved a search forward (a bisection's lower end is always probed), so
+   only the entry at the tile takes a gather of its own: three gathers a
+   vector fewer than reading both ends again. */
 static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const uint32_t *basea,
                                         const uint32_t *U0a, uint32_t *tile_o, uint32_t *rest_o,
                                         uint32_t *tw_o, uint32_t *tot_o) {
   enum { V = AE_SIMD_VECTORS };
   const uint32_t nb = ae__lg_nblocks(n);
   const VI zero = vi_set1(0), one = vi_set1(1), BL = vi_set1(AE_LG_BLOCK);
-  VI base[V], tgt[V], xlo[V], lo[V];
+  VI base[V], tgt[V], xlo[V], lo[V], below[V];
   for (int v = 0; v < V; ++v) {
     base[v] = vi_load(basea + v * NLV);
     const VI U0 = vi_load(U0a + v * NLV);
@@ -191,14 +198,17 @@ static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const u
     tgt[v] = vi_mulhi(U0, tot);
     xlo[v] = vi_mullo(U0, tot);
     lo[v] = zero;
+    below[v] = zero;
   }
-  /* the smallest block b with top[b] > target */
+  /* the smallest block b with top[b] > target; below = top[b - 1] (0: b = 0) */
   for (uint32_t len = nb; len > 1;) {
     const uint32_t half = len >> 1;
     const VI h = vi_set1(half), hm = vi_set1(half - 1);
     for (int v = 0; v < V; ++v) {
       const VI val = vi_gather(cdf, vi_add(vi_add(base[v], lo[v]), hm));
-      lo[v] = vi_sel(vi_le(val, tgt[v]), vi_add(lo[v], h), lo[v]);
+      const MI go = vi_le(val, tgt[v]);
+      lo[v] = vi_sel(go, vi_add(lo[v], h), lo[v]);
+      below[v] = vi_sel(go, val, below[v]);
     }
     len -= half;
   }
@@ -212,7 +222,8 @@ static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const u
     nn[v] = blen[v];
   }
   /* inside the block: the smallest j in [0, len) whose cumulative units
-     exceed the target (entry len - 1, the block's top, is never probed) */
+     exceed the target (entry len - 1, the block's top, is never probed);
+     below = inner[j - 1] where j > 0 */
   for (int k = 0; k < AE_SIMD_FN(steps)(AE_LG_BLOCK); ++k) {
     for (int v = 0; v < V; ++v) {
       const VI half = vi_srl1(nn[v]);
@@ -221,21 +232,18 @@ static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const u
       const VI val = vi_gather(cdf, idx);
       const MI go = vi_and_m(has, vi_le(val, tgt[v]));
       j[v] = vi_sel(go, vi_add(j[v], half), j[v]);
+      below[v] = vi_sel(go, val, below[v]);
       nn[v] = vi_sub(nn[v], half);
     }
   }
   for (int v = 0; v < V; ++v) {
+    /* the tile's own entry: the block's top for its last tile */
     const MI last = vi_le(vi_sub(blen[v], one), j[v]);
-    const MI jpos = vi_gt(j[v], zero), bpos = vi_gt(b[v], zero);
-    const VI at = vi_sel(last, vi_gather(cdf, vi_add(base[v], b[v])),
-                         vi_gather(cdf, vi_sel(last, base[v], vi_add(ib[v], j[v]))));
-    const VI bin = vi_gather(cdf, vi_sel(jpos, vi_sub(vi_add(ib[v], j[v]), one), base[v]));
-    const VI btop = vi_gather(cdf, vi_sel(bpos, vi_sub(vi_add(base[v], b[v]), one), base[v]));
-    const VI below = vi_sel(jpos, bin, vi_sel(bpos, btop, zero));
-    const VI width = vi_sub(at, below);
+    const VI at = vi_gather(cdf, vi_sel(last, vi_add(base[v], b[v]), vi_add(ib[v], j[v])));
+    const VI width = vi_sub(at, below[v]);
     vi_store(tile_o + v * NLV, vi_add(vi_mullo(b[v], BL), j[v]));
     vi_store(tw_o + v * NLV, width);
-    vi_store(rest_o + v * NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], width));
+    vi_store(rest_o + v * NLV, vi_div_hilo(vi_sub(tgt[v], below[v]), xlo[v], width));
   }
 }
 
