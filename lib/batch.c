@@ -210,7 +210,7 @@ static ae_status ae_lg_pick_isa(const ae_light_grid *g, const ae_batch_options *
   if (st != AE_SUCCESS)
     return st;
   /* lanes index the cells' layouts with 32-bit gathers too */
-  if (g->committed && (uint64_t)g->num_active * g->num_tiles > AE_SIMD_MAX_ENTRIES)
+  if (g->committed && ae__lg_layout_entries(g->num_tiles, g->num_active) > AE_SIMD_MAX_ENTRIES)
     *out = AE_ISA_SCALAR;
   return AE_SUCCESS;
 }

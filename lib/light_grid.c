@@ -53,7 +53,7 @@ void ae__lg_build_search_hints(ae_light_grid *g) {
     return;
   uint32_t *total = (uint32_t *)(void *)(guide + na * AE_LG_GUIDE_BINS);
   for (uint32_t a = 0; a < g->num_active; ++a) {
-    const uint32_t *L = g->cdf + (size_t)a * nt;
+    const uint32_t *L = g->cdf + ae__lg_layout_offset(nt, a);
     for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
       /* the block the search itself finds at the bin's lower end */
       uint32_t rest;
@@ -321,7 +321,7 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   if (!grid->committed)
     info.cells_unvisited = grid->num_cells - (uint32_t)visited;
   if (grid->committed)
-    info.committed_bytes = sizeof(uint32_t) * (size_t)grid->num_active * grid->num_tiles +
+    info.committed_bytes = sizeof(uint32_t) * ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
                            (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
                                (size_t)grid->num_cells +
                            (grid->guide ? (size_t)grid->num_active *

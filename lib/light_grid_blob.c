@@ -133,7 +133,7 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
       continue;
     ae_put32(q, c);
     q += 4;
-    const uint32_t *cdf = grid->cdf + (size_t)grid->slot[c] * nt;
+    const uint32_t *cdf = grid->cdf + ae__lg_layout_offset(nt, grid->slot[c]);
     for (uint32_t t = 0; t < nt; ++t, q += 4)
       ae_put32(q, ae__lg_cum(cdf, nt, t)); /* the plain CDF: independent of the layout */
   }
@@ -184,8 +184,8 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   float *gain = (float *)malloc(sizeof(float) * nc);
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
   /* huge pages, as at commit (light_grid_commit.c) */
-  uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) * (size_t)active * nt)
-                         : NULL;
+  const size_t entries = ae__lg_layout_entries(nt, active);
+  uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) * entries) : NULL;
   if (!state || !gain || !slot || (active && !cdf)) {
     free(state); free(gain); free(slot); free(cdf);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
@@ -218,7 +218,9 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
     }
     last = c;
     slot[c] = i;
-    uint32_t *out = cdf + (size_t)i * nt, prev = 0;
+    uint32_t *out = cdf + ae__lg_layout_offset(nt, i), prev = 0;
+    if (i % AE_LG_SKEW_CELLS == 0 && i) /* the line between layouts: never read */
+      memset(out - AE_LG_SKEW_ENTRIES, 0, sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
     for (uint32_t t = 0; t < nt; ++t, q += 4) {
       uint32_t cum = ae_get32(q);
       out[ae__lg_pos(nt, t)] = cum;

@@ -180,41 +180,40 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     free(state); free(gain); free(slot); free(cells); free(units);
     return st;
   }
-  /* Compact the adaptive cells' CDFs, in cell order. */
+  /* The adaptive cells' CDFs, in cell order, each at its slot's place
+     (ae__lg_layout_offset), in huge pages where the OS has them: random-cell
+     queries touch a different CDF each time, and with 4 KiB pages each costs
+     a TLB miss too (measured: random-cell sampling 0.65x -> 0.71-0.77x of
+     classical). */
   uint32_t active = 0;
-  for (uint32_t i = 0; i < ncand; ++i) {
-    uint32_t c = cells[i];
-    if (state[c] != AE_CELL_ADAPTIVE)
-      continue;
-    if (active != i)
-      memmove(units + (size_t)active * nt, units + (size_t)i * nt, sizeof(uint32_t) * nt);
-    slot[c] = active++;
-  }
-  free(cells);
-  if (active == 0) {
-    free(units);
-    units = NULL;
-  } else {
-    /* Into huge pages where the OS has them: random-cell queries touch a
-       different CDF each time, and with 4 KiB pages each costs a TLB miss
-       too (measured: random-cell sampling 0.65x -> 0.71-0.77x of classical). */
-    const size_t bytes = sizeof(uint32_t) * (size_t)active * nt;
-    uint32_t *final = (uint32_t *)ae__alloc_large(bytes);
-    if (final) {
-      memcpy(final, units, bytes);
-      free(units);
-      units = final;
-    } else if (active < ncand) {
-      uint32_t *shrunk = (uint32_t *)realloc(units, bytes);
-      if (shrunk)
-        units = shrunk;
+  for (uint32_t i = 0; i < ncand; ++i)
+    if (state[cells[i]] == AE_CELL_ADAPTIVE)
+      slot[cells[i]] = active++;
+  uint32_t *cdf = NULL;
+  if (active) {
+    cdf = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * ae__lg_layout_entries(nt, active));
+    if (!cdf) {
+      free(state); free(gain); free(slot); free(cells); free(units);
+      return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                             "ae_light_grid_commit: out of memory for %u cell CDFs", active);
+    }
+    for (uint32_t i = 0; i < ncand; ++i) {
+      const uint32_t c = cells[i];
+      if (state[c] != AE_CELL_ADAPTIVE)
+        continue;
+      uint32_t *out = cdf + ae__lg_layout_offset(nt, slot[c]);
+      if (slot[c] % AE_LG_SKEW_CELLS == 0 && slot[c]) /* the line between layouts: never read */
+        memset(out - AE_LG_SKEW_ENTRIES, 0, sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
+      memcpy(out, units + (size_t)i * nt, sizeof(uint32_t) * nt);
     }
   }
+  free(cells);
+  free(units);
   ae__lg_free_committed(g);
   g->state = state;
   g->gain = gain;
   g->slot = slot;
-  g->cdf = units;
+  g->cdf = cdf;
   g->num_active = active;
   g->committed = 1;
   ae__lg_build_search_hints(g);

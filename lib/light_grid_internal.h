@@ -48,7 +48,8 @@ struct ae_light_grid {
   /* Committed state. */
   int committed;
   uint32_t *slot;        /* num_cells: index into cdf, or AE_LG_NO_SLOT */
-  uint32_t *cdf;         /* num_active * num_tiles inclusive cumulative units */
+  uint32_t *cdf;         /* num_active layouts of num_tiles inclusive cumulative units,
+                            slot s's at ae__lg_layout_offset(num_tiles, s) */
   uint32_t num_active;
   /* num_active * AE_LG_GUIDE_BINS: per adaptive cell, the block that
      U = k 2^32 / AE_LG_GUIDE_BINS falls in (NULL: none). Only a prefetch
@@ -103,6 +104,26 @@ static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t
    only the last block may be shorter). */
 
 static inline uint32_t ae__lg_nblocks(uint32_t n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
+
+/* Where slot s's layout starts in g->cdf: after every AE_LG_SKEW_CELLS
+   layouts, one cache line of nothing. The default grid's layouts are 2 KB
+   apiece, so without it the same line of every layout falls in the same 2
+   of the L1's 64 sets (and 64 of the L2's 2048): random cells then evict
+   each other's lines, prefetched or not. A line between every pair of
+   layouts would cost 64 bytes a cell (the full default grid 10.8 MB); one
+   every 16 costs 4 and spreads random cells' lines as well (Zen 3, paired
+   runs: AVX2 batch on random cells 0.63-0.67 -> 0.66-0.69 of classical,
+   its pdf 0.72-0.76 -> 0.75-0.77). The device's copy (ae_opencl_grid) is
+   dense. */
+#define AE_LG_SKEW_CELLS 16u
+#define AE_LG_SKEW_ENTRIES 16u /* one 64-byte line of uint32_t */
+static inline size_t ae__lg_layout_offset(uint32_t n, uint32_t slot) {
+  return (size_t)slot * n + (size_t)(slot / AE_LG_SKEW_CELLS) * AE_LG_SKEW_ENTRIES;
+}
+/* Entries of g->cdf for `active` layouts (the last one's end). */
+static inline size_t ae__lg_layout_entries(uint32_t n, uint32_t active) {
+  return active ? ae__lg_layout_offset(n, active - 1) + n : 0;
+}
 
 /* Position in the layout of the inclusive cumulative units of tile t. */
 static inline uint32_t ae__lg_pos(uint32_t n, uint32_t t) {
@@ -229,7 +250,7 @@ static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t c
   if (!g->committed)
     return NULL;
   uint32_t slot = g->slot[cell];
-  return slot == AE_LG_NO_SLOT ? NULL : g->cdf + (size_t)slot * g->num_tiles;
+  return slot == AE_LG_NO_SLOT ? NULL : g->cdf + ae__lg_layout_offset(g->num_tiles, slot);
 }
 
 /* The guide of a cell with a CDF (NULL where the grid has none). */

@@ -27,7 +27,8 @@
 #include <string.h>
 
 #define AE_NL (NLV * AE_SIMD_VECTORS) /* lanes per block */
-_Static_assert(AE_LG_BLOCK == 16, "vi_srl4 divides by the light grid's block size");
+_Static_assert(AE_LG_BLOCK == 16 && AE_LG_SKEW_CELLS == 16,
+               "vi_srl4 divides by the light grid's block size and skew period");
 
 /* Margin (radians, and units of cos(theta)) that float rounding of a unit
    direction cannot cross: lanes closer to a pixel edge take the scalar path. */
@@ -177,7 +178,7 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
 
 /* Tile stage of a block for the light grid: each lane searches its own
    cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
-   base[k] = slot * n: a lockstep search over the block tops, then one over
+   base[k] (ae__lg_layout_offset): a lockstep search over the block tops, then one over
    the block's inner entries. Writes tile, rest, tw (the tile's units) and
    tot (the layout's total). The entry below the tile is the last probe that
    moved a search forward (a bisection's lower end is always probed), so
@@ -335,7 +336,7 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
 }
 
 /* Cells of a light-grid block: per lane 1 where the cell has its own layout
-   (base = slot * num_tiles, and the slot itself in slots[] unless slots is
+   (base = ae__lg_layout_offset(num_tiles, slot), and the slot itself in slots[] unless slots is
    NULL), 0 where it uses the classical distribution (base and slot 0).
    Returns bit 0: some lane classical, bit 1: some lane adaptive. */
 static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
@@ -354,8 +355,10 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
     for (int v = 0; v < AE_NL; v += NLV) {
       const VI slot = vi_gather(g->slot, vi_load(cells + i0 + v));
       const MI own = vi_gt(none, slot);
+      /* ae__lg_layout_offset (AE_LG_SKEW_CELLS = AE_LG_BLOCK = 16) */
+      const VI off = vi_add(vi_mullo(slot, n), vi_mullo(vi_srl4(slot), vi_set1(AE_LG_SKEW_ENTRIES)));
       vi_store(isg + v, vi_sel(own, one, zero));
-      vi_store(base + v, vi_sel(own, vi_mullo(slot, n), zero));
+      vi_store(base + v, vi_sel(own, off, zero));
       if (slots)
         vi_store(slots + v, vi_sel(own, slot, zero));
     }
@@ -363,7 +366,7 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
     for (size_t k = 0; k < AE_NL; ++k) {
       const uint32_t slot = g->slot[cells[(i0 + (k < cnt ? k : 0)) * cs]];
       isg[k] = slot != AE_LG_NO_SLOT;
-      base[k] = isg[k] ? slot * g->num_tiles : 0u;
+      base[k] = isg[k] ? (uint32_t)ae__lg_layout_offset(g->num_tiles, slot) : 0u;
       if (slots)
         slots[k] = isg[k] ? slot : 0u;
     }

@@ -66,7 +66,7 @@ static int guide_brackets(const ae_light_grid *g) {
   aet_rng rng;
   aet_rng_seed(&rng, 11);
   for (uint32_t a = 0; a < g->num_active; ++a) {
-    const uint32_t *L = g->cdf + (size_t)a * nt;
+    const uint32_t *L = g->cdf + ae__lg_layout_offset(nt, a);
     const uint8_t *gd = g->guide + (size_t)a * AE_LG_GUIDE_BINS;
     for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
       const uint32_t hi = k + 1 < AE_LG_GUIDE_BINS ? gd[k + 1] : nb - 1;
@@ -91,7 +91,7 @@ static int totals_match(const ae_light_grid *g) {
     return 0;
   const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
   for (uint32_t a = 0; a < g->num_active; ++a)
-    if (g->cell_total[a] != g->cdf[(size_t)a * nt + nb - 1])
+    if (g->cell_total[a] != g->cdf[ae__lg_layout_offset(nt, a) + nb - 1])
       return 0;
   return 1;
 }

@@ -1010,9 +1010,17 @@ static ae_status ae_grid_upload_committed(ae_opencl_grid *dg, const ae_light_gri
   if (st == AE_SUCCESS)
     st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * (hg.committed ? g->num_cells : 1),
                    hg.committed ? g->slot : NULL, &dg->slot, NULL);
+  /* the device's layouts are dense (slot * num_tiles): the host's have a
+     line between every AE_LG_SKEW_CELLS of them (ae__lg_layout_offset) */
+  uint32_t *dense = cdf_n ? (uint32_t *)malloc(sizeof(uint32_t) * cdf_n) : NULL;
+  if (st == AE_SUCCESS && cdf_n && !dense)
+    st = ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
+  for (uint32_t a = 0; dense && a < hg.num_active; ++a)
+    memcpy(dense + (size_t)a * g->num_tiles, g->cdf + ae__lg_layout_offset(g->num_tiles, a),
+           sizeof(uint32_t) * g->num_tiles);
   if (st == AE_SUCCESS)
-    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * cdf_n, cdf_n ? g->cdf : NULL,
-                   &dg->cell_cdf, NULL);
+    st = ae_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * cdf_n, dense, &dg->cell_cdf, NULL);
+  free(dense);
   dg->cdf_entries = cdf_n;
   return st;
 }
