@@ -295,14 +295,18 @@ AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
   /* the one lo with cdf[lo] <= target < cdf[lo + 1], within [lo, lo + len).
      The searches here take the same number of steps for every target (the
      loop depends on the length only: no divergence on a GPU), each step a
-     select; the answer is the same as any bisection's. */
-  uint lo = 0;
+     select; the answer is the same as any bisection's. cdf[lo] is the last
+     probe that moved lo (cdf[0] = 0): kept, not read again. */
+  uint lo = 0, lower = 0;
   for (uint len = n; len > 1;) {
     const uint step = len >> 1;
-    lo = cdf[lo + step] <= target ? lo + step : lo;
+    const uint c = cdf[lo + step];
+    const int go = c <= target;
+    lo = go ? lo + step : lo;
+    lower = go ? c : lower;
     len -= step;
   }
-  *rest = ae_cl_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
+  *rest = ae_cl_remap(X, lower, cdf[lo + 1] - lower);
   return lo;
 }
 
@@ -316,13 +320,16 @@ AE_CL_INLINE uint ae_cl_pick_row(const ae_cl_sampler *s, __global const ae_cl_ti
   ulong X = (ulong)U0 * t->units;
   uint target = (uint)(X >> 32);
   uint lo = 0; /* the smallest y with R(y) > target, within [lo, lo + len) */
+  uint below = 0; /* R(lo - 1): the last probe that moved lo (0 at y = 0) */
   for (uint len = t->h; len > 1;) {
     const uint step = len >> 1;
-    lo = rows[lo + step - 1] <= target ? lo + step : lo;
+    const uint r = rows[lo + step - 1];
+    const int go = r <= target;
+    lo = go ? lo + step : lo;
+    below = go ? r : below;
     len -= step;
   }
   const uint y = lo;
-  const uint below = y ? rows[y - 1] : 0u;
   *orow = rows[y] - below;
   *oua = ae_cl_remap(X, below, *orow);
 #if defined(AE_CL_PREFETCH) && defined(__has_builtin)
@@ -347,21 +354,24 @@ AE_CL_INLINE void ae_cl_pick_col(const ae_cl_sampler *s, __global const ae_cl_ti
                                  uint row_units, uint U1, uint *ox, uint *oq, uint *oub) {
   const ulong X = (ulong)U1 * row_units;
   const uint target = (uint)(X >> 32);
-  uint lo = 0; /* the smallest x whose row prefix exceeds target */
+  /* the row above's prefixes are subtracted, masked to 0 in the tile's
+     first row (its pointer then reads this row again) */
+  __global const uint *r = s->table + t->offset + (ulong)y * t->w;
+  __global const uint *up = y ? r - t->w : r;
+  const uint keep = y ? 0xFFFFFFFFu : 0u;
+  uint lo = 0;    /* the smallest x whose row prefix C(x) exceeds target */
+  uint below = 0; /* C(lo - 1): the last probe that moved lo (0 at x = 0) */
   for (uint len = t->w; len > 1;) {
     const uint step = len >> 1, mid = lo + step - 1;
-    const uint c = ae_cl_prefix(s, t, mid, y) - ae_cl_prefix(s, t, mid, (long)y - 1);
-    lo = c <= target ? lo + step : lo;
+    const uint c = r[mid] - (up[mid] & keep);
+    const int go = c <= target;
+    lo = go ? lo + step : lo;
+    below = go ? c : below;
     len -= step;
   }
-  const uint x = lo;
-  uint cbelow = x ? ae_cl_prefix(s, t, (long)x - 1, y) - ae_cl_prefix(s, t, (long)x - 1,
-  (long)y - 1)
-                  : 0u;
-  uint cat = ae_cl_prefix(s, t, x, y) - ae_cl_prefix(s, t, x, (long)y - 1);
-  *ox = x;
-  *oq = cat - cbelow;
-  *oub = ae_cl_remap(X, cbelow, *oq);
+  *ox = lo;
+  *oq = r[lo] - (up[lo] & keep) - below;
+  *oub = ae_cl_remap(X, below, *oq);
 }
 
 /* A pixel of a whole tile (units > 0): row by the row sums, then column.
