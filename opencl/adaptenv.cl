@@ -334,15 +334,18 @@ AE_CL_INLINE uint ae_cl_pick_row(const ae_cl_sampler *s, __global const ae_cl_ti
   *oua = ae_cl_remap(X, below, *orow);
 #if defined(AE_CL_PREFETCH) && defined(__has_builtin)
 #if __has_builtin(__builtin_prefetch)
-  /* CPU devices (the host defines AE_CL_PREFETCH there): the C core's
-     prefetch of the column search's first lines (lib/sampler_kernels.h), so
-     that their cache misses overlap. */
+  /* CPU devices (the host defines AE_CL_PREFETCH there): a prefetch of the
+     column search's first lines, as the C core's (lib/sampler_kernels.h),
+     so that their cache misses overlap; here each line once (a 64-pixel
+     tile row is 4 lines, which 8 prefetches at w / 8 steps asked for twice:
+     PoCL sample kernel 1.02-1.03x in paired runs). */
   {
     __global const uint *row = s->table + t->offset + (ulong)y * t->w;
-    for (uint j = 0; j < 8; ++j) {
-      __builtin_prefetch(row + ((ulong)t->w * j >> 3));
+    const uint step = t->w >> 3 > 16u ? t->w >> 3 : 16u;
+    for (uint off = 0; off < t->w; off += step) {
+      __builtin_prefetch(row + off);
       if (y)
-        __builtin_prefetch(row - t->w + ((ulong)t->w * j >> 3));
+        __builtin_prefetch(row - t->w + off);
     }
   }
 #endif
