@@ -159,17 +159,21 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
     }
     return;
   }
-  /* the searches (lanes past nl repeat the first query): every lane's tile
-     and row first, whose tables stay in cache, then every lane's column,
-     so that the table rows the columns read (prefetched on CPU devices)
-     load side by side rather than one lane after the other */
-  uint t[8], px[8], py[8], pq[8], ru[8];
+  /* the searches (lanes past nl repeat the first query): every lane's tile,
+     then every lane's row, whose tables stay in cache, then every lane's
+     column, so that the table rows the columns read (prefetched on CPU
+     devices) load side by side rather than one lane after the other. The
+     tiles apart from the rows: one lane's row search then overlaps the next
+     lane's, not just its tile search (PoCL, paired runs: 1.09-1.11x). */
+  uint t[8], px[8], py[8], pq[8], ru[8], rest[8];
   double pa[8], pb[8], c0[8], c1[8];
   for (uint l = 0; l < 8; ++l) {
     const ulong i = l < nl ? i0 + l : i0;
-    uint rest, ua;
-    t[l] = ae_cl_pick_tile(&s, ae_cl_u_bits(u[2 * i]), &rest);
-    py[l] = ae_cl_pick_row(&s, &tiles[t[l]], rest, &ru[l], &ua);
+    t[l] = ae_cl_pick_tile(&s, ae_cl_u_bits(u[2 * i]), &rest[l]);
+  }
+  for (uint l = 0; l < 8; ++l) {
+    uint ua;
+    py[l] = ae_cl_pick_row(&s, &tiles[t[l]], rest[l], &ru[l], &ua);
     pa[l] = ae_cl_unit(ua);
   }
   for (uint l = 0; l < 8; ++l) {
