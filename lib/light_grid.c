@@ -321,7 +321,8 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   if (!grid->committed)
     info.cells_unvisited = grid->num_cells - (uint32_t)visited;
   if (grid->committed)
-    info.committed_bytes = sizeof(uint32_t) * ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
+    info.committed_bytes = sizeof(uint32_t) *
+                               ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
                            (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
                                (size_t)grid->num_cells +
                            (grid->guide ? (size_t)grid->num_active *

@@ -184,12 +184,15 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   float *gain = (float *)malloc(sizeof(float) * nc);
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
   /* huge pages, as at commit (light_grid_commit.c) */
-  const size_t entries = ae__lg_layout_entries(nt, active);
-  uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) * entries) : NULL;
+  uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) *
+                                                       ae__lg_layout_entries(nt, active))
+                         : NULL;
   if (!state || !gain || !slot || (active && !cdf)) {
     free(state); free(gain); free(slot); free(cdf);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
   }
+  if (cdf)
+    ae__lg_clear_spare_lines(cdf, nt, active);
   ae_status st = AE_SUCCESS;
   const unsigned char *q = p + AE_LG_HEADER;
   uint32_t adaptive = 0;
@@ -219,8 +222,6 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
     last = c;
     slot[c] = i;
     uint32_t *out = cdf + ae__lg_layout_offset(nt, i), prev = 0;
-    if (i % AE_LG_SKEW_CELLS == 0 && i) /* the line between layouts: never read */
-      memset(out - AE_LG_SKEW_ENTRIES, 0, sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
     for (uint32_t t = 0; t < nt; ++t, q += 4) {
       uint32_t cum = ae_get32(q);
       out[ae__lg_pos(nt, t)] = cum;

@@ -201,11 +201,10 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
       const uint32_t c = cells[i];
       if (state[c] != AE_CELL_ADAPTIVE)
         continue;
-      uint32_t *out = cdf + ae__lg_layout_offset(nt, slot[c]);
-      if (slot[c] % AE_LG_SKEW_CELLS == 0 && slot[c]) /* the line between layouts: never read */
-        memset(out - AE_LG_SKEW_ENTRIES, 0, sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
-      memcpy(out, units + (size_t)i * nt, sizeof(uint32_t) * nt);
+      memcpy(cdf + ae__lg_layout_offset(nt, slot[c]), units + (size_t)i * nt,
+             sizeof(uint32_t) * nt);
     }
+    ae__lg_clear_spare_lines(cdf, nt, active);
   }
   free(cells);
   free(units);

@@ -11,6 +11,7 @@
 
 #include <stdatomic.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define AE_LG_NO_SLOT UINT32_MAX
 /* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
@@ -123,6 +124,13 @@ static inline size_t ae__lg_layout_offset(uint32_t n, uint32_t slot) {
 /* Entries of g->cdf for `active` layouts (the last one's end). */
 static inline size_t ae__lg_layout_entries(uint32_t n, uint32_t active) {
   return active ? ae__lg_layout_offset(n, active - 1) + n : 0;
+}
+/* Zeroes the spare lines of a fresh cdf of `active` layouts (never read:
+   only so that no byte of it is left uninitialised). */
+static inline void ae__lg_clear_spare_lines(uint32_t *cdf, uint32_t n, uint32_t active) {
+  for (uint32_t s = AE_LG_SKEW_CELLS; s < active; s += AE_LG_SKEW_CELLS)
+    memset(cdf + ae__lg_layout_offset(n, s) - AE_LG_SKEW_ENTRIES, 0,
+           sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
 }
 
 /* Position in the layout of the inclusive cumulative units of tile t. */

@@ -178,8 +178,8 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
 
 /* Tile stage of a block for the light grid: each lane searches its own
    cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
-   base[k] (ae__lg_layout_offset): a lockstep search over the block tops, then one over
-   the block's inner entries. Writes tile, rest, tw (the tile's units) and
+   base[k] (ae__lg_layout_offset): a lockstep search over the block tops,
+   then one over the block's inner entries. Writes tile, rest, tw (the tile's units) and
    tot (the layout's total). The entry below the tile is the last probe that
    moved a search forward (a bisection's lower end is always probed), so
    only the entry at the tile takes a gather of its own: three gathers a
@@ -336,8 +336,8 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
 }
 
 /* Cells of a light-grid block: per lane 1 where the cell has its own layout
-   (base = ae__lg_layout_offset(num_tiles, slot), and the slot itself in slots[] unless slots is
-   NULL), 0 where it uses the classical distribution (base and slot 0).
+   (base = ae__lg_layout_offset(num_tiles, slot), and the slot itself in
+   slots[] unless slots is NULL), 0 where it uses the classical distribution (base and slot 0).
    Returns bit 0: some lane classical, bit 1: some lane adaptive. */
 static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
                                   size_t i0, size_t cnt, uint32_t *isg, uint32_t *base,
@@ -356,7 +356,8 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
       const VI slot = vi_gather(g->slot, vi_load(cells + i0 + v));
       const MI own = vi_gt(none, slot);
       /* ae__lg_layout_offset (AE_LG_SKEW_CELLS = AE_LG_BLOCK = 16) */
-      const VI off = vi_add(vi_mullo(slot, n), vi_mullo(vi_srl4(slot), vi_set1(AE_LG_SKEW_ENTRIES)));
+      const VI off =
+          vi_add(vi_mullo(slot, n), vi_mullo(vi_srl4(slot), vi_set1(AE_LG_SKEW_ENTRIES)));
       vi_store(isg + v, vi_sel(own, one, zero));
       vi_store(base + v, vi_sel(own, off, zero));
       if (slots)

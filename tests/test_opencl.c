@@ -296,9 +296,9 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
     CHECK(memcmp(dslot, a->slot, sizeof(uint32_t) * a->num_cells) == 0, "%s: device slots differ",
           name);
     size_t bad_cdf = 0;
+    const uint32_t nt = a->num_tiles;
     for (size_t k = 0; k < ncdf; ++k) /* the host's layouts have lines between them */
-      bad_cdf += dcdf[k] != a->cdf[ae__lg_layout_offset(a->num_tiles, (uint32_t)(k / a->num_tiles)) +
-                                   k % a->num_tiles];
+      bad_cdf += dcdf[k] != a->cdf[ae__lg_layout_offset(nt, (uint32_t)(k / nt)) + k % nt];
     CHECK(bad_cdf == 0, "%s: device commit: %zu of %zu CDF entries differ", name, bad_cdf, ncdf);
     free(dslot);
     free(dcdf);
