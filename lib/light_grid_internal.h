@@ -176,15 +176,16 @@ AE_LG_PREFETCH_FN ae__lg_prefetch_pick(const uint32_t *L, uint32_t nb, const uin
   }
 }
 
-/* Tile t with cum(t-1) <= target < cum(t), target = (U * total) >> 32; also
-   the tile's units cum(t) - cum(t-1) and the layout's total, from which its
-   probability follows without reading the layout again. */
+/* Tile t with cum(t-1) <= target < cum(t), target = (U * tot) >> 32, tot the
+   layout's total (ae__lg_cell_total: from the hints, so that the search does
+   not wait for the layout's last top entry); also the tile's units
+   cum(t) - cum(t-1), from which its probability follows without reading the
+   layout again. */
 static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
-                                            const uint8_t *guide, uint32_t *rest,
-                                            uint32_t *width, uint32_t *total) {
+                                            const uint8_t *guide, uint32_t tot, uint32_t *rest,
+                                            uint32_t *width) {
   const uint32_t nb = ae__lg_nblocks(n);
   ae__lg_prefetch_pick(L, nb, guide, U);
-  const uint32_t tot = L[nb - 1];
   uint64_t X = (uint64_t)U * tot;
   uint32_t target = (uint32_t)(X >> 32);
   /* A bisection, not a branch-free count: counts measured slower here (they
@@ -209,14 +210,13 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
   uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
   *rest = ae_remap(X, below, at - below);
   *width = at - below;
-  *total = tot;
   return b * AE_LG_BLOCK + j;
 }
 
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
                                           uint32_t *rest) {
-  uint32_t width, total;
-  return ae__lg_pick_layout_w(L, n, U, NULL, rest, &width, &total);
+  uint32_t width;
+  return ae__lg_pick_layout_w(L, n, U, NULL, L[ae__lg_nblocks(n) - 1], rest, &width);
 }
 
 /* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
@@ -337,9 +337,10 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
     ae__sample_bits(s, U0, U1, out);
     return;
   }
-  uint32_t rest, width, total;
-  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__lg_cell_guide(g, cell), &rest,
-                                       &width, &total);
+  uint32_t rest, width;
+  const uint32_t total = ae__lg_cell_total(g, cell, cdf);
+  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__lg_cell_guide(g, cell), total,
+                                       &rest, &width);
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);

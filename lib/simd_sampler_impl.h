@@ -179,22 +179,28 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
 /* Tile stage of a block for the light grid: each lane searches its own
    cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
    base[k] (ae__lg_layout_offset): a lockstep search over the block tops,
-   then one over the block's inner entries. Writes tile, rest, tw (the tile's units) and
-   tot (the layout's total). The entry below the tile is the last probe that
+   then one over the block's inner entries (slot[k]: the lane's slot, for
+   its total). Writes tile, rest, tw (the tile's units) and tot (the
+   layout's total). The entry below the tile is the last probe that
    moved a search forward (a bisection's lower end is always probed), so
    only the entry at the tile takes a gather of its own: three gathers a
    vector fewer than reading both ends again. */
-static void AE_SIMD_FN(pick_tiles_grid)(const uint32_t *cdf, uint32_t n, const uint32_t *basea,
-                                        const uint32_t *U0a, uint32_t *tile_o, uint32_t *rest_o,
-                                        uint32_t *tw_o, uint32_t *tot_o) {
+static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *basea,
+                                        const uint32_t *slota, const uint32_t *U0a,
+                                        uint32_t *tile_o, uint32_t *rest_o, uint32_t *tw_o,
+                                        uint32_t *tot_o) {
   enum { V = AE_SIMD_VECTORS };
+  const uint32_t *cdf = g->cdf, n = g->num_tiles;
   const uint32_t nb = ae__lg_nblocks(n);
   const VI zero = vi_set1(0), one = vi_set1(1), BL = vi_set1(AE_LG_BLOCK);
   VI base[V], tgt[V], xlo[V], lo[V], below[V];
   for (int v = 0; v < V; ++v) {
     base[v] = vi_load(basea + v * NLV);
     const VI U0 = vi_load(U0a + v * NLV);
-    const VI tot = vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
+    /* ae__lg_cell_total: from the hints where they exist (a line that
+       stays in cache), not from the layout's last top */
+    const VI tot = g->cell_total ? vi_gather(g->cell_total, vi_load(slota + v * NLV))
+                                 : vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
     vi_store(tot_o + v * NLV, tot);
     tgt[v] = vi_mulhi(U0, tot);
     xlo[v] = vi_mullo(U0, tot);
@@ -396,7 +402,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
   AE_SIMD_FN(lanes) L;
   float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
   unsigned safe[AE_NL / DLV];
-  uint32_t isg[AE_NL], gbase[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
+  uint32_t isg[AE_NL], gbase[AE_NL], gslot[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
@@ -404,21 +410,26 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
       U0[k] = ae__u_bits(u->u0[i * us]);
       U1[k] = ae__u_bits(u->u1[i * us]);
     }
-    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, NULL) : 1;
-    if (g) {
-      /* the next block's cell layouts: random cells miss the cache, and this
-         block's work covers their misses (as AE_LG_SAMPLE_AHEAD does for
-         the scalar loop) */
-      const size_t a1 = end - i0 > 2 * AE_NL ? i0 + 2 * AE_NL : end;
-      for (size_t a = i0 + AE_NL; a < a1; ++a)
-        ae__lg_prefetch_sample(g, cells[a * cs], ae__u_bits(u->u0[a * us]));
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
+    if ((any & 2) && g->guide) {
+      /* the second-level block each lane's guide names, asked for now, so
+         that it loads with the first level's line instead of after it. No
+         look-ahead into the next block: with the totals read from the
+         hints, it measured slower than none (its prefetches compete with
+         this block's misses) */
+      const uint32_t nb = ae__lg_nblocks(g->num_tiles);
+      for (size_t k = 0; k < AE_NL; ++k)
+        if (isg[k])
+          ae__lg_prefetch_block(g->cdf + gbase[k], nb,
+                                g->guide[(size_t)gslot[k] * AE_LG_GUIDE_BINS +
+                                         U0[k] / AE_LG_GUIDE_SPAN]);
     }
     if (any & 1)
       AE_SIMD_FN(pick_tiles)(s, U0, &L);
     for (size_t k = 0; k < AE_NL; ++k)
       ttot[k] = s->tile_total;
     if (any & 2) {
-      AE_SIMD_FN(pick_tiles_grid)(g->cdf, g->num_tiles, gbase, U0, gt, gr, gw, ttot);
+      AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, gt, gr, gw, ttot);
       for (size_t k = 0; k < AE_NL; ++k)
         if (isg[k]) {
           L.tile[k] = gt[k];
