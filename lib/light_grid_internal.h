@@ -266,13 +266,14 @@ static inline const uint8_t *ae__lg_cell_guide(const ae_light_grid *g, uint32_t 
   return g->guide ? g->guide + (size_t)g->slot[cell] * AE_LG_GUIDE_BINS : NULL;
 }
 
-/* How many samples ahead a batch asks for a cell's layout: random cells miss
-   the cache, and one sample's work does not cover the miss. */
+/* How many samples ahead the scalar batch asks for a cell's layout: random
+   cells miss the cache, and one sample's work does not cover the miss. */
 #define AE_LG_SAMPLE_AHEAD 8u
 
-/* A batch's look-ahead: requests the lines ae__lg_sample_bits(g, cell, U0,
-   ...) will search first, while earlier samples are computed (nothing for a
-   cell without its own layout). */
+/* The scalar batch's look-ahead and ae_light_grid_prefetch: requests the
+   lines ae__lg_sample_bits(g, cell, U0, ...) will search first, while
+   earlier samples are computed (nothing for a cell without its own
+   layout). */
 AE_LG_PREFETCH_FN ae__lg_prefetch_sample(const ae_light_grid *g, uint32_t cell, uint32_t U0) {
   const uint32_t *L = ae__lg_cell_cdf(g, cell);
   if (L)
