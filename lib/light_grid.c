@@ -60,7 +60,7 @@ void ae__lg_build_search_hints(ae_light_grid *g) {
       const uint32_t tile = ae__lg_pick_layout(L, nt, k * AE_LG_GUIDE_SPAN, &rest);
       guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)(tile / AE_LG_BLOCK);
     }
-    total[a] = L[nb - 1];
+    total[a] = ae__lg_layout_total(L, nt);
   }
   g->guide = guide;
   g->cell_total = total;

@@ -144,6 +144,11 @@ static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
   return L[ae__lg_pos(n, t)];
 }
 
+/* The layout's total units: the last block's top. */
+static inline uint32_t ae__lg_layout_total(const uint32_t *L, uint32_t n) {
+  return L[ae__lg_nblocks(n) - 1];
+}
+
 /* For the helpers below that only prefetch: GCC (12) finds such a function
    pure (it models no effect of a prefetch), so unless it is inlined first a
    call to it is deleted as dead, prefetches and all. */
@@ -216,7 +221,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
                                           uint32_t *rest) {
   uint32_t width;
-  return ae__lg_pick_layout_w(L, n, U, NULL, L[ae__lg_nblocks(n) - 1], rest, &width);
+  return ae__lg_pick_layout_w(L, n, U, NULL, ae__lg_layout_total(L, n), rest, &width);
 }
 
 /* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
@@ -289,13 +294,13 @@ static inline double ae__lg_tile_prob_t(const uint32_t *L, uint32_t n, uint32_t 
 }
 
 static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
-  return ae__lg_tile_prob_t(L, n, t, L[ae__lg_nblocks(n) - 1]);
+  return ae__lg_tile_prob_t(L, n, t, ae__lg_layout_total(L, n));
 }
 
 /* The total units of a cell with layout L: the same integer either way. */
 static inline uint32_t ae__lg_cell_total(const ae_light_grid *g, uint32_t cell,
                                          const uint32_t *L) {
-  return g->cell_total ? g->cell_total[g->slot[cell]] : L[ae__lg_nblocks(g->num_tiles) - 1];
+  return g->cell_total ? g->cell_total[g->slot[cell]] : ae__lg_layout_total(L, g->num_tiles);
 }
 
 /* Cell of a camera-space direction (the arithmetic of light_grid.c's cell

@@ -95,7 +95,7 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
   const ae_sampler *s = grid->sampler;
   const uint32_t *cdf = ae__lg_cell_cdf(grid, cell);
   const uint32_t nt = grid->num_tiles, n = grid->rays_per_point;
-  const double total = cdf ? (double)cdf[ae__lg_nblocks(nt) - 1] : 0.0;
+  const double total = cdf ? (double)ae__lg_layout_total(cdf, nt) : 0.0;
   for (uint32_t k = 0; k < n; ++k) {
     uint64_t h = ae_lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
     uint32_t rest, t;
