@@ -1,22 +1,31 @@
 # Examples: programs that use only the installed public API.
 
+# stb_image_write (Debian's libstb-dev) writes the examples' PNGs.
+find_path(AE_STB_INCLUDE_DIR stb/stb_image_write.h)
+
 # ae_sample_map: procedural (or EXR) map -> sampler -> PNG with the samples drawn over it.
-add_executable(ae_sample_map sample_map.c)
-target_link_libraries(ae_sample_map PRIVATE adaptenv ae_testmaps m)
-target_compile_options(ae_sample_map PRIVATE ${AE_WARNINGS})
-if(TARGET adaptenv_exr)
-  target_link_libraries(ae_sample_map PRIVATE adaptenv_exr)
-  target_compile_definitions(ae_sample_map PRIVATE AE_SAMPLE_MAP_WITH_EXR)
+if(AE_STB_INCLUDE_DIR)
+  add_executable(ae_sample_map sample_map.c)
+  target_include_directories(ae_sample_map PRIVATE ${AE_STB_INCLUDE_DIR})
+  target_link_libraries(ae_sample_map PRIVATE adaptenv ae_testmaps m)
+  target_compile_options(ae_sample_map PRIVATE ${AE_WARNINGS})
+  if(TARGET adaptenv_exr)
+    target_link_libraries(ae_sample_map PRIVATE adaptenv_exr)
+    target_compile_definitions(ae_sample_map PRIVATE AE_SAMPLE_MAP_WITH_EXR)
+  endif()
+else()
+  message(STATUS "ae_sample_map not built (needs stb_image_write: libstb-dev)")
 endif()
 
-# ---- example renderer (issue 4): Embree 3 + tinyobjloader + OpenEXR; skipped
+# ---- example renderer: Embree 3 + tinyobjloader + OpenEXR + stb; skipped
 # with a message when any of them is missing, so the core builds without them.
 find_package(embree 3 QUIET)
 find_package(tinyobjloader QUIET)
 find_package(Threads)
 if(embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEXR AND TARGET adaptenv_exr
-   AND EXISTS /usr/include/stb/stb_image_write.h)
+   AND AE_STB_INCLUDE_DIR)
   add_library(ae_rt_io STATIC renderer/image_io.cpp)
+  target_include_directories(ae_rt_io PRIVATE ${AE_STB_INCLUDE_DIR})
   target_link_libraries(ae_rt_io PUBLIC OpenEXR::OpenEXR)
   target_compile_options(ae_rt_io PRIVATE ${AE_CXX_WARNINGS})
   add_library(ae_sky STATIC sky/sky.c)

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# THE one command that runs every test of adaptenv (and what CI runs, after
-# scripts/install-deps.sh). Exits non-zero on the first failure.
+# THE one command that runs every test of adaptenv, and what CI runs. It first
+# installs what the tests need (scripts/install-deps.sh, a no-op when all is
+# there), so it works by itself on a bare Debian 12. Exits non-zero on the
+# first failure.
 #
 # Trees (all git-ignored, reused between runs so a second run is incremental):
 #   build/        gcc, Release: build everything, run ctest
@@ -37,6 +39,12 @@ export LSAN_OPTIONS="${LSAN_OPTIONS:+$LSAN_OPTIONS:}suppressions=$ROOT/tests/lsa
 
 START=$SECONDS
 SUMMARY=()
+
+bash "$ROOT/scripts/install-deps.sh"
+# rustup's default place, for shells that did not source its profile.
+if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
+  export PATH="$HOME/.cargo/bin:$PATH"
+fi
 
 # step NAME COMMAND...: runs one step, records its time; set -e stops on failure.
 step() {
@@ -128,9 +136,7 @@ fi
 # example script (PNG into $REL/python-out).
 PY_VENV="$REL/venv"
 py_venv() {
-  [ -x "$PY_VENV/bin/python" ] || python3 -m venv "$PY_VENV"
-  "$PY_VENV/bin/python" -m pip install -q --disable-pip-version-check \
-    cffi numpy pytest matplotlib setuptools wheel
+  bash "$ROOT/scripts/python-venv.sh" "$PY_VENV" cffi numpy pytest matplotlib setuptools wheel
 }
 py_install() {
   ADAPTENV_BUILD_DIR="$REL/python-lib" "$PY_VENV/bin/python" -m pip install -q \
@@ -156,13 +162,9 @@ step "python example light_grid_demo" py_example
 # ADAPTENV_REQUIRE_BINDGEN=1: the test that regenerates src/bindings.rs with
 # bindgen and compares must run (libclang-dev is in install-deps.sh), never skip.
 RUST_WS="$ROOT/bindings/rust"
-# rustup's default place, for shells that did not source its profile.
-if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
-  export PATH="$HOME/.cargo/bin:$PATH"
-fi
 cargo_ws() {
   local sub="$1"; shift
-  (cd "$RUST_WS" && ADAPTENV_REQUIRE_BINDGEN=1 cargo "$sub" "$@")
+  (cd "$RUST_WS" && ADAPTENV_REQUIRE_BINDGEN=1 cargo "$sub" --locked "$@")
 }
 rust_doc() {
   (cd "$RUST_WS" && RUSTDOCFLAGS="${RUSTDOCFLAGS:+$RUSTDOCFLAGS }-D warnings" \

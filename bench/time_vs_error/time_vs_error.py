@@ -203,11 +203,12 @@ def main():
             plot_scene(a, label, per_mode, ref, cfg)
         if a.equal_time > 0:
             eq = {}
+            expo = display_exposure(ref)
             for mode in ("classical", "adaptive"):
                 name = f"{label}_{mode}_equal{a.equal_time:g}s{a.tag}"
                 pfm = os.path.join(a.out, "renders", name + ".pfm")
                 rec = run_render(exe, base + ["--mode", mode, "--time", str(a.equal_time), "--seed", "11",
-                                              "--pfm", pfm, "--out", os.path.join(a.out, "renders", name)], log)
+                                              "--exposure", f"{expo:.6g}", "--pfm", pfm, "--out", os.path.join(a.out, "renders", name)], log)
                 rec["rel_mse"], rec["mse"], rec["worst1_share"] = errors(read_pfm(pfm), ref, ref_noise)
                 rec["pfm"] = pfm
                 rec["png"] = os.path.join(a.out, "renders", name + ".png")
@@ -390,11 +391,16 @@ def tonemap(img, expo):
     return np.clip(np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055), 0, 1)
 
 
+def display_exposure(ref):
+    # One exposure for the render PNGs and the plots, so that they look alike.
+    return 0.5 / max(np.percentile(lum(ref), 90), 1e-6)
+
+
 def plot_equal_time(a, label, eq, ref):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    expo = 0.5 / max(np.percentile(lum(ref), 90), 1e-6)
+    expo = display_exposure(ref)
     fig, axs = plt.subplots(1, 3, figsize=(15, 3.4))
     panels = [("reference", ref)] + [(f"{m}: {r['spp']} spp in {r['time_s']:.1f} s, relMSE {r['rel_mse']:.3g}",
                                       read_pfm(r["pfm"])) for m, r in eq.items()]
@@ -440,7 +446,7 @@ def plot_scene(a, label, per_mode, ref, cfg):
         shown.append((f"{mode} {p['spp']} spp, {p[TKEY]:.2f} s, relMSE {p['rel_mse']:.3g}", read_pfm(pfm), p))
     h, w = ref.shape[:2]
     y0, x0 = h // 4, w // 4
-    expo = 0.5 / max(np.percentile(lum(ref), 90), 1e-6)
+    expo = display_exposure(ref)
     fig, axs = plt.subplots(1, len(shown), figsize=(5 * len(shown), 3.2))
     for ax, (title, img, _) in zip(np.atleast_1d(axs), shown):
         crop = img[y0:y0 + h // 2, x0:x0 + w // 2] * expo
