@@ -6,8 +6,8 @@
 #     consumer_static (adaptenv::adaptenv_static), runs both, and checks that
 #     the static one does not need libadaptenv.so;
 #  3. builds tests/consumer/main.c once more with only
-#     `pkg-config --cflags --libs adaptenv` (PKG_CONFIG_PATH into the prefix)
-#     and runs it.
+#     `pkg-config --cflags --libs adaptenv` (PKG_CONFIG_PATH into the prefix) and
+#     runs it, once linked with an rpath and once found through LD_LIBRARY_PATH.
 #
 # Inputs (-D): BUILD_DIR, SOURCE_DIR, WORK_DIR, GENERATOR, MAKE_PROGRAM,
 # C_COMPILER, CONFIG (build type), VERSION (expected package version),
@@ -125,4 +125,11 @@ run("build consumer (pkg-config: ${pc_flags_str})" "${C_COMPILER}" ${extra}
 run("run consumer_pkgconfig" "${pc_exe}")
 string(STRIP "${run_output}" run_output)
 message(STATUS "      ${run_output}")
+# The README's other way for a prefix the loader does not search: no rpath, the
+# library directory in LD_LIBRARY_PATH at run time.
+set(pc_exe_norpath "${WORK_DIR}/consumer_pkgconfig_norpath")
+run("build consumer (pkg-config, no rpath)" "${C_COMPILER}" ${extra}
+  "${SOURCE_DIR}/tests/consumer/main.c" ${pc_flags} -o "${pc_exe_norpath}")
+run("run consumer_pkgconfig_norpath with LD_LIBRARY_PATH"
+  "${CMAKE_COMMAND}" -E env "LD_LIBRARY_PATH=${pc_libdir}" "${pc_exe_norpath}")
 message(STATUS "the installed package works with find_package (shared and static) and pkg-config")
