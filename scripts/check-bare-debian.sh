@@ -93,7 +93,7 @@ results=()
 summarise() {  # NAME CMD RC SECONDS
   local status=passed
   [ "$3" -eq 0 ] || status="FAILED (exit $3)"
-  results+=("| \`$2\` | $status | $(($4 / 60)) min $(($4 % 60)) s |")
+  results+=("| \`$2\` | $status | $(($4 / 60)) min $(($4 % 60)) s | \`$commit\`, $(date -u +%Y-%m-%d) |")
   echo "check-bare-debian: $2: $status in $4 s (log: $WORK/$1.log)"
   [ "$3" -eq 0 ] || tail -30 "$WORK/$1.log"
 }
@@ -108,23 +108,29 @@ if [ "$ONLY" != "main" ]; then
 fi
 
 # ---- the result, for docs/ -------------------------------------------------
+# A run of one command keeps the other command's last row.
+DOC="$ROOT/docs/bare-debian.md"
+if [ -n "$ONLY" ] && [ -f "$DOC" ]; then
+  other="scripts/test.sh"; [ "$ONLY" = "test" ] && other="scripts/main_job.sh"
+  row=$(grep -F "| \`$other\` |" "$DOC" || true)
+  [ -n "$row" ] && results+=("$row")
+fi
 {
   echo "# Both README commands on a bare Debian 12"
   echo
   echo "Written by \`scripts/check-bare-debian.sh\`, run by hand before a release. Each command"
   echo "ran alone, as root, in its own fresh Debian 12 root (debootstrap \`minbase\` plus \`git\`;"
-  echo "the host's CA bundle and pip configuration copied in), on a clone of the commit below."
+  echo "the host's CA bundle and pip configuration copied in), on a clone of the commit named."
   echo
-  echo "- commit: \`$commit\`, $(date -u +%Y-%m-%d)"
   echo "- host: $(nproc) cores, $(awk '/MemTotal/ {printf "%.0f GiB", $2 / 1048576}' /proc/meminfo), $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')"
   echo "- the minimal root: $T_BASE s to make (0 when reused)"
   echo
-  echo "| command | result | time |"
-  echo "|---|---|---|"
+  echo "| command | result | time | commit, date |"
+  echo "|---|---|---|---|"
   printf '%s\n' "${results[@]}"
   echo
   echo "The times include installing every Debian and pip package and every crate the"
   echo "command uses, and building from scratch."
-} > "$ROOT/docs/bare-debian.md"
+} > "$DOC"
 echo "check-bare-debian: wrote docs/bare-debian.md"
 exit "$overall"
