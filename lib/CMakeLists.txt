@@ -1,25 +1,28 @@
 find_package(Threads REQUIRED)
 
 set(AE_CORE_SOURCES
-  status.c
-  version.c
-  config_struct.c
-  parallel.c
-  memory.c
-  quantize.c
-  envmap.c
-  tile_table.c tile_table_wide.c
-  sampler.c
-  batch.c cpu_features.c
-  light_grid.c light_grid_learn.c light_grid_commit.c light_grid_query.c light_grid_blob.c light_grid_mis.c
+  common/status.c
+  common/version.c
+  common/config_struct.c
+  common/parallel.c
+  common/memory.c
+  tables/quantize.c
+  map/envmap.c
+  tables/tile_table.c tables/tile_table_wide.c
+  sampler/sampler.c
+  batch/batch.c batch/cpu_features.c
+  grid/light_grid.c grid/light_grid_learn.c grid/light_grid_commit.c grid/light_grid_query.c
+  grid/light_grid_blob.c grid/light_grid_mis.c
 )
 
 # Batch SIMD kernels (issue 5): one file per ISA, compiled with that ISA's
 # flags into the same baseline binary; cpu_features.c picks one at run time.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  list(APPEND AE_CORE_SOURCES simd_avx2.c simd_avx512.c simd_sat_avx2.c simd_sat_avx512.c)
-  set_source_files_properties(simd_avx2.c simd_sat_avx2.c PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-  set_source_files_properties(simd_avx512.c simd_sat_avx512.c PROPERTIES COMPILE_OPTIONS
+  list(APPEND AE_CORE_SOURCES
+    batch/batch_avx2.c batch/batch_avx512.c tables/sat_avx2.c tables/sat_avx512.c)
+  set_source_files_properties(batch/batch_avx2.c tables/sat_avx2.c PROPERTIES
+    COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(batch/batch_avx512.c tables/sat_avx512.c PROPERTIES COMPILE_OPTIONS
     "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-mavx2;-mfma")
 endif()
 
@@ -27,6 +30,9 @@ endif()
 add_library(adaptenv_objects OBJECT ${AE_CORE_SOURCES})
 target_include_directories(adaptenv_objects PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+# Internal headers are named from lib/ ("common/memory.h"); lib/ is the only
+# private include directory.
+target_include_directories(adaptenv_objects PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(adaptenv_objects PRIVATE AE_BUILDING_LIBRARY _POSIX_C_SOURCE=200809L)
 # The importance weights and quantization must be bit-identical on every
 # backend: no contracted multiply-adds.
@@ -54,21 +60,23 @@ set(AE_INSTALL_TARGETS adaptenv adaptenv_static)
 
 if(AE_WITH_OPENEXR)
   # What this OpenEXRCore cannot decode (DWAA/DWAB before 3.1.10) is decoded
-  # with OpenEXR's C++ library (envmap_exr_cxx.cpp). Its own object target
+  # with OpenEXR's C++ library (exr/envmap_exr_cxx.cpp). Its own object target
   # gives it the C++ warnings and hidden visibility; the objects go into
   # adaptenv_exr, which links OpenEXR privately (the core never does).
-  add_library(adaptenv_exr_cxx OBJECT envmap_exr_cxx.cpp)
-  target_include_directories(adaptenv_exr_cxx PRIVATE ${PROJECT_SOURCE_DIR}/include)
+  add_library(adaptenv_exr_cxx OBJECT exr/envmap_exr_cxx.cpp)
+  target_include_directories(adaptenv_exr_cxx PRIVATE ${PROJECT_SOURCE_DIR}/include
+    ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adaptenv_exr_cxx PRIVATE AE_BUILDING_LIBRARY)
   target_compile_options(adaptenv_exr_cxx PRIVATE ${AE_CXX_WARNINGS})
   target_link_libraries(adaptenv_exr_cxx PRIVATE OpenEXR::OpenEXR)
   set_target_properties(adaptenv_exr_cxx PROPERTIES
     CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
 
-  add_library(adaptenv_exr SHARED envmap_exr.c $<TARGET_OBJECTS:adaptenv_exr_cxx>)
+  add_library(adaptenv_exr SHARED exr/envmap_exr.c $<TARGET_OBJECTS:adaptenv_exr_cxx>)
   target_include_directories(adaptenv_exr PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_include_directories(adaptenv_exr PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adaptenv_exr PRIVATE AE_BUILDING_LIBRARY)
   target_compile_options(adaptenv_exr PRIVATE ${AE_WARNINGS})
   target_link_libraries(adaptenv_exr PUBLIC adaptenv PRIVATE OpenEXR::OpenEXRCore OpenEXR::OpenEXR)
@@ -113,6 +121,7 @@ if(AE_WITH_OPENCL)
   target_include_directories(adaptenv_opencl PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_include_directories(adaptenv_opencl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adaptenv_opencl PRIVATE AE_BUILDING_LIBRARY _POSIX_C_SOURCE=200809L
     PUBLIC CL_TARGET_OPENCL_VERSION=300)
   target_compile_options(adaptenv_opencl PRIVATE ${AE_WARNINGS} -ffp-contract=off)

@@ -13,10 +13,11 @@
    out). Build without -cl-fast-relaxed-math / -cl-mad-enable: the quantization
    and the weights rely on IEEE double operations without contraction.
 
-   Same answers as the C core (lib/sampler_kernels.h, lib/light_grid_query.c):
-   every choice (tile, row, column, cell) is the same integer search on the
-   same integers, so tiles and pixels are identical; the pdf of a sample is the
-   same sequence of IEEE double operations and is bit-identical. Directions use
+   Same answers as the C core (lib/sampler/sampler_kernels.h,
+   lib/grid/light_grid_query.c): every choice (tile, row, column, cell) is
+   the same integer search on the same integers, so tiles and pixels are
+   identical; the pdf of a sample is the same sequence of IEEE double
+   operations and is bit-identical. Directions use
    the device's double sin / cos / atan2 (OpenCL allows 4 ulp in double; PoCL
    uses SLEEF's 1-ulp functions), so each float component is within 1 ulp of the
    CPU's, or within 2^-40 absolute for components that small; in the rare case
@@ -93,7 +94,7 @@ AE_CL_INLINE double ae_cl_unit(uint U) { return ((double)U + 0.5) * AE_INV_TWO_P
       
       /* ---- fast sin / cos / atan2 ------------------------------------------------
          PoCL's double sin, cos and atan2 cost ~100 ns each. These are the CPU SIMD
-         path's (lib/simd_sampler_impl.h): fdlibm's sin / cos kernels with
+         path's (lib/batch/batch_simd_impl.h): fdlibm's sin / cos kernels with
          Cody-Waite reduction for phi in [-pi, pi] (within 1 double ulp), and
          Cephes' atan on [0, 1] (within ~1e-15 rad). A direction -> pixel mapping
          whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge (or whose
@@ -335,7 +336,7 @@ AE_CL_INLINE uint ae_cl_pick_row(const ae_cl_sampler *s, __global const ae_cl_ti
 #if defined(AE_CL_PREFETCH) && defined(__has_builtin)
 #if __has_builtin(__builtin_prefetch)
   /* CPU devices (the host defines AE_CL_PREFETCH there): a prefetch of the
-     column search's first lines, as the C core's (lib/sampler_kernels.h),
+     column search's first lines, as the C core's (lib/sampler/sampler_kernels.h),
      so that their cache misses overlap; here each line once (a 64-pixel
      tile row is 4 lines, which 8 prefetches at w / 8 steps asked for twice:
      PoCL sample kernel 1.02-1.03x in paired runs). */

@@ -491,7 +491,7 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
 
 /* ---- the table build ------------------------------------------------------
    One work-group per tile (local size a power of two <= AE_CL_SAT_WG). The
-   quantization of lib/quantize.c, reproduced integer for integer:
+   quantization of lib/tables/quantize.c, reproduced integer for integer:
    fixed point relative to a power of two above the tile maximum, exact
    integer total, floors q = floor(f * B / F), the deficit handed to the
    largest remainders (ties: lower index first; found by a radix selection on
@@ -1021,7 +1021,7 @@ __kernel void ae_k_tile_cdf(__global const double *energy, uint n, uint rows_cou
 
 #ifndef AE_CL_NO_LEARNING
 /* ---- the light grid's commit on the device ---------------------------------
-   The arithmetic of lib/light_grid_commit.c on the device accumulators, with
+   The arithmetic of lib/grid/light_grid_commit.c on the device accumulators, with
    the same operations in the same order (so the same doubles, hence the same
    integers): pooling over the 3 x 3 neighbourhood (columns wrap), the
    defensive mixture, the quantization of ae_k_tile_cdf, the estimated gain.

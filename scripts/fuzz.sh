@@ -25,7 +25,7 @@ JOBS="${AE_FUZZ_JOBS:-2}"
 RSS_MB="${AE_FUZZ_RSS_MB:-4096}"
 MALLOC_MB="${AE_FUZZ_MALLOC_MB:-$RSS_MB}"
 # -gline-tables-only, not -g: clang 14 crashes (segfault in instruction
-# selection) on lib/simd_avx512.c with full debug info at -O1 and above.
+# selection) on lib/batch/batch_avx512.c with full debug info at -O1 and above.
 SAN="-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -gline-tables-only"
 
 cmake -S "$ROOT" -B "$BUILD" -G Ninja \

@@ -72,6 +72,8 @@ ae_add_test(NAME test_light_grid SOURCES test_light_grid.c)
 ae_add_test(NAME test_light_grid_window SOURCES test_light_grid_window.c)
 ae_add_test(NAME test_light_grid_threads SOURCES test_light_grid_threads.c LIBS pthread)
 ae_add_test(NAME test_light_grid_blob SOURCES test_light_grid_blob.c)
+# Reads the grid's internals (search hints): lib/ as its include directory.
+target_include_directories(test_light_grid_blob PRIVATE ${PROJECT_SOURCE_DIR}/lib)
 
 # ---- core tests: envmap, SAT, sampler statistics, bad input ----
 find_package(Threads REQUIRED)
@@ -131,6 +133,7 @@ if(TARGET adaptenv_opencl)
   set(AE_POCL_CACHE_DIR ${CMAKE_CURRENT_BINARY_DIR}/pocl_cache)
   file(MAKE_DIRECTORY ${AE_POCL_CACHE_DIR})
   ae_add_test(NAME test_opencl SOURCES test_opencl.c LIBS adaptenv_opencl OpenCL::OpenCL LABELS opencl)
+  target_include_directories(test_opencl PRIVATE ${PROJECT_SOURCE_DIR}/lib)
   set_tests_properties(test_opencl PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
     ENVIRONMENT "POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
   # The same in a GPU's shape on PoCL: 256-wide table-build and commit

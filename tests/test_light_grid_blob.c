@@ -5,7 +5,7 @@
    grid unchanged. */
 #include "test_light_grid_common.h"
 
-#include "../lib/light_grid_internal.h"
+#include "grid/light_grid_internal.h"
 
 #define CAP 1024
 

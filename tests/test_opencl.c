@@ -6,8 +6,8 @@
 #include <adaptenv/adaptenv.h>
 #include <adaptenv/opencl.h>
 
-#include "../lib/light_grid_internal.h"
-#include "../lib/sampler_internal.h"
+#include "grid/light_grid_internal.h"
+#include "sampler/sampler_internal.h"
 #include "testmaps.h"
 
 #include <math.h>

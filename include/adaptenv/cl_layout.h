@@ -1,8 +1,9 @@
 /* adaptenv: constants and buffer layouts shared by the C core and the OpenCL
    device code (opencl/adaptenv.cl). Written in the common subset of C99, C++
    and OpenCL C, so that one file is the single source of truth for both
-   sides: the core includes it (lib/sampler_internal.h, lib/quantize.h) and so
-   does the device code (ae_opencl_device_source() embeds it first).
+   sides: the core includes it (lib/sampler/sampler_internal.h,
+   lib/tables/quantize.h) and so does the device code
+   (ae_opencl_device_source() embeds it first).
 
    Everything here is plain data: no functions, no allocation. The structs
    are laid out with 4- and 8-byte members only, every 8-byte member on an
@@ -35,7 +36,7 @@ typedef double ae_cl_f64;
 #define AE_ONE_MINUS_ULP 0x1.fffffep-1f
 #define AE_INV_4PI (1.0 / (4.0 * AE_PI))
 
-/* ---- quantization (lib/quantize.h) ---- */
+/* ---- quantization (lib/tables/quantize.h) ---- */
 #define AE_FIXED_BITS 40u
 #define AE_MAX_QUANTIZE_COUNT (1u << 31)
 
@@ -46,7 +47,7 @@ typedef double ae_cl_f64;
    arithmetic covers the earlier ones' cache misses. */
 #define AE_CL_PDF_GROUPS 4u
 
-/* ---- light grid (lib/light_grid_internal.h) ----
+/* ---- light grid (lib/grid/light_grid_internal.h) ----
    Cell CDF layout: blocks of AE_LG_BLOCK tiles (see ae__lg_pos). Learning
    accumulators: 32.32 fixed point, ray weights at most AE_LG_MAX_WEIGHT. */
 #define AE_LG_BLOCK 16u

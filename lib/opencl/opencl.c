@@ -8,8 +8,8 @@
 #include <adaptenv/opencl.h>
 #include <adaptenv/version.h>
 
-#include "../light_grid_internal.h"
-#include "../sampler_internal.h"
+#include "grid/light_grid_internal.h"
+#include "sampler/sampler_internal.h"
 
 #include <stdatomic.h>
 #include <stdio.h>

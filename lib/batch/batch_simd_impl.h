@@ -1,0 +1,860 @@
+/* The batch sampling and pdf kernels, written once against a small set of
+   vector primitives that batch_avx2.c and batch_avx512.c define before
+   including this file (it is not a header of its own: no include guard).
+
+   Required from the includer:
+     AE_SIMD_FN(name)   the ISA's name for a kernel function
+     NLV, VI, MI        32-bit integer vector of NLV lanes and its mask, with
+                        vi_set1 vi_load vi_store vi_add vi_sub vi_mullo vi_mulhi
+                        vi_le vi_gt (unsigned) vi_sel vi_and_m vi_gather
+                        vi_max vi_div_hilo
+     DLV, VD, MD        double vector of DLV lanes and its mask, with
+                        vd_set1 vd_load vd_load_f vd_from_u32 vd_gather vd_add
+                        vd_sub vd_mul vd_div vd_sqrt vd_fma vd_floor vd_nearest
+                        vd_min vd_max vd_abs vd_neg vd_gt vd_lt vd_sel
+                        vd_sel_sign vd_keep vd_or_sign md_and md_or md_bits
+                        vd_store_f vd_store_u32, and vi_srl4, vd_rcp, vd_rsqrt
+                        (estimates refined by Newton steps, for the pixel and
+                        cell lookups only)
+     AE_SIMD_VECTORS    integer vectors processed in lockstep per block
+
+   Integer choices (tile, row, column, the remapped uniforms) are exact: the
+   same unique answers as the scalar searches in sampler_kernels.h. Directions
+   use polynomial sin/cos (FMA allowed here only); pdfs use the scalar path's
+   IEEE operations. See batch.h for the stated bounds. */
+
+#include <stddef.h>
+#include <string.h>
+
+#define AE_NL (NLV * AE_SIMD_VECTORS) /* lanes per block */
+_Static_assert(AE_LG_BLOCK == 16 && AE_LG_SKEW_CELLS == 16,
+               "vi_srl4 divides by the light grid's block size and skew period");
+
+/* Margin (radians, and units of cos(theta)) that float rounding of a unit
+   direction cannot cross: lanes closer to a pixel edge take the scalar path. */
+#define AE_EDGE_MARGIN 1e-6
+/* Margin in pixels for the pdf's direction -> pixel mapping (the vector atan2
+   is within ~1e-15 rad of libm's; this leaves 4 orders of magnitude). */
+#define AE_PIXEL_MARGIN 1e-7
+
+/* Per-lane state of a block between the stages: tile choice (tile, rest,
+   tw = the tile's units in the distribution over tiles, whose total the
+   caller knows), then the pixel inside the tile (px, py, q, ua, ub). A
+   light-grid variant only needs its own tile stage (a per-lane CDF). */
+typedef struct {
+  uint32_t tile[AE_NL], rest[AE_NL], tw[AE_NL];
+  uint32_t px[AE_NL], py[AE_NL], q[AE_NL], ua[AE_NL], ub[AE_NL], units[AE_NL];
+} AE_SIMD_FN(lanes);
+
+static int AE_SIMD_FN(steps)(uint32_t n) {
+  int k = 0;
+  while (n > 1) {
+    n -= n >> 1;
+    ++k;
+  }
+  return k;
+}
+
+/* ---- sin and cos of phi in [-pi, pi] (fdlibm kernels, Cody-Waite) ---- */
+static inline void AE_SIMD_FN(sincos)(VD phi, VD *out_sin, VD *out_cos) {
+  const VD n = vd_nearest(vd_mul(phi, vd_set1(6.36619772367581382433e-01)));
+  VD r = vd_sub(vd_sub(phi, vd_mul(n, vd_set1(1.57079632673412561417e+00))),
+                vd_mul(n, vd_set1(6.07710050650619224932e-11)));
+  const VD z = vd_mul(r, r);
+  /* sin(r) = r + r z (S1 + z (S2 + ...)) */
+  VD ps = vd_fma(z, vd_set1(1.58969099521155010221e-10), vd_set1(-2.50507602534068634195e-08));
+  ps = vd_fma(z, ps, vd_set1(2.75573137070700676789e-06));
+  ps = vd_fma(z, ps, vd_set1(-1.98412698298579493134e-04));
+  ps = vd_fma(z, ps, vd_set1(8.33333333332248946124e-03));
+  const VD v = vd_mul(z, r);
+  const VD sr = vd_add(r, vd_mul(v, vd_fma(z, ps, vd_set1(-1.66666666666666324348e-01))));
+  /* cos(r) = w + (((1 - w) - z/2) + z^2 C(z)), w = 1 - z/2 */
+  VD pc = vd_fma(z, vd_set1(-1.13596475577881948265e-11), vd_set1(2.08757232129817482790e-09));
+  pc = vd_fma(z, pc, vd_set1(-2.75573143513906633035e-07));
+  pc = vd_fma(z, pc, vd_set1(2.48015872894767294178e-05));
+  pc = vd_fma(z, pc, vd_set1(-1.38888888888741095749e-03));
+  pc = vd_fma(z, pc, vd_set1(4.16666666666666019037e-02));
+  const VD hz = vd_mul(vd_set1(0.5), z);
+  const VD w = vd_sub(vd_set1(1.0), hz);
+  const VD cr = vd_add(w, vd_add(vd_sub(vd_sub(vd_set1(1.0), w), hz), vd_mul(vd_mul(z, z), pc)));
+  /* quadrant n in {-2, ..., 2} */
+  const VD an = vd_abs(n);
+  const MD odd = md_and(vd_gt(an, vd_set1(0.5)), vd_lt(an, vd_set1(1.5)));
+  const MD two = vd_gt(an, vd_set1(1.5));
+  VD sv = vd_sel(odd, cr, sr), cv = vd_sel(odd, sr, cr);
+  const MD sneg = md_or(two, vd_lt(n, vd_set1(-0.5)));
+  const MD cneg = md_or(two, md_and(odd, vd_gt(n, vd_set1(0.5))));
+  *out_sin = vd_sel(sneg, vd_neg(sv), sv);
+  *out_cos = vd_sel(cneg, vd_neg(cv), cv);
+}
+
+/* ---- atan2(y, x) (Cephes atan on [0, 1]), within ~1e-15 rad ---- */
+static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
+  const VD ax = vd_abs(x), ay = vd_abs(y);
+  const VD num = vd_min(ax, ay), den = vd_max(ax, ay); /* num / den in [0, 1] */
+  /* ratio > 0.66: atan(r) = pi/4 + atan((r - 1) / (r + 1)), one division either way */
+  const MD big = vd_gt(num, vd_mul(vd_set1(0.66), den));
+  /* reciprocal estimates instead of divisions: the callers' edge margins
+     cover their error (see vd_rcp) */
+  const VD xr = vd_mul(vd_sub(num, vd_keep(big, den)), vd_rcp(vd_add(den, vd_keep(big, num))));
+  const VD z = vd_mul(xr, xr);
+  VD p = vd_fma(z, vd_set1(-8.750608600031904122785e-01), vd_set1(-1.615753718733365076637e+01));
+  p = vd_fma(z, p, vd_set1(-7.500855792314704667340e+01));
+  p = vd_fma(z, p, vd_set1(-1.228866684490136173410e+02));
+  p = vd_fma(z, p, vd_set1(-6.485021904942025371773e+01));
+  VD q = vd_add(z, vd_set1(2.485846490142306297962e+01));
+  q = vd_fma(z, q, vd_set1(1.650270098316988542046e+02));
+  q = vd_fma(z, q, vd_set1(4.328810604912902668951e+02));
+  q = vd_fma(z, q, vd_set1(4.853903996359136964868e+02));
+  q = vd_fma(z, q, vd_set1(1.945506571482613964425e+02));
+  const VD t = vd_mul(vd_mul(z, p), vd_rcp(q));
+  VD a = vd_fma(xr, t, xr);
+  a = vd_add(vd_keep(big, vd_set1(7.853981633974483096157e-01)),
+             vd_add(a, vd_keep(big, vd_set1(3.061616997868382943065e-17))));
+  /* |y| > |x| exactly where ax - ay is negative */
+  a = vd_sel_sign(vd_sub(ax, ay), vd_add(vd_sub(vd_set1(1.57079632679489655800e+00), a),
+                                         vd_set1(6.12323399573676603587e-17)), a);
+  a = vd_sel_sign(x, vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
+                            vd_set1(1.22464679914735317723e-16)), a);
+  /* a >= +0 here: the sign of y is the result's */
+  return vd_or_sign(a, y);
+}
+
+/* Lanes whose largest component lies in (2^-60, 2^60): there the float
+   reciprocal estimates of atan2 neither overflow nor lose their precision
+   (smaller ratios give NaN, which fails the margin tests). Others take the
+   scalar path. */
+static inline MD AE_SIMD_FN(in_range)(VD a0, VD a1, VD a2) {
+  const VD mx = vd_max(vd_max(vd_abs(a0), vd_abs(a1)), vd_abs(a2));
+  return md_and(vd_gt(mx, vd_set1(0x1p-60)), vd_lt(mx, vd_set1(0x1p60)));
+}
+
+/* floor(a / n) for integers 0 <= a < 2^40 and n >= 1, given a + 1/2 and
+   1 / n (rounded): exact without a correction step, because (a + 1/2) / n
+   lies at least 1 / (2n) from an integer, while the two roundings move it by
+   at most about (a + 1/2) / n * 2^-52, less than 1 / (2n) for a < 2^50. */
+static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
+  return vd_floor(vd_mul(a_half, vd_set1(inv_n)));
+}
+
+/* ---- sampling ---- */
+
+/* Tile stage of a block: the classical distribution over tiles (the
+   sampler's exclusive CDF, cdf[0] = 0), by a lockstep branch-free search
+   that keeps the last probe it moved past: cdf[k] itself. */
+static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
+                                   AE_SIMD_FN(lanes) *L) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t *cdf = s->tile_cdf;
+  const VI one = vi_set1(1), total = vi_set1(s->tile_total);
+  VI tgt[V], xlo[V], lo[V], lower[V];
+  for (int v = 0; v < V; ++v) {
+    const VI U0 = vi_load(U0a + v * NLV);
+    tgt[v] = vi_mulhi(U0, total);
+    xlo[v] = vi_mullo(U0, total);
+    lo[v] = vi_set1(0);
+    lower[v] = vi_set1(0);
+  }
+  /* the largest k in [0, num_tiles) with cdf[k] <= target */
+  for (uint32_t len = s->num_tiles; len > 1;) {
+    const uint32_t half = len >> 1;
+    const VI h = vi_set1(half);
+    for (int v = 0; v < V; ++v) {
+      const VI val = vi_gather(cdf, vi_add(lo[v], h));
+      const MI go = vi_le(val, tgt[v]);
+      lo[v] = vi_sel(go, vi_add(lo[v], h), lo[v]);
+      lower[v] = vi_sel(go, val, lower[v]);
+    }
+    len -= half;
+  }
+  for (int v = 0; v < V; ++v) {
+    const VI upper = vi_gather(cdf, vi_add(lo[v], one));
+    const VI width = vi_sub(upper, lower[v]);
+    vi_store(L->tile + v * NLV, lo[v]);
+    vi_store(L->tw + v * NLV, width);
+    vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower[v]), xlo[v], width));
+  }
+}
+
+/* Tile stage of a block for the light grid: each lane searches its own
+   cell's two-level layout (light_grid_internal.h, ae__lg_pick_layout) at
+   base[k] (ae__lg_layout_offset): a lockstep search over the block tops,
+   then one over the block's inner entries (slot[k]: the lane's slot, for
+   its total). Writes tile, rest, tw (the tile's units) and tot (the
+   layout's total). The entry below the tile is the last probe that
+   moved a search forward (a bisection's lower end is always probed), so
+   only the entry at the tile takes a gather of its own: three gathers a
+   vector fewer than reading both ends again. */
+static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *basea,
+                                        const uint32_t *slota, const uint32_t *U0a,
+                                        uint32_t *tile_o, uint32_t *rest_o, uint32_t *tw_o,
+                                        uint32_t *tot_o) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t *cdf = g->cdf, n = g->num_tiles;
+  const uint32_t nb = ae__lg_nblocks(n);
+  const VI zero = vi_set1(0), one = vi_set1(1), BL = vi_set1(AE_LG_BLOCK);
+  VI base[V], tgt[V], xlo[V], lo[V], below[V];
+  for (int v = 0; v < V; ++v) {
+    base[v] = vi_load(basea + v * NLV);
+    const VI U0 = vi_load(U0a + v * NLV);
+    /* ae__lg_cell_total: from the hints where they exist (a line that
+       stays in cache), not from the layout's last top */
+    const VI tot = g->cell_total ? vi_gather(g->cell_total, vi_load(slota + v * NLV))
+                                 : vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
+    vi_store(tot_o + v * NLV, tot);
+    tgt[v] = vi_mulhi(U0, tot);
+    xlo[v] = vi_mullo(U0, tot);
+    lo[v] = zero;
+    below[v] = zero;
+  }
+  /* the smallest block b with top[b] > target; below = top[b - 1] (0: b = 0) */
+  for (uint32_t len = nb; len > 1;) {
+    const uint32_t half = len >> 1;
+    const VI h = vi_set1(half), hm = vi_set1(half - 1);
+    for (int v = 0; v < V; ++v) {
+      const VI val = vi_gather(cdf, vi_add(vi_add(base[v], lo[v]), hm));
+      const MI go = vi_le(val, tgt[v]);
+      lo[v] = vi_sel(go, vi_add(lo[v], h), lo[v]);
+      below[v] = vi_sel(go, val, below[v]);
+    }
+    len -= half;
+  }
+  VI b[V], ib[V], j[V], nn[V], blen[V];
+  for (int v = 0; v < V; ++v) {
+    b[v] = lo[v];
+    const VI rem = vi_sub(vi_set1(n), vi_mullo(b[v], BL));
+    blen[v] = vi_sel(vi_le(rem, BL), rem, BL);
+    ib[v] = vi_add(vi_add(base[v], vi_set1(nb)), vi_mullo(b[v], vi_set1(AE_LG_BLOCK - 1)));
+    j[v] = zero;
+    nn[v] = blen[v];
+  }
+  /* inside the block: the smallest j in [0, len) whose cumulative units
+     exceed the target (entry len - 1, the block's top, is never probed);
+     below = inner[j - 1] where j > 0 */
+  for (int k = 0; k < AE_SIMD_FN(steps)(AE_LG_BLOCK); ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(nn[v]);
+      const MI has = vi_gt(half, zero);
+      const VI idx = vi_sel(has, vi_sub(vi_add(vi_add(ib[v], j[v]), half), one), base[v]);
+      const VI val = vi_gather(cdf, idx);
+      const MI go = vi_and_m(has, vi_le(val, tgt[v]));
+      j[v] = vi_sel(go, vi_add(j[v], half), j[v]);
+      below[v] = vi_sel(go, val, below[v]);
+      nn[v] = vi_sub(nn[v], half);
+    }
+  }
+  for (int v = 0; v < V; ++v) {
+    /* the tile's own entry: the block's top for its last tile */
+    const MI last = vi_le(vi_sub(blen[v], one), j[v]);
+    const VI at = vi_gather(cdf, vi_sel(last, vi_add(base[v], b[v]), vi_add(ib[v], j[v])));
+    const VI width = vi_sub(at, below[v]);
+    vi_store(tile_o + v * NLV, vi_add(vi_mullo(b[v], BL), j[v]));
+    vi_store(tw_o + v * NLV, width);
+    vi_store(rest_o + v * NLV, vi_div_hilo(vi_sub(tgt[v], below[v]), xlo[v], width));
+  }
+}
+
+/* Pixel stage of a block: inside each lane's tile (with units > 0), a row by
+   the tile's cumulative row sums, then a column of that row, by lockstep
+   branch-free searches (all lanes take the same number of steps, so their
+   cache misses overlap). */
+static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_steps,
+                                    const uint32_t *U1a, AE_SIMD_FN(lanes) *L) {
+  enum { V = AE_SIMD_VECTORS };
+  const uint32_t *rowc = s->row_cdf, *tab = s->table;
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
+  const uint32_t TS = (uint32_t)(sizeof(ae_tile) / 4);
+  const VI zero = vi_set1(0), one = vi_set1(1);
+  VI tgt[V], xlo[V], lo[V], n[V], off[V], w[V], ymask[V], U1[V], roff[V];
+  for (int v = 0; v < V; ++v) {
+    U1[v] = vi_load(U1a + v * NLV);
+    const VI t = vi_load(L->tile + v * NLV), rest = vi_load(L->rest + v * NLV);
+    const VI ti = vi_mullo(t, vi_set1(TS));
+    const VI units = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+    vi_store(L->units + v * NLV, units);
+    vi_store(L->px + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4)))));
+    vi_store(L->py + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4)))));
+    w[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+    n[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, h) / 4))));
+    /* low halves of the 64-bit offsets (tables < 2^31 entries) */
+    off[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+    roff[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, row_offset) / 4))));
+    tgt[v] = vi_mulhi(rest, units);
+    xlo[v] = vi_mullo(rest, units);
+    lo[v] = zero;
+  }
+  /* row: the smallest y in [0, h) with rows[y] > target */
+  for (int k = 0; k < row_steps; ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(n[v]);
+      const VI idx = vi_sub(vi_add(vi_add(roff[v], lo[v]), vi_max(half, one)), one);
+      const VI val = vi_gather(rowc, idx);
+      const MI go = vi_and_m(vi_gt(half, zero), vi_le(val, tgt[v]));
+      lo[v] = vi_sel(go, vi_add(lo[v], half), lo[v]);
+      n[v] = vi_sub(n[v], half);
+    }
+  }
+  VI rb[V], rbu[V];
+  for (int v = 0; v < V; ++v) {
+    const VI y = lo[v];
+    const MI ypos = vi_gt(y, zero);
+    const VI below =
+        vi_sel(ypos, vi_gather(rowc, vi_sub(vi_add(roff[v], vi_max(y, one)), one)), zero);
+    const VI at = vi_gather(rowc, vi_add(roff[v], y));
+    const VI ru = vi_sub(at, below);
+    vi_store(L->ua + v * NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], ru));
+    vi_store(L->py + v * NLV, vi_add(vi_load(L->py + v * NLV), y));
+    tgt[v] = vi_mulhi(U1[v], ru);
+    xlo[v] = vi_mullo(U1[v], ru);
+    rb[v] = vi_add(off[v], vi_mullo(y, w[v]));
+    rbu[v] = vi_sel(ypos, vi_sub(rb[v], w[v]), rb[v]);
+    ymask[v] = vi_sel(ypos, vi_set1(0xFFFFFFFFu), zero);
+    lo[v] = zero;
+    n[v] = w[v];
+  }
+  /* column: the smallest x in [0, w) with C(x) = P(x, y) - P(x, y - 1) > target */
+  for (int k = 0; k < col_steps; ++k) {
+    for (int v = 0; v < V; ++v) {
+      const VI half = vi_srl1(n[v]);
+      const VI kk = vi_sub(vi_add(lo[v], vi_max(half, one)), one);
+      const VI c = vi_sub(vi_gather(tab, vi_add(rb[v], kk)),
+                          vi_andv(vi_gather(tab, vi_add(rbu[v], kk)), ymask[v]));
+      const MI go = vi_and_m(vi_gt(half, zero), vi_le(c, tgt[v]));
+      lo[v] = vi_sel(go, vi_add(lo[v], half), lo[v]);
+      n[v] = vi_sub(n[v], half);
+    }
+  }
+  for (int v = 0; v < V; ++v) {
+    const VI x = lo[v];
+    const MI xpos = vi_gt(x, zero);
+    const VI km = vi_sub(vi_max(x, one), one);
+    const VI cb = vi_sel(xpos,
+                         vi_sub(vi_gather(tab, vi_add(rb[v], km)),
+                                vi_andv(vi_gather(tab, vi_add(rbu[v], km)), ymask[v])),
+                         zero);
+    const VI ca = vi_sub(vi_gather(tab, vi_add(rb[v], x)),
+                         vi_andv(vi_gather(tab, vi_add(rbu[v], x)), ymask[v]));
+    const VI q = vi_sub(ca, cb);
+    vi_store(L->q + v * NLV, q);
+    vi_store(L->ub + v * NLV, vi_div_hilo(vi_sub(tgt[v], cb), xlo[v], q));
+    vi_store(L->px + v * NLV, vi_add(vi_load(L->px + v * NLV), x));
+  }
+}
+
+/* Cells of a light-grid block: per lane 1 where the cell has its own layout
+   (base = ae__lg_layout_offset(num_tiles, slot), and the slot itself in
+   slots[] unless slots is NULL), 0 where it uses the classical distribution (base and slot 0).
+   Returns bit 0: some lane classical, bit 1: some lane adaptive. */
+static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                  size_t i0, size_t cnt, uint32_t *isg, uint32_t *base,
+                                  uint32_t *slots) {
+  if (!g->committed) {
+    memset(isg, 0, sizeof(uint32_t) * AE_NL);
+    memset(base, 0, sizeof(uint32_t) * AE_NL);
+    if (slots)
+      memset(slots, 0, sizeof(uint32_t) * AE_NL);
+    return 1;
+  }
+  if (cs == 1 && cnt == AE_NL) {
+    const VI none = vi_set1(AE_LG_NO_SLOT), zero = vi_set1(0), one = vi_set1(1);
+    const VI n = vi_set1(g->num_tiles);
+    for (int v = 0; v < AE_NL; v += NLV) {
+      const VI slot = vi_gather(g->slot, vi_load(cells + i0 + v));
+      const MI own = vi_gt(none, slot);
+      /* ae__lg_layout_offset (AE_LG_SKEW_CELLS = AE_LG_BLOCK = 16) */
+      const VI off =
+          vi_add(vi_mullo(slot, n), vi_mullo(vi_srl4(slot), vi_set1(AE_LG_SKEW_ENTRIES)));
+      vi_store(isg + v, vi_sel(own, one, zero));
+      vi_store(base + v, vi_sel(own, off, zero));
+      if (slots)
+        vi_store(slots + v, vi_sel(own, slot, zero));
+    }
+  } else {
+    for (size_t k = 0; k < AE_NL; ++k) {
+      const uint32_t slot = g->slot[cells[(i0 + (k < cnt ? k : 0)) * cs]];
+      isg[k] = slot != AE_LG_NO_SLOT;
+      base[k] = isg[k] ? (uint32_t)ae__lg_layout_offset(g->num_tiles, slot) : 0u;
+      if (slots)
+        slots[k] = isg[k] ? slot : 0u;
+    }
+  }
+  uint32_t some = 0, all = 1;
+  for (size_t k = 0; k < AE_NL; ++k) {
+    some |= isg[k];
+    all &= isg[k];
+  }
+  return (all ? 0 : 1) | (some ? 2 : 0);
+}
+
+static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
+                                    const uint32_t *cells, size_t cs, size_t begin, size_t end,
+                                    const ae_batch_uniforms *u, const ae_batch_samples *out) {
+  const ae_envmap *m = s->map;
+  const size_t us = u->stride ? u->stride : 1;
+  const int row_steps = AE_SIMD_FN(steps)((m->height + s->tile_rows - 1) / s->tile_rows);
+  const int col_steps = AE_SIMD_FN(steps)((m->width + s->tile_cols - 1) / s->tile_cols);
+  const double W = (double)m->width;
+  const double total = (double)s->tile_total;
+  const float *R = m->world_to_map;
+  const int rotated = m->rotated;
+  const int want_dir = out->dir_x != NULL;
+  uint32_t U0[AE_NL], U1[AE_NL];
+  AE_SIMD_FN(lanes) L;
+  float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
+  unsigned safe[AE_NL / DLV];
+  uint32_t isg[AE_NL], gbase[AE_NL], gslot[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
+  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    for (size_t k = 0; k < AE_NL; ++k) {
+      size_t i = i0 + (k < cnt ? k : 0);
+      U0[k] = ae__u_bits(u->u0[i * us]);
+      U1[k] = ae__u_bits(u->u1[i * us]);
+    }
+    const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
+    if ((any & 2) && g->guide) {
+      /* the second-level block each lane's guide names, asked for now, so
+         that it loads with the first level's line instead of after it. No
+         look-ahead into the next block: with the totals read from the
+         hints, it measured slower than none (its prefetches compete with
+         this block's misses) */
+      const uint32_t nb = ae__lg_nblocks(g->num_tiles);
+      for (size_t k = 0; k < AE_NL; ++k)
+        if (isg[k])
+          ae__lg_prefetch_block(g->cdf + gbase[k], nb,
+                                g->guide[(size_t)gslot[k] * AE_LG_GUIDE_BINS +
+                                         U0[k] / AE_LG_GUIDE_SPAN]);
+    }
+    if (any & 1)
+      AE_SIMD_FN(pick_tiles)(s, U0, &L);
+    for (size_t k = 0; k < AE_NL; ++k)
+      ttot[k] = s->tile_total;
+    if (any & 2) {
+      AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, gt, gr, gw, ttot);
+      for (size_t k = 0; k < AE_NL; ++k)
+        if (isg[k]) {
+          L.tile[k] = gt[k];
+          L.rest[k] = gr[k];
+          L.tw[k] = gw[k];
+        } else {
+          ttot[k] = s->tile_total;
+        }
+    }
+    AE_SIMD_FN(pick_pixels)(s, row_steps, col_steps, U1, &L);
+    for (int c = 0; c < AE_NL; c += DLV) {
+      const VD omega = vd_gather(m->row_omega, L.py + c);
+      const VD tp = vd_div(vd_from_u32(L.tw + c), (any & 2) ? vd_from_u32(ttot + c) : vd_set1(total));
+      const VD pq = vd_div(vd_from_u32(L.q + c), vd_from_u32(L.units + c));
+      /* classical: P(t) * (q / Q) / Omega; light grid: P_c(t) * ((q / Q) / Omega) */
+      if (any & 1)
+        vd_store_f(pdf + c, vd_div(vd_mul(tp, pq), omega));
+      if (any & 2)
+        vd_store_f(pdfg + c, vd_mul(tp, vd_div(pq, omega)));
+      if (!want_dir)
+        continue;
+      const VD a = vd_mul(vd_add(vd_from_u32(L.ua + c), vd_set1(0.5)), vd_set1(AE_INV_TWO_POW_32));
+      const VD b = vd_mul(vd_add(vd_from_u32(L.ub + c), vd_set1(0.5)), vd_set1(AE_INV_TWO_POW_32));
+      const VD c0 = vd_gather(m->cos_edge, L.py + c), c1 = vd_gather(m->cos_edge + 1, L.py + c);
+      const VD z = vd_sub(c0, vd_mul(a, vd_sub(c0, c1)));
+      const VD st = vd_sqrt(vd_max(vd_set1(0.0), vd_mul(vd_sub(vd_set1(1.0), z),
+                                                       vd_add(vd_set1(1.0), z))));
+      const VD phi = vd_mul(vd_set1(AE_PI),
+                            vd_sub(vd_set1(1.0), vd_mul(vd_set1(2.0),
+                                                        vd_div(vd_add(vd_from_u32(L.px + c), b),
+                                                               vd_set1(W)))));
+      VD sn, cn;
+      AE_SIMD_FN(sincos)(phi, &sn, &cn);
+      const VD d0 = vd_mul(sn, st), d2 = vd_mul(cn, st);
+      if (!rotated) {
+        vd_store_f(dx + c, d0);
+        vd_store_f(dy + c, z);
+        vd_store_f(dz + c, d2);
+      } else {
+        float *o[3] = {dx + c, dy + c, dz + c};
+        for (int k = 0; k < 3; ++k)
+          vd_store_f(o[k], vd_add(vd_add(vd_mul(vd_set1((double)R[k]), d0),
+                                         vd_mul(vd_set1((double)R[3 + k]), z)),
+                                  vd_mul(vd_set1((double)R[6 + k]), d2)));
+      }
+      const VD M = vd_set1(AE_EDGE_MARGIN);
+      const VD arc = vd_mul(vd_min(b, vd_sub(vd_set1(1.0), b)),
+                            vd_mul(vd_set1(2.0 * AE_PI / W), st));
+      const MD ok = md_and(md_and(vd_gt(vd_sub(c0, z), M), vd_gt(vd_sub(z, c1), M)),
+                           vd_gt(arc, M));
+      safe[c / DLV] = md_bits(ok);
+    }
+    for (size_t k = 0; k < cnt; ++k) {
+      float dir[3] = {0.0f, 0.0f, 0.0f};
+      if (want_dir) {
+        if ((safe[k / DLV] >> (k % DLV)) & 1u) {
+          dir[0] = dx[k];
+          dir[1] = dy[k];
+          dir[2] = dz[k];
+        } else {
+          ae_pixel_direction(m, L.px[k], L.py[k], L.ua[k], L.ub[k], dir);
+        }
+      }
+      ae__batch_store(out, i0 + k, dir, (any & 2) && isg[k] ? pdfg[k] : pdf[k], L.tile[k],
+                      L.px[k], L.py[k]);
+    }
+  }
+}
+
+void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
+                                  const ae_batch_uniforms *u, const ae_batch_samples *out) {
+  AE_SIMD_FN(sample_impl)(s, NULL, NULL, 0, begin, end, u, out);
+}
+
+void AE_SIMD_FN(ae__lg_sample_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                     size_t begin, size_t end, const ae_batch_uniforms *u,
+                                     const ae_batch_samples *out) {
+  AE_SIMD_FN(sample_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, u, out);
+}
+
+/* ---- pdf ---- */
+
+/* A pdf block between its two stages: what the direction -> pixel stage
+   found (pixel row, tile, the table entries of the pixel and of the one
+   above it, the tile's units) and, for the light grid, where the tile's
+   cumulative units lie in each lane's cell layout. The first stage also
+   prefetches all of those, so that a block's misses are in flight while the
+   next block's arithmetic runs. */
+typedef struct {
+  uint32_t py[AE_NL], tile[AE_NL], units[AE_NL], lx[AE_NL], ly[AE_NL];
+  uint32_t base[AE_NL], up[AE_NL];
+  /* top: where the lane's total units are, in g->cell_total (the slot)
+     where the grid has it, else in g->cdf (the layout's last top entry) */
+  uint32_t isg[AE_NL], gbase[AE_NL], pos0[AE_NL], pos1[AE_NL], top[AE_NL];
+  uint64_t ok; /* bit k: lane k's vector pixel is the scalar one */
+  int any;     /* as grid_lanes returns it */
+} AE_SIMD_FN(pdf_block);
+
+_Static_assert(AE_NL <= 64, "pdf_block.ok holds one bit per lane");
+
+/* The array pdf_block.top indexes: the grid's cell totals, or its layouts. */
+static const uint32_t *AE_SIMD_FN(grid_tops)(const ae_light_grid *g) {
+  return g->cell_total ? g->cell_total : g->cdf;
+}
+
+/* Direction -> pixel -> table entries of a block of directions
+   [i0, i0 + cnt); lanes past cnt repeat lane 0. */
+static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
+                                  const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
+                                  const ae_batch_directions *d, size_t ds,
+                                  AE_SIMD_FN(pdf_block) *B) {
+  const ae_envmap *m = s->map;
+  const double W = (double)m->width, H = (double)m->height;
+  const double TR = (double)s->tile_rows, TC = (double)s->tile_cols;
+  const float *R = m->world_to_map;
+  const int rotated = m->rotated;
+  /* whole blocks of packed arrays are read by vector loads */
+  const int packed = ds == 1 && cnt == AE_NL;
+  double w[3][AE_NL];
+  if (!packed)
+    for (size_t k = 0; k < AE_NL; ++k) {
+      const size_t i = (i0 + (k < cnt ? k : 0)) * ds;
+      w[0][k] = (double)d->x[i];
+      w[1][k] = (double)d->y[i];
+      w[2][k] = (double)d->z[i];
+    }
+  uint32_t px[AE_NL];
+  uint64_t okm = 0;
+  for (int c = 0; c < AE_NL; c += DLV) {
+    VD a0, a1, a2;
+    if (packed) {
+      a0 = vd_load_f(d->x + i0 + c);
+      a1 = vd_load_f(d->y + i0 + c);
+      a2 = vd_load_f(d->z + i0 + c);
+    } else {
+      a0 = vd_load(w[0] + c);
+      a1 = vd_load(w[1] + c);
+      a2 = vd_load(w[2] + c);
+    }
+    if (rotated) {
+      VD b[3];
+      for (int k = 0; k < 3; ++k)
+        b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
+                             vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
+                      vd_mul(vd_set1((double)R[3 * k + 2]), a2));
+      a0 = b[0];
+      a1 = b[1];
+      a2 = b[2];
+    }
+    const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+    const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+    const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
+    const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+    /* multiplications by the reciprocals: lanes this could move across a
+       pixel edge fail the margin test below and take the scalar path */
+    const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+    const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+    const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
+    const VD fx = vd_floor(fu), fy = vd_floor(fv);
+    const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+    const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+    const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                         md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
+    okm |= (uint64_t)md_bits(ok) << c;
+    /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
+    VD x = vd_max(fx, vd_set1(0.0));
+    x = vd_keep(md_and(ok, vd_lt(x, vd_set1(W))), x);
+    VD y = vd_max(fy, vd_set1(0.0));
+    y = vd_keep(ok, vd_min(y, vd_set1(H - 1.0)));
+    /* tile_of: floor(((y + 1) * rows - 1) / H), the same for columns (all
+       products exact) */
+    const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
+                                          vd_set1(0.5)), 1.0 / H);
+    const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
+                                          vd_set1(0.5)), 1.0 / W);
+    vd_store_u32(px + c, x);
+    vd_store_u32(B->py + c, y);
+    vd_store_u32(B->tile + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
+  }
+  B->ok = okm;
+  /* the pixel's entry in its tile's table and the one above it (lanes of a
+     tile without a table, and those of rejected lanes, read valid entries
+     and are zeroed or replaced later) */
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
+  const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), x = vi_load(px + v), y = vi_load(B->py + v);
+    const VI ti = vi_mullo(t, TS);
+    const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+    const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4))));
+    const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4))));
+    const VI wv = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+    /* low halves of the 64-bit offsets (tables < 2^31 entries) */
+    const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+    const MI has = vi_gt(un, zero);
+    const VI lx = vi_sub(x, x0), ly = vi_sub(y, y0);
+    const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, wv), lx)), zero);
+    vi_store(B->units + v, un);
+    vi_store(B->lx + v, lx);
+    vi_store(B->ly + v, ly);
+    vi_store(B->base + v, base);
+    vi_store(B->up + v, vi_sel(vi_and_m(has, vi_gt(ly, zero)), vi_sub(base, wv), base));
+  }
+  const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase, B->top) : 1;
+  B->any = any;
+  for (size_t k = 0; k < AE_NL; ++k) {
+    __builtin_prefetch(s->table + B->base[k]);
+    __builtin_prefetch(s->table + B->up[k]);
+  }
+  if (!(any & 2))
+    return;
+  /* positions of cum(t), cum(t - 1) and the total in each lane's layout
+     (classical lanes: in slot 0's, valid and unused) */
+  const uint32_t n = g->num_tiles, nb = ae__lg_nblocks(n);
+  const VI BL = vi_set1(AE_LG_BLOCK);
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), gb = vi_load(B->gbase + v);
+    for (int h = 0; h < 2; ++h) {
+      const VI tt = h ? vi_sub(vi_max(t, one), one) : t;
+      const VI b = vi_srl4(tt), jj = vi_andv(tt, vi_set1(AE_LG_BLOCK - 1));
+      const VI rem = vi_sub(vi_set1(n), vi_mullo(b, BL));
+      const VI len = vi_sel(vi_le(rem, BL), rem, BL);
+      const MI last = vi_le(vi_sub(len, one), jj);
+      const VI pos = vi_sel(last, b, vi_add(vi_add(vi_set1(nb), vi_mullo(b, vi_set1(AE_LG_BLOCK - 1))), jj));
+      vi_store((h ? B->pos1 : B->pos0) + v, vi_add(gb, pos));
+    }
+    if (!g->cell_total)
+      vi_store(B->top + v, vi_add(gb, vi_set1(nb - 1)));
+  }
+  const uint32_t *tops = AE_SIMD_FN(grid_tops)(g);
+  for (size_t k = 0; k < AE_NL; ++k)
+    if (B->isg[k]) {
+      __builtin_prefetch(tops + B->top[k]);
+      __builtin_prefetch(g->cdf + B->pos0[k]);
+      __builtin_prefetch(g->cdf + B->pos1[k]);
+    }
+}
+
+/* Table reads and pdfs of a block the first stage prepared; lanes it
+   rejected are recomputed by the scalar path. */
+static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
+                                 const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
+                                 const ae_batch_directions *d, size_t ds, float *pdf, size_t ps,
+                                 const AE_SIMD_FN(pdf_block) *B) {
+  const ae_envmap *m = s->map;
+  const int any = B->any;
+  const uint32_t *tab = s->table;
+  const VI zero = vi_set1(0), one = vi_set1(1);
+  uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
+  const uint32_t *tops = (any & 2) ? AE_SIMD_FN(grid_tops)(g) : NULL;
+  /* units of each pixel from the four corners of its tile's table, by
+     gathers (lanes without a table read entry 0 and are zeroed) */
+  for (int v = 0; v < AE_NL; v += NLV) {
+    const VI t = vi_load(B->tile + v), un = vi_load(B->units + v);
+    const VI base = vi_load(B->base + v), upb = vi_load(B->up + v);
+    const MI has = vi_gt(un, zero);
+    const MI left = vi_and_m(has, vi_gt(vi_load(B->lx + v), zero));
+    const MI up = vi_and_m(has, vi_gt(vi_load(B->ly + v), zero));
+    const MI diag = vi_and_m(left, up);
+    const VI A = vi_gather(tab, base);
+    const VI Bv = vi_sel(left, vi_gather(tab, vi_sel(left, vi_sub(base, one), base)), zero);
+    const VI C = vi_sel(up, vi_gather(tab, upb), zero);
+    const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(upb, one), base)), zero);
+    vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, Bv), C), D), zero));
+    vi_store(units + v, vi_sel(has, un, one));
+    const VI cw = vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t));
+    if (!(any & 2)) {
+      vi_store(tw + v, cw);
+      continue;
+    }
+    /* the tile's units in its cell's layout: cum(t) - cum(t - 1) */
+    const MI gm = vi_gt(vi_load(B->isg + v), zero);
+    const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
+    vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
+    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tile_total)));
+  }
+  float pf[AE_NL], pg[AE_NL];
+  for (int c = 0; c < AE_NL; c += DLV) {
+    const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
+                                                        : vd_set1((double)s->tile_total));
+    const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
+    const VD omega = vd_gather(m->row_omega, B->py + c);
+    if (any & 1)
+      vd_store_f(pf + c, vd_div(vd_mul(tp, pq), omega));
+    if (any & 2)
+      vd_store_f(pg + c, vd_mul(tp, vd_div(pq, omega)));
+  }
+  if (ps == 1 && cnt == AE_NL) {
+    float *o = pdf + i0;
+    if (!(any & 2)) {
+      memcpy(o, pf, sizeof pf);
+    } else if (!(any & 1)) {
+      memcpy(o, pg, sizeof pg);
+    } else {
+      for (int v = 0; v < AE_NL; v += NLV)
+        vi_store((uint32_t *)(void *)(o + v),
+                 vi_sel(vi_gt(vi_load(B->isg + v), zero),
+                        vi_load((const uint32_t *)(const void *)(pg + v)),
+                        vi_load((const uint32_t *)(const void *)(pf + v))));
+    }
+  } else {
+    for (size_t k = 0; k < cnt; ++k)
+      pdf[(i0 + k) * ps] = (any & 2) && B->isg[k] ? pg[k] : pf[k];
+  }
+  uint64_t bad = ~B->ok & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
+  while (bad) {
+    const size_t k = (size_t)__builtin_ctzll(bad);
+    bad &= bad - 1;
+    const size_t i = (i0 + k) * ds;
+    const float dir[3] = {d->x[i], d->y[i], d->z[i]};
+    pdf[(i0 + k) * ps] = g ? ae__lg_pdf_of(g, cells[(i0 + k) * cs], dir) : ae__pdf_of(s, dir);
+  }
+}
+
+/* Blocks whose first stage runs ahead of their second: one covers the
+   misses (two measured no better). */
+#define AE_PDF_AHEAD 1
+
+static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
+                                 const uint32_t *cells, size_t cs, size_t begin, size_t end,
+                                 const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
+  AE_SIMD_FN(pdf_block) blk[AE_PDF_AHEAD + 1];
+  for (size_t step = 0;; ++step) {
+    const size_t f0 = begin + step * AE_NL;
+    if (f0 < end)
+      AE_SIMD_FN(pdf_front)(s, g, cells, cs, f0, end - f0 < AE_NL ? end - f0 : AE_NL, d, ds,
+                            &blk[step % (AE_PDF_AHEAD + 1)]);
+    if (step < AE_PDF_AHEAD)
+      continue;
+    const size_t b0 = f0 - (size_t)AE_PDF_AHEAD * AE_NL;
+    if (b0 >= end)
+      break;
+    AE_SIMD_FN(pdf_back)(s, g, cells, cs, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf,
+                         ps, &blk[(step - AE_PDF_AHEAD) % (AE_PDF_AHEAD + 1)]);
+  }
+}
+
+void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
+                               const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  AE_SIMD_FN(pdf_impl)(s, NULL, NULL, 0, begin, end, d, pdf, pdf_stride);
+}
+
+void AE_SIMD_FN(ae__lg_pdf_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                  size_t begin, size_t end, const ae_batch_directions *d,
+                                  float *pdf, size_t pdf_stride) {
+  AE_SIMD_FN(pdf_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, d, pdf, pdf_stride);
+}
+
+/* ---- cell lookup ---- */
+
+void AE_SIMD_FN(ae__lg_cells_batch)(const ae_light_grid *g, int points, size_t begin, size_t end,
+                                    const ae_batch_directions *p, uint32_t *cells, size_t cs) {
+  const size_t ps = p->stride ? p->stride : 1;
+  cs = cs ? cs : 1;
+  const double CX = (double)g->cells_x, CY = (double)g->cells_y;
+  const double cam[3] = {(double)g->cfg.camera_position[0], (double)g->cfg.camera_position[1],
+                         (double)g->cfg.camera_position[2]};
+  const int rotated = points && g->rotated;
+  double w0[AE_NL], w1[AE_NL], w2[AE_NL];
+  uint32_t cx[AE_NL], cy[AE_NL];
+  unsigned okb[AE_NL / DLV];
+  for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+    const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+    for (size_t k = 0; k < AE_NL; ++k) {
+      size_t i = (i0 + (k < cnt ? k : 0)) * ps;
+      w0[k] = (double)p->x[i];
+      w1[k] = (double)p->y[i];
+      w2[k] = (double)p->z[i];
+    }
+    for (int c = 0; c < AE_NL; c += DLV) {
+      VD a0 = vd_load(w0 + c), a1 = vd_load(w1 + c), a2 = vd_load(w2 + c);
+      if (points) {
+        a0 = vd_sub(a0, vd_set1(cam[0]));
+        a1 = vd_sub(a1, vd_set1(cam[1]));
+        a2 = vd_sub(a2, vd_set1(cam[2]));
+      }
+      if (rotated) {
+        VD b[3];
+        for (int k = 0; k < 3; ++k)
+          b[k] = vd_add(vd_add(vd_mul(vd_set1(g->w2c[3 * k]), a0),
+                               vd_mul(vd_set1(g->w2c[3 * k + 1]), a1)),
+                        vd_mul(vd_set1(g->w2c[3 * k + 2]), a2));
+        a0 = b[0];
+        a1 = b[1];
+        a2 = b[2];
+      }
+      const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+      const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+      const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
+      const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+      const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+      const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+      const VD fu = vd_mul(uu, vd_set1(CX)), fv = vd_mul(vv, vd_set1(CY));
+      const VD fx = vd_floor(fu), fy = vd_floor(fv);
+      const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+      const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+      /* hyp > 0 also sends the camera position itself (all zero) to the scalar path */
+      const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                  md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                           md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
+      okb[c / DLV] = md_bits(ok);
+      VD x = vd_max(fx, vd_set1(0.0));
+      x = vd_sel(vd_lt(x, vd_set1(CX)), x, vd_set1(0.0));
+      VD y = vd_max(fy, vd_set1(0.0));
+      y = vd_min(y, vd_set1(CY - 1.0));
+      vd_store_u32(cx + c, vd_sel(ok, x, vd_set1(0.0)));
+      vd_store_u32(cy + c, vd_sel(ok, y, vd_set1(0.0)));
+    }
+    for (size_t k = 0; k < cnt; ++k) {
+      uint32_t cell;
+      if ((okb[k / DLV] >> (k % DLV)) & 1u) {
+        cell = cy[k] * g->cells_x + cx[k];
+      } else if (points) {
+        const float pt[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};
+        cell = ae__lg_cell_of_world_point(g, pt);
+      } else {
+        const double dd[3] = {w0[k], w1[k], w2[k]};
+        cell = ae__lg_cell_of_camera_dir(g, dd);
+      }
+      cells[(i0 + k) * cs] = cell;
+    }
+  }
+}
+
+#undef AE_PDF_AHEAD
+#undef AE_NL

@@ -1,0 +1,372 @@
+/* The light grid: configuration, creation, cell lookup and statistics. */
+#include "common/config_struct.h"
+#include "grid/light_grid_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+void ae_light_grid_config_init(ae_light_grid_config *config) {
+  if (!config)
+    return;
+  memset(config, 0, sizeof *config);
+  config->struct_size = sizeof *config;
+  for (int i = 0; i < 3; ++i)
+    config->world_to_camera[4 * i] = 1.0f;
+  config->cells_x = AE_DEFAULT_GRID_CELLS_X;
+  config->cells_y = AE_DEFAULT_GRID_CELLS_Y;
+  config->estimator = AE_LEARN_PER_TILE_ALL;
+  config->naive_rays_per_point = 64;
+  config->alpha = 0.25f;
+  config->pool_points = 12.0f;
+  config->min_points = 2;
+  config->rays_per_cell = 8192;
+  config->min_gain = 0.02f;
+  config->num_threads = 0;
+}
+
+void ae__lg_free_committed(ae_light_grid *g) {
+  free(g->slot);
+  free(g->cdf);
+  free(g->guide); /* and cell_total, in the same block */
+  g->guide = NULL;
+  g->cell_total = NULL;
+  free(g->state);
+  free(g->gain);
+  g->slot = NULL;
+  g->cdf = NULL;
+  g->state = NULL;
+  g->gain = NULL;
+  g->num_active = 0;
+  g->committed = 0;
+}
+
+void ae__lg_build_search_hints(ae_light_grid *g) {
+  free(g->guide);
+  g->guide = NULL;
+  g->cell_total = NULL;
+  const uint32_t nt = g->num_tiles, nb = ae__lg_nblocks(nt);
+  if (!g->num_active || nb > 256)
+    return;
+  const size_t na = g->num_active;
+  uint8_t *guide = (uint8_t *)malloc(na * (AE_LG_GUIDE_BINS + sizeof(uint32_t)));
+  if (!guide)
+    return;
+  uint32_t *total = (uint32_t *)(void *)(guide + na * AE_LG_GUIDE_BINS);
+  for (uint32_t a = 0; a < g->num_active; ++a) {
+    const uint32_t *L = g->cdf + ae__lg_layout_offset(nt, a);
+    for (uint32_t k = 0; k < AE_LG_GUIDE_BINS; ++k) {
+      /* the block the search itself finds at the bin's lower end */
+      uint32_t rest;
+      const uint32_t tile = ae__lg_pick_layout(L, nt, k * AE_LG_GUIDE_SPAN, &rest);
+      guide[(size_t)a * AE_LG_GUIDE_BINS + k] = (uint8_t)(tile / AE_LG_BLOCK);
+    }
+    total[a] = ae__lg_layout_total(L, nt);
+  }
+  g->guide = guide;
+  g->cell_total = total;
+}
+
+void ae_light_grid_release(ae_light_grid *grid) {
+  if (!grid)
+    return;
+  if (grid->acc) {
+    for (uint32_t c = 0; c < grid->num_cells; ++c)
+      free(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
+    free((void *)grid->acc);
+  }
+  ae__lg_free_committed(grid);
+  ae_sampler_release(grid->mis_sampler);
+  ae_envmap_release(grid->mis_map);
+  free(grid->energy_share);
+  free(grid->base_prob);
+  free(grid);
+}
+
+static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9], int *rotated) {
+  const char *fn = "ae_light_grid_create";
+  for (int i = 0; i < 3; ++i)
+    if (!isfinite(c->camera_position[i]))
+      return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: camera_position is not finite", fn);
+  for (int i = 0; i < 9; ++i) {
+    if (!isfinite(c->world_to_camera[i]))
+      return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: world_to_camera is not finite", fn);
+    w2c[i] = c->world_to_camera[i];
+  }
+  *rotated = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      double dot = 0.0;
+      for (int k = 0; k < 3; ++k)
+        dot += w2c[3 * i + k] * w2c[3 * j + k];
+      if (fabs(dot - (i == j ? 1.0 : 0.0)) > 1e-4)
+        return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                               "%s: world_to_camera is not orthonormal (row %d . row %d = %g)", fn,
+                               i, j, dot);
+      if (w2c[3 * i + j] != (i == j ? 1.0 : 0.0))
+        *rotated = 1;
+    }
+  double det = w2c[0] * (w2c[4] * w2c[8] - w2c[5] * w2c[7]) -
+               w2c[1] * (w2c[3] * w2c[8] - w2c[5] * w2c[6]) +
+               w2c[2] * (w2c[3] * w2c[7] - w2c[4] * w2c[6]);
+  if (det < 0.0)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: world_to_camera is a reflection (determinant %g)", fn, det);
+  if (c->cells_x == 0 || c->cells_y == 0)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: %ux%u cells (need >= 1 each)", fn,
+                           c->cells_x, c->cells_y);
+  if ((uint64_t)c->cells_x * c->cells_y > AE_MAX_GRID_CELLS)
+    return ae_report_error(AE_ERROR_TOO_LARGE, "%s: %ux%u cells exceed %u", fn, c->cells_x,
+                           c->cells_y, AE_MAX_GRID_CELLS);
+  if ((unsigned)c->estimator > (unsigned)AE_LEARN_NAIVE)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: unknown estimator %d", fn,
+                           (int)c->estimator);
+  if (c->estimator == AE_LEARN_NAIVE &&
+      (c->naive_rays_per_point == 0 || c->naive_rays_per_point > 65536))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: naive_rays_per_point %u outside [1, 65536]", fn,
+                           c->naive_rays_per_point);
+  if (!(c->alpha > 0.0f && c->alpha <= 1.0f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: alpha %g outside (0, 1] (alpha = 0 would be biased)", fn,
+                           (double)c->alpha);
+  if (!(c->pool_points >= 0.0f && c->pool_points <= 1e6f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: pool_points %g outside [0, 1e6]", fn,
+                           (double)c->pool_points);
+  if (!(c->min_gain >= 0.0f && c->min_gain < 1.0f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: min_gain %g outside [0, 1)", fn,
+                           (double)c->min_gain);
+  return AE_SUCCESS;
+}
+
+static uint32_t ae_lg_rays_per_point(const ae_light_grid *g) {
+  const ae_sampler *s = g->sampler;
+  if (g->cfg.estimator == AE_LEARN_NAIVE)
+    return g->cfg.naive_rays_per_point;
+  if (g->cfg.estimator == AE_LEARN_PER_TILE_ALL)
+    return g->tiles_with_energy;
+  uint32_t br = (s->tile_rows + AE_LG_BLOCK_ROWS - 1) / AE_LG_BLOCK_ROWS;
+  uint32_t bc = (s->tile_cols + AE_LG_BLOCK_COLS - 1) / AE_LG_BLOCK_COLS;
+  return br * bc;
+}
+
+ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_config *config,
+                               ae_light_grid **out_grid) {
+  if (!out_grid)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_create: out_grid is NULL");
+  *out_grid = NULL;
+  if (!sampler)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_create: sampler is NULL");
+  ae_light_grid_config cfg;
+  ae_light_grid_config_init(&cfg);
+  if (config) {
+    ae_status st = ae__read_config(&cfg, sizeof cfg, config, sizeof cfg, "ae_light_grid_create",
+                                   "ae_light_grid_config");
+    if (st != AE_SUCCESS)
+      return st;
+  }
+  double w2c[9];
+  int rotated = 0;
+  ae_status st = ae_lg_check_config(&cfg, w2c, &rotated);
+  if (st != AE_SUCCESS)
+    return st;
+  ae_light_grid *g = (ae_light_grid *)calloc(1, sizeof *g);
+  if (!g)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_light_grid_create: out of memory");
+  g->sampler = sampler;
+  g->user_sampler = sampler;
+  g->cfg = cfg;
+  if (cfg.mis_compensation) {
+    st = ae__lg_build_compensated(g);
+    if (st != AE_SUCCESS) {
+      ae_light_grid_release(g);
+      return st;
+    }
+    sampler = g->sampler;
+  }
+  memcpy(g->w2c, w2c, sizeof w2c);
+  g->rotated = rotated;
+  g->cells_x = cfg.cells_x;
+  g->cells_y = cfg.cells_y;
+  g->num_cells = cfg.cells_x * cfg.cells_y;
+  g->num_tiles = sampler->num_tiles;
+  g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
+  g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
+  g->acc = (_Atomic(ae_lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
+  if (!g->energy_share || !g->base_prob || !g->acc) {
+    ae_light_grid_release(g);
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_light_grid_create: out of memory");
+  }
+  for (uint32_t c = 0; c < g->num_cells; ++c)
+    atomic_init(&g->acc[c], NULL);
+  double total = 0.0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    total += sampler->tiles[t].energy;
+  g->total_energy = total;
+  for (uint32_t t = 0; t < g->num_tiles; ++t) {
+    uint32_t units = sampler->tile_cdf[t + 1] - sampler->tile_cdf[t];
+    g->energy_share[t] = sampler->tiles[t].energy / total;
+    /* A constant map is sampled uniformly over the sphere: P(t) = Omega_t / 4 pi. */
+    g->base_prob[t] =
+        sampler->constant
+            ? ae__tile_solid_angle(sampler->map, &sampler->tiles[t]) * AE_INV_4PI
+            : (double)units / (double)sampler->tile_total;
+    g->tiles_with_energy += units > 0;
+  }
+  g->rays_per_point = ae_lg_rays_per_point(g);
+  *out_grid = g;
+  return AE_SUCCESS;
+}
+
+/* ---- lookup ------------------------------------------------------------ */
+
+static uint32_t ae_lg_cell_of(const ae_light_grid *g, const double d[3]) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * g->cells_x), fy = floor(v * g->cells_y);
+  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
+  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
+  ix = ix >= g->cells_x ? 0u : ix;
+  iy = iy >= g->cells_y ? g->cells_y - 1 : iy;
+  return iy * g->cells_x + ix;
+}
+
+static void ae_lg_to_camera(const ae_light_grid *g, const double w[3], double d[3]) {
+  if (!g->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+    return;
+  }
+  for (int i = 0; i < 3; ++i)
+    d[i] = g->w2c[3 * i] * w[0] + g->w2c[3 * i + 1] * w[1] + g->w2c[3 * i + 2] * w[2];
+}
+
+ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float point[3],
+                                      uint32_t *out_cell) {
+  if (!grid || !point || !out_cell)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_cell_of_point: NULL argument");
+  if (!isfinite(point[0]) || !isfinite(point[1]) || !isfinite(point[2]))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_cell_of_point: point (%g, %g, %g) is not finite",
+                           (double)point[0], (double)point[1], (double)point[2]);
+  double w[3], d[3];
+  for (int i = 0; i < 3; ++i)
+    w[i] = (double)point[i] - (double)grid->cfg.camera_position[i];
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0; /* at the camera: the cell straight ahead */
+  } else {
+    ae_lg_to_camera(grid, w, d);
+  }
+  *out_cell = ae_lg_cell_of(grid, d);
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_cell_of_direction(const ae_light_grid *grid, const float dir[3],
+                                          uint32_t *out_cell) {
+  if (!grid || !dir || !out_cell)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_cell_of_direction: NULL argument");
+  if (!ae__direction_ok(dir))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_cell_of_direction: direction (%g, %g, %g) is zero or "
+                           "not finite",
+                           (double)dir[0], (double)dir[1], (double)dir[2]);
+  double d[3] = {dir[0], dir[1], dir[2]};
+  *out_cell = ae_lg_cell_of(grid, d);
+  return AE_SUCCESS;
+}
+
+/* ---- statistics -------------------------------------------------------- */
+
+static size_t ae_lg_acc_bytes(const ae_light_grid *g) {
+  return sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
+}
+
+ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *out_info) {
+  if (!grid || !out_info)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_get_info: NULL argument");
+  ae_light_grid_info info;
+  memset(&info, 0, sizeof info);
+  info.cells_x = grid->cells_x;
+  info.cells_y = grid->cells_y;
+  info.num_cells = grid->num_cells;
+  info.num_tiles = grid->num_tiles;
+  info.rays_per_point = grid->rays_per_point;
+  info.points_per_cell =
+      grid->rays_per_point
+          ? (uint32_t)(((uint64_t)grid->cfg.rays_per_cell + grid->rays_per_point - 1) /
+                       grid->rays_per_point)
+          : 0;
+  info.committed = grid->committed;
+  info.tiles_skipped = grid->num_tiles - grid->tiles_with_energy;
+  size_t visited = 0;
+  for (uint32_t c = 0; c < grid->num_cells; ++c) {
+    ae_lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
+    if (a) {
+      ++visited;
+      info.learning_points += atomic_load_explicit(&a->points, memory_order_relaxed);
+      info.learning_rays += atomic_load_explicit(&a->rays, memory_order_relaxed);
+    }
+    if (grid->committed) {
+      switch ((ae_cell_state)grid->state[c]) {
+      case AE_CELL_ADAPTIVE: ++info.cells_adaptive; break;
+      case AE_CELL_UNVISITED: ++info.cells_unvisited; break;
+      case AE_CELL_FEW_POINTS: ++info.cells_few_points; break;
+      case AE_CELL_OCCLUDED: ++info.cells_occluded; break;
+      case AE_CELL_NO_GAIN: ++info.cells_no_gain; break;
+      case AE_CELL_UNCOMMITTED: break;
+      }
+    }
+  }
+  if (!grid->committed)
+    info.cells_unvisited = grid->num_cells - (uint32_t)visited;
+  if (grid->committed)
+    info.committed_bytes = sizeof(uint32_t) *
+                               ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
+                           (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
+                               (size_t)grid->num_cells +
+                           (grid->guide ? (size_t)grid->num_active *
+                                              (AE_LG_GUIDE_BINS + sizeof(uint32_t))
+                                        : 0);
+  info.learning_bytes = visited * ae_lg_acc_bytes(grid);
+  info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
+               sizeof(*grid->acc) * (size_t)grid->num_cells + info.committed_bytes +
+               info.learning_bytes;
+  info.commit_seconds = grid->commit_seconds;
+  info.mis_compensated = grid->mis_sampler != NULL;
+  info.mis_skipped = grid->mis_skipped;
+  if (grid->mis_sampler) {
+    ae_envmap_info mi;
+    ae_sampler_info si;
+    ae_envmap_get_info(grid->mis_map, &mi);
+    ae_sampler_get_info(grid->mis_sampler, &si);
+    info.bytes += mi.bytes + si.bytes;
+  }
+  *out_info = info;
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
+                                      ae_light_grid_cell_info *out_info) {
+  if (!grid || !out_info)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_get_cell_info: NULL argument");
+  if (cell >= grid->num_cells)
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_light_grid_get_cell_info: cell %u >= %u",
+                           cell, grid->num_cells);
+  ae_light_grid_cell_info info;
+  memset(&info, 0, sizeof info);
+  ae_lg_acc *a = atomic_load_explicit(&grid->acc[cell], memory_order_acquire);
+  if (a) {
+    info.points = atomic_load_explicit(&a->points, memory_order_relaxed);
+    info.rays = atomic_load_explicit(&a->rays, memory_order_relaxed);
+  }
+  if (grid->committed) {
+    info.state = (ae_cell_state)grid->state[cell];
+    info.estimated_gain = grid->gain[cell];
+  } else {
+    info.state = AE_CELL_UNCOMMITTED;
+    info.estimated_gain = 1.0;
+  }
+  *out_info = info;
+  return AE_SUCCESS;
+}

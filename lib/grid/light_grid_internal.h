@@ -1,0 +1,417 @@
+/* The light grid's internals, shared by lib/grid/light_grid*.c. Pixels inside a
+   tile are picked by the classical sampler's own kernels (sampler_kernels.h:
+   same integer searches, same u conventions). */
+#ifndef AE_LIGHT_GRID_INTERNAL_H
+#define AE_LIGHT_GRID_INTERNAL_H
+
+#include <adaptenv/light_grid.h>
+
+#include "sampler/sampler_internal.h"
+#include "sampler/sampler_kernels.h"
+
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define AE_LG_NO_SLOT UINT32_MAX
+/* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
+   the largest ray weight (AE_LG_MAX_WEIGHT) are in cl_layout.h: a ray adds at
+   most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
+#define AE_LG_GUIDE_BINS 32u
+/* The width of one guide bin in U: bin k holds U in [k, k + 1) * SPAN. */
+#define AE_LG_GUIDE_SPAN ((uint32_t)((1ull << 32) / AE_LG_GUIDE_BINS))
+#define AE_LG_BLOCK_ROWS 2u
+#define AE_LG_BLOCK_COLS 4u
+
+/* Learning accumulators of one visited cell. */
+typedef struct ae_lg_acc {
+  _Atomic uint64_t points;
+  _Atomic uint64_t rays;
+  _Atomic uint64_t a[]; /* num_tiles, 32.32 fixed point */
+} ae_lg_acc;
+
+struct ae_light_grid {
+  const ae_sampler *sampler; /* the one sampled: the caller's, or mis_sampler */
+  const ae_sampler *user_sampler;
+  ae_envmap *mis_map;        /* MIS compensation: max(0, I - mean) and its tables */
+  ae_sampler *mis_sampler;
+  int mis_skipped;           /* requested, but the map has nothing above its mean */
+  ae_light_grid_config cfg;
+  double w2c[9];
+  int rotated;
+  uint32_t cells_x, cells_y, num_cells, num_tiles;
+  uint32_t rays_per_point;
+  uint32_t tiles_with_energy;
+  double total_energy;   /* sum of E_t */
+  double *energy_share;  /* E_t / sum E */
+  double *base_prob;     /* classical P(t), exactly as sampled */
+  _Atomic(ae_lg_acc *) *acc; /* num_cells; NULL = unvisited */
+  /* Committed state. */
+  int committed;
+  uint32_t *slot;        /* num_cells: index into cdf, or AE_LG_NO_SLOT */
+  uint32_t *cdf;         /* num_active layouts of num_tiles inclusive cumulative units,
+                            slot s's at ae__lg_layout_offset(num_tiles, s) */
+  uint32_t num_active;
+  /* num_active * AE_LG_GUIDE_BINS: per adaptive cell, the block that
+     U = k 2^32 / AE_LG_GUIDE_BINS falls in (NULL: none). Only a prefetch
+     hint, so it never changes an answer; it stays in cache where the CDFs
+     do not (see ae__lg_pick_layout_w). */
+  uint8_t *guide;
+  /* num_active: each adaptive cell's total units (its layout's L[nb - 1]),
+     in the guide's allocation (NULL with it). A pdf needs the total and
+     two entries near its tile: read from here, the entries are one line of
+     the layout to wait for instead of two. */
+  uint32_t *cell_total;
+  uint8_t *state;        /* num_cells ae_cell_state */
+  float *gain;           /* num_cells estimated gain (1 for classical cells) */
+  double commit_seconds;
+};
+
+/* ---- hashing (counter-based, identical on every thread) ---------------- */
+
+static inline uint64_t ae__lg_mix(uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+/* ---- cell CDFs ---------------------------------------------------------- */
+
+/* Index t with cdf[t-1] <= target < cdf[t] in an inclusive CDF of n entries
+   (cdf[-1] = 0), i.e. the tile that X = U * total falls in; *rest the rest. */
+static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t U,
+                                       uint32_t *rest) {
+  uint64_t X = (uint64_t)U * cdf[n - 1];
+  uint32_t target = (uint32_t)(X >> 32);
+  uint32_t lo = 0, hi = n - 1; /* smallest t with cdf[t] > target */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    if (cdf[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  uint32_t below = lo ? cdf[lo - 1] : 0u;
+  *rest = ae_remap(X, below, cdf[lo] - below);
+  return lo;
+}
+
+/* A cell's CDF is stored in a two-level layout of exactly num_tiles entries,
+   so that a search touches ~3 cache lines instead of ~6 for a flat 2 KB CDF
+   (cells are often visited in random order): first the inclusive cumulative
+   units at the end of each block of AE_LG_BLOCK tiles (nb entries), then per
+   block the cumulative units of its other tiles (AE_LG_BLOCK - 1 slots each;
+   only the last block may be shorter). */
+
+static inline uint32_t ae__lg_nblocks(uint32_t n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
+
+/* Where slot s's layout starts in g->cdf: after every AE_LG_SKEW_CELLS
+   layouts, one cache line of nothing. The default grid's layouts are 2 KB
+   apiece, so without it the same line of every layout falls in the same 2
+   of the L1's 64 sets (and 64 of the L2's 2048): random cells then evict
+   each other's lines, prefetched or not. A line between every pair of
+   layouts would cost 64 bytes a cell (the full default grid 10.8 MB); one
+   every 16 costs 4 and spreads random cells' lines as well (Zen 3, paired
+   runs: AVX2 batch on random cells 0.63-0.67 -> 0.66-0.69 of classical,
+   its pdf 0.72-0.76 -> 0.75-0.77). The device's copy (ae_opencl_grid) is
+   dense. */
+#define AE_LG_SKEW_CELLS 16u
+#define AE_LG_SKEW_ENTRIES 16u /* one 64-byte line of uint32_t */
+static inline size_t ae__lg_layout_offset(uint32_t n, uint32_t slot) {
+  return (size_t)slot * n + (size_t)(slot / AE_LG_SKEW_CELLS) * AE_LG_SKEW_ENTRIES;
+}
+/* Entries of g->cdf for `active` layouts (the last one's end). */
+static inline size_t ae__lg_layout_entries(uint32_t n, uint32_t active) {
+  return active ? ae__lg_layout_offset(n, active - 1) + n : 0;
+}
+/* Zeroes the spare lines of a fresh cdf of `active` layouts (never read:
+   only so that no byte of it is left uninitialised). */
+static inline void ae__lg_clear_spare_lines(uint32_t *cdf, uint32_t n, uint32_t active) {
+  for (uint32_t s = AE_LG_SKEW_CELLS; s < active; s += AE_LG_SKEW_CELLS)
+    memset(cdf + ae__lg_layout_offset(n, s) - AE_LG_SKEW_ENTRIES, 0,
+           sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
+}
+
+/* Position in the layout of the inclusive cumulative units of tile t. */
+static inline uint32_t ae__lg_pos(uint32_t n, uint32_t t) {
+  uint32_t b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
+  uint32_t len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  return j == len - 1 ? b : ae__lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j;
+}
+
+static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
+  return L[ae__lg_pos(n, t)];
+}
+
+/* The layout's total units: the last block's top. */
+static inline uint32_t ae__lg_layout_total(const uint32_t *L, uint32_t n) {
+  return L[ae__lg_nblocks(n) - 1];
+}
+
+/* For the helpers below that only prefetch: GCC (12) finds such a function
+   pure (it models no effect of a prefetch), so unless it is inlined first a
+   call to it is deleted as dead, prefetches and all. */
+#define AE_LG_PREFETCH_FN static inline __attribute__((always_inline)) void
+
+/* A block's AE_LG_BLOCK - 1 second-level entries mostly straddle two cache
+   lines: asks for both at once. */
+AE_LG_PREFETCH_FN ae__lg_prefetch_block(const uint32_t *L, uint32_t nb, uint32_t b) {
+  const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  __builtin_prefetch(inner);
+  __builtin_prefetch(inner + AE_LG_BLOCK - 2);
+}
+
+/* Asks for every line a search of layout L at U reads: both lines of the
+   first level and, by the cell's guide (if any), the second-level lines of
+   the blocks that bracket U, so that they load together instead of one
+   after the other. */
+AE_LG_PREFETCH_FN ae__lg_prefetch_pick(const uint32_t *L, uint32_t nb, const uint8_t *guide,
+                                        uint32_t U) {
+  __builtin_prefetch(L);
+  __builtin_prefetch(L + nb - 1);
+  if (guide) {
+    const uint32_t k = U / AE_LG_GUIDE_SPAN;
+    const uint32_t b0 = guide[k], b1 = k + 1 < AE_LG_GUIDE_BINS ? guide[k + 1] : nb - 1;
+    /* no test for b1 == b0: a branch on a guide that misses the cache,
+       mispredicted, would hold back everything after it until the guide
+       arrives (a repeated prefetch costs next to nothing) */
+    ae__lg_prefetch_block(L, nb, b0);
+    ae__lg_prefetch_block(L, nb, b1);
+  }
+}
+
+/* Tile t with cum(t-1) <= target < cum(t), target = (U * tot) >> 32, tot the
+   layout's total (ae__lg_cell_total: from the hints, so that the search does
+   not wait for the layout's last top entry); also the tile's units
+   cum(t) - cum(t-1), from which its probability follows without reading the
+   layout again. */
+static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
+                                            const uint8_t *guide, uint32_t tot, uint32_t *rest,
+                                            uint32_t *width) {
+  const uint32_t nb = ae__lg_nblocks(n);
+  ae__lg_prefetch_pick(L, nb, guide, U);
+  uint64_t X = (uint64_t)U * tot;
+  uint32_t target = (uint32_t)(X >> 32);
+  /* A bisection, not a branch-free count: counts measured slower here (they
+     wait for every entry, while the predicted branches run ahead). */
+  uint32_t lo = 0, hi = nb - 1; /* smallest block b with top[b] > target */
+  while (lo < hi) {
+    uint32_t mid = lo + (hi - lo) / 2;
+    if (L[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const uint32_t b = lo;
+  const uint32_t len =
+      n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  ae__lg_prefetch_block(L, nb, b);
+  uint32_t j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
+  while (j < len - 1 && inner[j] <= target)
+    ++j;
+  uint32_t at = j < len - 1 ? inner[j] : L[b];
+  uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
+  *rest = ae_remap(X, below, at - below);
+  *width = at - below;
+  return b * AE_LG_BLOCK + j;
+}
+
+static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
+                                          uint32_t *rest) {
+  uint32_t width;
+  return ae__lg_pick_layout_w(L, n, U, NULL, ae__lg_layout_total(L, n), rest, &width);
+}
+
+/* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
+   Returns the pixel and its units q (constant map: q = 0). */
+static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uint32_t U0,
+                                         uint32_t U1, float dir[3], uint32_t *px, uint32_t *py,
+                                         uint64_t *pq) {
+  const ae_tile *t = &s->tiles[tile];
+  if (s->constant) {
+    const uint32_t U[2] = {U0, U1};
+    ae_sample sample;
+    ae_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
+    dir[0] = sample.direction[0];
+    dir[1] = sample.direction[1];
+    dir[2] = sample.direction[2];
+    *px = sample.pixel_x;
+    *py = sample.pixel_y;
+    *pq = 0;
+    return;
+  }
+  ae_pick p;
+  ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, U0, U1, &p);
+  *px = t->x0 + p.x;
+  *py = t->y0 + p.y;
+  *pq = p.q;
+  ae_pixel_direction(s->map, *px, *py, p.ua, p.ub, dir);
+}
+
+/* Density of a direction inside tile t given the tile (q: the pixel's units). */
+static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, uint64_t q,
+                                            uint32_t y) {
+  const ae_tile *t = &s->tiles[tile];
+  if (s->constant)
+    return 1.0 / ae__tile_solid_angle(s->map, t);
+  return (ae__units_d(q) / ae__units_d(t->units)) / s->map->row_omega[y];
+}
+
+static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
+  if (!g->committed)
+    return NULL;
+  uint32_t slot = g->slot[cell];
+  return slot == AE_LG_NO_SLOT ? NULL : g->cdf + ae__lg_layout_offset(g->num_tiles, slot);
+}
+
+/* The guide of a cell with a CDF (NULL where the grid has none). */
+static inline const uint8_t *ae__lg_cell_guide(const ae_light_grid *g, uint32_t cell) {
+  return g->guide ? g->guide + (size_t)g->slot[cell] * AE_LG_GUIDE_BINS : NULL;
+}
+
+/* How many samples ahead the scalar batch asks for a cell's layout: random
+   cells miss the cache, and one sample's work does not cover the miss. */
+#define AE_LG_SAMPLE_AHEAD 8u
+
+/* The scalar batch's look-ahead and ae_light_grid_prefetch: requests the
+   lines ae__lg_sample_bits(g, cell, U0, ...) will search first, while
+   earlier samples are computed (nothing for a cell without its own
+   layout). */
+AE_LG_PREFETCH_FN ae__lg_prefetch_sample(const ae_light_grid *g, uint32_t cell, uint32_t U0) {
+  const uint32_t *L = ae__lg_cell_cdf(g, cell);
+  if (L)
+    ae__lg_prefetch_pick(L, ae__lg_nblocks(g->num_tiles), ae__lg_cell_guide(g, cell), U0);
+}
+
+/* P_c(t) of a layout whose total units are `total`, exactly as the
+   samples' pdfs are computed (shared by every path). */
+static inline double ae__lg_tile_prob_t(const uint32_t *L, uint32_t n, uint32_t t,
+                                        uint32_t total) {
+  uint32_t below = t ? ae__lg_cum(L, n, t - 1) : 0u;
+  return (double)(ae__lg_cum(L, n, t) - below) / (double)total;
+}
+
+static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
+  return ae__lg_tile_prob_t(L, n, t, ae__lg_layout_total(L, n));
+}
+
+/* The total units of a cell with layout L: the same integer either way. */
+static inline uint32_t ae__lg_cell_total(const ae_light_grid *g, uint32_t cell,
+                                         const uint32_t *L) {
+  return g->cell_total ? g->cell_total[g->slot[cell]] : ae__lg_layout_total(L, g->num_tiles);
+}
+
+/* Cell of a camera-space direction (the arithmetic of light_grid.c's cell
+   lookup, for the batch paths: same IEEE operations, same answer). */
+static inline uint32_t ae__lg_cell_of_camera_dir(const ae_light_grid *g, const double d[3]) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * g->cells_x), fy = floor(v * g->cells_y);
+  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
+  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
+  ix = ix >= g->cells_x ? 0u : ix;
+  iy = iy >= g->cells_y ? g->cells_y - 1 : iy;
+  return iy * g->cells_x + ix;
+}
+
+/* Cell of a finite world-space point, as ae_light_grid_cell_of_point. */
+static inline uint32_t ae__lg_cell_of_world_point(const ae_light_grid *g, const float p[3]) {
+  double w[3], d[3];
+  for (int i = 0; i < 3; ++i)
+    w[i] = (double)p[i] - (double)g->cfg.camera_position[i];
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
+  } else if (!g->rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+  } else {
+    for (int i = 0; i < 3; ++i)
+      d[i] = g->w2c[3 * i] * w[0] + g->w2c[3 * i + 1] * w[1] + g->w2c[3 * i + 2] * w[2];
+  }
+  return ae__lg_cell_of_camera_dir(g, d);
+}
+
+/* ae_light_grid_sample after its checks (cell in range, U from valid u). */
+static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uint32_t U0,
+                                      uint32_t U1, ae_sample *out) {
+  const uint32_t *cdf = ae__lg_cell_cdf(g, cell);
+  const ae_sampler *s = g->sampler;
+  if (!cdf) {
+    ae__sample_bits(s, U0, U1, out);
+    return;
+  }
+  uint32_t rest, width;
+  const uint32_t total = ae__lg_cell_total(g, cell, cdf);
+  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__lg_cell_guide(g, cell), total,
+                                       &rest, &width);
+  uint32_t x, y;
+  uint64_t q;
+  ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
+  if (s->constant) {
+    uint32_t in = ae__tile_of(s, x, y);
+    out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, in) * ae__lg_in_tile_density(s, in, 0, y));
+    tile = in;
+  } else {
+    /* ae__lg_tile_prob's operands, as the search found them */
+    out->pdf = (float)((double)width / (double)total * ae__lg_in_tile_density(s, tile, q, y));
+  }
+  out->tile = tile;
+  out->pixel_x = x;
+  out->pixel_y = y;
+}
+
+/* ae_light_grid_pdf after its checks (cell in range, dir finite, non-zero). */
+static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const float dir[3]) {
+  const uint32_t *cdf = ae__lg_cell_cdf(g, cell);
+  const ae_sampler *s = g->sampler;
+  if (!cdf)
+    return ae__pdf_of(s, dir);
+  uint32_t x, y;
+  ae__world_dir_to_pixel(s->map, dir, &x, &y);
+  uint32_t tile = ae__tile_of(s, x, y);
+  double p = ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
+  if (s->constant)
+    return (float)(p * ae__lg_in_tile_density(s, tile, 0, y));
+  const ae_tile *t = &s->tiles[tile];
+  if (t->units == 0 || !(p > 0.0))
+    return 0.0f;
+  uint32_t lx = x - t->x0, ly = y - t->y0;
+  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
+}
+
+/* A visited cell's accumulators, allocated on its first report: lock-free,
+   the first thread to publish wins and the others free theirs. */
+static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
+  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+  if (a)
+    return a;
+  ae_lg_acc *fresh =
+      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
+  if (!fresh)
+    return NULL;
+  atomic_init(&fresh->points, 0);
+  atomic_init(&fresh->rays, 0);
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    atomic_init(&fresh->a[t], 0);
+  ae_lg_acc *expected = NULL;
+  if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
+                                              memory_order_acq_rel, memory_order_acquire))
+    return fresh;
+  free(fresh); /* another thread published first */
+  return expected;
+}
+
+/* Internal entry points shared between the files. */
+ae_status ae__lg_build_compensated(ae_light_grid *g);
+void ae__lg_free_committed(ae_light_grid *g);
+/* Fills g->guide and g->cell_total from the committed CDFs; leaves both
+   NULL where the blocks do not fit a byte or memory is short (they only
+   save cache misses: every reader falls back on the layout itself). */
+void ae__lg_build_search_hints(ae_light_grid *g);
+uint64_t ae__lg_fingerprint(const ae_light_grid *g);
+
+#endif

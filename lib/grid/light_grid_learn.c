@@ -1,0 +1,181 @@
+/* The light grid's learning phase: learning rays for a learning point, and
+   lock-free, order-independent accumulation of the renderer's reports. */
+#include "grid/light_grid_internal.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static inline uint64_t ae_lg_hash(uint64_t seed, uint64_t k) {
+  return ae__lg_mix(seed ^ ae__lg_mix(k * 0xD1B54A32D192ED03ull + 0x632BE59BD9B4E019ull));
+}
+
+static void ae_lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, float weight,
+                              ae_learning_ray *ray) {
+  uint32_t x, y;
+  uint64_t q;
+  ae__lg_sample_in_tile(g->sampler, tile, (uint32_t)(h >> 32), (uint32_t)h, ray->direction, &x,
+                        &y, &q);
+  ray->tile = tile;
+  ray->weight = weight;
+}
+
+ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
+                                      ae_learning_ray *out_rays, uint32_t capacity,
+                                      uint32_t *out_count) {
+  if (!grid || !out_rays || !out_count)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_learning_rays: NULL argument");
+  if (capacity < grid->rays_per_point)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_learning_rays: capacity %u < rays_per_point %u",
+                           capacity, grid->rays_per_point);
+  const ae_sampler *s = grid->sampler;
+  uint32_t n = 0;
+  switch (grid->cfg.estimator) {
+  case AE_LEARN_PER_TILE_ALL:
+    for (uint32_t t = 0; t < grid->num_tiles; ++t)
+      if (grid->base_prob[t] > 0.0)
+        ae_lg_ray_in_tile(grid, t, ae_lg_hash(seed, t), (float)grid->energy_share[t],
+                          &out_rays[n++]);
+    break;
+  case AE_LEARN_PER_TILE_BLOCKS: {
+    uint32_t block = 0;
+    for (uint32_t r0 = 0; r0 < s->tile_rows; r0 += AE_LG_BLOCK_ROWS)
+      for (uint32_t c0 = 0; c0 < s->tile_cols; c0 += AE_LG_BLOCK_COLS, ++block) {
+        uint32_t members[AE_LG_BLOCK_ROWS * AE_LG_BLOCK_COLS], m = 0;
+        for (uint32_t r = r0; r < r0 + AE_LG_BLOCK_ROWS && r < s->tile_rows; ++r)
+          for (uint32_t c = c0; c < c0 + AE_LG_BLOCK_COLS && c < s->tile_cols; ++c) {
+            uint32_t t = r * s->tile_cols + c;
+            if (grid->base_prob[t] > 0.0)
+              members[m++] = t;
+          }
+        if (m == 0)
+          continue;
+        uint64_t h = ae_lg_hash(seed, block);
+        uint32_t pick = (uint32_t)(((ae__lg_mix(h) >> 32) * m) >> 32);
+        uint32_t t = members[pick];
+        ae_lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n++]);
+      }
+    break;
+  }
+  case AE_LEARN_NAIVE:
+    for (uint32_t k = 0; k < grid->rays_per_point; ++k) {
+      uint64_t h = ae_lg_hash(seed, k);
+      uint32_t rest;
+      uint32_t t = ae__lg_pick_cdf(s->tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
+      /* Y(L) / pdf of the classical distribution, normalized by sum E:
+         E_t / (P(t) sum E) inside tile t. */
+      float w = (float)(grid->energy_share[t] / grid->base_prob[t]);
+      uint32_t x, y;
+      uint64_t q;
+      ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[n].direction, &x, &y, &q);
+      out_rays[n].tile = t;
+      out_rays[n].weight = w < AE_LG_MAX_WEIGHT ? w : AE_LG_MAX_WEIGHT;
+      ++n;
+    }
+    break;
+  }
+  *out_count = n;
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_t cell,
+                                              uint64_t seed, ae_learning_ray *out_rays,
+                                              uint32_t capacity, uint32_t *out_count) {
+  if (!grid || !out_rays || !out_count)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_learning_rays_in_cell: NULL argument");
+  if (cell >= grid->num_cells)
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE,
+                           "ae_light_grid_learning_rays_in_cell: cell %u >= %u", cell,
+                           grid->num_cells);
+  if (capacity < grid->rays_per_point)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "ae_light_grid_learning_rays_in_cell: capacity %u < rays_per_point %u",
+                           capacity, grid->rays_per_point);
+  const ae_sampler *s = grid->sampler;
+  const uint32_t *cdf = ae__lg_cell_cdf(grid, cell);
+  const uint32_t nt = grid->num_tiles, n = grid->rays_per_point;
+  const double total = cdf ? (double)ae__lg_layout_total(cdf, nt) : 0.0;
+  for (uint32_t k = 0; k < n; ++k) {
+    uint64_t h = ae_lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
+    uint32_t rest, t;
+    double p;
+    if (cdf) {
+      t = ae__lg_pick_layout(cdf, nt, (uint32_t)(h >> 32), &rest);
+      uint32_t below = t ? ae__lg_cum(cdf, nt, t - 1) : 0u;
+      p = (double)(ae__lg_cum(cdf, nt, t) - below) / total;
+    } else {
+      t = ae__lg_pick_cdf(s->tile_cdf + 1, nt, (uint32_t)(h >> 32), &rest);
+      p = grid->base_prob[t];
+    }
+    double w = grid->energy_share[t] / (p * (double)n);
+    uint32_t x, y;
+    uint64_t q;
+    ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[k].direction, &x, &y, &q);
+    out_rays[k].tile = t;
+    out_rays[k].weight = w < AE_LG_MAX_WEIGHT ? (float)w : AE_LG_MAX_WEIGHT;
+  }
+  *out_count = n;
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_learning_ray *rays,
+                               const float *values, uint32_t count) {
+  if (!grid || (count && (!rays || !values)))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_report: NULL argument");
+  if (cell >= grid->num_cells)
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_light_grid_report: cell %u >= %u", cell,
+                           grid->num_cells);
+  for (uint32_t i = 0; i < count; ++i) {
+    if (rays[i].tile >= grid->num_tiles)
+      return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_light_grid_report: ray %u: tile %u >= %u",
+                             i, rays[i].tile, grid->num_tiles);
+    if (!(rays[i].weight >= 0.0f && rays[i].weight <= AE_LG_MAX_WEIGHT))
+      return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                             "ae_light_grid_report: ray %u: weight %g is not one the library "
+                             "handed out",
+                             i, (double)rays[i].weight);
+    if (isnan(values[i]))
+      return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_report: value %u is NaN",
+                             i);
+  }
+  ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
+  if (!a)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                           "ae_light_grid_report: out of memory for cell %u's accumulators", cell);
+  for (uint32_t i = 0; i < count; ++i) {
+    float v = values[i];
+    v = v > 1.0f ? 1.0f : (v > 0.0f ? v : 0.0f);
+    /* One rounding of an exact-enough product: the same bits on any thread. */
+    double x = (double)rays[i].weight * (double)v * AE_LG_FIXED_SCALE;
+    uint64_t f = (uint64_t)(x + 0.5);
+    if (f)
+      atomic_fetch_add_explicit(&a->a[rays[i].tile], f, memory_order_relaxed);
+  }
+  atomic_fetch_add_explicit(&a->rays, count, memory_order_relaxed);
+  atomic_fetch_add_explicit(&a->points, 1, memory_order_relaxed);
+  return AE_SUCCESS;
+}
+
+static void ae_lg_free_accumulators(ae_light_grid *grid) {
+  for (uint32_t c = 0; c < grid->num_cells; ++c) {
+    free(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
+    atomic_store_explicit(&grid->acc[c], NULL, memory_order_release);
+  }
+}
+
+ae_status ae_light_grid_drop_learning(ae_light_grid *grid) {
+  if (!grid)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_drop_learning: grid is NULL");
+  ae_lg_free_accumulators(grid);
+  return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_reset(ae_light_grid *grid) {
+  if (!grid)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_reset: grid is NULL");
+  ae_lg_free_accumulators(grid);
+  ae__lg_free_committed(grid);
+  grid->commit_seconds = 0.0;
+  return AE_SUCCESS;
+}

@@ -1,0 +1,100 @@
+/* AVX2 loops of the SAT build (compiled with -mavx2 -mfma; no FMA is used:
+   the weights must be the scalar path's IEEE operations). The loops are
+   sat_simd_impl.h; this file supplies 64-bit-lane primitives, 4 lanes. */
+#include "tables/sat_kernels.h"
+
+#include <string.h>
+
+#if defined(__x86_64__) || defined(_M_X64)
+#include <immintrin.h>
+
+#define AE_SAT_FN(name) name##_avx2
+#define QLV 4u
+typedef __m256i VQ;
+typedef __m256i MQ;
+typedef __m256d VD;
+
+static inline VQ vq_load(const uint64_t *p) { return _mm256_loadu_si256((const __m256i *)(const void *)p); }
+static inline void vq_store(uint64_t *p, VQ v) { _mm256_storeu_si256((__m256i *)(void *)p, v); }
+static inline VQ vq_set1(uint64_t x) { return _mm256_set1_epi64x((long long)x); }
+static inline VQ vq_add(VQ a, VQ b) { return _mm256_add_epi64(a, b); }
+static inline VQ vq_sub(VQ a, VQ b) { return _mm256_sub_epi64(a, b); }
+static inline VQ vq_or(VQ a, VQ b) { return _mm256_or_si256(a, b); }
+static inline VQ vq_srl(VQ a, int n) { return _mm256_srli_epi64(a, n); }
+static inline VQ vq_sll(VQ a, int n) { return _mm256_slli_epi64(a, n); }
+static inline VQ vq_mul32(VQ a, VQ b) { return _mm256_mul_epu32(a, b); }
+static inline MQ vq_gt_s(VQ a, VQ b) { return _mm256_cmpgt_epi64(a, b); }
+static inline MQ vq_eq(VQ a, VQ b) { return _mm256_cmpeq_epi64(a, b); }
+static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm256_blendv_epi8(b, a, m); }
+static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm256_add_epi64(acc, _mm256_and_si256(m, v)); }
+static inline MQ mq_andnot(MQ a, MQ b) { return _mm256_andnot_si256(a, b); }
+static inline MQ mq_and(MQ a, MQ b) { return _mm256_and_si256(a, b); }
+static inline int mq_any(MQ m) { return !_mm256_testz_si256(m, m); }
+static inline MQ mq_from_md(__m256d m) { return _mm256_castpd_si256(m); }
+static inline VD vq_as_d(VQ a) { return _mm256_castsi256_pd(a); }
+static inline VQ vd_as_q(VD a) { return _mm256_castpd_si256(a); }
+static inline VQ vq_load_u32(const uint32_t *p) {
+  return _mm256_cvtepu32_epi64(_mm_loadu_si128((const __m128i *)(const void *)p));
+}
+static inline void vq_store_lo32(uint32_t *p, VQ v) {
+  const __m256i lo = _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6));
+  _mm_storeu_si128((__m128i *)(void *)p, _mm256_castsi256_si128(lo));
+}
+static inline uint64_t vq_hsum(VQ v) {
+  uint64_t t[4];
+  vq_store(t, v);
+  return t[0] + t[1] + t[2] + t[3];
+}
+static inline VD vd_set1(double x) { return _mm256_set1_pd(x); }
+static inline VD vd_add(VD a, VD b) { return _mm256_add_pd(a, b); }
+static inline VD vd_sub(VD a, VD b) { return _mm256_sub_pd(a, b); }
+static inline VD vd_mul(VD a, VD b) { return _mm256_mul_pd(a, b); }
+static inline VD vd_max(VD a, VD b) { return _mm256_max_pd(a, b); }
+static inline VD vd_floor(VD a) { return _mm256_floor_pd(a); }
+static inline __m256d vd_gt(VD a, VD b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
+static inline double vd_hmax(VD v) {
+  double t[4];
+  _mm256_storeu_pd(t, v);
+  double m = t[0];
+  for (int i = 1; i < 4; ++i)
+    m = t[i] > m ? t[i] : m;
+  return m;
+}
+static inline VD vd_load_f32(const float *p) { return _mm256_cvtps_pd(_mm_loadu_ps(p)); }
+/* R, G, B of 4 packed RGB pixels:
+   a = r0 g0 b0 r1, c = g1 b1 r2 g2, e = b2 r3 g3 b3 */
+static inline void vd_load_rgb(const float *p, VD *r, VD *g, VD *b) {
+  const __m128 a = _mm_loadu_ps(p), c = _mm_loadu_ps(p + 4), e = _mm_loadu_ps(p + 8);
+  const __m128 rr = _mm_shuffle_ps(_mm_shuffle_ps(a, c, _MM_SHUFFLE(2, 2, 3, 0)),
+                                   _mm_shuffle_ps(c, e, _MM_SHUFFLE(1, 1, 2, 2)),
+                                   _MM_SHUFFLE(2, 0, 1, 0));
+  const __m128 gg = _mm_shuffle_ps(_mm_shuffle_ps(a, c, _MM_SHUFFLE(0, 0, 1, 1)),
+                                   _mm_shuffle_ps(c, e, _MM_SHUFFLE(2, 2, 3, 3)),
+                                   _MM_SHUFFLE(2, 0, 2, 0));
+  const __m128 bb = _mm_shuffle_ps(_mm_shuffle_ps(a, c, _MM_SHUFFLE(1, 1, 2, 2)),
+                                   _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 3, 0, 0)),
+                                   _MM_SHUFFLE(2, 0, 2, 0));
+  *r = _mm256_cvtps_pd(rr);
+  *g = _mm256_cvtps_pd(gg);
+  *b = _mm256_cvtps_pd(bb);
+}
+
+typedef __m128i VS;
+static inline VQ vq_and(VQ a, VQ b) { return _mm256_and_si256(a, b); }
+static inline VS vs_from_q(VQ v) {
+  return _mm256_castsi256_si128(
+      _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+}
+static inline VS vs_scan(VS x) {
+  x = _mm_add_epi32(x, _mm_slli_si128(x, 4));
+  return _mm_add_epi32(x, _mm_slli_si128(x, 8));
+}
+static inline VS vs_add(VS a, VS b) { return _mm_add_epi32(a, b); }
+static inline VS vs_set1(uint32_t x) { return _mm_set1_epi32((int)x); }
+static inline uint32_t vs_last(VS v) { return (uint32_t)_mm_extract_epi32(v, 3); }
+static inline VS vs_load(const uint32_t *p) { return _mm_loadu_si128((const __m128i *)(const void *)p); }
+static inline void vs_store(uint32_t *p, VS v) { _mm_storeu_si128((__m128i *)(void *)p, v); }
+
+#include "tables/sat_simd_impl.h"
+
+#endif

@@ -1,0 +1,91 @@
+/* AVX-512 loops of the SAT build (compiled with -mavx512f -mavx512dq
+   -mavx512bw -mavx512vl; no FMA is used). The loops are sat_simd_impl.h;
+   this file supplies 64-bit-lane primitives, 8 lanes. */
+#include "tables/sat_kernels.h"
+
+#include <string.h>
+
+#if defined(__x86_64__) || defined(_M_X64)
+#include <immintrin.h>
+
+#define AE_SAT_FN(name) name##_avx512
+#define QLV 8u
+typedef __m512i VQ;
+typedef __mmask8 MQ;
+typedef __m512d VD;
+
+static inline VQ vq_load(const uint64_t *p) { return _mm512_loadu_si512((const void *)p); }
+static inline void vq_store(uint64_t *p, VQ v) { _mm512_storeu_si512((void *)p, v); }
+static inline VQ vq_set1(uint64_t x) { return _mm512_set1_epi64((long long)x); }
+static inline VQ vq_add(VQ a, VQ b) { return _mm512_add_epi64(a, b); }
+static inline VQ vq_sub(VQ a, VQ b) { return _mm512_sub_epi64(a, b); }
+static inline VQ vq_or(VQ a, VQ b) { return _mm512_or_si512(a, b); }
+static inline VQ vq_srl(VQ a, int n) { return _mm512_srli_epi64(a, (unsigned)n); }
+static inline VQ vq_sll(VQ a, int n) { return _mm512_slli_epi64(a, (unsigned)n); }
+static inline VQ vq_mul32(VQ a, VQ b) { return _mm512_mul_epu32(a, b); }
+static inline MQ vq_gt_s(VQ a, VQ b) { return _mm512_cmpgt_epi64_mask(a, b); }
+static inline MQ vq_eq(VQ a, VQ b) { return _mm512_cmpeq_epi64_mask(a, b); }
+static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm512_mask_blend_epi64(m, b, a); }
+static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm512_mask_add_epi64(acc, m, acc, v); }
+static inline MQ mq_andnot(MQ a, MQ b) { return (MQ)(~a & b); }
+static inline MQ mq_and(MQ a, MQ b) { return (MQ)(a & b); }
+static inline int mq_any(MQ m) { return m != 0; }
+static inline MQ mq_from_md(__mmask8 m) { return m; }
+static inline VD vq_as_d(VQ a) { return _mm512_castsi512_pd(a); }
+static inline VQ vd_as_q(VD a) { return _mm512_castpd_si512(a); }
+static inline VQ vq_load_u32(const uint32_t *p) {
+  return _mm512_cvtepu32_epi64(_mm256_loadu_si256((const __m256i *)(const void *)p));
+}
+static inline void vq_store_lo32(uint32_t *p, VQ v) {
+  _mm256_storeu_si256((__m256i *)(void *)p, _mm512_cvtepi64_epi32(v));
+}
+static inline uint64_t vq_hsum(VQ v) { return (uint64_t)_mm512_reduce_add_epi64(v); }
+static inline VD vd_set1(double x) { return _mm512_set1_pd(x); }
+static inline VD vd_add(VD a, VD b) { return _mm512_add_pd(a, b); }
+static inline VD vd_sub(VD a, VD b) { return _mm512_sub_pd(a, b); }
+static inline VD vd_mul(VD a, VD b) { return _mm512_mul_pd(a, b); }
+static inline VD vd_max(VD a, VD b) { return _mm512_max_pd(a, b); }
+static inline VD vd_floor(VD a) { return _mm512_roundscale_pd(a, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC); }
+static inline __mmask8 vd_gt(VD a, VD b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+static inline double vd_hmax(VD v) {
+  double t[8];
+  _mm512_storeu_pd(t, v);
+  double m = t[0];
+  for (int i = 1; i < 8; ++i)
+    m = t[i] > m ? t[i] : m;
+  return m;
+}
+static inline VD vd_load_f32(const float *p) { return _mm512_cvtps_pd(_mm256_loadu_ps(p)); }
+/* R, G, B of 8 packed RGB pixels (24 floats) by two-source permutes */
+static inline void vd_load_rgb(const float *p, VD *r, VD *g, VD *b) {
+  const __m512 lo = _mm512_loadu_ps(p);
+  const __m512 hi = _mm512_castps256_ps512(_mm256_loadu_ps(p + 16));
+  const __m512i ir = _mm512_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21, 0, 0, 0, 0, 0, 0, 0, 0);
+  const __m512i ig = _mm512_setr_epi32(1, 4, 7, 10, 13, 16, 19, 22, 0, 0, 0, 0, 0, 0, 0, 0);
+  const __m512i ib = _mm512_setr_epi32(2, 5, 8, 11, 14, 17, 20, 23, 0, 0, 0, 0, 0, 0, 0, 0);
+  *r = _mm512_cvtps_pd(_mm512_castps512_ps256(_mm512_permutex2var_ps(lo, ir, hi)));
+  *g = _mm512_cvtps_pd(_mm512_castps512_ps256(_mm512_permutex2var_ps(lo, ig, hi)));
+  *b = _mm512_cvtps_pd(_mm512_castps512_ps256(_mm512_permutex2var_ps(lo, ib, hi)));
+}
+
+typedef __m256i VS;
+static inline VQ vq_and(VQ a, VQ b) { return _mm512_and_si512(a, b); }
+static inline VS vs_from_q(VQ v) { return _mm512_cvtepi64_epi32(v); }
+static inline VS vs_scan(VS x) {
+  const __m256i z = _mm256_setzero_si256();
+  x = _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 7));
+  x = _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 6));
+  return _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 4));
+}
+static inline VS vs_add(VS a, VS b) { return _mm256_add_epi32(a, b); }
+static inline VS vs_set1(uint32_t x) { return _mm256_set1_epi32((int)x); }
+static inline uint32_t vs_last(VS v) { return (uint32_t)_mm256_extract_epi32(v, 7); }
+static inline VS vs_load(const uint32_t *p) { return _mm256_loadu_si256((const __m256i *)(const void *)p); }
+static inline void vs_store(uint32_t *p, VS v) { _mm256_storeu_si256((__m256i *)(void *)p, v); }
+
+static inline VQ vq_srl_var(VQ a, int n) { return _mm512_srl_epi64(a, _mm_cvtsi32_si128(n)); }
+#define AE_SAT_FUSED_HIST 1
+
+#include "tables/sat_simd_impl.h"
+
+#endif

@@ -1,0 +1,262 @@
+/* Building the tile-local integer summed-area tables (DESIGN.md §2): one
+   pass over the map's pixels, the rest inside a per-worker tile buffer. */
+#include "common/memory.h"
+#include "common/parallel.h"
+#include "tables/quantize.h"
+#include "sampler/sampler_internal.h"
+#include "tables/sat_kernels.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+  ae_sampler *s;
+  uint64_t **scratch; /* per worker: one tile of fixed-point weights */
+  const ae_sat_kernels *k;
+} ae_build_job;
+
+/* ---- the scalar kernels (the reference; see sat_kernels.h) ---- */
+
+double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
+                                    const double coeff[3], double omega, uint64_t *row,
+                                    double max) {
+  if (channels == 1) {
+    for (uint32_t x = 0; x < w; ++x) {
+      double v = (double)px[x] * omega;
+      memcpy(&row[x], &v, sizeof v);
+      max = v > max ? v : max;
+    }
+  } else {
+    for (uint32_t x = 0; x < w; ++x) {
+      double v = ae__importance3(coeff, px + (size_t)x * 3) * omega;
+      memcpy(&row[x], &v, sizeof v);
+      max = v > max ? v : max;
+    }
+  }
+  return max;
+}
+
+static uint64_t ae_fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
+                                    uint32_t *positive) {
+  uint64_t total = 0;
+  uint32_t pos = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    double v;
+    memcpy(&v, &f[k], sizeof v);
+    const uint64_t r = ae__to_fixed(v, scale);
+    total += r;
+    pos += r != 0;
+  }
+  *positive = pos;
+  return total;
+}
+
+static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
+                                          const uint32_t *above, uint32_t w,
+                                          ae_quant_adjust *a) {
+  uint32_t run = 0;
+  if (!above) {
+    for (uint32_t x = 0; x < w; ++x) {
+      run += ae__quantize_adjust(a, row[x], rem[x]);
+      row[x] = run;
+    }
+  } else {
+    for (uint32_t x = 0; x < w; ++x) {
+      run += ae__quantize_adjust(a, row[x], rem[x]);
+      row[x] = run + above[x];
+    }
+  }
+  return run;
+}
+
+static const ae_sat_kernels ae_sat_kernels_scalar = {ae__weights_row_scalar, ae_fixed_sum_scalar,
+                                                     {NULL, NULL, NULL, NULL},
+                                                     ae_adjust_scan_row_scalar};
+
+static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
+  ae_build_job *job = (ae_build_job *)context;
+  ae_sampler *s = job->s;
+  const ae_envmap *m = s->map;
+  ae_tile *t = &s->tiles[index];
+  uint64_t *f = job->scratch[worker];
+  const uint32_t n = t->w * t->h;
+
+  const ae_sat_kernels *K = job->k;
+  /* Weights (their double bits parked in the buffer) and their maximum. */
+  double max = 0.0;
+  for (uint32_t y = 0; y < t->h; ++y)
+    max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), t->w, m->channels, m->coeff,
+                         m->row_omega[t->y0 + y], f + (size_t)y * t->w, max);
+  uint32_t *q = s->table + t->offset;
+  uint32_t *rows = s->row_cdf + t->row_offset;
+  if (!(max > 0.0)) {
+    t->units = 0;
+    t->energy = 0.0;
+    memset(rows, 0, sizeof(uint32_t) * t->h);
+    return;
+  }
+  const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
+  uint32_t positive = 0;
+  const uint64_t total = K->fixed_sum(f, n, scale, &positive);
+  /* E_t from the exact integer sum, so it does not depend on summation order. */
+  t->energy = (double)total / scale;
+  ae_quant_adjust adjust;
+  ae__quantize_floor_with(f, n, total, positive, scale, q, &adjust, &K->quant);
+
+  /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
+  uint32_t units = 0;
+  for (uint32_t y = 0; y < t->h; ++y) {
+    uint32_t *row = q + (size_t)y * t->w;
+    const uint64_t *rem = f + (size_t)y * t->w;
+    const uint32_t run = K->adjust_scan_row(row, rem, y ? row - t->w : NULL, t->w, &adjust);
+    rows[y] = row[t->w - 1];
+    units += run;
+  }
+  t->units = units;
+}
+
+void ae__layout_tiles(ae_sampler *s) {
+  const ae_envmap *m = s->map;
+  uint64_t offset = 0, row_offset = 0;
+  for (uint32_t r = 0; r < s->tile_rows; ++r) {
+    uint32_t y0 = (uint32_t)((uint64_t)r * m->height / s->tile_rows);
+    uint32_t y1 = (uint32_t)((uint64_t)(r + 1) * m->height / s->tile_rows);
+    for (uint32_t c = 0; c < s->tile_cols; ++c) {
+      uint32_t x0 = (uint32_t)((uint64_t)c * m->width / s->tile_cols);
+      uint32_t x1 = (uint32_t)((uint64_t)(c + 1) * m->width / s->tile_cols);
+      ae_tile *t = &s->tiles[r * s->tile_cols + c];
+      t->x0 = x0;
+      t->y0 = y0;
+      t->w = x1 - x0;
+      t->h = y1 - y0;
+      t->offset = offset;
+      t->row_offset = row_offset;
+      offset += (uint64_t)t->w * t->h;
+      row_offset += t->h;
+    }
+  }
+  s->table_entries = (size_t)offset;
+  s->row_entries = (size_t)row_offset;
+}
+
+void ae__compact_tables(ae_sampler *s, void **table, size_t entry_bytes) {
+  uint8_t *base = (uint8_t *)*table;
+  uint64_t dst = 0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    ae_tile *t = &s->tiles[i];
+    if (t->units == 0) {
+      t->offset = AE_NO_TABLE;
+      continue;
+    }
+    uint64_t n = (uint64_t)t->w * t->h;
+    if (dst != t->offset)
+      memmove(base + dst * entry_bytes, base + t->offset * entry_bytes, entry_bytes * n);
+    t->offset = dst;
+    dst += n;
+  }
+  if (dst != s->table_entries) {
+    void *shrunk = realloc(base, entry_bytes * (dst ? dst : 1));
+    if (shrunk)
+      *table = shrunk;
+    s->table_entries = (size_t)dst;
+  }
+}
+
+ae_status ae__build_tile_cdf(ae_sampler *s) {
+  double *energy = (double *)malloc(sizeof(double) * s->num_tiles);
+  uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * s->num_tiles);
+  if (!energy || !units) {
+    free(energy);
+    free(units);
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
+  }
+  double total = 0.0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    energy[i] = s->tiles[i].energy;
+    total += energy[i];
+  }
+  uint32_t sum = 0;
+  ae_status st = ae__quantize_weights(energy, s->num_tiles, units, &sum);
+  if (st == AE_SUCCESS) {
+    s->tile_cdf[0] = 0;
+    for (uint32_t i = 0; i < s->num_tiles; ++i)
+      s->tile_cdf[i + 1] = s->tile_cdf[i] + units[i];
+    s->tile_total = sum;
+    s->total_energy = total;
+  }
+  free(energy);
+  free(units);
+  return st;
+}
+
+ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
+  return ae__build_tables_isa(s, num_threads, AE_ISA_AUTO);
+}
+
+ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) {
+  const ae_envmap *m = s->map;
+  s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
+  s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
+  if (!s->tiles || !s->tile_cdf)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
+  ae__layout_tiles(s);
+
+  uint64_t largest = 0;
+  for (uint32_t i = 0; i < s->num_tiles; ++i) {
+    uint64_t n = (uint64_t)s->tiles[i].w * s->tiles[i].h;
+    if (n > largest)
+      largest = n;
+  }
+  if (largest > AE_MAX_QUANTIZE_COUNT)
+    return ae_report_error(AE_ERROR_TOO_LARGE,
+                           "ae_sampler_create: a tile of %llu pixels exceeds 2^31 pixels; use "
+                           "more tiles",
+                           (unsigned long long)largest);
+
+  if (m->info.is_constant) {
+    /* Uniform over the sphere: no table at all. */
+    s->constant = 1;
+    double value = ae__importance(m, m->pixels);
+    for (uint32_t i = 0; i < s->num_tiles; ++i) {
+      ae_tile *t = &s->tiles[i];
+      t->offset = AE_NO_TABLE;
+      t->energy = value * (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) *
+                  (2.0 * AE_PI * t->w / m->width);
+    }
+    s->table_entries = 0;
+    s->row_entries = 0;
+    return ae__build_tile_cdf(s);
+  }
+
+  s->table = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * s->table_entries);
+  s->row_cdf = (uint32_t *)malloc(sizeof(uint32_t) * s->row_entries);
+  uint32_t workers = ae__parallel_workers(num_threads, s->num_tiles);
+  uint64_t **scratch = (uint64_t **)calloc(workers, sizeof(uint64_t *));
+  int ok = s->table && s->row_cdf && scratch;
+  for (uint32_t w = 0; ok && w < workers; ++w)
+    ok = (scratch[w] = (uint64_t *)malloc(sizeof(uint64_t) * largest)) != NULL;
+  if (ok) {
+    if (isa == AE_ISA_AUTO)
+      isa = ae_batch_isa();
+    const ae_sat_kernels *k = &ae_sat_kernels_scalar;
+#if defined(__x86_64__) || defined(_M_X64)
+    if (isa == AE_ISA_AVX2)
+      k = &ae__sat_kernels_avx2;
+    else if (isa == AE_ISA_AVX512)
+      k = &ae__sat_kernels_avx512;
+#endif
+    ae_build_job job = {s, scratch, k};
+    ae__parallel_for(workers, s->num_tiles, ae_build_tile, &job);
+  }
+  for (uint32_t w = 0; scratch && w < workers; ++w)
+    free(scratch[w]);
+  free(scratch);
+  if (!ok)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                           "ae_sampler_create: out of memory for a %zu-entry table",
+                           s->table_entries);
+  void *table = s->table;
+  ae__compact_tables(s, &table, sizeof(uint32_t));
+  s->table = (uint32_t *)table;
+  return ae__build_tile_cdf(s);
+}
