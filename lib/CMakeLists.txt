@@ -117,7 +117,9 @@ if(AE_WITH_OPENCL)
     DEPENDS ${PROJECT_SOURCE_DIR}/include/adaptenv/cl_layout.h ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
       ${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
     COMMENT "Embedding the OpenCL device code")
-  add_library(adaptenv_opencl SHARED opencl/opencl.c ${_ae_cl_src})
+  add_library(adaptenv_opencl SHARED opencl/opencl.c opencl/opencl_buffers.c
+    opencl/opencl_tables.c opencl/opencl_queries.c opencl/opencl_grid.c
+    opencl/opencl_grid_commit.c ${_ae_cl_src})
   target_include_directories(adaptenv_opencl PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
