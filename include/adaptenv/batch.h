@@ -2,53 +2,20 @@
 
    One call handles N queries given as strided arrays (structure of arrays,
    or arrays of structures through the strides). No call allocates memory,
-   and every call may run from any number of threads at once on the same
-   sampler (the sampler is immutable; the only shared state is the ISA choice,
-   made once per process).
+   and every call may run from any number of threads at once.
 
-   ISA: the library contains a scalar path and, on x86-64, AVX2+FMA and
-   AVX-512 (F, DQ, BW, VL) kernels compiled into the same baseline binary.
-   The process-wide choice is made once, on first use, from the CPU's features
-   (the best one it supports) unless the environment variable AE_ISA is set to
-   `scalar`, `avx2` or `avx512` (a request the CPU cannot run falls back to the
-   best supported ISA below it). A call can force an ISA with
-   ae_batch_options.isa (AE_ERROR_UNSUPPORTED if this CPU or build lacks it).
+   ISA: a scalar path and, on x86-64, AVX2+FMA and AVX-512 (F, DQ, BW, VL)
+   kernels in the same binary. The best one the CPU supports is chosen once
+   per process, unless the environment variable AE_ISA is `scalar`, `avx2` or
+   `avx512` (a request the CPU cannot run falls back to the best below it);
+   ae_batch_options.isa forces one for a call.
 
-   Same answers on every ISA, for the same inputs:
-   - tiles, pixels and pdfs are bit-identical to the scalar path (and to the
-     single-sample calls ae_sampler_sample / ae_sampler_pdf): every choice is
-     an integer search on the same tables, and the pdf is the same sequence of
-     IEEE double operations (no fused multiply-add);
-   - directions: each component is within 1 ulp (float) of the scalar result,
-     or within 2^-44 absolute for components that small (a rotated map's
-     rotation can cancel); in the tests (millions of samples) none differed at
-     all. The SIMD kernels evaluate sin and cos of the longitude with their
-     own polynomials (fdlibm's; FMA allowed there and in the vector atan2 that
-     maps a direction to its pixel, which also uses reciprocal and
-     square-root estimates refined by Newton steps, and nowhere else); a lane
-     whose pixel coordinate lies within 1e-7 pixel of an edge, or whose
-     largest component lies outside (2^-60, 2^60), is recomputed by the
-     scalar path, so the pixel, and hence the pdf, is always the scalar one;
-     a lane whose direction lies so close to a pixel edge that float rounding
-     could move it to a neighbour takes the scalar path, so the direction
-     returned always lies in the pixel returned, as in ae_sampler_sample.
-
-   The table build (ae_sampler_create) uses the same ISA choice; its SIMD
-   loops produce tables identical to the scalar build's, integer for integer.
-
-   The SIMD kernels need a table of fewer than 2^31 entries (maps up to about
-   2^31 pixels); larger samplers use the scalar path on every ISA.
-
-   The light grid's batch queries (ae_light_grid_sample_batch with a cell
-   array beside the uniforms, ae_light_grid_pdf_batch with cells beside the
-   directions, ae_light_grid_cell_of_point_batch and
-   ae_light_grid_cell_of_direction_batch) take the same descriptors and give
-   the same guarantees against the single-sample light-grid calls: cells,
-   tiles, pixels and pdfs bit-identical, directions within the bound above.
-   Inside, only the tile choice differs (each lane searches its cell's CDF;
-   cells without their own distribution use the classical one). The cell
-   lookup's SIMD atan2 is guarded like the pdf's: a lane within 1e-7 cell of
-   a cell edge (or on the grid's axis) is recomputed by the scalar path. */
+   Same answers on every ISA: tiles, pixels, cells and pdfs are bit-identical
+   to the single-sample calls; direction components are within 1 float ulp
+   (or 2^-44 absolute when smaller), and a direction always lies in the pixel
+   returned. The table build gives the same integers on every ISA. Tables of
+   2^31 entries or more use the scalar path. docs/design.md section 6 says
+   how. */
 #ifndef ADAPTENV_BATCH_H
 #define ADAPTENV_BATCH_H
 
@@ -134,11 +101,9 @@ AE_API ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
 AE_API ae_status ae_sampler_create_isa(const ae_envmap *map, const ae_sampler_config *config,
                                        ae_isa isa, ae_sampler **out_sampler);
 
-/* N samples of the light grid: element i is exactly what ae_light_grid_sample
-   gives for (cells[i * cell_stride], u0[i], u1[i]) (cell_stride 0 means 1;
-   directions within the bound above). A cell >= num_cells:
-   AE_ERROR_OUT_OF_RANGE; a u outside [0, 1] or NaN: AE_ERROR_OUT_OF_RANGE;
-   nothing written on error. options may be NULL. */
+/* N samples of the light grid: element i is ae_light_grid_sample of
+   (cells[i * cell_stride], u0[i], u1[i]); cell_stride 0 means 1. A cell or u
+   out of range: AE_ERROR_OUT_OF_RANGE, nothing written. options may be NULL. */
 AE_API ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
                                             const uint32_t *cells, size_t cell_stride,
                                             const ae_batch_uniforms *u,

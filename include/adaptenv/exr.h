@@ -43,20 +43,11 @@
 
 AE_EXTERN_C_BEGIN
 
-/* Loads the file as a map with `options` (NULL: defaults), as
-   ae_envmap_create does with the decoded pixels. On failure *out_map is NULL.
-   AE_ERROR_INVALID_ARGUMENT: path or out_map is NULL.
-   AE_ERROR_IO: missing or unreadable file (the OS reported an error).
-   AE_ERROR_CORRUPT_DATA: not an OpenEXR file, broken or truncated (a part
-     with chunks cut off is refused, never loaded in part).
-   AE_ERROR_UNSUPPORTED: the cases listed above.
-   AE_ERROR_TOO_LARGE: a data window wider or taller than AE_MAX_MAP_DIMENSION
-     or with more than AE_MAX_MAP_PIXELS pixels (checked before any pixel
-     memory is allocated).
-   AE_ERROR_OUT_OF_MEMORY: the pixels (width x height x 1 or 3 floats) or
-     OpenEXR's decoding buffers could not be allocated.
-   Otherwise whatever ae_envmap_create returns for the pixels (e.g.
-   AE_ERROR_INVALID_PIXEL, AE_ERROR_ZERO_ENERGY). */
+/* Loads the file as a map with `options` (NULL: defaults), as ae_envmap_create
+   does with the decoded pixels. Errors: AE_ERROR_IO (unreadable),
+   AE_ERROR_CORRUPT_DATA (not OpenEXR, broken or truncated: never loaded in
+   part), AE_ERROR_UNSUPPORTED (above), AE_ERROR_TOO_LARGE (checked before any
+   allocation), AE_ERROR_OUT_OF_MEMORY, or what ae_envmap_create returns. */
 AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *options,
                                     ae_envmap **out_map);
 

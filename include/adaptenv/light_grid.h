@@ -1,46 +1,27 @@
-/* adaptenv: the adaptive light grid (DESIGN.md §3, §4) — visibility learned
-   per camera-space cell, an unbiased tile distribution per cell.
+/* adaptenv: the adaptive light grid. Visibility is learned per camera-space
+   cell, and each cell samples its own unbiased tile distribution; the
+   estimator is described in docs/design.md sections 3 and 4.
 
    Cells: a cells_x x cells_y latitude-longitude grid of camera-space
-   directions (cells_x = 2 * cells_y by default, 100 x 50). A camera-space
-   direction d (camera = world_to_camera * (world - camera_position)) lies in
+   directions (default 100 x 50). A camera-space direction d (camera =
+   world_to_camera * (world - camera_position)) lies in
      column floor(cells_x * (0.5 - atan2(d.x, d.z) / (2 pi)))   (seam: column 0)
      row    floor(cells_y * theta / pi), theta = atan2(hypot(d.x, d.z), d.y)
-   i.e. the envmap's own cell mapping, with camera +Y as "up" and camera +Z as
-   the centre of the grid; cell index = row * cells_x + column. A point at the
-   camera position belongs to the cell of camera +Z. Points behind the camera
-   and very far away are ordinary directions; non-finite input is refused.
+   (the envmap's cell mapping with camera +Y up and camera +Z at the centre);
+   cell index = row * cells_x + column. A point at the camera position belongs
+   to the cell of camera +Z. Tiles are the sampler's.
 
-   Tiles are the sampler's (ae_sampler_config: 16 x 32 by default).
-
-   Learning (the default estimator, AE_LEARN_PER_TILE_ALL): for each learning
-   point the library hands the renderer one shadow ray into every tile with
-   energy (AE_LEARN_PER_TILE_BLOCKS: into one tile of each 2 x 4 block of
-   tiles, weighted by the block's number of tiles with energy), the direction
-   drawn inside the tile from its table. The renderer traces them
-   and reports, per ray, value = V * max(0, n . omega) (visibility times
-   cosine; volume points: V alone), each clamped to [0, 1]. The library
-   accumulates A[c][t] += E_t / sum(E) * block_weight * value in 32.32 fixed
-   point with atomic integer adds: reports may come from any number of threads
-   at once, without locks, and the sums do not depend on their order.
-   AE_LEARN_NAIVE draws directions from the classical distribution instead
-   (value * Y(L) / pdf), kept for comparison only.
-
-   Commit: A'[c] = A[c] + k * (sum of A over the 3 x 3 neighbourhood / number
-   of learning points there) (k = pool_points, 0 = no pooling; columns wrap
-   around, rows stop at the poles), then
-     P_c(t) = (1 - alpha) * A'[c][t] / sum A'[c] + alpha * E_t / sum E
-   quantized to 32-bit integer units with the tile tables' rule (every tile with
-   energy keeps P > 0), stored as an integer CDF. A cell with fewer than
-   min_points learning points, with no visible energy, or whose learned
-   distribution is not estimated at least min_gain better than the classical
-   one (second moment sum_t E_t A'_t / P(t)) shares the classical
-   distribution and holds no memory. Rendering: t ~ P_c, pixel ~ q inside t,
-   pdf(omega | c) = P_c(t) * q(pixel) / Q_t / Omega(pixel).
+   Learning: for each learning point the library hands out shadow rays
+   (ae_light_grid_learning_rays); the renderer traces them and reports, per
+   ray, V * max(0, n . omega) (volume points: V), clamped to [0, 1]. Commit
+   turns the reports into one integer tile CDF per cell that gains; the other
+   cells share the classical distribution. A cell's pdf is
+   P_c(t) * q(pixel) / Q_t / Omega(pixel), exactly as sampled.
 
    Thread safety: learning-ray generation, reports, sampling, pdf and every
-   query may run from any number of threads at once. commit, reset and load
-   change the grid: call them while no other call on the grid is running. */
+   query may run from any number of threads at once. commit, reset, load and
+   drop_learning change the grid: call them while no other call on the grid
+   is running. */
 #ifndef ADAPTENV_LIGHT_GRID_H
 #define ADAPTENV_LIGHT_GRID_H
 
@@ -71,43 +52,26 @@ typedef struct ae_light_grid_config {
      Orthonormal with determinant +1 (tolerance 1e-4). Default identity. */
   float world_to_camera[9];
   uint32_t cells_x, cells_y;   /* default 100 x 50; each >= 1, product <= AE_MAX_GRID_CELLS */
-  /* Default AE_LEARN_PER_TILE_ALL: in bench_light_grid's window-box sweep
-     (pooling on, alpha 0.25) its geometric-mean variance reduction was 1.85x /
-     1.36x / 1.23x / 1.11x that of the 2 x 4 blocks and 1.58x / 1.29x / 1.18x /
-     1.10x that of naive at 512 / 2k / 8k / 32k rays per cell. */
+  /* Default AE_LEARN_PER_TILE_ALL. */
   ae_learning_estimator estimator;
   uint32_t naive_rays_per_point;   /* AE_LEARN_NAIVE only; default 64 */
-  /* Defensive share of the classical distribution, in (0, 1]. Default 0.25:
-     in the window-box sweep (default estimator, pooling on) it is the best of
-     {0.1, 0.25, 0.5} at 512 rays per cell (6.05x vs 4.75x and 5.57x) and
-     within 21% of the best (0.1) from 2k to 32k rays, while its worst point
-     is 2.4x better than 0.1's at 512 and 2k rays; 0.5 loses 39-49% against
-     the best from 2k rays up. */
+  /* Defensive share of the classical distribution, in (0, 1]; default 0.25. */
   float alpha;
-  /* Pseudo-points k of 3 x 3 neighbour pooling; 0 disables it. Default 12
-     (window-box sweep: 6.5x / 3.3x / 1.5x lower variance than without
-     pooling at 512 / 2k / 8k rays per cell). */
+  /* Pseudo-points k of 3 x 3 neighbour pooling; 0 disables it. Default 12. */
   float pool_points;
-  /* Learning points a cell needs of its own to adapt. Default 2 (with the
-     default estimator, 1024 rays when every tile has energy). */
+  /* Learning points a cell needs of its own to adapt. Default 2. */
   uint32_t min_points;
   /* Advice only: the learning budget in traced rays per active cell, from
-     which info.points_per_cell is derived (about 2k for previews, 8k-32k for
-     final frames). Default 8192. */
+     which info.points_per_cell is derived. Default 8192. */
   uint32_t rays_per_cell;
   /* A learned distribution is kept only when its estimated second moment is
      at most (1 - min_gain) times the classical one's. Default 0.02; in [0, 1). */
   float min_gain;
   /* Threads used by commit; 0 = all online cores. */
   uint32_t num_threads;
-  /* MIS compensation (Karlik et al. 2019, as in pbrt-v4), for callers that
-     combine light and BSDF sampling with MIS: the grid samples (and learns
-     with) the map's importance minus its solid-angle mean, clamped at 0,
-     through its own copy of the map and tables (8 more bytes per pixel; 12
-     when the sampler has 64-bit tables, whose width the copy keeps).
-     Directions below the mean then have pdf 0: use it only with MIS. A map
-     with nothing above its mean (a constant map) keeps the plain
-     distribution (info.mis_skipped). Default 0. */
+  /* MIS compensation (Karlik et al. 2019): sample the map's importance minus
+     its mean, clamped at 0, through the grid's own copy of the map and tables.
+     Directions below the mean get pdf 0: use it only with MIS. Default 0. */
   int mis_compensation;
 } ae_light_grid_config;
 
@@ -180,13 +144,9 @@ AE_API ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t
                                              ae_learning_ray *out_rays, uint32_t capacity,
                                              uint32_t *out_count);
 
-/* Progressive passes: the shadow rays of one learning point of `cell`,
-   drawn from the cell's committed distribution (the classical one if it has
-   none): rays_per_point rays, each weighted E_t / (sum E * P_c(t) *
-   rays_per_point), so that one point's reports estimate the same per-tile
-   quantity as one point of the estimator, and both kinds can be mixed in the
-   same accumulators. Report them with ae_light_grid_report as usual, then
-   commit again. Same seed, same rays. */
+/* Progressive passes: the shadow rays of one learning point of `cell`, drawn
+   from the cell's committed distribution and weighted so that their reports
+   mix with the estimator's (docs/design.md section 4.6). Same seed, same rays. */
 AE_API ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_t cell,
                                                      uint64_t seed, ae_learning_ray *out_rays,
                                                      uint32_t capacity, uint32_t *out_count);
@@ -205,19 +165,12 @@ AE_API ae_status ae_light_grid_commit(ae_light_grid *grid);
 /* Forgets everything learned and committed: every cell is classical again. */
 AE_API ae_status ae_light_grid_reset(ae_light_grid *grid);
 
-/* Frees the learning accumulators (8 B per tile of every visited cell: about
-   20 MB for a full default grid) and keeps the committed distributions: call
-   it once learning is over. Reports made afterwards start new accumulators,
-   as after a reset, and a later commit uses only those. Like commit, call it
-   while no other call on the grid is running. */
+/* Frees the learning accumulators (8 B per tile of every visited cell) and
+   keeps the committed distributions; later reports start new accumulators. */
 AE_API ae_status ae_light_grid_drop_learning(ae_light_grid *grid);
 
-/* A hint: starts loading the memory that ae_light_grid_sample(grid, cell, u)
-   reads first (the cell's distribution near u[0]), and returns at once. It
-   changes no state and no answer, and ignores what it cannot use (NULL
-   arguments, a cell out of range, u[0] outside [0, 1]). Random cells miss
-   the cache: a renderer that knows a vertex's cell and u before its shading
-   work can call it there, and the sample afterwards need not wait. */
+/* A hint: starts loading what ae_light_grid_sample(grid, cell, u) reads first
+   and returns at once; changes no answer, ignores arguments it cannot use. */
 AE_API void ae_light_grid_prefetch(const ae_light_grid *grid, uint32_t cell, const float u[2]);
 
 /* Draws a direction for a shading point in `cell`; u as in ae_sampler_sample

@@ -1,35 +1,18 @@
 /* adaptenv_opencl: the optional OpenCL part of adaptenv (CMake option
    AE_WITH_OPENCL, library adaptenv::adaptenv_opencl; the core never links
-   OpenCL).
+   OpenCL). opencl/README.md is the user's guide.
 
-   Two halves:
    - Device code for a renderer's own kernels: ae_opencl_device_source()
-     returns OpenCL C (cl_layout.h + opencl/adaptenv.cl, also installed under
-     <datadir>/adaptenv/opencl) with ae_cl_sample, ae_cl_pdf,
-     ae_cl_cell_of_point, ae_cl_grid_sample, ae_cl_grid_pdf,
-     ae_cl_learning_ray, ae_cl_learn_report, working on the buffers that
-     ae_opencl_sampler_buffers / ae_opencl_grid_buffers export (layouts in
-     <adaptenv/cl_layout.h>). examples/opencl_shade shows the embedding.
-   - Host side: a context (the caller's cl_context / cl_command_queue, or its
-     own), device tables (uploaded from a CPU sampler, or built on the device
-     by a parallel quantize + 2D prefix-sum kernel that reproduces the CPU's
-     integers exactly), light grids (committed CDFs uploaded; learning
-     accumulated on the device with 64-bit atomics, then committed on the
-     device or merged into the CPU grid), and batch sample / pdf calls.
+     (ae_cl_sample, ae_cl_pdf, ae_cl_grid_sample, ...) on the buffers that
+     ae_opencl_sampler_buffers_get / ae_opencl_grid_buffers_get export
+     (layouts in <adaptenv/cl_layout.h>).
+   - Host side: a context, device tables (uploaded or built on the device),
+     light grids (uploaded, or learned and committed on the device) and batch
+     sample / pdf calls, with the CPU's integers.
 
-   Same answers as the CPU: tiles, pixels, cells and SAT contents are
-   identical; the pdf of a sample is bit-identical; directions are within
-   1 float ulp per component (or 2^-40 absolute for smaller components), see
-   opencl/adaptenv.cl. Device requirements: OpenCL 1.2+, cl_khr_fp64;
-   cl_khr_int64_base_atomics for device learning (AE_ERROR_UNSUPPORTED
-   without it).
-
-   Errors: every OpenCL failure gives a status and a message naming the call
-   and the OpenCL error: no platform or no device (AE_ERROR_UNSUPPORTED; with
-   PoCL, POCL_CACHE_DIR must name a writable folder), program build failure
-   (AE_ERROR_UNSUPPORTED, the build log in the message and in
-   config.build_log), device memory exhausted or over the device's allocation
-   limit (AE_ERROR_OUT_OF_MEMORY).
+   Device requirements: OpenCL 1.2+, cl_khr_fp64; cl_khr_int64_base_atomics
+   for device learning (AE_ERROR_UNSUPPORTED without it). Every OpenCL failure
+   gives a status and a message naming the call and the OpenCL error.
 
    Thread safety: the objects are not internally locked; use one from one
    thread at a time (the kernels enqueue on the context's queue). */
@@ -114,20 +97,15 @@ AE_API const char *ae_opencl_device_name(const ae_opencl *cl);
    ae_sampler_config.table_bits = 64 gives AE_ERROR_UNSUPPORTED. */
 AE_API ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *sampler,
                                           ae_opencl_sampler **out);
-/* Builds the tables on the device from the map (which may be released
-   afterwards): the same tiles, integers and tile CDF as ae_sampler_create
-   with the same config (tile counts; num_threads ignored). config may be NULL.
-   config->table_bits 64 gives AE_ERROR_UNSUPPORTED (the device builds 32-bit
-   tables only), other values than 32 and 0 AE_ERROR_INVALID_ARGUMENT. */
+/* Builds the tables on the device from the map: the same integers as
+   ae_sampler_create with the same config (NULL: defaults; table_bits 64:
+   AE_ERROR_UNSUPPORTED). The map may be released afterwards. */
 AE_API ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *map,
                                          const ae_sampler_config *config,
                                          ae_opencl_sampler **out);
-/* The same from pixels already on the device (a renderer that keeps its
-   environment map there): `pixels` must hold what the map stores, width *
-   height * info.channels floats, packed, top row first. That is the image
-   given to ae_envmap_create when it had 1 or 3 packed channels and the map's
-   info counts no negative_clamped or nonfinite_zeroed values. Only read
-   during the call; AE_ERROR_INVALID_ARGUMENT when it is too small. */
+/* The same from pixels already on the device: width * height * info.channels
+   floats, packed, top row first, exactly what the map stores (opencl/README.md).
+   Only read during the call; AE_ERROR_INVALID_ARGUMENT when too small. */
 AE_API ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *map,
                                              const ae_sampler_config *config, cl_mem pixels,
                                              ae_opencl_sampler **out);
@@ -205,10 +183,8 @@ AE_API ae_status ae_opencl_grid_cell_of_point_batch(ae_opencl_grid *dgrid, size_
    ae_light_grid_learning_rays): dir 3 floats a ray, point-major. */
 AE_API ae_status ae_opencl_grid_learning_rays_batch(ae_opencl_grid *dgrid, size_t points,
                                                     const uint64_t *seeds, float *dir);
-/* Reports `points` learning points of rays_per_point rays each (any rays the
-   library handed out: tiles[] and weights[] point-major, values[] V*cos),
-   accumulated on the device with 64-bit atomic adds (same fixed point as
-   ae_light_grid_report). */
+/* Reports `points` learning points of rays_per_point rays each (tiles[],
+   weights[] and values[] point-major), summed on the device as ae_light_grid_report. */
 AE_API ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dgrid, size_t points,
                                              uint32_t rays_per_point, const uint32_t *cells,
                                              const uint32_t *tiles, const float *weights,
@@ -217,15 +193,9 @@ AE_API ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dgrid, size_t point
    been made there) and clears them. Then ae_light_grid_commit(grid) on the
    host and ae_opencl_grid_update. */
 AE_API ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dgrid, ae_light_grid *grid);
-/* Commits on the device from the device accumulators (what was reported
-   through ae_opencl_grid_report_batch since the grid was created or last
-   merged): the same integer CDFs, slots and cell states as
-   ae_light_grid_commit on a CPU grid holding the same reports, without
-   moving the accumulators or CDFs to the host (only 4 bytes a cell each way,
-   to order the cells). The device grid then samples the new distributions;
-   the CPU grid is not touched. out_active_cells (may be NULL): cells with
-   their own distribution. AE_ERROR_UNSUPPORTED without
-   cl_khr_int64_base_atomics. */
+/* Commits on the device what ae_opencl_grid_report_batch accumulated: the same
+   CDFs and cell states as ae_light_grid_commit; the CPU grid is not touched.
+   out_active_cells (may be NULL): cells with their own distribution. */
 AE_API ae_status ae_opencl_grid_commit(ae_opencl_grid *dgrid, uint32_t *out_active_cells);
 
 AE_EXTERN_C_END

@@ -12,10 +12,9 @@
    and ae_sampler_pdf reads the same integers, so pdf(sample.direction) equals
    sample.pdf bit for bit and pdf > 0 wherever the importance weight is > 0.
 
-   With ae_sampler_config.table_bits = 64 the tables hold 64-bit entries
-   instead: q is then each pixel's exact fixed-point weight (relative to a
-   power of two above the tile's largest weight, up to 51 bits), with no
-   rounding onto a 32-bit budget. The contracts above are the same.
+   With ae_sampler_config.table_bits = 64 the tables hold each pixel's exact
+   fixed-point weight instead, with the same contracts. The construction is
+   described in docs/design.md section 2.
 
    Thread safety: a sampler is immutable after creation; every query may be
    called from any number of threads at once. */
@@ -44,20 +43,8 @@ typedef struct ae_sampler_config {
   uint32_t tile_cols;
   /* Threads used to build the table; 0 = all online cores. */
   uint32_t num_threads;
-  /* Width of the table entries: 32 (the default) or 64; 0 also means 32
-     (the field fills what was padding, so a struct zeroed by a caller built
-     before it has the same size and gets 32); anything else is
-     AE_ERROR_INVALID_ARGUMENT. 32 costs 4 B per pixel: a tile's weights are
-     rounded onto 2^32 units of its total, so a pixel is off by up to about
-     2^-32 of its tile. 64 costs 8 B per pixel (twice the table memory): a
-     pixel is off by at most 2^-(62 - log2 of the tile's pixels) of the tile's
-     brightest pixel (2^-46 for 256x256-pixel tiles), never by more than 2^-51.
-     Use 64 when one tile holds a very bright source and dim pixels whose
-     light matters (a sun 1e8 times brighter than the sky around it: there
-     the 32-bit units of a sky pixel are off by up to 1e-2 of its density;
-     docs/precision.md has the figures). A 64-bit sampler is sampled by the
-     scalar kernels only (the batch calls take the scalar path) and cannot be
-     uploaded to OpenCL (AE_ERROR_UNSUPPORTED). */
+  /* Width of the table entries: 32 (default; 0 also means 32) or 64 (8 B per
+     pixel, exact weights; scalar kernels only, no OpenCL upload). */
   uint32_t table_bits;
 } ae_sampler_config;
 
@@ -83,11 +70,8 @@ typedef struct ae_sampler_info {
   uint32_t tiles_with_energy;  /* tiles that can be sampled */
   uint32_t tiles_skipped;      /* zero-energy tiles: never sampled, hold no table */
   int table_skipped;           /* 1 for a constant map: uniform sphere, no table */
-  uint32_t table_bits;         /* width of the table entries: 32 or 64 (in what was padding:
-                                  the struct's size and layout are as before) */
-  size_t table_bytes;          /* prefix-sum tables (4 B/px of tiles with energy, 8 with
-                                  table_bits 64) plus the cumulative row sums (4 B per
-                                  tile row, 8 with table_bits 64) */
+  uint32_t table_bits;         /* width of the table entries: 32 or 64 */
+  size_t table_bytes;          /* prefix-sum tables and cumulative row sums */
   size_t bytes;                /* everything the sampler holds (map not included) */
   double build_seconds;        /* wall time of the table build */
 } ae_sampler_info;
@@ -115,11 +99,8 @@ AE_API ae_status ae_sampler_get_info(const ae_sampler *sampler, ae_sampler_info 
 AE_API ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
                                           ae_tile_info *out_info);
 
-/* Draws a direction from the whole map. u[0], u[1] in [0, 1]; 1 is treated as
-   the largest float below 1 (so u = 1 and u = 1 - 2^-24 give the same sample);
-   u[0] picks tile and row, u[1] column, and the rest of each is reused for the
-   position inside the pixel (-0 counts as 0). u = (0, 0) gives the first pixel with q > 0 of the
-   first tile with energy. Negative, NaN or > 1 values: AE_ERROR_OUT_OF_RANGE. */
+/* Draws a direction from the whole map. u[0] (tile and row) and u[1] (column)
+   in [0, 1], 1 taken as the largest float below 1; others: AE_ERROR_OUT_OF_RANGE. */
 AE_API ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2],
                                    ae_sample *out_sample);
 
@@ -134,9 +115,7 @@ AE_API ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile
                                         const float u[2], ae_sample *out_sample);
 
 /* Draws a direction from the map restricted to a rectangle (which may span
-   tiles: the pieces are chosen by their weight). out_sample->pdf is the density
-   of that restricted distribution. A rectangle with no weight gives
-   AE_ERROR_ZERO_ENERGY. */
+   tiles); out_sample->pdf is that distribution's. No weight: AE_ERROR_ZERO_ENERGY. */
 AE_API ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
                                         const float u[2], ae_sample *out_sample);
 
