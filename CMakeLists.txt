@@ -67,3 +67,17 @@ if(AE_BUILD_EXAMPLES)
 endif()
 # Fuzz targets (AE_BUILD_FUZZERS, clang) and their corpus replay tests.
 add_subdirectory(fuzz)
+
+# API reference (Doxygen, warnings as errors): cmake --build BUILD --target ae_docs.
+# Not part of the default build; needs doxygen and python3 (the header filter).
+find_package(Doxygen QUIET)
+find_package(Python3 QUIET COMPONENTS Interpreter)
+if(DOXYGEN_FOUND AND Python3_Interpreter_FOUND)
+  set(AE_DOCS_OUTPUT ${CMAKE_BINARY_DIR}/docs)
+  configure_file(docs/Doxyfile.in ${CMAKE_BINARY_DIR}/Doxyfile @ONLY)
+  add_custom_target(ae_docs
+    COMMAND Doxygen::doxygen ${CMAKE_BINARY_DIR}/Doxyfile
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    COMMENT "Doxygen API reference in ${AE_DOCS_OUTPUT}/html"
+    VERBATIM)
+endif()
