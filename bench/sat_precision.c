@@ -12,7 +12,7 @@
                   the pixels whose four-corner difference is negative
      global-u32   ONE 32-bit range for the whole map: q_k = round(s C_k) -
                   round(s C_{k-1}) over a row-major double running sum C,
-                  one unit to positive pixels that got 0 (DESIGN.md §2)
+                  one unit to positive pixels that got 0
      tile-u32     THE LIBRARY's tile-local tables (ae_sampler_create; each
                   tile its own 32-bit range); pixel weight read back through
                   ae_sampler_rect_weight on a 1x1 rectangle = q * E_t / Q_t

@@ -1,4 +1,4 @@
-/* The tile-local integer summed-area tables (DESIGN.md section 2):
+/* The tile-local integer summed-area tables (docs/design.md section 2):
    exact rectangle sums, unit totals, positive pixels get units, rectangle
    weights, quantization precision, determinism across thread counts, the
    constant-map shortcut and zero-energy tiles. */
@@ -347,7 +347,7 @@ static void test_rect_weights(const sat *x, uint64_t seed, int n) {
           worst_ratio, worst_rel);
 }
 
-/* ---- quantization precision (DESIGN.md section 2 table) ---- */
+/* ---- quantization precision (docs/precision.md, Table 2) ---- */
 
 static void test_precision(void) {
   const uint32_t w = 1000, h = 500;
@@ -361,7 +361,7 @@ static void test_precision(void) {
   test_tiles(&x);
   size_t np = (size_t)w * h;
   double total = x.mi.total_weight, mean = total / np;
-  /* MNE / MSE as in DESIGN.md's table: max and mean square of the relative
+  /* MNE / MSE here: the max and mean square of the relative
      error |P_implied - w/total| / (w/total) over all positive pixels; also the
      absolute max error in units of the mean pixel weight */
   double max_rel = 0, mne = 0, mse = 0, abs_max = 0;
