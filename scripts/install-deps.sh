@@ -39,6 +39,7 @@ EXTRA_PACKAGES=(
   python3              # bindings/python, the benchmarks' scripts
   python3-dev          # Python.h for the cffi extension
   python3-venv         # the project's virtual environments (Debian refuses system-wide pip)
+  doxygen              # the API reference (ae_docs), built with warnings as errors by test.sh
 )
 
 PACKAGES=("${CORE_PACKAGES[@]}" "${EXTRA_PACKAGES[@]}")

@@ -5,7 +5,7 @@
 # first failure.
 #
 # Trees (all git-ignored, reused between runs so a second run is incremental):
-#   build/        gcc, Release: build everything, run ctest
+#   build/        gcc, Release: build everything, run ctest, build the API reference
 #   build-asan/   gcc, -DAE_SANITIZE=ON (ASan+UBSan), asserts on: build, run ctest
 #   build-clang/  clang, -DAE_WERROR=ON: build every target warning-free, NO tests.
 #                 The clang tree only builds: the tests already run twice with
@@ -89,6 +89,7 @@ step "configure gcc Release ($REL)" configure "$REL" \
   -DCMAKE_BUILD_TYPE=Release -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++
 step "build gcc Release" build "$REL"
 step "ctest gcc Release" run_ctest "$REL"
+step "API reference (Doxygen, warnings as errors)" cmake --build "$REL" --target ae_docs
 
 if [ "${AE_TEST_QUICK:-0}" != "1" ]; then
   # ---- 2. gcc ASan+UBSan ------------------------------------------------------
