@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import operator
 import re
 from typing import Any, Callable, Dict, NamedTuple, Optional, Sequence, Tuple, Type
 
@@ -269,16 +271,16 @@ def new_config(ctype: str, init: Callable[[Any], None], values: Dict[str, Any]) 
         f = fields[name]
         try:
             if f.type.kind == "array":
-                flat = np.asarray(v, dtype=np.float64).reshape(-1)
+                flat = np.asarray(real_array(v, name), dtype=np.float64).reshape(-1)
                 if flat.size != f.type.length:
                     raise invalid_argument(f"{name}: expected {f.type.length} values, got {flat.size}")
                 setattr(p, name, [float(x) for x in flat])
             elif f.type.kind == "enum":
-                setattr(p, name, int(v))
+                setattr(p, name, integer(v, name))
             elif f.type.kind == "primitive" and f.type.cname in ("float", "double"):
-                setattr(p, name, float(v))
+                setattr(p, name, real(v, name))
             else:
-                setattr(p, name, int(v))
+                setattr(p, name, integer(v, name))
         except (OverflowError, TypeError) as e:
             raise invalid_argument(f"{name}: {e}") from None
     return p
@@ -346,15 +348,17 @@ def struct_dtype(ctype: str) -> np.dtype:
 def float_rows(a: Any, width: int, dtype: Any, what: str) -> np.ndarray:
     """`a` as a C-contiguous array of shape (..., width) of `dtype`; copies
     only when the dtype or the layout requires it."""
-    arr = np.ascontiguousarray(a, dtype=dtype)
-    if arr.ndim == 0 or arr.shape[-1] != width:
-        raise invalid_argument(f"{what}: expected an array of shape (..., {width}), got {arr.shape}")
+    arr = np.ascontiguousarray(real_array(a, what), dtype=dtype)
+    _shaped(arr, width, what)
     return arr
 
 
 def index_array(a: Any, what: str, dtype: Any = np.uint32) -> np.ndarray:
     """Non-negative integer indices as a C-contiguous array of `dtype`."""
-    arr = np.asarray(a)
+    try:
+        arr = np.asarray(a)
+    except (TypeError, ValueError) as e:
+        raise invalid_argument(f"{what}: not an array of integers ({e})") from None
     if arr.dtype.kind not in "iub":
         if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.floor(arr)):
             pass
@@ -372,11 +376,15 @@ def ptr(ctype: str, arr: np.ndarray) -> Any:
 
 
 def rect_ptr(rect: Sequence[int]) -> Any:
-    """An ae_rect * from (x0, y0, x1, y1) or a Rect."""
+    """An ae_rect * from (x0, y0, x1, y1) or a Rect; float coordinates only
+    when integral (never truncated)."""
     try:
-        x0, y0, x1, y1 = (int(v) for v in rect)
-    except (TypeError, ValueError):
+        vals = list(rect)
+    except TypeError:
         raise invalid_argument(f"rect: expected (x0, y0, x1, y1), got {rect!r}") from None
+    if len(vals) != 4:
+        raise invalid_argument(f"rect: expected (x0, y0, x1, y1), got {rect!r}")
+    x0, y0, x1, y1 = (integer(v, "rect") for v in vals)
     p = ffi.new("ae_rect *")
     try:
         p.x0, p.y0, p.x1, p.y1 = x0, y0, x1, y1
@@ -385,14 +393,129 @@ def rect_ptr(rect: Sequence[int]) -> Any:
     return p
 
 
+def integer(v: Any, what: str) -> int:
+    """`v` as a Python int: an integer (Python, numpy, 0-d array) or an
+    integral finite float; anything else (1.5, NaN, "3", complex) raises
+    InvalidArgumentError instead of being truncated or parsed."""
+    try:
+        return operator.index(v)
+    except TypeError:
+        pass
+    if isinstance(v, (float, np.floating)) or (isinstance(v, np.ndarray) and v.ndim == 0
+                                                and v.dtype.kind == "f"):
+        f = float(v)
+        if math.isfinite(f) and f.is_integer():
+            return int(f)
+    raise invalid_argument(f"{what}: expected an integer, got {v!r}")
+
+
+def real(v: Any, what: str) -> float:
+    """`v` as a Python float: a real number (not a string, not complex)."""
+    if isinstance(v, (str, bytes, complex, np.complexfloating)):
+        raise invalid_argument(f"{what}: expected a real number, got {v!r}")
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise invalid_argument(f"{what}: expected a real number, got {v!r}") from None
+
+
 def uint32(v: Any, what: str) -> int:
     """A Python int that fits a uint32_t parameter, or an exception."""
-    try:
-        i = int(v)
-    except (TypeError, ValueError):
-        raise invalid_argument(f"{what}: expected an integer, got {v!r}") from None
-    if isinstance(v, float) and i != v:
-        raise invalid_argument(f"{what}: expected an integer, got {v!r}")
+    i = integer(v, what)
     if not 0 <= i <= 0xFFFFFFFF:
         raise OutOfRangeError(lib.AE_ERROR_OUT_OF_RANGE, f"{what} {i}: outside [0, 2^32)")
     return i
+
+
+# --------------------------------------------------------------------------
+# Checks on the caller's arrays, made before any conversion to float32 (so a
+# float64 1 + 1e-12 is out of range, not rounded to 1 and accepted).
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def real_array(a: Any, what: str) -> np.ndarray:
+    """`a` as a numpy array of real numbers, not converted yet: booleans,
+    integers and floats as given; object arrays of numbers as float64;
+    complex, strings, dates and records raise InvalidArgumentError."""
+    try:
+        arr = np.asarray(a)
+    except (TypeError, ValueError) as e:  # ragged nested sequences
+        raise invalid_argument(f"{what}: not an array of numbers ({e})") from None
+    kind = arr.dtype.kind
+    if kind == "O":
+        if any(x is None or isinstance(x, (str, bytes, complex, np.complexfloating))
+               for x in arr.flat):  # float() would parse strings, and astype makes None NaN
+            raise invalid_argument(f"{what}: expected real numbers, got an object array holding "
+                                   "None, strings or complex numbers")
+        try:
+            return arr.astype(np.float64)
+        except (TypeError, ValueError) as e:
+            raise invalid_argument(f"{what}: expected real numbers ({e})") from None
+    if kind not in "biuf":
+        raise invalid_argument(f"{what}: expected real numbers, got dtype {arr.dtype}")
+    return arr
+
+
+def _shaped(arr: np.ndarray, width: int, what: str) -> None:
+    if arr.ndim == 0 or arr.shape[-1] != width:
+        raise invalid_argument(f"{what}: expected an array of shape (..., {width}), got {arr.shape}")
+
+
+def _first_bad_row(bad: np.ndarray) -> int:
+    """Flat row index of the first True in `bad` (shape (..., width)), the
+    element index the C loops report."""
+    return int(np.argmax(bad.reshape(-1, bad.shape[-1]).any(axis=1)))
+
+
+def unit_rows(a: Any, width: int, what: str) -> np.ndarray:
+    """Uniforms `a` (shape (..., width)), still in the caller's dtype, whose
+    values are checked against [0, 1] (NaN refused) unless they are float32
+    (then the C call checks them, reading them in place)."""
+    arr = real_array(a, what)
+    _shaped(arr, width, what)
+    if arr.dtype != np.float32 and arr.size:
+        with np.errstate(invalid="ignore"):
+            bad = ~((arr >= 0) & (arr <= 1))
+        if bad.any():
+            i = _first_bad_row(bad)
+            v = arr.reshape(-1)[int(np.argmax(bad.reshape(-1)))]
+            raise OutOfRangeError(lib.AE_ERROR_OUT_OF_RANGE,
+                                  f"{what}: {v!r} outside [0, 1] or NaN", i)
+    return arr
+
+
+def direction_rows(a: Any, what: str) -> np.ndarray:
+    """Directions `a` (shape (..., 3)), still in the caller's dtype unless it
+    has more range than float32: such rows are checked for zero and
+    non-finite values as given, then scaled by a power of two so that the
+    conversion to float32 neither overflows nor flushes to zero (an exact
+    scaling: the direction, and every answer for it, is unchanged)."""
+    arr = real_array(a, what)
+    _shaped(arr, 3, what)
+    if arr.dtype.kind == "f" and arr.dtype.itemsize > 4 and arr.size:
+        with np.errstate(invalid="ignore"):
+            m = np.max(np.abs(arr), axis=-1, keepdims=True)
+            bad = ~np.isfinite(m) | (m == 0)
+        if bad.any():
+            raise InvalidArgumentError(lib.AE_ERROR_INVALID_ARGUMENT,
+                                       f"{what}: zero or non-finite direction",
+                                       _first_bad_row(np.broadcast_to(bad, arr.shape)))
+        _, e = np.frexp(m)
+        arr = np.ldexp(arr, -e)
+    return arr
+
+
+def point_rows(a: Any, what: str) -> np.ndarray:
+    """Points `a` (shape (..., 3)), checked as given to be finite and inside
+    float32's range (a position cannot be rescaled)."""
+    arr = real_array(a, what)
+    _shaped(arr, 3, what)
+    if arr.dtype.kind == "f" and arr.dtype.itemsize > 4 and arr.size:
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(arr) <= _F32_MAX)
+        if bad.any():
+            raise InvalidArgumentError(lib.AE_ERROR_INVALID_ARGUMENT,
+                                       f"{what}: non-finite point or one beyond float32's range",
+                                       _first_bad_row(bad))
+    return arr

@@ -68,7 +68,15 @@ def _options(importance: Any, importance_channel: int, nonfinite: Any,
 def _image_view(pixels: Any) -> Tuple[Any, np.ndarray]:
     """An ae_image_view of `pixels` (H x W x C or H x W), without copying when
     every row is contiguous float32 (any row stride); else a packed copy."""
-    a = np.asarray(pixels)
+    a = c.real_array(pixels, "pixels")
+    if a.dtype.kind == "f" and a.dtype.itemsize > 4 and a.size:
+        # A finite value that float32 cannot hold would become infinite (and
+        # be refused, or zeroed, as a non-finite pixel it was not).
+        with np.errstate(invalid="ignore"):
+            big = np.isfinite(a) & (np.abs(a) > np.finfo(np.float32).max)
+        if big.any():
+            raise c.OutOfRangeError(lib.AE_ERROR_OUT_OF_RANGE,
+                                    "pixels: a finite value beyond float32's range (3.4e38)")
     if a.dtype != np.float32 or not a.dtype.isnative:
         a = a.astype(np.float32)
     if a.ndim == 2:
@@ -119,6 +127,7 @@ class EnvMap(c.Owned):
 
     Raises:
         InvalidPixelError: a NaN/Inf pixel under ``NonfinitePolicy.ERROR``.
+        OutOfRangeError: a finite float64 pixel beyond float32's range.
         InvalidArgumentError: bad shape, channels or rotation.
     """
 
@@ -147,6 +156,8 @@ class EnvMap(c.Owned):
 
         Raises:
             FileIOError: missing or unreadable file.
+            InvalidArgumentError: a path with an embedded NUL byte (a
+                ValueError, as open() raises).
             CorruptDataError: not an EXR file, broken or truncated.
             UnsupportedError: no R,G,B or Y channels, deep data, uint channels...
             UnsupportedError: also when this build has no EXR support
@@ -157,7 +168,10 @@ class EnvMap(c.Owned):
                                      "this adaptenv build has no EXR support (adaptenv_exr)")
         opts = _options(importance, importance_channel, nonfinite, world_to_map, num_threads)
         out = ffi.new("ae_envmap **")
-        c.check(lib.ae_envmap_load_exr(os.fsencode(os.fspath(path)), opts, out))
+        p = os.fsencode(os.fspath(path))
+        if b"\0" in p:  # C would read only up to it: a different file (open() refuses it too)
+            raise c.invalid_argument("path: embedded null byte")
+        c.check(lib.ae_envmap_load_exr(p, opts, out))
         self = cls.__new__(cls)
         self._cdata = c.gc_handle(out[0], lib.ae_envmap_release)
         return self
@@ -196,7 +210,7 @@ class EnvMap(c.Owned):
     def eval(self, directions: Any) -> FloatArray:
         """Radiance (RGB, float32, shape (..., 3)) of the pixel each world-space
         direction (shape (..., 3), finite, non-zero) falls in."""
-        d = c.float_rows(directions, 3, np.float32, "directions")
+        d = c.float_rows(c.direction_rows(directions, "directions"), 3, np.float32, "directions")
         out = np.empty(d.shape, np.float32)
         n = d.size // 3
         if n:
@@ -210,7 +224,7 @@ class EnvMap(c.Owned):
     def direction_to_pixel(self, directions: Any) -> Tuple[np.ndarray, np.ndarray]:
         """Pixel (x, y) containing each world-space direction: two uint32
         arrays of shape directions.shape[:-1]."""
-        d = c.float_rows(directions, 3, np.float32, "directions")
+        d = c.float_rows(c.direction_rows(directions, "directions"), 3, np.float32, "directions")
         n = d.size // 3
         xs = np.empty(d.shape[:-1], np.uint32)
         ys = np.empty(d.shape[:-1], np.uint32)
@@ -227,7 +241,8 @@ class EnvMap(c.Owned):
         """World-space unit directions (float32, shape (..., 3)) at continuous
         map coordinates (px in [0, W], py in [0, H]; pixel centres at +0.5);
         px and py broadcast against each other."""
-        x, y = np.broadcast_arrays(np.asarray(px, np.float64), np.asarray(py, np.float64))
+        x, y = np.broadcast_arrays(np.asarray(c.real_array(px, "px"), np.float64),
+                                   np.asarray(c.real_array(py, "py"), np.float64))
         x, y = np.asarray(x, order="C"), np.asarray(y, order="C")
         out = np.empty(x.shape + (3,), np.float32)
         if x.size:

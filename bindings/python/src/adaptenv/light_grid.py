@@ -188,8 +188,8 @@ class LightGrid(c.Owned):
 
     # ---- cells ------------------------------------------------------------------
 
-    def _cell_loop(self, fn: Any, vectors: Any, what: str) -> Any:
-        v = c.float_rows(vectors, 3, np.float32, what)
+    def _cell_loop(self, fn: Any, vectors: Any, what: str, check: Callable[..., np.ndarray]) -> Any:
+        v = c.float_rows(check(vectors, what), 3, np.float32, what)
         out = np.empty(v.shape[:-1], np.uint32)
         if out.size:
             h, vp, op = self._h(), c.ptr("float *", v), c.ptr("uint32_t *", out)
@@ -200,14 +200,14 @@ class LightGrid(c.Owned):
         return int(out) if out.ndim == 0 else out
 
     def _cell_batch(self, batch_fn: Any, fn: Any, vectors: Any, what: str, isa: Any,
-                    out: Optional[np.ndarray]) -> Any:
+                    out: Optional[np.ndarray], check: Callable[..., np.ndarray]) -> Any:
         if batch_fn is None or (np.ndim(vectors) < 2 and out is None):
-            res = self._cell_loop(fn, vectors, what)
+            res = self._cell_loop(fn, vectors, what, check)
             if out is None:
                 return res
             out_array(out, np.shape(res), np.uint32)[0][...] = res
             return out
-        flat, rs, cs = _strided_rows(vectors, 3, what)
+        flat, rs, cs = _strided_rows(check(vectors, what), 3, what)
         res, oflat, ostride = out_array(out, np.shape(vectors)[:-1], np.uint32)
         n = flat.shape[0]
         if n:
@@ -226,7 +226,8 @@ class LightGrid(c.Owned):
         ``ae_light_grid_cell_of_point_batch`` (`isa`, and `out`: a uint32
         array of that shape to write into and return)."""
         return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_point_batch", None),
-                                lib.ae_light_grid_cell_of_point, points, "points", isa, out)
+                                lib.ae_light_grid_cell_of_point, points, "points", isa, out,
+                                c.point_rows)
 
     def cell_of_direction(self, directions: Any, *, isa: Any = _DEFAULT_ISA,
                           out: Optional[np.ndarray] = None) -> Any:
@@ -234,7 +235,7 @@ class LightGrid(c.Owned):
         (``ae_light_grid_cell_of_direction_batch``)."""
         return self._cell_batch(getattr(lib, "ae_light_grid_cell_of_direction_batch", None),
                                 lib.ae_light_grid_cell_of_direction, directions, "directions",
-                                isa, out)
+                                isa, out, c.direction_rows)
 
     # ---- learning ------------------------------------------------------------
 
@@ -247,10 +248,7 @@ class LightGrid(c.Owned):
         out = np.empty(self._rays_per_point, LEARNING_RAY_DTYPE)
         count = ffi.new("uint32_t *")
         rp = ffi.cast("ae_learning_ray *", ffi.from_buffer(out, require_writable=True))
-        try:
-            s = int(seed) & 0xFFFFFFFFFFFFFFFF
-        except (TypeError, ValueError):
-            raise c.invalid_argument(f"seed: expected an integer, got {seed!r}") from None
+        s = c.integer(seed, "seed") & 0xFFFFFFFFFFFFFFFF
         if cell is None:
             c.check(lib.ae_light_grid_learning_rays(self._h(), s, rp, out.size, count))
         else:
@@ -270,7 +268,7 @@ class LightGrid(c.Owned):
             raise c.invalid_argument("rays: expected an array from LightGrid.learning_rays "
                                      "(dtype LEARNING_RAY_DTYPE)")
         r = np.ascontiguousarray(rays.reshape(-1))
-        v = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
+        v = np.ascontiguousarray(c.real_array(values, "values"), dtype=np.float32).reshape(-1)
         if v.size != r.size:
             raise c.invalid_argument(f"values: {v.size} values for {r.size} rays")
         if r.size > 0xFFFFFFFF:
@@ -327,14 +325,14 @@ class LightGrid(c.Owned):
         shape = np.shape(u)[:-1]
         h = self._h()
         if shape == ():
-            uu = c.float_rows(u, 2, np.float32, "u")
+            uu = c.float_rows(c.unit_rows(u, 2, "u"), 2, np.float32, "u")
             cl = int(np.broadcast_to(c.index_array(cell, "cell"), ()))
             res, oflat, _ = out_array(out, (), SAMPLE_DTYPE)
             c.check(lib.ae_light_grid_sample(h, cl, c.ptr("float *", uu),
                                              ffi.cast("ae_sample *", oflat.ctypes.data)))
             return res
         if not HAS_BATCH:
-            uu = c.float_rows(u, 2, np.float32, "u")
+            uu = c.float_rows(c.unit_rows(u, 2, "u"), 2, np.float32, "u")
             cells = np.broadcast_to(c.index_array(cell, "cell"), shape).reshape(-1)
             res, _, _ = out_array(out, shape, SAMPLE_DTYPE)
             tmp = np.empty(shape, SAMPLE_DTYPE)
@@ -346,7 +344,7 @@ class LightGrid(c.Owned):
                     raise c.make_error(st, i)
             res[...] = tmp
             return res
-        flat, rs, cs = _strided_rows(u, 2, "u")
+        flat, rs, cs = _strided_rows(c.unit_rows(u, 2, "u"), 2, "u")
         cl, cstride = self._cells(cell, shape)
         res, oflat, ostride = out_array(out, shape, SAMPLE_DTYPE)
         n = flat.shape[0]
@@ -381,7 +379,7 @@ class LightGrid(c.Owned):
         shape = np.shape(directions)[:-1]
         h = self._h()
         if shape == () or not HAS_BATCH:
-            d = c.float_rows(directions, 3, np.float32, "directions")
+            d = c.float_rows(c.direction_rows(directions, "directions"), 3, np.float32, "directions")
             cells = np.broadcast_to(c.index_array(cell, "cell"), shape).reshape(-1)
             res, _, _ = out_array(out, shape, np.float32)
             tmp = np.empty(shape, np.float32)
@@ -392,7 +390,7 @@ class LightGrid(c.Owned):
                     raise c.make_error(st, i if shape else None)
             res[...] = tmp
             return res
-        flat, rs, cs = _strided_rows(directions, 3, "directions")
+        flat, rs, cs = _strided_rows(c.direction_rows(directions, "directions"), 3, "directions")
         cl, cstride = self._cells(cell, shape)
         res, oflat, ostride = out_array(out, shape, np.float32)
         n = flat.shape[0]

@@ -185,7 +185,7 @@ def _samples_struct(out: np.ndarray, stride: Optional[int] = None) -> Any:
 def sample_loop(fn: Any, head: Sequence[Any], u: Any) -> np.ndarray:
     """Calls ``fn(*head, u_i, &out_i)`` for every row of u (shape (..., 2))
     and returns the SAMPLE_DTYPE array of shape u.shape[:-1]."""
-    uu = c.float_rows(u, 2, np.float32, "u")
+    uu = c.float_rows(c.unit_rows(u, 2, "u"), 2, np.float32, "u")
     out = np.empty(uu.shape[:-1], SAMPLE_DTYPE)
     n = out.size
     if n:
@@ -200,7 +200,7 @@ def sample_loop(fn: Any, head: Sequence[Any], u: Any) -> np.ndarray:
 
 def pdf_loop(fn: Any, head: Sequence[Any], directions: Any) -> np.ndarray:
     """``fn(*head, dir_i, &pdf_i)`` over directions (..., 3): float32 (...)."""
-    d = c.float_rows(directions, 3, np.float32, "directions")
+    d = c.float_rows(c.direction_rows(directions, "directions"), 3, np.float32, "directions")
     out = np.empty(d.shape[:-1], np.float32)
     if out.size:
         dp, op = c.ptr("float *", d), c.ptr("float *", out)
@@ -318,7 +318,11 @@ class Sampler(c.Owned):
         instead of a new one; C writes into it in place.
 
         Raises:
-            OutOfRangeError: a u outside [0, 1] or NaN (nothing is written).
+            OutOfRangeError: a u outside [0, 1] or NaN (nothing is written),
+                as the caller gave it: a float64 1 + 1e-12 is refused, not
+                rounded to 1.
+            InvalidArgumentError: a u that is not real numbers (complex,
+                strings, ...).
             UnsupportedError: an `isa` this CPU or build lacks.
             InvalidArgumentError: an `out` of another dtype or shape, read-only,
                 or with a layout C cannot write in place.
@@ -330,7 +334,7 @@ class Sampler(c.Owned):
                 return res
             out_array(out, res.shape, SAMPLE_DTYPE)[0][...] = res
             return out
-        flat, rs, cs = _strided_rows(u, 2, "u")
+        flat, rs, cs = _strided_rows(c.unit_rows(u, 2, "u"), 2, "u")
         res, oflat, ostride = out_array(out, np.shape(u)[:-1], SAMPLE_DTYPE)
         n = flat.shape[0]
         if n:
@@ -361,7 +365,7 @@ class Sampler(c.Owned):
                 return res
             out_array(out, res.shape, np.float32)[0][...] = res
             return out
-        flat, rs, cs = _strided_rows(directions, 3, "directions")
+        flat, rs, cs = _strided_rows(c.direction_rows(directions, "directions"), 3, "directions")
         res, oflat, ostride = out_array(out, np.shape(directions)[:-1], np.float32)
         n = flat.shape[0]
         if n:
@@ -386,6 +390,8 @@ class Sampler(c.Owned):
         half-open; pdf is that of the restricted distribution.
 
         Raises:
+            InvalidArgumentError: a coordinate that is not an integer (a
+                float only when integral: 2.0, never 2.5 truncated).
             ZeroEnergyError: the rectangle has no weight.
             OutOfRangeError: an inverted rectangle or one outside the map.
         """
