@@ -82,6 +82,38 @@ fn queries_out_of_range() {
     assert_eq!(sampler.sample_tile(black, [0.5, 0.5]).unwrap_err().status(), Status::ZeroEnergy);
 }
 
+/// The values nearest to [0, 1] from outside, as f32 (the crate's u type: what
+/// the caller passes is what C checks, nothing is rounded into range on the way).
+const JUST_OUTSIDE: [f32; 6] = [1.0 + f32::EPSILON, -f32::MIN_POSITIVE, -1e-45, f32::NAN, f32::INFINITY, -0.5];
+
+#[test]
+fn u_just_outside_the_unit_interval() {
+    let map = sky_map(16, 8);
+    let sampler = Sampler::with_config(&map, &SamplerConfig::new().tile_rows(4).tile_cols(8)).unwrap();
+    let mut grid = LightGrid::with_config(&sampler, &LightGridConfig::new().cells(8, 4)).unwrap();
+    grid.commit().unwrap();
+    let tile = (0..32).find(|&t| sampler.sample_tile(t, [0.5, 0.5]).is_ok()).unwrap();
+    for v in JUST_OUTSIDE {
+        for u in [[0.5, v], [v, 0.5]] {
+            assert_eq!(sampler.sample(u).unwrap_err().status(), Status::OutOfRange, "{u:?}");
+            assert_eq!(grid.sample(3, u).unwrap_err().status(), Status::OutOfRange, "{u:?}");
+            assert_eq!(sampler.sample_tile(tile, u).unwrap_err().status(), Status::OutOfRange, "{u:?}");
+            let e = sampler.sample_rect(Rect::new(0, 0, 16, 8), u).unwrap_err();
+            assert_eq!(e.status(), Status::OutOfRange, "{u:?}");
+            let mut out = vec![Sample::default(); 3];
+            let us = [[0.5, 0.5], [0.25, 0.75], u];
+            assert_eq!(sampler.sample_batch(&us, &mut out).unwrap_err().status(), Status::OutOfRange);
+            assert_eq!(grid.sample_batch(&[1, 2, 3], &us, &mut out).unwrap_err().status(), Status::OutOfRange);
+            assert_eq!(out, vec![Sample::default(); 3], "nothing written for {u:?}");
+        }
+    }
+    // The ends themselves (and -0.0) are inside.
+    for u in [[0.0, 1.0], [1.0, 0.0], [-0.0, 0.5]] {
+        sampler.sample(u).unwrap();
+        grid.sample(3, u).unwrap();
+    }
+}
+
 #[test]
 fn batch_misuse() {
     let map = sky_map(16, 8);

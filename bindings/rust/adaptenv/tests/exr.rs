@@ -95,3 +95,21 @@ fn missing_and_broken_files() {
     assert_eq!(e.status(), Status::CorruptData);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_path_with_a_nul_byte_is_refused_not_cut_short() {
+    let dir = std::env::temp_dir().join(format!("adaptenv-rs-exr-nul-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("a.exr");
+    let rgb = vec![0.5f32; 8 * 4 * 3];
+    write_exr(&good, &rgb, 8, 4);
+    EnvMap::load_exr(&good, &EnvMapOptions::new()).unwrap(); // the part before the NUL loads
+    let mut with_nul = good.clone().into_os_string();
+    with_nul.push("\0/../night.exr");
+    let e = EnvMap::load_exr(std::path::Path::new(&with_nul), &EnvMapOptions::new()).unwrap_err();
+    assert_eq!(e.status(), Status::InvalidArgument, "{e}");
+    assert!(e.message().contains("NUL"), "{e}");
+    // std refuses it the same way.
+    assert_eq!(std::fs::File::open(&with_nul).unwrap_err().kind(), std::io::ErrorKind::InvalidInput);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
