@@ -99,15 +99,15 @@ def emitter_of(scene: Any) -> "AdaptenvEmitter":
 
 def _np(x: Any, n: int) -> np.ndarray:
     """A Dr.Jit array (Float, Vector2f/3f, Bool) as numpy, (n,) or (n, k)
-    (width-1 arrays broadcast to n lanes)."""
-    a = x.numpy() if hasattr(x, "numpy") else np.asarray(x)
-    a = np.asarray(a)
-    if a.ndim == 2:  # Dr.Jit vectors come as (k, lanes)
-        a = a.T
-        return np.broadcast_to(a, (n, a.shape[1])) if a.shape[0] != n else a
-    if a.ndim == 0:
-        return np.broadcast_to(a, (n,))
-    return np.broadcast_to(a, (n,)) if a.shape[0] != n else a
+    (width-1 arrays broadcast to n lanes). Vectors go one component at a
+    time: each is a flat buffer numpy reads in place, while a whole vector
+    would be interleaved by a kernel compiled for its lane count."""
+    if dr.depth_v(x) > 1:
+        return np.stack([_np(x[i], n) for i in range(dr.size_v(x))], axis=1)
+    a = np.asarray(x.numpy() if hasattr(x, "numpy") else x)
+    if a.ndim == 0 or a.shape[0] != n:
+        return np.broadcast_to(a.reshape(-1)[:1] if a.size else a, (n,))
+    return a
 
 
 def _lanes(*xs: Any) -> int:
@@ -122,11 +122,11 @@ def _guard() -> None:
 
 
 def _vec3(a: np.ndarray) -> Any:
-    return mi.Vector3f(np.ascontiguousarray(a.T, np.float32))
+    return mi.Vector3f(*(mi.Float(np.ascontiguousarray(a[:, i], np.float32)) for i in range(3)))
 
 
 def _color(a: np.ndarray) -> Any:
-    return mi.Color3f(np.ascontiguousarray(a.T, np.float32))
+    return mi.Color3f(*(mi.Float(np.ascontiguousarray(a[:, i], np.float32)) for i in range(3)))
 
 
 def _rotation(to_world: Any) -> np.ndarray:
@@ -288,7 +288,12 @@ class AdaptenvEmitter(mi.Emitter):
         ds.delta = mi.Bool(False)
         ds.time = it.time
         ds.emitter = mi.EmitterPtr(self)
-        return ds, _color(weight)
+        w = _color(weight)
+        # Evaluated, not literal, fields: Dr.Jit would compile the kernels
+        # that scatter literals back into the wavefront anew for every lane
+        # count (a new count each render).
+        dr.make_opaque(ds, w)
+        return ds, w
 
     def pdf_direction(self, it: Any, ds: Any, active: Any = True) -> Any:
         _guard()
