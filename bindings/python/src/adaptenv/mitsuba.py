@@ -411,8 +411,14 @@ class AdaptenvEmitter(mi.Emitter):
         rays_all = np.concatenate(ray_lists)
         owner = np.concatenate(owners)
         dirs = np.asarray(rays_all["direction"], np.float64)
-        si_r = dr.gather(type(si), si, mi.UInt32(owner.astype(np.uint32)))
-        shadow = si_r.spawn_ray(_vec3(dirs))
+        # Shadow rays leave each point as Interaction3f.spawn_ray does (origin
+        # pushed off the surface, to the side of the direction), in numpy:
+        # gathering whole interactions per ray would cost more than tracing.
+        ng = _np(si.n, idx.size).astype(np.float64)
+        off = (1.0 + np.max(np.abs(pts), axis=1)) * float(mi.math.RayEpsilon)
+        side = np.where(np.sum(ng[owner] * dirs, axis=1) >= 0, 1.0, -1.0)
+        origins = pts[owner] + (side * off[owner])[:, None] * ng[owner]
+        shadow = mi.Ray3f(_vec3(origins), _vec3(dirs))
         occluded = _np(scene.ray_test(shadow), owner.size).astype(bool)
         cos = np.clip(np.sum(dirs * nrm[owner], axis=1), 0.0, 1.0)
         values = np.where(occluded, 0.0, cos).astype(np.float32)
