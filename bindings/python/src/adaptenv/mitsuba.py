@@ -29,7 +29,12 @@ Further properties: ``tile_rows``, ``tile_cols`` (the sampler's tiling),
 The emitter's methods convert Mitsuba's arrays to numpy and call the batch
 API once per call, so Mitsuba must run in wavefront mode (every array
 evaluated between kernels): :func:`render` and :func:`wavefront` set Dr.Jit's
-flags for it; called inside a symbolic loop, the emitter raises.
+flags for it; called inside a symbolic loop, the emitter raises. Dr.Jit's
+symbolic calls trace every live emitter of the process, so while an adaptenv
+emitter exists, render other scenes in wavefront mode too (or before).
+Dr.Jit compiles the kernels that scatter an evaluated call's results back
+into the wavefront for each new lane count, a few tenths of a second per
+render that its kernel cache does not save.
 
 The light grid's cells are looked up from the shading point Mitsuba passes
 to ``sample_direction`` / ``pdf_direction`` (``it.p``), in the camera space
