@@ -159,7 +159,12 @@ def main() -> None:
     ap.add_argument("--cells", default="64x32", help="light grid cells")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "mitsuba"))
     ap.add_argument("--docs", action="store_true", help="write docs/mitsuba.md's table and PNG")
+    ap.add_argument("--replot", metavar="DIR",
+                    help="only redo table, PNG (and --docs) from an earlier run's --out DIR")
     args = ap.parse_args()
+    if args.replot:
+        _replot(args)
+        return
 
     _llvm()
     import drjit as dr
@@ -215,6 +220,7 @@ def main() -> None:
                 if run == 0 and spp == args.show_spp:
                     images[kind] = img
             points[kind, spp] = dict(kind=kind, spp=spp, time_s=float(np.median(times)),
+                                     render_s=float(np.median(times)) - learn,
                                      rel_mse=float(np.median(errs)),
                                      time_runs=[float(t) for t in times],
                                      rel_mse_runs=[float(e) for e in errs])
@@ -245,13 +251,15 @@ def main() -> None:
     for kind in ("envmap-wf", "classical", "adaptive"):
         run_ladder(kind, scenes[kind], learn_s if kind == "adaptive" else 0.0)
 
-    # Equal time: each mode's log-log least-squares fit of relMSE against
-    # time, read at envmap's measured times; and the time each needs for
-    # envmap's error at the top rung.
+    # Equal time: each mode's log-log least-squares fit of relMSE against its
+    # render time, read at envmap's measured times less the mode's learning
+    # time (none when learning alone takes longer); and the time each needs,
+    # learning included, for envmap's error.
     kinds = ["envmap", "envmap-wf", "classical", "adaptive"]
+    learn_of = {k: (learn_s if k == "adaptive" else 0.0) for k in kinds}
     fits = {}
     for k in kinds:
-        t = np.log([points[k, s]["time_s"] for s in ladder])
+        t = np.log([points[k, s]["render_s"] for s in ladder])
         e = np.log([points[k, s]["rel_mse"] for s in ladder])
         slope, icpt = np.polyfit(t, e, 1)
         fits[k] = (float(slope), float(icpt))
@@ -261,17 +269,24 @@ def main() -> None:
         e_env = points["envmap", s]["rel_mse"]
         for k in kinds:
             slope, icpt = fits[k]
-            e_at = float(np.exp(icpt + slope * np.log(t_env)))
-            t_to = float(np.exp((np.log(e_env) - icpt) / slope))
+            avail = t_env - learn_of[k]
+            e_at = float(np.exp(icpt + slope * np.log(avail))) if avail > 0 else None
+            t_to = float(np.exp((np.log(e_env) - icpt) / slope)) + learn_of[k]
             rows.append(dict(kind=k, envmap_spp=s, time_s=t_env, rel_mse_at_time=e_at,
-                             error_ratio=e_env / e_at, time_to_envmap_error=t_to,
-                             speedup=t_env / t_to))
+                             error_ratio=(e_env / e_at) if e_at else None,
+                             time_to_envmap_error=t_to, speedup=t_env / t_to))
+    # Where the adaptive emitter, learning included, overtakes envmap.
+    (se, ie), (sa, ia) = fits["envmap"], fits["adaptive"]
+    grid_t = np.geomspace(learn_s * 1.001, learn_s * 1e3, 4000)
+    better = np.exp(ia + sa * np.log(grid_t - learn_s)) < np.exp(ie + se * np.log(grid_t))
+    crossover = float(grid_t[np.argmax(better)]) if better.any() else None
 
     meta = dict(width=args.width, height=args.height, depth=args.depth, map=[mw, mw // 2],
                 ladder=ladder, runs=args.runs, ref_spp=args.ref_spp, cells=[cx, cy],
                 learn_s=learn_s, learning_points=int(gi.learning_points),
                 learning_rays=int(gi.learning_rays), cells_adaptive=int(gi.cells_adaptive),
                 num_cells=int(gi.num_cells), fits=fits, reference_rel_mse_diff=ref_diff,
+                adaptive_overtakes_envmap_at_s=crossover,
                 cpu=_cpu(), mitsuba=mi.__version__)
     with open(os.path.join(args.out, "results.json"), "w") as f:
         json.dump(dict(meta=meta, rows=rows, points=list(points.values())), f, indent=1)
@@ -282,7 +297,7 @@ def main() -> None:
     print(table)
     png = os.path.join(args.out, "equal_time.png")
     _plot(points, ladder, images, r_a, png)
-    for k, img in images.items():
+    for k, img in list(images.items()) + [("reference_envmap", r_e), ("reference_adaptenv", r_a)]:
         mi.Bitmap(img.astype(np.float32)).write(os.path.join(args.out, f"{k}.exr"))
     if args.docs:
         _docs(table, png)
@@ -309,10 +324,14 @@ def _table(rows, points, ladder, meta) -> str:
             "| envmap spp (time) | mode | relative MSE at that time | envmap's / this | "
             "time to envmap's error | speedup vs envmap |", "|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['envmap_spp']} ({r['time_s']:.2f} s) | {r['kind']} | "
-                   f"{r['rel_mse_at_time']:.3g} | {r['error_ratio']:.2f} | "
+        at = (f"{r['rel_mse_at_time']:.3g} | {r['error_ratio']:.2f}" if r["rel_mse_at_time"]
+              else "- (learning takes longer) | -")
+        out.append(f"| {r['envmap_spp']} ({r['time_s']:.2f} s) | {r['kind']} | {at} | "
                    f"{r['time_to_envmap_error']:.2f} s | {r['speedup']:.2f} |")
     m = meta
+    cross = m["adaptive_overtakes_envmap_at_s"]
+    out += ["", "Adaptive, learning included, reaches a lower error than envmap from "
+            + (f"{cross:.1f} s on (fits)." if cross else "no time within 1000 x its learning time.")]
     out += ["", f"{m['width']}x{m['height']} px, {m['depth']} bounces, map {m['map'][0]}x{m['map'][1]}, "
             f"references {m['ref_spp']} spp. Learning: {m['learn_s']:.2f} s ({m['learning_points']} "
             f"points, {m['learning_rays']} rays, {m['cells_adaptive']} of {m['num_cells']} cells "
@@ -334,9 +353,16 @@ def _plot(points, ladder, images, r_a, png) -> None:
         ax.loglog(t, e, "o-", label=k, ms=3)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("relative MSE (median)")
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
-    tone = lambda img: np.clip((img / (1 + img)) ** (1 / 2.2), 0, 1)  # noqa: E731
+    exposure = 0.25 / max(float(lum(r_a).mean()), 1e-6)  # one exposure for every panel
+
+    def tone(img):
+        x = img * exposure
+        return np.clip((x / (1 + x)) ** (1 / 2.2), 0, 1)
+
     panels = [("reference", r_a)] + [(k, images[k]) for k in ("envmap", "classical", "adaptive")
                                      if k in images]
     for i, (name, img) in enumerate(panels):
@@ -346,6 +372,30 @@ def _plot(points, ladder, images, r_a, png) -> None:
         a.axis("off")
     fig.savefig(png)
     plt.close(fig)
+
+
+def _replot(args) -> None:
+    """Table and PNG again from results.json and the saved renders (EXR,
+    read with OpenEXR's Python binding or Mitsuba's Bitmap)."""
+    with open(os.path.join(args.replot, "results.json")) as f:
+        res = json.load(f)
+    meta, rows = res["meta"], res["rows"]
+    ladder = meta["ladder"]
+    points = {(p["kind"], p["spp"]): p for p in res["points"]}
+    _llvm()
+    import mitsuba as mi
+    mi.set_variant("scalar_rgb")
+    read = lambda name: np.array(mi.Bitmap(os.path.join(args.replot, name + ".exr")),  # noqa: E731
+                                 np.float64)[..., :3]
+    images = {k: read(k) for k in ("envmap", "classical", "adaptive")}
+    table = _table(rows, points, ladder, meta)
+    with open(os.path.join(args.replot, "results.md"), "w") as f:
+        f.write(table)
+    print(table)
+    png = os.path.join(args.replot, "equal_time.png")
+    _plot(points, ladder, images, read("reference_adaptenv"), png)
+    if args.docs:
+        _docs(table, png)
 
 
 def _docs(table: str, png: str) -> None:

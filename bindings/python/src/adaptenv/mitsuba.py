@@ -179,7 +179,8 @@ class AdaptenvEmitter(mi.Emitter):
             bmp = mi.Bitmap(str(mi.file_resolver().resolve(str(props["filename"]))))
         bmp = bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
         pixels = np.array(bmp, np.float32)
-        self._pixels = np.ascontiguousarray(pixels, np.float32)
+        # Negative values are clamped to 0, as the library does for its map.
+        self._pixels = np.ascontiguousarray(np.maximum(pixels, 0), np.float32)
         self._scale = float(_prop(props, "scale", 1.0))
         to_world = _prop(props, "to_world", mi.ScalarTransform4f())
         self._to_world = np.asarray(_rotation(to_world), np.float32)  # world = R @ map
