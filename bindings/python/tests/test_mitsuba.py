@@ -328,3 +328,38 @@ def test_symbolic_mode_is_refused_with_a_reason(sky_file, room, capfd):
         chain.append(str(x) + " ".join(getattr(x, "__notes__", [])))
         x = x.__cause__ or x.__context__
     assert "wavefront" in " ".join(chain) + capfd.readouterr().err, chain
+
+
+def test_named_in_xml_like_envmap(tmp_path):
+    path = _exr(tmp_path, _sky(16, 8))
+    xml = """<scene version="3.0.0">
+      <emitter type="{t}">
+        <string name="filename" value="{p}"/>
+        <float name="scale" value="2.5"/>
+        <transform name="to_world"><rotate y="1" angle="40"/></transform>
+      </emitter>
+    </scene>"""
+    ours = mi.load_string(xml.format(t="adaptenv", p=path)).environment()
+    theirs = mi.load_string(xml.format(t="envmap", p=path)).environment()
+    assert isinstance(ours, aem.AdaptenvEmitter)
+    r = np.asarray(_rot([0, 1, 0], 40).matrix, np.float64)[:3, :3]
+    d = _mitsuba_texel_dirs(16, 8, r).reshape(-1, 3)[16:-16]
+    want = (_sky(16, 8) * np.float32(2.5)).reshape(-1, 3)[16:-16]
+    np.testing.assert_array_equal(_eval(ours, d), want)
+    np.testing.assert_allclose(_eval(theirs, d), _eval(ours, d), rtol=2e-3)
+
+
+def test_progressive_learning_passes(sky_file, room):
+    env = {"type": "adaptenv", "filename": sky_file, "cells_x": 16, "cells_y": 8,
+           "tile_rows": 8, "tile_cols": 16}
+    one = mi.load_dict(_window_box(room, env))
+    g1 = aem.emitter_of(one).learn(one, points_per_cell=32)
+    two = mi.load_dict(_window_box(room, env))
+    g2 = aem.emitter_of(two).learn(two, points_per_cell=32, passes=2)
+    assert g2.info.learning_points > g1.info.learning_points
+    assert g2.info.committed and g2.info.cells_adaptive > 0
+    ray = two.sensors()[0].sample_ray(0.0, 0.5, mi.Point2f(0.5, 0.6), mi.Point2f(0.5))[0]
+    with aem.wavefront():
+        p = np.asarray(two.ray_intersect(ray).p).ravel()
+    assert g2.cell_info(g2.cell_of_point(p.astype(np.float32))).state == ae.CellState.ADAPTIVE
+    _chi2(aem.emitter_of(two), _interaction(p))
