@@ -92,7 +92,8 @@ def _eval(emitter, d: np.ndarray) -> np.ndarray:
         return np.asarray(emitter.eval(si)).T
 
 
-TO_WORLDS = {"identity": T(), "rotated": _rot(list(np.array([0.3, 1, -0.2]) / np.linalg.norm([0.3, 1, -0.2])), 73.0) @ _rot([1, 0, 0], -20)}
+_AXIS = [float(v) for v in np.array([0.3, 1, -0.2]) / np.linalg.norm([0.3, 1, -0.2])]
+TO_WORLDS = {"identity": T(), "rotated": _rot(_AXIS, 73.0) @ _rot([1, 0, 0], -20)}
 
 
 @pytest.mark.parametrize("which", sorted(TO_WORLDS))
