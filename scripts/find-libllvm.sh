@@ -26,10 +26,19 @@ major_of() {  # libLLVM.so.19.1 / libLLVM-19.so -> 19
 }
 
 usable() {
-  local f="$1" m
+  local f="$1" m missing
   [ -f "$f" ] || return 1
   m="$(major_of "$f")"
-  [ -n "$m" ] && [ "$m" -ge "$MIN_MAJOR" ]
+  [ -n "$m" ] && [ "$m" -ge "$MIN_MAJOR" ] || return 1
+  # An unpacked package brings no dependencies: name the missing ones.
+  if command -v ldd >/dev/null 2>&1; then
+    missing="$(ldd "$f" 2>/dev/null | awk '/not found/ {print $1}' | tr '\n' ' ')"
+    if [ -n "$missing" ]; then
+      echo "find-libllvm: $f needs libraries that are not installed: $missing" \
+           "(Debian: libedit2 libffi8 libxml2 libz3-4 libzstd1 zlib1g)" >&2
+      return 1
+    fi
+  fi
 }
 
 if [ -n "${DRJIT_LIBLLVM_PATH:-}" ] && usable "$DRJIT_LIBLLVM_PATH"; then
