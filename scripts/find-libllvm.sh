@@ -72,5 +72,5 @@ dpkg -x "$(ls "$CACHE"/deb/libllvm"$WANT_MAJOR"_*.deb | head -n1)" "$CACHE"
 for f in "$CACHE"/usr/lib/*/libLLVM.so.$WANT_MAJOR* "$CACHE"/usr/lib/*/libLLVM-$WANT_MAJOR.so*; do
   if usable "$f"; then realpath "$f"; exit 0; fi
 done
-echo "find-libllvm: libllvm$WANT_MAJOR unpacked into $CACHE but no libLLVM library found there" >&2
+echo "find-libllvm: libllvm$WANT_MAJOR unpacked into $CACHE, but no usable libLLVM there" >&2
 exit 1

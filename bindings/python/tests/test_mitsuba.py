@@ -32,7 +32,8 @@ def _llvm() -> str:
     r = subprocess.run(["bash", _SCRIPT], capture_output=True, text=True)
     if r.returncode != 0 or not r.stdout.strip():
         pytest.skip("Mitsuba's LLVM variant needs libLLVM >= 16, none found or fetched: "
-                    + (r.stderr.strip().splitlines() or ["?"])[-1], allow_module_level=True)
+                    + " / ".join(r.stderr.strip().splitlines()[-3:] or ["?"]),
+                    allow_module_level=True)
     return r.stdout.strip()
 
 
