@@ -14,7 +14,7 @@ add_executable(ae_bench_light_grid bench_light_grid.c)
 target_link_libraries(ae_bench_light_grid PRIVATE adaptenv ae_testmaps m)
 target_compile_options(ae_bench_light_grid PRIVATE ${AE_WARNINGS})
 
-# ae_sat_precision (issue 9): the supplement's Table 2 / Figure 2 — float32,
+# ae_sat_precision: the supplement's Table 2 / Figure 2 — float32,
 # double, global uint32 and the library's tile-local SAT errors, difference
 # images as PNG (stb_image_write, when libstb-dev is installed). docs/precision.md.
 add_executable(ae_sat_precision sat_precision.c)
@@ -32,7 +32,7 @@ add_executable(ae_bench_simd bench_simd.c)
 target_link_libraries(ae_bench_simd PRIVATE adaptenv ae_testmaps Threads::Threads m)
 target_compile_options(ae_bench_simd PRIVATE ${AE_WARNINGS})
 
-# time_vs_error (issue 4): a Python driver (numpy, matplotlib) around
+# time_vs_error: a Python driver (numpy, matplotlib) around
 # examples' ae_render; `cmake --build <dir> --target time_vs_error` runs its
 # default configuration (outputs in out/time_vs_error). Only where the
 # renderer is built (Embree, tinyobjloader, OpenEXR).
@@ -48,7 +48,7 @@ if(AE_BUILD_EXAMPLES AND embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEX
   add_dependencies(time_vs_error ae_render)
 endif()
 
-# ae_bench_opencl (issue 6): the OpenCL batch kernels and device SAT build
+# ae_bench_opencl: the OpenCL batch kernels and device SAT build
 # against the CPU SIMD batch path in the same run; prints the device name.
 if(TARGET adaptenv_opencl)
   find_package(OpenCL REQUIRED)

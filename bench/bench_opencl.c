@@ -1,5 +1,5 @@
 /* ae_bench_opencl: the OpenCL backend against the CPU SIMD batch path in the
-   same run (issue 6). A benchmark, not a test: one `name: value` line per
+   same run. A benchmark, not a test: one `name: value` line per
    figure. Runs unchanged on PoCL or a GPU (first GPU / accelerator, else the
    first device; --platform / --device pick another) and prints the device.
 

@@ -1,5 +1,5 @@
 /* ae_bench_simd: the batch API on every ISA this CPU has against the scalar
-   path, measured in the same run (issue 5). A benchmark, not a test: one
+   path, measured in the same run. A benchmark, not a test: one
    `name: value` line per figure, or with --json one JSON object.
 
      ae_bench_simd [--size WxH] [--map sunsky|sky|noise] [--samples N] [--repeat N]

@@ -48,7 +48,7 @@ else()
   set(AE_HAVE_RENDERER OFF CACHE INTERNAL "ae_render is built")
 endif()
 
-# ---- ae_opencl_shade (issue 6): a renderer kernel (opencl_shade/shade.cl)
+# ---- ae_opencl_shade: a renderer kernel (opencl_shade/shade.cl)
 # that embeds adaptenv's device code; shade.cl is copied beside the program.
 if(TARGET adaptenv_opencl)
   find_package(OpenCL REQUIRED)

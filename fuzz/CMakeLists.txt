@@ -1,4 +1,4 @@
-# Fuzzing (issue 9). Two uses of the same target sources:
+# Fuzzing. Two uses of the same target sources:
 #  - always (with AE_BUILD_TESTS): fuzz_<target>_replay, an ordinary program
 #    that feeds every file of fuzz/corpus/<target>/ to LLVMFuzzerTestOneInput;
 #    each corpus replays as the ctest test fuzz_<target>_corpus (label fuzz),

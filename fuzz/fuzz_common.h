@@ -1,4 +1,4 @@
-/* Shared helpers of the libFuzzer targets (issue 9): a byte reader over the
+/* Shared helpers of the libFuzzer targets: a byte reader over the
    fuzzer's input, an invariant check that aborts (so that libFuzzer, or the
    corpus replay test, reports it), and a small procedural sky. Each target
    defines LLVMFuzzerTestOneInput; replay_main.c feeds it corpus files in

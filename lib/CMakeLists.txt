@@ -15,7 +15,7 @@ set(AE_CORE_SOURCES
   grid/light_grid_blob.c grid/light_grid_mis.c
 )
 
-# Batch SIMD kernels (issue 5): one file per ISA, compiled with that ISA's
+# Batch SIMD kernels: one file per ISA, compiled with that ISA's
 # flags into the same baseline binary; cpu_features.c picks one at run time.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   list(APPEND AE_CORE_SOURCES
@@ -99,7 +99,7 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Linux")
 endif()
 
 
-# ---- OpenCL (issue 6): optional adaptenv_opencl; the core never links OpenCL.
+# ---- OpenCL: optional adaptenv_opencl; the core never links OpenCL.
 find_package(OpenCL QUIET)
 option(AE_WITH_OPENCL "Build adaptenv_opencl (OpenCL device code and host library)" ${OpenCL_FOUND})
 if(AE_WITH_OPENCL AND NOT OpenCL_FOUND)

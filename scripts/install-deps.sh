@@ -40,6 +40,7 @@ EXTRA_PACKAGES=(
   python3-dev          # Python.h for the cffi extension
   python3-venv         # the project's virtual environments (Debian refuses system-wide pip)
   doxygen              # the API reference (ae_docs), built with warnings as errors by test.sh
+  libllvm19            # Mitsuba 3's LLVM variants (Dr.Jit aborts with Debian's LLVM 15)
 )
 
 PACKAGES=("${CORE_PACKAGES[@]}" "${EXTRA_PACKAGES[@]}")

@@ -40,12 +40,6 @@ export LSAN_OPTIONS="${LSAN_OPTIONS:+$LSAN_OPTIONS:}suppressions=$ROOT/tests/lsa
 START=$SECONDS
 SUMMARY=()
 
-bash "$ROOT/scripts/install-deps.sh"
-# rustup's default place, for shells that did not source its profile.
-if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
-  export PATH="$HOME/.cargo/bin:$PATH"
-fi
-
 # step NAME COMMAND...: runs one step, records its time; set -e stops on failure.
 step() {
   local name="$1"; shift
@@ -82,6 +76,13 @@ build() { cmake --build "$1" --parallel "$JOBS"; }
 run_ctest() {
   ctest --test-dir "$1" --output-on-failure --parallel "$JOBS" --no-tests=error
 }
+
+# ---- 0. what the tests need --------------------------------------------------
+step "install dependencies (scripts/install-deps.sh)" bash "$ROOT/scripts/install-deps.sh"
+# rustup's default place, for shells that did not source its profile.
+if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
+  export PATH="$HOME/.cargo/bin:$PATH"
+fi
 
 # ---- 1. gcc Release ---------------------------------------------------------
 REL="$PREFIX"
@@ -130,14 +131,14 @@ fi
 
 # ---- 6. language bindings --------------------------------------
 # Python (bindings/python, cffi): a virtual environment under the Release tree
-# ($REL/venv) gets cffi, numpy, pytest and matplotlib; `pip install` of the
+# ($REL/venv) gets cffi, numpy, pytest, matplotlib and mitsuba; `pip install` of the
 # package builds the C library itself (bundled CMake build, in
 # $REL/python-lib), exactly as a user's `pip install ./bindings/python` does;
 # then pytest (its exit code 5, no test collected, fails the step) and the
 # example script (PNG into $REL/python-out).
 PY_VENV="$REL/venv"
 py_venv() {
-  bash "$ROOT/scripts/python-venv.sh" "$PY_VENV" cffi numpy pytest matplotlib setuptools wheel
+  bash "$ROOT/scripts/python-venv.sh" "$PY_VENV" cffi numpy pytest matplotlib setuptools wheel mitsuba
 }
 py_install() {
   ADAPTENV_BUILD_DIR="$REL/python-lib" "$PY_VENV/bin/python" -m pip install -q \
@@ -145,7 +146,9 @@ py_install() {
 }
 py_test() {
   local rc=0
-  (cd "$ROOT/bindings/python" && "$PY_VENV/bin/python" -m pytest -q -p no:cacheprovider tests) || rc=$?
+  # The Mitsuba tests must run here, not skip (libllvm19 is in install-deps.sh).
+  (cd "$ROOT/bindings/python" && ADAPTENV_REQUIRE_MITSUBA=1 \
+    "$PY_VENV/bin/python" -m pytest -q -p no:cacheprovider tests) || rc=$?
   if [ "$rc" -eq 5 ]; then echo "[test.sh] pytest collected no tests" >&2; return 1; fi
   return "$rc"
 }

@@ -67,7 +67,7 @@ if(AE_WITH_OPENEXR)
   set_tests_properties(test_exr PROPERTIES LABELS exr)
 endif()
 
-# ---- light grid (issue 3) ----
+# ---- light grid ----
 ae_add_test(NAME test_light_grid SOURCES test_light_grid.c)
 ae_add_test(NAME test_light_grid_window SOURCES test_light_grid_window.c)
 ae_add_test(NAME test_light_grid_threads SOURCES test_light_grid_threads.c LIBS pthread)
@@ -82,7 +82,7 @@ ae_add_test(NAME test_sat SOURCES test_sat.c LABELS core)
 ae_add_test(NAME test_sampler_stats SOURCES test_sampler_stats.c LIBS Threads::Threads LABELS core)
 ae_add_test(NAME test_bad_input SOURCES test_bad_input.c LIBS Threads::Threads LABELS core)
 
-# ---- numerical robustness (issue 9) ----
+# ---- numerical robustness ----
 ae_add_test(NAME test_extreme_maps SOURCES test_extreme_maps.c LABELS core robustness)
 # 32768x16384 one-channel map (about 4.3 GB peak, ~20 s): builds or fails cleanly.
 add_test(NAME test_extreme_maps_huge COMMAND test_extreme_maps --huge)
@@ -92,7 +92,7 @@ add_test(NAME test_extreme_maps_rotated_pole COMMAND test_extreme_maps --rotated
 set_tests_properties(test_extreme_maps_rotated_pole PROPERTIES
   LABELS "slow;robustness" TIMEOUT 600)
 
-# ---- batch API and SIMD kernels (issue 5): the default run, then one run
+# ---- batch API and SIMD kernels: the default run, then one run
 # per ISA (AE_ISA); an ISA this CPU lacks exits 77, which ctest reports as skipped.
 ae_add_test(NAME test_batch SOURCES test_batch.c LIBS Threads::Threads LABELS core batch)
 foreach(_ae_isa scalar avx2 avx512)
@@ -105,7 +105,7 @@ endforeach()
 ae_add_test(NAME test_stress SOURCES test_stress.c LIBS Threads::Threads LABELS robustness)
 set_tests_properties(test_stress PROPERTIES TIMEOUT 900)
 
-# ---- example renderer (issue 4): analytic plane and occluded scene in every
+# ---- example renderer: analytic plane and occluded scene in every
 # sampling mode; only where the renderer is built (Embree, tinyobjloader, OpenEXR).
 find_package(embree 3 QUIET)
 find_package(tinyobjloader QUIET)
@@ -118,7 +118,7 @@ if(AE_BUILD_EXAMPLES AND embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEX
   set_tests_properties(test_render PROPERTIES TIMEOUT 300)
 endif()
 
-# ---- light-grid batch queries (issue 5): the default run, then one per ISA.
+# ---- light-grid batch queries: the default run, then one per ISA.
 ae_add_test(NAME test_batch_grid SOURCES test_batch_grid.c LIBS Threads::Threads LABELS core batch)
 foreach(_ae_isa scalar avx2 avx512)
   add_test(NAME test_batch_grid_${_ae_isa} COMMAND test_batch_grid)
@@ -126,7 +126,7 @@ foreach(_ae_isa scalar avx2 avx512)
     SKIP_RETURN_CODE 77 LABELS "core;batch")
 endforeach()
 
-# ---- OpenCL (issue 6): adaptenv_opencl against the core on PoCL (or any
+# ---- OpenCL: adaptenv_opencl against the core on PoCL (or any
 # OpenCL device). Exit 77 = skipped, only when no OpenCL platform exists.
 if(TARGET adaptenv_opencl)
   find_package(OpenCL REQUIRED)
@@ -144,7 +144,7 @@ if(TARGET adaptenv_opencl)
     ENVIRONMENT "AE_OPENCL_SAT_WG=256;AE_OPENCL_HIST_ROWS=0;AE_OPENCL_LANES=1;POCL_CACHE_DIR=${AE_POCL_CACHE_DIR};LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 endif()
 
-# ---- 64-bit table entries (issue 9: ae_sampler_config.table_bits) ----
+# ---- 64-bit table entries (ae_sampler_config.table_bits) ----
 ae_add_test(NAME test_table64 SOURCES test_table64.c LABELS core robustness)
 if(TARGET adaptenv_opencl)
   target_link_libraries(test_table64 PRIVATE adaptenv_opencl OpenCL::OpenCL)

@@ -1,4 +1,4 @@
-/* Batch sampling and pdf (issue 5): every ISA this CPU has against the
+/* Batch sampling and pdf: every ISA this CPU has against the
    scalar single-sample API, on several maps and tile grids, millions of
    samples, edge values of u, strided and SoA layouts, zero-energy tiles,
    rotated and constant maps.

@@ -1,4 +1,4 @@
-/* Batch queries of the light grid (issue 5): every ISA this CPU has against
+/* Batch queries of the light grid: every ISA this CPU has against
    the single-sample light-grid calls, on several maps, tilings and grids
    (adaptive and classical cells mixed in every block, a last CDF block
    shorter than the others, rotated cameras and maps, MIS compensation, an

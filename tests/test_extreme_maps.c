@@ -1,4 +1,4 @@
-/* Extreme maps (issue 9): 1x1, 1xN, Nx1, one positive pixel, FLT_MAX,
+/* Extreme maps: 1x1, 1xN, Nx1, one positive pixel, FLT_MAX,
    denormals, contrast 2^100 and 2^277, more than 2^32 weight units, tile
    counts that do not divide the map, rotated maps, directions exactly at the
    poles and the seam, u = 0 and the largest float below 1, too-large sizes.

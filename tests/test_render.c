@@ -1,4 +1,4 @@
-/* Issue 4, point 6: the example renderer against analytic radiance and across
+/* the example renderer against analytic radiance and across
    sampling modes.
    1. A white diffuse plane (albedo 0.8) under a constant map (radiance 1) has
       radiance 0.8 everywhere: every mode (uniform, classical, classical with

@@ -1,4 +1,4 @@
-/* Stress under load (issue 9): many threads learning and sampling at once,
+/* Stress under load: many threads learning and sampling at once,
    every result checked bit for bit against a serial run.
 
    Serial reference: a sampler and a light grid that learned a fixed set of

@@ -5,7 +5,9 @@ light grid learned through scene.ray_test.
 
 Needs `pip install mitsuba` and a libLLVM >= 16 (Dr.Jit aborts on LLVM 15):
 $DRJIT_LIBLLVM_PATH, or the repository's scripts/find-libllvm.sh, which
-finds one or fetches Debian's libllvm19 (apt-get download, dpkg -x)."""
+finds one or fetches Debian's libllvm19 (apt-get download, dpkg -x).
+With ADAPTENV_REQUIRE_MITSUBA=1 (scripts/test.sh sets it) a missing
+Mitsuba or LLVM fails instead of skipping."""
 from __future__ import annotations
 
 import importlib.util
@@ -15,8 +17,15 @@ import subprocess
 import numpy as np
 import pytest
 
+
+def _unavailable(reason: str) -> None:
+    if os.environ.get("ADAPTENV_REQUIRE_MITSUBA") == "1":
+        pytest.fail(reason, pytrace=False)
+    pytest.skip(reason, allow_module_level=True)
+
+
 if importlib.util.find_spec("mitsuba") is None:
-    pytest.skip("Mitsuba 3 is not installed (pip install mitsuba)", allow_module_level=True)
+    _unavailable("Mitsuba 3 is not installed (pip install mitsuba)")
 
 _SCRIPT = os.path.join(os.path.dirname(__file__), "..", "..", "..", "scripts", "find-libllvm.sh")
 
@@ -27,13 +36,11 @@ def _llvm() -> str:
     if path and os.path.isfile(path):
         return path
     if not os.path.isfile(_SCRIPT):
-        pytest.skip("no DRJIT_LIBLLVM_PATH and no scripts/find-libllvm.sh beside these tests",
-                    allow_module_level=True)
+        _unavailable("no DRJIT_LIBLLVM_PATH and no scripts/find-libllvm.sh beside these tests")
     r = subprocess.run(["bash", _SCRIPT], capture_output=True, text=True)
     if r.returncode != 0 or not r.stdout.strip():
-        pytest.skip("Mitsuba's LLVM variant needs libLLVM >= 16, none found or fetched: "
-                    + " / ".join(r.stderr.strip().splitlines()[-3:] or ["?"]),
-                    allow_module_level=True)
+        _unavailable("Mitsuba's LLVM variant needs libLLVM >= 16, none found or fetched: "
+                     + " / ".join(r.stderr.strip().splitlines()[-3:] or ["?"]))
     return r.stdout.strip()
 
 
@@ -45,7 +52,7 @@ import mitsuba as mi  # noqa: E402
 try:
     mi.set_variant("llvm_ad_rgb")
 except Exception as e:  # Dr.Jit could not start its LLVM backend
-    pytest.skip(f"Mitsuba variant llvm_ad_rgb unavailable: {e}", allow_module_level=True)
+    _unavailable(f"Mitsuba variant llvm_ad_rgb unavailable: {e}")
 
 import drjit as dr  # noqa: E402
 from mitsuba.chi2 import ChiSquareTest, SphericalDomain  # noqa: E402
