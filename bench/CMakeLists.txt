@@ -57,3 +57,6 @@ if(TARGET adaptenv_opencl)
     Threads::Threads m)
   target_compile_options(ae_bench_opencl PRIVATE ${AE_WARNINGS})
 endif()
+
+# bench/peers: adaptenv beside pbrt-v4's sampler (C baseline) and Mitsuba 3.
+add_subdirectory(peers)
