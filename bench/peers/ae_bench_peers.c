@@ -13,7 +13,9 @@
    (aet_make_sun_sky, contrast 1e5, sun elevation 0.05 / 0.5 / 1.3 rad),
    noise (aet_make_noise, 0.1 to 10) and lights (many small lights, below).
 
-   Every timing is thread CPU time (CLOCK_THREAD_CPUTIME_ID), one thread;
+   Allocation: blocks of 1 MiB and more are mapped fresh for every build
+   (mallopt M_MMAP_THRESHOLD), so every build and floor pass pays its page
+   faults, at every size. Every timing is thread CPU time (CLOCK_THREAD_CPUTIME_ID), one thread;
    builds also in wall time. Each repeat (default 5) runs adaptenv and the
    baseline back to back, the order swapped every other repeat; a ratio is
    the median of the per-repeat ratios, [min, max] their spread. Figures per
@@ -50,6 +52,7 @@
 #include "pwc2d.h"
 #include "testmaps.h"
 
+#include <malloc.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -655,6 +658,11 @@ static void usage(FILE *f) {
 }
 
 int main(int argc, char **argv) {
+  /* Every block of 1 MiB or more is mapped fresh and unmapped on free, so
+     each build pays its first-touch page faults as a renderer's first build
+     does, at every size (glibc's adaptive threshold would otherwise reuse
+     freed blocks below 32 MiB for some builds and not others). */
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
   size2 sizes[MAX_SIZES] = {{1024, 512}, {2048, 1024}, {4096, 2048}};
   int nsizes = 3;
   int sizes_given = 0, large = 0;
