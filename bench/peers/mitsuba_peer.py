@@ -98,6 +98,23 @@ def read_pfm(path, np):
     return np.ascontiguousarray(data.reshape(h, w, 3)[::-1], dtype=np.float32)
 
 
+def mib_available():
+    try:
+        with open("/proc/meminfo") as f:
+            for ln in f:
+                if ln.startswith("MemAvailable:"):
+                    return int(ln.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+# Peak resident memory per pixel of one map (image, adaptenv's map and table,
+# Mitsuba's padded copy, its luminance and warp, Dr.Jit's transfers): 14 GB
+# measured at 15000x7500.
+BYTES_PER_PX = 130
+
+
 def stats(v):
     s = sorted(v)
     n = len(s)
@@ -140,6 +157,11 @@ def main():
     N = a.samples
     with tempfile.TemporaryDirectory() as tmp:
         for (w, h) in a.sizes:
+            need = w * h * BYTES_PER_PX / 1048576.0 + 512
+            avail = mib_available()
+            if avail is not None and avail < need:
+                print(f"skipped_{w}x{h}_memory_mib_needed: {need:.0f} (available {avail:.0f})")
+                continue
             for name in a.maps:
                 pfm = os.path.join(tmp, f"{name}_{w}x{h}.pfm")
                 subprocess.run([a.bench, "--dump-map", name, f"{w}x{h}", pfm], check=True)
