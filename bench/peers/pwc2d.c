@@ -1,4 +1,4 @@
-/* pwc2d: pbrt-v4's PiecewiseConstant1D / 2D and its lat-long light's
+/* pwc2d: pbrt-v4's PiecewiseConstant1D / 2D and pbrt's lat-long light's
    Sample_Li / Pdf_Li, in C with the same float expressions in the same order
    (see pwc2d.h). Comments name the pbrt function each part mirrors. */
 #include "pwc2d.h"

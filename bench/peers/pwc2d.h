@@ -1,7 +1,8 @@
 /* pwc2d: the textbook marginal/conditional piecewise-constant 2D sampler, as
    pbrt-v4 ships it (PiecewiseConstant1D / PiecewiseConstant2D, "Physically
    Based Rendering", 4th edition, A.4) with the lat-long Sample_Li / Pdf_Li of
-   its image infinite light, written here in C as a baseline for the peer
+   pbrt's InfiniteAreaLight (pbrt-v3; pbrt-v4's image light maps the sphere
+   equal-area instead), written here in C as a baseline for the peer
    benchmark. Same float arithmetic, same running-sum CDFs and the same
    FindInterval binary search as pbrt; nothing of adaptenv is used.
 
@@ -10,7 +11,7 @@
    pixel centre for a lat-long map (pwc2d_latlong_create). Directions use
    adaptenv's frame (+Y up, u = 0.5 - atan2(x, z) / (2 pi)) through a fixed
    swizzle of pbrt's light frame (no matrix product), so both samplers see the
-   same pixel at the same direction.
+   same pixel at the same direction. pbrt's CHECKs are left out.
 
    Not part of the library: a benchmark baseline (MIT, like the project). */
 #ifndef AE_PEERS_PWC2D_H
