@@ -3,8 +3,8 @@
 ae_bench_peers (written by its --dump-map as PFM files, read into numpy).
 
     python bench/peers/mitsuba_peer.py --bench BUILD/bench/peers/ae_bench_peers \
-        --libllvm PATH/libLLVM.so.19.1 [--sizes WxH,...] [--large] [--maps a,b]
-        [--repeat N] [--samples N]
+        --libllvm "$(scripts/find-libllvm.sh)" [--sizes WxH,...] [--large]
+        [--maps a,b] [--repeat N] [--samples N]
 
 Mitsuba runs its llvm_ad_rgb variant with one Dr.Jit thread; the envmap's
 sample_direction and pdf_direction are called on N lanes at once (the
@@ -19,8 +19,9 @@ M/s; a ratio is adaptenv's rate over Mitsuba's (above 1: adaptenv faster),
 the median of the per-repeat ratios with their [min, max].
 
 Mitsuba's llvm variants need libLLVM 16 or later (Debian 12's LLVM 15 aborts
-inside Dr.Jit): pass --libllvm (or set DRJIT_LIBLLVM_PATH). Without one the
-script stops with a message; it never falls back to another variant.
+inside Dr.Jit): pass --libllvm (or set DRJIT_LIBLLVM_PATH);
+scripts/find-libllvm.sh finds or fetches one. Without one the script stops
+with a message; it never falls back to another variant.
 """
 
 import argparse
@@ -72,9 +73,9 @@ def parse_args():
 def check_llvm(path):
     if not path:
         fail("no libLLVM given (--libllvm or DRJIT_LIBLLVM_PATH): Mitsuba's llvm_ad_rgb needs "
-             "LLVM 16 or later (LLVM 19 works; Debian 12's LLVM 15 aborts in Dr.Jit). On Debian 12: "
-             "`apt-get download libllvm19 && dpkg -x libllvm19_*.deb DIR`, then pass "
-             "DIR/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1. Not running Mitsuba on any other variant.")
+             "LLVM 16 or later (LLVM 19 works; Debian 12's LLVM 15 aborts in Dr.Jit): "
+             "--libllvm \"$(scripts/find-libllvm.sh)\" finds or fetches one. "
+             "Not running Mitsuba on any other variant.")
     if not os.path.isfile(path):
         fail(f"libLLVM not found at {path}")
     m = re.search(r"libLLVM(?:-|\.so\.)(\d+)", os.path.basename(path))
