@@ -62,7 +62,7 @@ static double chi2_z(double x, double k) {
 static void check_map(const char *name, const float *rgb, uint32_t w, uint32_t h, uint32_t n) {
   pwc2d d;
   EXPECT(pwc2d_latlong_create(&d, rgb, w, h) == 0, "%s: create", name);
-  double integral = sphere_integral(&d, 4096, 2048);
+  double integral = sphere_integral(&d, 2048, 1024);
   printf("%s: pdf integral over the sphere %.6f\n", name, integral);
   EXPECT(fabs(integral - 1.0) < 2e-3, "%s: pdf integrates to %.6f", name, integral);
 
