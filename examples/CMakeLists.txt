@@ -34,7 +34,7 @@ if(embree_FOUND AND tinyobjloader_FOUND AND AE_WITH_OPENEXR AND TARGET adaptenv_
   add_executable(ae_make_sky sky/make_sky.c)
   target_link_libraries(ae_make_sky PRIVATE ae_sky ae_rt_io)
   target_compile_options(ae_make_sky PRIVATE ${AE_WARNINGS})
-  add_library(ae_rt STATIC renderer/render.c renderer/env_light.c renderer/env_adaptive.c
+  add_library(ae_rt STATIC renderer/cli.c renderer/render.c renderer/env_light.c renderer/env_adaptive.c
                            renderer/scenes.c renderer/obj_load.cpp)
   target_link_libraries(ae_rt PUBLIC adaptenv embree tinyobjloader::tinyobjloader Threads::Threads m)
   target_compile_options(ae_rt PRIVATE $<$<COMPILE_LANGUAGE:C>:${AE_WARNINGS}>

@@ -13,6 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../examples/renderer/cli.h"
 #include "../examples/renderer/render.h"
 #include "../examples/renderer/scene.h"
 #include "../examples/sky/sky.h"
@@ -147,7 +148,53 @@ static float *render_once(const rt_scene_desc *sc, const ae_envmap *map, uint32_
   return rgb;
 }
 
+
+/* The option table: every kind of value parses into its target, bad values
+   and unknown options are refused with a message, --help stops parsing. */
+static int parse_args(rt_cli *c, const char *const *args, char *err, size_t n) {
+  char *argv[64];
+  int argc = 0;
+  argv[argc++] = (char *)"ae_render";
+  for (; *args && argc < 64; ++args) argv[argc++] = (char *)*args;
+  rt_cli_init(c);
+  return rt_cli_parse(c, argc, argv, err, n);
+}
+
+static void test_cli(void) {
+  rt_cli c;
+  char err[256] = "";
+  const char *ok[] = {"--scene", "fog", "--mode", "adaptive-comp", "--sky", "256x128", "--sun", "0.5,-1,2e-1",
+                      "--estimator", "naive", "--spp", "7", "--seed", "18446744073709551615", "--learn-spp", "0.25",
+                      "--alpha", "0.125", "--quiet", "--json", "--out", "", NULL};
+  CHECK(parse_args(&c, ok, err, sizeof err) == 0, "option table: valid line refused: %s", err);
+  CHECK(!strcmp(c.scene_name, "fog") && !strcmp(c.mode, "adaptive-comp"), "option table: strings");
+  CHECK(c.ec.mode == ENV_ADAPTIVE && c.ec.mis_compensation == 1, "option table: --mode applied");
+  CHECK(c.sky_size[0] == 256 && c.sky_size[1] == 128, "option table: --sky");
+  CHECK(c.sun.x == 0.5f && c.sun.y == -1.0f && c.sun.z == 0.2f && rt_cli_given(&c, "--sun"), "option table: --sun");
+  CHECK(c.ec.estimator == AE_LEARN_NAIVE && c.s.spp == 7 && c.s.seed == UINT64_MAX, "option table: numbers");
+  CHECK(c.s.learn_spp == 0.25 && c.ec.alpha == 0.125f && c.s.progress == 0 && c.json == 1 && !*c.out,
+        "option table: floats and flags");
+  CHECK(!rt_cli_given(&c, "--env") && c.s.width == 640 && c.s.max_depth == 3, "option table: defaults kept");
+  const char *defaults[] = {NULL};
+  CHECK(parse_args(&c, defaults, err, sizeof err) == 0 && !strcmp(c.scene_name, "interior") &&
+            c.ec.mode == ENV_ADAPTIVE && c.s.progress == 1,
+        "option table: defaults");
+  const char *bad[][3] = {{"--spp", "x", NULL},         {"--spp", "-1", NULL},        {"--spp", "4294967296", NULL},
+                          {"--alpha", "nan", NULL},     {"--sky", "256", NULL},       {"--sun", "1,2", NULL},
+                          {"--mode", "fast", NULL},     {"--estimator", "x", NULL},   {"--bogus", NULL, NULL},
+                          {"--width", NULL, NULL},      {"--light-samples", "0", NULL}, {"--width", "0", NULL}};
+  for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+    err[0] = 0;
+    CHECK(parse_args(&c, bad[k], err, sizeof err) == -1 && err[0], "option table: %s %s accepted", bad[k][0],
+          bad[k][1] ? bad[k][1] : "");
+  }
+  const char *help[] = {"--spp", "3", "-h", "--bogus", NULL};
+  CHECK(parse_args(&c, help, err, sizeof err) == 1, "option table: -h");
+  printf("option table: valid, default, %zu bad and help lines as expected\n", sizeof bad / sizeof bad[0]);
+}
+
 int main(void) {
+  test_cli();
   /* ---- 1: analytic radiance of a white diffuse plane under a constant map ---- */
   rt_scene_desc plane;
   if (load_scene("plane", &plane)) {

@@ -10,47 +10,10 @@
 #include <sys/stat.h>
 
 #include "../sky/sky.h"
+#include "cli.h"
 #include "image_io.h"
 #include "render.h"
 #include "scene.h"
-
-static void usage(void) {
-  printf(
-      "usage: ae_render [options]\n"
-      "scene:\n"
-      "  --scene NAME          preset (%s), generated as OBJ under --scene-dir\n"
-      "  --obj FILE.obj        any Wavefront OBJ (+MTL); camera from FILE.cam or --cam\n"
-      "  --cam FILE.cam        camera/fog/sun file (eye, target, up, vfov, sun, sky, fog lines)\n"
-      "  --scene-dir DIR       where presets and their skies are written (default out/scenes)\n"
-      "  --env FILE            environment map, OpenEXR (.exr) or Radiance (.hdr) lat-long\n"
-      "                        (default: a generated sun-and-sky map)\n"
-      "  --sky WxH             resolution of the generated sky (default: the scene's)\n"
-      "  --sun-ratio R         sun / zenith-sky radiance of the generated sky (default 2e5)\n"
-      "  --sun X,Y,Z           sun direction of the generated sky (default: the scene's)\n"
-      "sampling:\n"
-      "  --mode M              uniform | classical | classical-comp | adaptive | adaptive-comp\n"
-      "                        (-comp: MIS compensation); default adaptive\n"
-      "  --tiles-u T           tile rows T_u (T_v = 2 T_u; default 16)\n"
-      "  --grid-y G            light-grid rows G_y (G_x = 2 G_y; default 50)\n"
-      "  --alpha A --pool K    light-grid defensive share / pooling pseudo-points (library defaults)\n"
-      "  --estimator E         all | blocks | naive (library default: all)\n"
-      "  --learn-rays-per-cell R  learning rays per visited cell at most (default 4096)\n"
-      "  --learn-spp F         learning paths per pixel (default 0.125)\n"
-      "  --learn-secondary-points N  learning points per cell from bounces (default 2)\n"
-      "rendering:\n"
-      "  --width W --height H  (default 640 x 360)\n"
-      "  --spp N               samples per pixel (default 16)\n"
-      "  --time S              equal-time mode: learning + 1-spp passes until S seconds\n"
-      "  --depth D             bounces with light gathered (1 = direct light only; default 3)\n"
-      "  --light-samples K     environment samples per vertex, MIS-weighted (default 1)\n"
-      "  --seed S --threads N --quiet (no progress bar)\n"
-      "output:\n"
-      "  --out PREFIX          writes PREFIX.exr and PREFIX.png (default out/render)\n"
-      "  --pfm PATH            also raw floats (PFM)\n"
-      "  --exposure E          PNG exposure (default 1)\n"
-      "  --json                one JSON line with the timings and statistics on stdout\n",
-      rt_scene_preset_names());
-}
 
 static int file_exists(const char *p) {
   struct stat st;
@@ -71,99 +34,31 @@ static int mkdirs(const char *path) {
 }
 
 int main(int argc, char **argv) {
-  const char *scene_name = NULL, *obj = NULL, *cam = NULL, *scene_dir = "out/scenes", *env_path = NULL;
-  const char *out = "out/render", *pfm = NULL, *mode = "adaptive";
-  uint32_t sky_w = 0, sky_h = 0;
-  float sun_ratio = 2e5f, exposure = 1.0f;
-  int json = 0, have_sun = 0;
-  vec3 sun_override = v3(0, 1, 0);
-  rt_settings s;
-  rt_settings_init(&s);
-  env_light_config ec;
-  env_light_config_init(&ec);
-  for (int i = 1; i < argc; ++i) {
-    const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : "";
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      usage();
-      return 0;
-    }
-    if (!strcmp(a, "--quiet")) {
-      s.progress = 0;
-      continue;
-    }
-    if (!strcmp(a, "--json")) {
-      json = 1;
-      continue;
-    }
-    if (i + 1 >= argc) {
-      fprintf(stderr, "ae_render: %s needs a value (--help)\n", a);
-      return 2;
-    }
-    ++i;
-    if (!strcmp(a, "--scene")) scene_name = v;
-    else if (!strcmp(a, "--obj")) obj = v;
-    else if (!strcmp(a, "--cam")) cam = v;
-    else if (!strcmp(a, "--scene-dir")) scene_dir = v;
-    else if (!strcmp(a, "--env")) env_path = v;
-    else if (!strcmp(a, "--sky")) {
-      if (sscanf(v, "%ux%u", &sky_w, &sky_h) != 2) return 2;
-    } else if (!strcmp(a, "--sun-ratio")) sun_ratio = strtof(v, NULL);
-    else if (!strcmp(a, "--sun")) {
-      if (sscanf(v, "%f,%f,%f", &sun_override.x, &sun_override.y, &sun_override.z) != 3) return 2;
-      have_sun = 1;
-    }
-    else if (!strcmp(a, "--mode")) mode = v;
-    else if (!strcmp(a, "--tiles-u")) ec.tile_rows = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--grid-y")) ec.grid_rows = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--alpha")) ec.alpha = strtof(v, NULL);
-    else if (!strcmp(a, "--pool")) ec.pool_points = strtof(v, NULL);
-    else if (!strcmp(a, "--estimator")) {
-      if (!strcmp(v, "all")) ec.estimator = AE_LEARN_PER_TILE_ALL;
-      else if (!strcmp(v, "blocks")) ec.estimator = AE_LEARN_PER_TILE_BLOCKS;
-      else if (!strcmp(v, "naive")) ec.estimator = AE_LEARN_NAIVE;
-      else return 2;
-    } else if (!strcmp(a, "--learn-rays-per-cell")) s.learn_rays_per_cell = strtod(v, NULL);
-    else if (!strcmp(a, "--learn-spp")) s.learn_spp = strtod(v, NULL);
-    else if (!strcmp(a, "--learn-secondary-points")) s.learn_secondary_points = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--width")) s.width = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--height")) s.height = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--spp")) s.spp = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--time")) s.time_budget = strtod(v, NULL);
-    else if (!strcmp(a, "--depth")) s.max_depth = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--light-samples")) s.light_samples = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--seed")) s.seed = strtoull(v, NULL, 10);
-    else if (!strcmp(a, "--threads")) s.threads = (uint32_t)strtoul(v, NULL, 10);
-    else if (!strcmp(a, "--out")) out = v;
-    else if (!strcmp(a, "--pfm")) pfm = v;
-    else if (!strcmp(a, "--exposure")) exposure = strtof(v, NULL);
-    else {
-      fprintf(stderr, "ae_render: unknown option %s (--help)\n", a);
-      return 2;
-    }
+  rt_cli cli;
+  rt_cli_init(&cli);
+  char err[1024] = "";
+  int pr = rt_cli_parse(&cli, argc, argv, err, sizeof err);
+  if (pr == 1) {
+    rt_cli_usage(stdout);
+    return 0;
   }
-  if (!strcmp(mode, "uniform")) ec.mode = ENV_UNIFORM;
-  else if (!strcmp(mode, "classical")) ec.mode = ENV_CLASSICAL;
-  else if (!strcmp(mode, "classical-comp")) ec.mode = ENV_CLASSICAL, ec.mis_compensation = 1;
-  else if (!strcmp(mode, "adaptive")) ec.mode = ENV_ADAPTIVE;
-  else if (!strcmp(mode, "adaptive-comp")) ec.mode = ENV_ADAPTIVE, ec.mis_compensation = 1;
-  else {
-    fprintf(stderr, "ae_render: unknown mode %s\n", mode);
+  if (pr) {
+    fprintf(stderr, "ae_render: %s\n", err);
     return 2;
   }
-  if (!s.light_samples || s.light_samples > 1024) {
-    fprintf(stderr, "ae_render: --light-samples must be in [1, 1024]\n");
-    return 2;
-  }
-  if (!s.width || !s.height || s.width > 16384 || s.height > 16384 || (!s.spp && s.time_budget <= 0)) {
-    fprintf(stderr, "ae_render: bad image size or sample count\n");
-    return 2;
-  }
-  if (!scene_name && !obj) scene_name = "interior";
+  const char *scene_name = cli.scene_name, *obj = cli.obj, *cam = cli.cam, *scene_dir = cli.scene_dir;
+  const char *env_path = cli.env_path, *out = cli.out, *pfm = cli.pfm, *mode = cli.mode;
+  uint32_t sky_w = cli.sky_size[0], sky_h = cli.sky_size[1];
+  float sun_ratio = cli.sun_ratio, exposure = cli.exposure;
+  int json = cli.json, have_sun = rt_cli_given(&cli, "--sun");
+  vec3 sun_override = cli.sun;
+  rt_settings s = cli.s;
+  env_light_config ec = cli.ec;
 
   /* ---- scene: presets are written as OBJ and read back like any OBJ ---- */
   rt_scene_desc scene;
   memset(&scene, 0, sizeof scene);
-  char obj_path[1100], cam_path[1100], err[1024] = "";
+  char obj_path[1100], cam_path[1100];
   const char *sky_tag = "custom";
   if (scene_name) {
     rt_scene_desc gen;
