@@ -200,6 +200,18 @@ int main(int argc, char **argv) {
           scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, rs.learn_seconds,
           rs.render_seconds, rs.total_seconds, (unsigned long long)rs.camera_rays,
           (unsigned long long)rs.shadow_rays, (unsigned long long)rs.learning_rays);
+  {
+    /* where the render's time per spp goes: the sampler's own calls, the
+       shadow rays they cause, the map lookups (thread seconds per spp) */
+    double per = rs.spp ? 1.0 / rs.spp : 0.0, rc_s = rs.render_cpu_seconds > 0 ? rs.render_cpu_seconds : 1e-30;
+    fprintf(stderr,
+            "ae_render: render cpu %.4fs per spp: sampler %.4fs (%.1f%%: cell %.4f, sample %.4f, pdf %.4f), "
+            "shadow rays %.4fs (%.1f%%, %.2f per pixel per spp), env lookups %.4fs (%.1f%%)\n",
+            rs.render_cpu_seconds * per, rs.sampler_seconds * per, 100.0 * rs.sampler_seconds / rc_s,
+            rs.cell_seconds * per, rs.sample_seconds * per, rs.pdf_seconds * per, rs.shadow_seconds * per,
+            100.0 * rs.shadow_seconds / rc_s, (double)rs.shadow_rays * per / ((double)s.width * s.height),
+            rs.eval_seconds * per, 100.0 * rs.eval_seconds / rc_s);
+  }
   if (es->adaptive)
     fprintf(stderr,
             "ae_render: light grid: %u cells visited, %u adaptive (%u few points, %u occluded, %u no gain), "
@@ -215,14 +227,17 @@ int main(int argc, char **argv) {
            "\"learn_cpu_s\": %.6f, \"render_cpu_s\": %.6f, \"cpu_s\": %.6f, "
            "\"camera_rays\": %llu, \"shadow_rays\": %llu, \"learning_rays_traced\": %llu, "
            "\"learning_points\": %llu, \"learning_rays\": %llu, \"cells_visited\": %u, \"cells_adaptive\": %u, "
-           "\"rays_per_visited_cell\": %.1f, \"rays_per_adaptive_cell\": %.1f, \"grid_bytes\": %zu}\n",
+           "\"rays_per_visited_cell\": %.1f, \"rays_per_adaptive_cell\": %.1f, \"grid_bytes\": %zu, "
+           "\"sampler_s\": %.6f, \"cell_s\": %.6f, \"sample_s\": %.6f, \"pdf_s\": %.6f, \"env_eval_s\": %.6f, "
+           "\"shadow_s\": %.6f}\n",
            scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, s.light_samples,
            (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
            rs.learn_cpu_seconds, rs.render_cpu_seconds, rs.learn_cpu_seconds + rs.render_cpu_seconds,
            (unsigned long long)rs.camera_rays, (unsigned long long)rs.shadow_rays,
            (unsigned long long)rs.learning_rays, (unsigned long long)es->learning_points,
            (unsigned long long)es->learning_rays, es->cells_visited, es->cells_adaptive, es->rays_per_visited_cell,
-           es->rays_per_adaptive_cell, es->bytes);
+           es->rays_per_adaptive_cell, es->bytes, rs.sampler_seconds, rs.cell_seconds, rs.sample_seconds,
+           rs.pdf_seconds, rs.eval_seconds, rs.shadow_seconds);
   free(rgb);
   rt_renderer_release(r);
   env_light_release(env);

@@ -263,9 +263,35 @@ static vec3 uniform_sphere(float u0, float u1) {
   return v3(r * cosf(ph), z, r * sinf(ph));
 }
 
+/* Per-thread counters; the tick sums time the render's calls into the light
+   (cell lookup, sampling, pdf, radiance) and its shadow rays. Padded to a
+   cache line so that threads do not share one. */
 typedef struct counters {
   uint64_t camera, shadow, learning;
+  uint64_t t_cell, t_sample, t_pdf, t_eval, t_shadow, t_render;
+  char pad[128 - 9 * sizeof(uint64_t)];
 } counters;
+
+/* A cheap clock for the timings above: the time-stamp counter where there is
+   one, else the monotonic clock in ns. Both run while a thread is descheduled
+   (a loaded machine), so the calls' shares of the workers' rendering time
+   (t_render) are converted to seconds of the render's CPU time. */
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+static inline uint64_t tick(void) { return __rdtsc(); }
+#else
+static inline uint64_t tick(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+#endif
+#define TIMED(cnt, field, stmt) \
+  do {                          \
+    uint64_t t_ = tick();       \
+    stmt;                       \
+    (cnt)->field += tick() - t_; \
+  } while (0)
 
 static void camera_ray(const rt_renderer *r, uint32_t x, uint32_t y, rt_rng *rng, vec3 *d) {
   float sx = ((float)x + rt_rng_float(rng)) / (float)r->s.width * 2.0f - 1.0f;
@@ -297,17 +323,22 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
         beta = v_scale(beta, fog->sigma_s / sigma_t);
         if (depth >= r->s.max_depth) break;
         vec3 p = v_add(o, v_scale(d, t));
-        uint32_t cell = env_light_cell(r->env, p);
+        uint32_t cell;
+        TIMED(cnt, t_cell, cell = env_light_cell(r->env, p));
         const float phase = 1.0f / (4.0f * RT_PI);
         for (uint32_t k = 0; k < nl; ++k) {
           vec3 wl;
           float pl;
           float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-          if (!env_light_sample(r->env, cell, u0, u1, &wl, &pl)) continue;
-          float tr = env_transmittance(r, p, wl);
+          int ok;
+          TIMED(cnt, t_sample, ok = env_light_sample(r->env, cell, u0, u1, &wl, &pl));
+          if (!ok) continue;
+          float tr;
+          TIMED(cnt, t_shadow, tr = env_transmittance(r, p, wl));
           cnt->shadow++;
           if (tr > 0.0f) {
-            vec3 Le = env_light_eval(r->env, wl);
+            vec3 Le;
+            TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
             L = v_add(L, v_scale(v_mul(beta, Le), phase * tr / (fl * pl) * mis(fl * pl, phase)));
           }
         }
@@ -319,9 +350,14 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
       }
     }
     if (!h.valid) {
-      vec3 Le = env_light_eval(r->env, d);
+      vec3 Le;
+      TIMED(cnt, t_eval, Le = env_light_eval(r->env, d));
       float w = 1.0f;
-      if (prev_pdf > 0.0f) w = mis(prev_pdf, fl * env_light_pdf(r->env, prev_cell, d));
+      if (prev_pdf > 0.0f) {
+        float pl;
+        TIMED(cnt, t_pdf, pl = env_light_pdf(r->env, prev_cell, d));
+        w = mis(prev_pdf, fl * pl);
+      }
       L = v_add(L, v_scale(v_mul(beta, Le), w));
       break;
     }
@@ -329,22 +365,27 @@ static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters
     const rt_material *m = &r->desc.mesh.mats[r->desc.mesh.materials[h.prim]];
     vec3 wo = v_scale(d, -1.0f);
     vec3 p = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
-    uint32_t cell = env_light_cell(r->env, h.p);
+    uint32_t cell;
+    TIMED(cnt, t_cell, cell = env_light_cell(r->env, h.p));
     /* next-event estimation: nl light samples, MIS-weighted against one BSDF
        sample (the power heuristic with sample counts nl and 1) */
     for (uint32_t k = 0; k < nl; ++k) {
       vec3 wl;
       float pl;
       float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-      if (!env_light_sample(r->env, cell, u0, u1, &wl, &pl)) continue;
+      int ok;
+      TIMED(cnt, t_sample, ok = env_light_sample(r->env, cell, u0, u1, &wl, &pl));
+      if (!ok) continue;
       vec3 f;
       float pb;
       bsdf_eval(m, h.n, wo, wl, &f, &pb);
       if (!(pb > 0.0f)) continue;
-      float tr = env_transmittance(r, p, wl);
+      float tr;
+      TIMED(cnt, t_shadow, tr = env_transmittance(r, p, wl));
       cnt->shadow++;
       if (tr > 0.0f) {
-        vec3 Le = env_light_eval(r->env, wl);
+        vec3 Le;
+        TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
         float cosl = v_dot(h.n, wl);
         L = v_add(L, v_scale(v_mul(v_mul(beta, f), Le), cosl * tr / (fl * pl) * mis(fl * pl, pb)));
       }
@@ -489,6 +530,7 @@ static void *worker(void *arg) {
   for (;;) {
     uint32_t t = atomic_fetch_add(&j->next, 1u);
     if (t >= ntiles) break;
+    uint64_t k0 = tick();
     uint32_t x0 = (t % j->tiles_x) * TILE, y0 = (t / j->tiles_x) * TILE;
     for (uint32_t y = y0; y < y0 + TILE && y < r->s.height; ++y)
       for (uint32_t x = x0; x < x0 + TILE && x < r->s.width; ++x) {
@@ -503,6 +545,7 @@ static void *worker(void *arg) {
         a[1] += L.y;
         a[2] += L.z;
       }
+    cnt->t_render += tick() - k0;
     atomic_fetch_add(&j->done_units, 1u);
   }
   return NULL;
@@ -608,6 +651,15 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
     st->learn_paths = j->learn_paths;
   }
   double t1 = now_s(), c1 = cpu_s();
+  counters before;
+  memset(&before, 0, sizeof before);
+  for (int i = 0; i < 64; ++i) {
+    before.t_cell += j->cnt[i].t_cell;
+    before.t_sample += j->cnt[i].t_sample;
+    before.t_pdf += j->cnt[i].t_pdf;
+    before.t_eval += j->cnt[i].t_eval;
+    before.t_shadow += j->cnt[i].t_shadow;
+  }
   st->learn_seconds = t1 - t0;
   st->learn_cpu_seconds = c1 - c0;
   uint32_t ntiles = j->tiles_x * j->tiles_y, passes = 0;
@@ -644,6 +696,24 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
     st->shadow_rays += j->cnt[i].shadow;
     st->learning_rays += j->cnt[i].learning;
   }
+  /* the timed calls' shares of the workers' rendering time, as CPU seconds
+     (learning runs none of them) */
+  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0;
+  for (int i = 0; i < 64; ++i) {
+    tc += j->cnt[i].t_cell;
+    ts += j->cnt[i].t_sample;
+    tp += j->cnt[i].t_pdf;
+    te += j->cnt[i].t_eval;
+    tsh += j->cnt[i].t_shadow;
+    tr += j->cnt[i].t_render;
+  }
+  double spt = tr ? st->render_cpu_seconds / (double)tr : 0.0;
+  st->cell_seconds = spt * (double)(tc - before.t_cell);
+  st->sample_seconds = spt * (double)(ts - before.t_sample);
+  st->pdf_seconds = spt * (double)(tp - before.t_pdf);
+  st->eval_seconds = spt * (double)(te - before.t_eval);
+  st->shadow_seconds = spt * (double)(tsh - before.t_shadow);
+  st->sampler_seconds = st->cell_seconds + st->sample_seconds + st->pdf_seconds;
   env_light_get_stats(r->env, &st->env);
   free(j);
   free(accum);

@@ -39,6 +39,12 @@ typedef struct rt_render_stats {
   double learn_cpu_seconds, render_cpu_seconds;
   uint64_t learn_paths;
   uint64_t camera_rays, shadow_rays, learning_rays;
+  /* The render passes' CPU time inside: the sampler's own calls (cell
+     lookup + sampling + pdf), the map's radiance lookups, and the shadow
+     rays (transmittance included); from the calls' shares of the workers'
+     time on a cheap clock. */
+  double sampler_seconds, cell_seconds, sample_seconds, pdf_seconds;
+  double eval_seconds, shadow_seconds;
   env_light_stats env;
 } rt_render_stats;
 
