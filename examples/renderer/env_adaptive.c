@@ -2,6 +2,7 @@
    light grid (include/adaptenv/light_grid.h). It hands out the library's
    learning rays, passes the renderer's visibility back, and samples and
    evaluates the committed per-cell distributions. No learning logic here. */
+#include <adaptenv/batch.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -62,6 +63,30 @@ int env_adaptive_sample(const env_adaptive *a, uint32_t cell, const float u[2], 
   *dir = v3(s.direction[0], s.direction[1], s.direction[2]);
   *pdf = s.pdf;
   return 1;
+}
+
+int env_adaptive_cell_batch(const env_adaptive *a, uint32_t n, const float *points, uint32_t *cells) {
+  ae_batch_directions p = {points, points + 1, points + 2, 3};
+  return ae_light_grid_cell_of_point_batch(a->grid, n, &p, cells, 1, NULL) == AE_SUCCESS ? 0 : -1;
+}
+
+int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
+                              float *pdf) {
+  ae_batch_uniforms bu = {u, u + 1, 2};
+  ae_batch_samples out;
+  memset(&out, 0, sizeof out);
+  out.dir_x = dirs;
+  out.dir_y = dirs + 1;
+  out.dir_z = dirs + 2;
+  out.dir_stride = 3;
+  out.pdf = pdf;
+  out.stride = 1;
+  return ae_light_grid_sample_batch(a->grid, n, cells, 1, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
+}
+
+int env_adaptive_pdf_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf) {
+  ae_batch_directions d = {dirs, dirs + 1, dirs + 2, 3};
+  return ae_light_grid_pdf_batch(a->grid, n, cells, 1, &d, pdf, 1, NULL) == AE_SUCCESS ? 0 : -1;
 }
 
 float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir) {

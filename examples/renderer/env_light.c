@@ -3,6 +3,7 @@
    dispatch to the adaptive module. */
 #include "env_light.h"
 
+#include <adaptenv/batch.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -149,6 +150,66 @@ float env_light_pdf(const env_light *e, uint32_t cell, vec3 dir) {
   float d[3] = {dir.x, dir.y, dir.z}, pdf = 0.0f;
   if (ae_sampler_pdf(e->sampler, d, &pdf) != AE_SUCCESS) return 0.0f;
   return pdf;
+}
+
+void env_light_cell_batch(const env_light *e, uint32_t n, const float *points, uint32_t *cells) {
+  if (!e->adaptive) {
+    memset(cells, 0, n * sizeof *cells);
+    return;
+  }
+  if (env_adaptive_cell_batch(e->adaptive, n, points, cells) == 0) return;
+  /* a refused batch (a non-finite point): element by element, as before */
+  for (uint32_t i = 0; i < n; ++i) cells[i] = env_adaptive_cell(e->adaptive, v3(points[3 * i], points[3 * i + 1], points[3 * i + 2]));
+}
+
+void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
+                            float *pdf) {
+  int ok = -1;
+  if (e->cfg.mode != ENV_UNIFORM) {
+    if (e->adaptive) {
+      ok = env_adaptive_sample_batch(e->adaptive, n, cells, u, dirs, pdf);
+    } else {
+      ae_batch_uniforms bu = {u, u + 1, 2};
+      ae_batch_samples out;
+      memset(&out, 0, sizeof out);
+      out.dir_x = dirs;
+      out.dir_y = dirs + 1;
+      out.dir_z = dirs + 2;
+      out.dir_stride = 3;
+      out.pdf = pdf;
+      out.stride = 1;
+      ok = ae_sampler_sample_batch(e->sampler, n, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
+    }
+  }
+  if (ok == 0) {
+    for (uint32_t i = 0; i < n; ++i)
+      if (!(pdf[i] > 0.0f)) pdf[i] = 0.0f;
+    return;
+  }
+  for (uint32_t i = 0; i < n; ++i) {
+    vec3 d = v3(0, 0, 1);
+    float p = 0.0f;
+    if (!env_light_sample(e, cells[i], u[2 * i], u[2 * i + 1], &d, &p)) p = 0.0f;
+    dirs[3 * i] = d.x;
+    dirs[3 * i + 1] = d.y;
+    dirs[3 * i + 2] = d.z;
+    pdf[i] = p;
+  }
+}
+
+void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf) {
+  int ok = -1;
+  if (e->cfg.mode != ENV_UNIFORM) {
+    if (e->adaptive) {
+      ok = env_adaptive_pdf_batch(e->adaptive, n, cells, dirs, pdf);
+    } else {
+      ae_batch_directions d = {dirs, dirs + 1, dirs + 2, 3};
+      ok = ae_sampler_pdf_batch(e->sampler, n, &d, pdf, 1, NULL) == AE_SUCCESS ? 0 : -1;
+    }
+  }
+  if (ok == 0) return;
+  for (uint32_t i = 0; i < n; ++i)
+    pdf[i] = env_light_pdf(e, cells[i], v3(dirs[3 * i], dirs[3 * i + 1], dirs[3 * i + 2]));
 }
 
 int env_light_wants_learning(const env_light *e) { return e->adaptive != NULL; }

@@ -67,6 +67,15 @@ int env_light_sample(const env_light *e, uint32_t cell, float u0, float u1, vec3
 /* Solid-angle pdf of the direction for that cell (0 where never sampled). */
 float env_light_pdf(const env_light *e, uint32_t cell, vec3 dir);
 
+/* Batches of the three calls above, through the library's batch API (one
+   call per batch, SIMD inside); element i is exactly the single call's.
+   points and dirs: packed xyz triples; u: packed (u0, u1) pairs; a sample
+   that yields none gets pdf 0. */
+void env_light_cell_batch(const env_light *e, uint32_t n, const float *points, uint32_t *cells);
+void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
+                            float *pdf);
+void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
+
 /* ---- learning (adaptive mode; the others ignore it) ---- */
 int env_light_wants_learning(const env_light *e);
 /* One learning point in `cell`: the light hands out its shadow rays (drawn
@@ -83,6 +92,10 @@ env_adaptive *env_adaptive_create(const ae_sampler *sampler, const env_light_con
 void env_adaptive_release(env_adaptive *a);
 uint32_t env_adaptive_cell(const env_adaptive *a, vec3 point);
 int env_adaptive_sample(const env_adaptive *a, uint32_t cell, const float u[2], vec3 *dir, float *pdf);
+int env_adaptive_cell_batch(const env_adaptive *a, uint32_t n, const float *points, uint32_t *cells);
+int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
+                              float *pdf);
+int env_adaptive_pdf_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
 float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir);
 uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
 int env_adaptive_commit(env_adaptive *a, char *err, size_t err_size);

@@ -301,111 +301,6 @@ static void camera_ray(const rt_renderer *r, uint32_t x, uint32_t y, rt_rng *rng
                                       v_scale(r->cam_up, sy * r->tan_half))));
 }
 
-/* One path sample. */
-static vec3 radiance(const rt_renderer *r, vec3 o, vec3 d, rt_rng *rng, counters *cnt) {
-  vec3 L = v3(0, 0, 0), beta = v3(1, 1, 1);
-  float prev_pdf = 0.0f; /* BSDF/phase pdf of the direction that led here; 0 = camera */
-  uint32_t prev_cell = 0;
-  const rt_fog *fog = &r->desc.fog;
-  float sigma_t = fog->sigma_s + fog->sigma_a;
-  const uint32_t nl = r->s.light_samples ? r->s.light_samples : 1;
-  const float fl = (float)nl;
-  for (uint32_t depth = 0;; ++depth) {
-    hit h = intersect(r, o, d);
-    cnt->camera++;
-    float t0, t1;
-    if (fog_interval(r, o, d, h.t, &t0, &t1)) {
-      /* free-flight distance sampling inside the medium interval; passing
-         through has probability T, which cancels the transmittance */
-      float t = t0 - logf(1.0f - rt_rng_float(rng)) / sigma_t;
-      if (t < t1) {
-        /* volume scattering event */
-        beta = v_scale(beta, fog->sigma_s / sigma_t);
-        if (depth >= r->s.max_depth) break;
-        vec3 p = v_add(o, v_scale(d, t));
-        uint32_t cell;
-        TIMED(cnt, t_cell, cell = env_light_cell(r->env, p));
-        const float phase = 1.0f / (4.0f * RT_PI);
-        for (uint32_t k = 0; k < nl; ++k) {
-          vec3 wl;
-          float pl;
-          float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-          int ok;
-          TIMED(cnt, t_sample, ok = env_light_sample(r->env, cell, u0, u1, &wl, &pl));
-          if (!ok) continue;
-          float tr;
-          TIMED(cnt, t_shadow, tr = env_transmittance(r, p, wl));
-          cnt->shadow++;
-          if (tr > 0.0f) {
-            vec3 Le;
-            TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
-            L = v_add(L, v_scale(v_mul(beta, Le), phase * tr / (fl * pl) * mis(fl * pl, phase)));
-          }
-        }
-        o = p;
-        d = uniform_sphere(rt_rng_float(rng), rt_rng_float(rng));
-        prev_pdf = phase;
-        prev_cell = cell;
-        continue;
-      }
-    }
-    if (!h.valid) {
-      vec3 Le;
-      TIMED(cnt, t_eval, Le = env_light_eval(r->env, d));
-      float w = 1.0f;
-      if (prev_pdf > 0.0f) {
-        float pl;
-        TIMED(cnt, t_pdf, pl = env_light_pdf(r->env, prev_cell, d));
-        w = mis(prev_pdf, fl * pl);
-      }
-      L = v_add(L, v_scale(v_mul(beta, Le), w));
-      break;
-    }
-    if (depth >= r->s.max_depth) break;
-    const rt_material *m = &r->desc.mesh.mats[r->desc.mesh.materials[h.prim]];
-    vec3 wo = v_scale(d, -1.0f);
-    vec3 p = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
-    uint32_t cell;
-    TIMED(cnt, t_cell, cell = env_light_cell(r->env, h.p));
-    /* next-event estimation: nl light samples, MIS-weighted against one BSDF
-       sample (the power heuristic with sample counts nl and 1) */
-    for (uint32_t k = 0; k < nl; ++k) {
-      vec3 wl;
-      float pl;
-      float u0 = rt_rng_float(rng), u1 = rt_rng_float(rng);
-      int ok;
-      TIMED(cnt, t_sample, ok = env_light_sample(r->env, cell, u0, u1, &wl, &pl));
-      if (!ok) continue;
-      vec3 f;
-      float pb;
-      bsdf_eval(m, h.n, wo, wl, &f, &pb);
-      if (!(pb > 0.0f)) continue;
-      float tr;
-      TIMED(cnt, t_shadow, tr = env_transmittance(r, p, wl));
-      cnt->shadow++;
-      if (tr > 0.0f) {
-        vec3 Le;
-        TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
-        float cosl = v_dot(h.n, wl);
-        L = v_add(L, v_scale(v_mul(v_mul(beta, f), Le), cosl * tr / (fl * pl) * mis(fl * pl, pb)));
-      }
-    }
-    /* BSDF sampling */
-    vec3 wi;
-    if (!bsdf_sample(m, h.n, wo, rng, &wi)) break;
-    vec3 f;
-    float pb;
-    bsdf_eval(m, h.n, wo, wi, &f, &pb);
-    if (!(pb > 0.0f)) break;
-    beta = v_mul(beta, v_scale(f, v_dot(h.n, wi) / pb));
-    o = p;
-    d = wi;
-    prev_pdf = pb;
-    prev_cell = cell;
-  }
-  return L;
-}
-
 /* ---- learning ---- */
 
 typedef struct vis_ctx {
@@ -496,6 +391,7 @@ typedef struct job {
   uint32_t tiles_x, tiles_y;
   _Atomic uint32_t next;
   _Atomic uint64_t done_units;
+  _Atomic int failed; /* a worker could not allocate its scratch memory */
   uint64_t learn_paths;
   int learning; /* 1: trace learning paths, 2: trace learning rays of kept vertices */
   learn_vertex *verts;
@@ -503,6 +399,308 @@ typedef struct job {
   uint64_t num_kept;
   counters cnt[64];
 } job;
+
+/* ---- rendering: one tile's paths advance together, a bounce at a time ----
+
+   Every stage gathers the tile's requests of one kind and hands them to the
+   light in one batch call (cells, samples, pdfs: the library's SIMD batch
+   kernels), instead of one call per sample. Each path draws from its own
+   random stream in the same order as a path traced alone would, so the
+   image depends on the seed only, not on threads or batching. */
+
+#define MAX_PATHS (TILE * TILE)
+#define BATCH 1024 /* light samples per batch call at most */
+
+typedef enum cont_kind { CONT_NONE = 0, CONT_SURFACE, CONT_VOLUME } cont_kind;
+
+typedef struct path {
+  vec3 o, d, beta, L;
+  float prev_pdf; /* BSDF/phase pdf of the direction that led here; 0 = camera */
+  float prev_c;   /* the light strategy's sample count in that vertex's MIS */
+  uint32_t prev_cell;
+  rt_rng rng;
+  /* the vertex the path continues from after next-event estimation */
+  cont_kind cont;
+  vec3 vp, vq, vn, vwo; /* offset point, point of the cell, normal, outgoing */
+  uint32_t vmat, vcell;
+} path;
+
+/* One next-event estimation: light_samples shadow rays from p. */
+typedef struct nee_req {
+  vec3 p, q;  /* shadow-ray origin; the point whose cell samples */
+  vec3 n, wo; /* surfaces: normal and outgoing direction */
+  vec3 w;     /* throughput of the estimate */
+  float c;    /* the light strategy's sample count in the MIS weight */
+  uint32_t path, mat, cell;
+  int volume; /* 1: phase function, else the surface's BSDF */
+  int vertex; /* 1: its point is the path's vertex (cell looked up there) */
+} nee_req;
+
+typedef struct scratch {
+  path paths[MAX_PATHS];
+  uint32_t pix[MAX_PATHS];
+  uint32_t active[MAX_PATHS];
+  nee_req *reqs;
+  uint32_t reqs_cap;
+  /* escapes: paths whose ray left the scene, weighted by the light's pdf */
+  uint32_t esc[MAX_PATHS], esc_cell[MAX_PATHS];
+  float esc_dir[3 * MAX_PATHS], esc_pdf[MAX_PATHS];
+  vec3 esc_w[MAX_PATHS];
+  /* batch buffers */
+  float pts[3 * BATCH], u[2 * BATCH], dirs[3 * BATCH], pdf[BATCH];
+  uint32_t cells[BATCH], idx[BATCH];
+  int oom; /* a request list could not grow */
+} scratch;
+
+static nee_req *add_req(scratch *sc, uint32_t *n) {
+  if (*n == sc->reqs_cap) {
+    uint32_t cap = sc->reqs_cap ? 2 * sc->reqs_cap : 4 * MAX_PATHS;
+    nee_req *q = (nee_req *)realloc(sc->reqs, (size_t)cap * sizeof *q);
+    if (!q) {
+      sc->oom = 1;
+      return NULL;
+    }
+    sc->reqs = q;
+    sc->reqs_cap = cap;
+  }
+  return &sc->reqs[(*n)++];
+}
+
+/* Cells of the points gathered in sc->pts (n of them) into out. */
+static void lookup_cells(const rt_renderer *r, scratch *sc, uint32_t n, uint32_t *out, counters *cnt) {
+  if (!n) return;
+  TIMED(cnt, t_cell, env_light_cell_batch(r->env, n, sc->pts, out));
+}
+
+/* Runs requests [b, e): cells, uniforms (from each path's stream, in request
+   order), one batch of samples, then the shadow rays. */
+static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, counters *cnt) {
+  const uint32_t nl = r->s.light_samples ? r->s.light_samples : 1;
+  const float fl = (float)nl, phase = 1.0f / (4.0f * RT_PI);
+  uint32_t np = 0;
+  for (uint32_t i = b; i < e; ++i) {
+    nee_req *q = &sc->reqs[i];
+    if (q->vertex) {
+      q->cell = sc->paths[q->path].vcell;
+      continue;
+    }
+    sc->pts[3 * np] = q->q.x;
+    sc->pts[3 * np + 1] = q->q.y;
+    sc->pts[3 * np + 2] = q->q.z;
+    sc->idx[np++] = i;
+  }
+  lookup_cells(r, sc, np, sc->cells, cnt);
+  for (uint32_t k = 0; k < np; ++k) sc->reqs[sc->idx[k]].cell = sc->cells[k];
+  uint32_t ns = 0;
+  for (uint32_t i = b; i < e; ++i) {
+    nee_req *q = &sc->reqs[i];
+    rt_rng *rng = &sc->paths[q->path].rng;
+    for (uint32_t k = 0; k < nl; ++k, ++ns) {
+      sc->u[2 * ns] = rt_rng_float(rng);
+      sc->u[2 * ns + 1] = rt_rng_float(rng);
+      sc->cells[ns] = q->cell;
+    }
+  }
+  TIMED(cnt, t_sample, env_light_sample_batch(r->env, ns, sc->cells, sc->u, sc->dirs, sc->pdf));
+  ns = 0;
+  for (uint32_t i = b; i < e; ++i) {
+    const nee_req *q = &sc->reqs[i];
+    path *P = &sc->paths[q->path];
+    const rt_material *m = q->volume ? NULL : &r->desc.mesh.mats[q->mat];
+    for (uint32_t k = 0; k < nl; ++k, ++ns) {
+      float pl = sc->pdf[ns];
+      if (!(pl > 0.0f)) continue;
+      vec3 wl = v3(sc->dirs[3 * ns], sc->dirs[3 * ns + 1], sc->dirs[3 * ns + 2]);
+      vec3 f = v3(0, 0, 0);
+      float pb = phase;
+      if (m) {
+        bsdf_eval(m, q->n, q->wo, wl, &f, &pb);
+        if (!(pb > 0.0f)) continue;
+      }
+      float tr;
+      TIMED(cnt, t_shadow, tr = env_transmittance(r, q->p, wl));
+      cnt->shadow++;
+      if (!(tr > 0.0f)) continue;
+      vec3 Le;
+      TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
+      if (m) {
+        float cosl = v_dot(q->n, wl);
+        P->L = v_add(P->L, v_scale(v_mul(v_mul(q->w, f), Le), cosl * tr / (fl * pl) * mis(q->c * pl, pb)));
+      } else {
+        P->L = v_add(P->L, v_scale(v_mul(q->w, Le), phase * tr / (fl * pl) * mis(q->c * pl, phase)));
+      }
+    }
+  }
+}
+
+/* Renders one tile's pixels for pass j->pass and adds them to the sums. */
+static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_t y0, scratch *sc, counters *cnt) {
+  const rt_fog *fog = &r->desc.fog;
+  const float sigma_t = fog->sigma_s + fog->sigma_a, phase = 1.0f / (4.0f * RT_PI);
+  const uint32_t nl = r->s.light_samples ? r->s.light_samples : 1;
+  const float fl = (float)nl;
+  uint32_t na = 0;
+  for (uint32_t y = y0; y < y0 + TILE && y < r->s.height; ++y)
+    for (uint32_t x = x0; x < x0 + TILE && x < r->s.width; ++x) {
+      path *P = &sc->paths[na];
+      sc->pix[na] = y * r->s.width + x;
+      P->rng = rt_rng_make(r->s.seed, (uint64_t)sc->pix[na], j->pass);
+      camera_ray(r, x, y, &P->rng, &P->d);
+      P->o = r->cam_o;
+      P->beta = v3(1, 1, 1);
+      P->L = v3(0, 0, 0);
+      P->prev_pdf = 0.0f;
+      P->prev_c = fl;
+      P->prev_cell = 0;
+      sc->active[na] = na;
+      ++na;
+    }
+  const uint32_t npaths = na;
+  for (uint32_t depth = 0; na > 0; ++depth) {
+    /* 1: trace, and decide each path's events at this bounce */
+    uint32_t nreq = 0, nesc = 0;
+    for (uint32_t a = 0; a < na; ++a) {
+      uint32_t i = sc->active[a];
+      path *P = &sc->paths[i];
+      P->cont = CONT_NONE;
+      hit h = intersect(r, P->o, P->d);
+      cnt->camera++;
+      float t0, t1;
+      if (fog_interval(r, P->o, P->d, h.t, &t0, &t1)) {
+        /* free-flight distance sampling inside the medium interval; passing
+           through has probability T, which cancels the transmittance */
+        float t = t0 - logf(1.0f - rt_rng_float(&P->rng)) / sigma_t;
+        if (t < t1) {
+          /* volume scattering event */
+          P->beta = v_scale(P->beta, fog->sigma_s / sigma_t);
+          if (depth >= r->s.max_depth) continue;
+          vec3 p = v_add(P->o, v_scale(P->d, t));
+          P->cont = CONT_VOLUME;
+          P->vp = P->vq = p;
+          P->prev_c = fl;
+          nee_req *q = add_req(sc, &nreq);
+          if (!q) continue;
+          q->p = q->q = p;
+          q->w = P->beta;
+          q->c = fl;
+          q->path = i;
+          q->volume = 1;
+          q->vertex = 1;
+          continue;
+        }
+      }
+      if (!h.valid) {
+        sc->esc[nesc] = i;
+        sc->esc_w[nesc] = P->beta;
+        sc->esc_cell[nesc] = P->prev_cell;
+        sc->esc_dir[3 * nesc] = P->d.x;
+        sc->esc_dir[3 * nesc + 1] = P->d.y;
+        sc->esc_dir[3 * nesc + 2] = P->d.z;
+        ++nesc;
+        continue;
+      }
+      if (depth >= r->s.max_depth) continue;
+      P->cont = CONT_SURFACE;
+      P->vmat = r->desc.mesh.materials[h.prim];
+      P->vwo = v_scale(P->d, -1.0f);
+      P->vn = h.n;
+      P->vq = h.p;
+      P->vp = v_add(h.p, v_scale(h.n, EPS * fmaxf(1.0f, fabsf(h.t))));
+      /* next-event estimation: nl light samples, MIS-weighted against one
+         BSDF sample (the power heuristic with sample counts nl and 1) */
+      nee_req *q = add_req(sc, &nreq);
+      if (!q) continue;
+      q->p = P->vp;
+      q->q = h.p;
+      q->n = h.n;
+      q->wo = P->vwo;
+      q->w = P->beta;
+      q->c = fl;
+      q->path = i;
+      q->mat = P->vmat;
+      q->volume = 0;
+      q->vertex = 1;
+    }
+    /* 2: rays that left the scene: the map's radiance, MIS-weighted */
+    uint32_t npdf = 0;
+    for (uint32_t k = 0; k < nesc; ++k)
+      if (sc->paths[sc->esc[k]].prev_pdf > 0.0f) {
+        sc->idx[npdf] = k;
+        sc->cells[npdf] = sc->esc_cell[k];
+        memcpy(sc->dirs + 3 * npdf, sc->esc_dir + 3 * k, 3 * sizeof(float));
+        ++npdf;
+      }
+    if (npdf) TIMED(cnt, t_pdf, env_light_pdf_batch(r->env, npdf, sc->cells, sc->dirs, sc->pdf));
+    for (uint32_t k = 0, m = 0; k < nesc; ++k) {
+      path *P = &sc->paths[sc->esc[k]];
+      vec3 d = v3(sc->esc_dir[3 * k], sc->esc_dir[3 * k + 1], sc->esc_dir[3 * k + 2]);
+      vec3 Le;
+      TIMED(cnt, t_eval, Le = env_light_eval(r->env, d));
+      float w = 1.0f;
+      if (P->prev_pdf > 0.0f) w = mis(P->prev_pdf, P->prev_c * sc->pdf[m++]);
+      P->L = v_add(P->L, v_scale(v_mul(sc->esc_w[k], Le), w));
+    }
+    /* 3: the cells of the vertices the paths continue from */
+    uint32_t nv = 0;
+    for (uint32_t a = 0; a < na; ++a) {
+      path *P = &sc->paths[sc->active[a]];
+      if (P->cont == CONT_NONE) continue;
+      sc->pts[3 * nv] = P->vq.x;
+      sc->pts[3 * nv + 1] = P->vq.y;
+      sc->pts[3 * nv + 2] = P->vq.z;
+      sc->idx[nv++] = sc->active[a];
+      if (nv == BATCH) {
+        lookup_cells(r, sc, nv, sc->cells, cnt);
+        for (uint32_t k = 0; k < nv; ++k) sc->paths[sc->idx[k]].vcell = sc->cells[k];
+        nv = 0;
+      }
+    }
+    if (nv) {
+      lookup_cells(r, sc, nv, sc->cells, cnt);
+      for (uint32_t k = 0; k < nv; ++k) sc->paths[sc->idx[k]].vcell = sc->cells[k];
+    }
+    /* 4: next-event estimation, in batches of at most BATCH light samples */
+    uint32_t per = BATCH / nl ? BATCH / nl : 1;
+    for (uint32_t b = 0; b < nreq; b += per) run_nee(r, sc, b, b + per < nreq ? b + per : nreq, cnt);
+    /* 5: continue by BSDF or phase sampling */
+    uint32_t nn = 0;
+    for (uint32_t a = 0; a < na; ++a) {
+      uint32_t i = sc->active[a];
+      path *P = &sc->paths[i];
+      if (P->cont == CONT_VOLUME) {
+        P->o = P->vp;
+        P->d = uniform_sphere(rt_rng_float(&P->rng), rt_rng_float(&P->rng));
+        P->prev_pdf = phase;
+        P->prev_cell = P->vcell;
+        sc->active[nn++] = i;
+      } else if (P->cont == CONT_SURFACE) {
+        const rt_material *m = &r->desc.mesh.mats[P->vmat];
+        vec3 wi;
+        if (!bsdf_sample(m, P->vn, P->vwo, &P->rng, &wi)) continue;
+        vec3 f;
+        float pb;
+        bsdf_eval(m, P->vn, P->vwo, wi, &f, &pb);
+        if (!(pb > 0.0f)) continue;
+        P->beta = v_mul(P->beta, v_scale(f, v_dot(P->vn, wi) / pb));
+        P->o = P->vp;
+        P->d = wi;
+        P->prev_pdf = pb;
+        P->prev_c = fl;
+        P->prev_cell = P->vcell;
+        sc->active[nn++] = i;
+      }
+    }
+    na = nn;
+  }
+  for (uint32_t i = 0; i < npaths; ++i) {
+    vec3 L = sc->paths[i].L;
+    if (!(L.x == L.x && L.y == L.y && L.z == L.z)) L = v3(0, 0, 0);
+    float *acc = j->accum + 3 * (size_t)sc->pix[i];
+    acc[0] += L.x;
+    acc[1] += L.y;
+    acc[2] += L.z;
+  }
+}
 
 static void *worker(void *arg) {
   job *j = (job *)((void **)arg)[0];
@@ -527,27 +725,20 @@ static void *worker(void *arg) {
     return NULL;
   }
   uint32_t ntiles = j->tiles_x * j->tiles_y;
+  scratch *sc = (scratch *)calloc(1, sizeof *sc);
+  /* without memory, keep counting tiles so that the progress loop ends */
+  if (!sc) atomic_store(&j->failed, 1);
   for (;;) {
     uint32_t t = atomic_fetch_add(&j->next, 1u);
     if (t >= ntiles) break;
     uint64_t k0 = tick();
-    uint32_t x0 = (t % j->tiles_x) * TILE, y0 = (t / j->tiles_x) * TILE;
-    for (uint32_t y = y0; y < y0 + TILE && y < r->s.height; ++y)
-      for (uint32_t x = x0; x < x0 + TILE && x < r->s.width; ++x) {
-        uint64_t pix = (uint64_t)y * r->s.width + x;
-        rt_rng rng = rt_rng_make(r->s.seed, pix, j->pass);
-        vec3 d;
-        camera_ray(r, x, y, &rng, &d);
-        vec3 L = radiance(r, r->cam_o, d, &rng, cnt);
-        if (!(L.x == L.x && L.y == L.y && L.z == L.z)) L = v3(0, 0, 0);
-        float *a = j->accum + 3 * pix;
-        a[0] += L.x;
-        a[1] += L.y;
-        a[2] += L.z;
-      }
+    if (sc) render_tile(r, j, (t % j->tiles_x) * TILE, (t / j->tiles_x) * TILE, sc, cnt);
     cnt->t_render += tick() - k0;
     atomic_fetch_add(&j->done_units, 1u);
   }
+  if (sc && sc->oom) atomic_store(&j->failed, 1);
+  if (sc) free(sc->reqs);
+  free(sc);
   return NULL;
 }
 
@@ -680,6 +871,12 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
     }
     run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
     ++passes;
+    if (atomic_load(&j->failed)) {
+      free(j);
+      free(accum);
+      snprintf(err, err_size, "out of memory");
+      return -1;
+    }
   }
   double t2 = now_s();
   st->render_cpu_seconds = cpu_s() - c1;
