@@ -58,8 +58,9 @@ static int load_scene(const char *name, rt_scene_desc *sc) {
 
 /* Renders `images` independent images; per block of bs x bs pixels, the mean
    over images of the block's mean luminance and its standard error. */
-static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
-                           uint32_t spp, uint32_t light_samples, int images, uint32_t bs, double *mean, double *se) {
+static int render_blocks_v(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
+                           uint32_t spp, uint32_t light_samples, uint32_t volume_samples, int images, uint32_t bs,
+                           double *mean, double *se) {
   env_light_config ec;
   mode_config(mode, &ec, sc);
   char err[512];
@@ -82,6 +83,7 @@ static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mo
     s.progress = 0;
     s.learn_spp = 0.5;
     s.light_samples = light_samples;
+    s.volume_samples = volume_samples;
     rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
     rt_render_stats st;
     if (!r || rt_render(r, rgb, &st, err, sizeof err)) {
@@ -112,6 +114,11 @@ static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mo
   free(rgb);
   env_light_release(env);
   return 0;
+}
+
+static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
+                           uint32_t spp, uint32_t light_samples, int images, uint32_t bs, double *mean, double *se) {
+  return render_blocks_v(sc, map, mode, w, h, spp, light_samples, 0, images, bs, mean, se);
 }
 
 static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h, uint32_t spp,
@@ -291,6 +298,47 @@ int main(void) {
     ae_envmap_release(map);
   }
   rt_mesh_free(&occ.mesh);
+
+  /* ---- 3: fog, light samples along every medium segment against the
+     free-flight estimator (same integral), classical and adaptive ---- */
+  rt_scene_desc fog;
+  if (load_scene("fog", &fog)) {
+    fprintf(stderr, "FAIL: cannot load the fog scene\n");
+    return 1;
+  }
+  {
+    ae_sky_params sp;
+    ae_sky_params_init(&sp);
+    sp.sun_dir[0] = fog.sun_dir.x;
+    sp.sun_dir[1] = fog.sun_dir.y;
+    sp.sun_dir[2] = fog.sun_dir.z;
+    float *sky = ae_sky_make(256, 128, &sp);
+    ae_image_view view = {sky, 256, 128, 3, 0};
+    ae_envmap *map = NULL;
+    CHECK(ae_envmap_create(&view, NULL, &map) == AE_SUCCESS, "fog sky map");
+    free(sky);
+    double m0[16], s0[16], m4[16], s4[16], ma[16], sa[16];
+    int ok = map && !render_blocks_v(&fog, map, 1, 32, 32, 16, 1, 0, 8, 8, m0, s0) &&
+             !render_blocks_v(&fog, map, 1, 32, 32, 16, 1, 4, 8, 8, m4, s4) &&
+             !render_blocks_v(&fog, map, 3, 32, 32, 16, 2, 3, 8, 8, ma, sa);
+    CHECK(ok, "fog renders");
+    double worst = 0.0, vr = 0.0;
+    for (int b = 0; ok && b < 16; ++b) {
+      double z = fabs(m0[b] - m4[b]) / sqrt(s0[b] * s0[b] + s4[b] * s4[b] + 1e-12);
+      double za = fabs(m0[b] - ma[b]) / sqrt(s0[b] * s0[b] + sa[b] * sa[b] + 1e-12);
+      worst = fmax(worst, fmax(z, za));
+      vr += (s0[b] * s0[b]) / fmax(s4[b] * s4[b], 1e-30) / 16.0;
+      CHECK(z < 4.5, "fog block %d: free flight %.5f +- %.5f, 4 volume samples %.5f +- %.5f", b, m0[b], s0[b], m4[b],
+            s4[b]);
+      CHECK(za < 4.5, "fog block %d: free flight %.5f +- %.5f, adaptive with 3 volume samples %.5f +- %.5f", b, m0[b],
+            s0[b], ma[b], sa[b]);
+    }
+    printf("fog: free flight against 4 volume samples (classical) and 3 (adaptive, 2 light samples): worst |z| %.2f; "
+           "mean block variance ratio free flight / 4 volume samples %.2f\n",
+           worst, vr);
+    ae_envmap_release(map);
+  }
+  rt_mesh_free(&fog.mesh);
   if (failures) fprintf(stderr, "%d failures\n", failures);
   else printf("test_render: all passed\n");
   return failures ? 1 : 0;

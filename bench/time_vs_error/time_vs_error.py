@@ -19,6 +19,7 @@ scene and mode, with its effective_speedup), results.md (markdown table),
 error_vs_time_<scene>.png, crops_<scene>.png, and the renders themselves.
 """
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -105,6 +106,8 @@ def main():
     ap.add_argument("--ladder", help="comma-separated spp ladder")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--extra", default="", help="extra ae_render arguments for the adaptive modes")
+    ap.add_argument("--render-args", default="",
+                    help="extra ae_render arguments for every render, references included (e.g. '--volume-samples 4')")
     ap.add_argument("--tag", default="", help="suffix of the output names (sweeps)")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--equal-time", type=float, default=0.0,
@@ -141,6 +144,7 @@ def main():
     W, H = cfg["width"], cfg["height"]
     common = ["--width", str(W), "--height", str(H), "--scene-dir", os.path.join(a.out, "scenes")]
     if a.threads: common += ["--threads", str(a.threads)]
+    common += a.render_args.split()
     t_start = time.time()
     if a.sweep_table1:
         return sweep_table1(a, cfg, exe, common, log, t_start)
@@ -262,8 +266,10 @@ def main():
 def reference(a, exe, base, scene, W, H, depth, ref_spp, log):
     half = max(1, ref_spp // 2)
     refs = []
+    # the cache key holds every argument that changes the image's expectation or its map
+    key = hashlib.sha1(" ".join(x for x in base if not x.startswith(a.out)).encode()).hexdigest()[:10]
     for k, seed in (("a", 1000001), ("b", 2000003)):
-        p = os.path.join(a.out, "ref", f"{scene}_{W}x{H}_d{depth}_{half}spp_{k}.pfm")
+        p = os.path.join(a.out, "ref", f"{scene}_{W}x{H}_d{depth}_{half}spp_{k}_{key}.pfm")
         if not os.path.exists(p):
             print(f"[time_vs_error] reference {scene} depth {depth} ({k}, {half} spp)", flush=True)
             run_render(exe, base + ["--mode", "classical", "--spp", str(half), "--seed", str(seed),

@@ -72,6 +72,10 @@ static const opt table[] = {
     {"--depth", "D", K_U32, F(s.max_depth), "bounces with light gathered (1 = direct light only; default 3)", NULL, NULL},
     {"--light-samples", "K", K_U32, F(s.light_samples), "environment samples per vertex, MIS-weighted (default 1)", NULL,
      NULL},
+    {"--volume-samples", "M", K_U32, F(s.volume_samples),
+     "fog: light-sampled points per medium segment, drawn from its transmittance,\n"
+     "whether the path scatters there or not (0: light samples only where it scatters;\ndefault 1)",
+     NULL, NULL},
     {"--seed", "S", K_U64, F(s.seed), "seed of every random stream (default 1)", NULL, NULL},
     {"--threads", "N", K_U32, F(s.threads), "threads (default: all cores)", NULL, NULL},
     {"--quiet", NULL, K_CLEAR, F(s.progress), "no progress bar", NULL, NULL},
@@ -237,6 +241,10 @@ int rt_cli_parse(rt_cli *c, int argc, char **argv, char *err, size_t err_size) {
   const rt_settings *s = &c->s;
   if (!s->light_samples || s->light_samples > 1024) {
     snprintf(err, err_size, "--light-samples must be in [1, 1024]");
+    return -1;
+  }
+  if (s->volume_samples > 64) {
+    snprintf(err, err_size, "--volume-samples must be in [0, 64]");
     return -1;
   }
   if (!s->width || !s->height || s->width > 16384 || s->height > 16384 || (!s->spp && s->time_budget <= 0)) {

@@ -222,7 +222,7 @@ int main(int argc, char **argv) {
             es->rays_per_visited_cell, es->rays_per_adaptive_cell,
             (double)es->learning_rays / ((double)s.width * s.height), es->bytes, es->commit_seconds);
   if (json)
-    printf("{\"scene\": \"%s\", \"mode\": \"%s\", \"width\": %u, \"height\": %u, \"spp\": %u, \"depth\": %u, \"light_samples\": %u, "
+    printf("{\"scene\": \"%s\", \"mode\": \"%s\", \"width\": %u, \"height\": %u, \"spp\": %u, \"depth\": %u, \"light_samples\": %u, \"volume_samples\": %u, "
            "\"seed\": %llu, \"learn_s\": %.6f, \"render_s\": %.6f, \"time_s\": %.6f, \"build_s\": %.6f, "
            "\"learn_cpu_s\": %.6f, \"render_cpu_s\": %.6f, \"cpu_s\": %.6f, "
            "\"camera_rays\": %llu, \"shadow_rays\": %llu, \"learning_rays_traced\": %llu, "
@@ -231,7 +231,7 @@ int main(int argc, char **argv) {
            "\"sampler_s\": %.6f, \"cell_s\": %.6f, \"sample_s\": %.6f, \"pdf_s\": %.6f, \"env_eval_s\": %.6f, "
            "\"shadow_s\": %.6f}\n",
            scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, s.light_samples,
-           (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
+           s.volume_samples, (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
            rs.learn_cpu_seconds, rs.render_cpu_seconds, rs.learn_cpu_seconds + rs.render_cpu_seconds,
            (unsigned long long)rs.camera_rays, (unsigned long long)rs.shadow_rays,
            (unsigned long long)rs.learning_rays, (unsigned long long)es->learning_points,

@@ -26,6 +26,7 @@ void rt_settings_init(rt_settings *s) {
   s->learn_rays_per_cell = 4096.0;
   s->learn_spp = 0.125;
   s->learn_secondary_points = 2;
+  s->volume_samples = 1;
 }
 
 struct rt_renderer {
@@ -417,6 +418,7 @@ typedef struct path {
   vec3 o, d, beta, L;
   float prev_pdf; /* BSDF/phase pdf of the direction that led here; 0 = camera */
   float prev_c;   /* the light strategy's sample count in that vertex's MIS */
+  float vc;       /* prev_c of the vertex below, once the path continues from it */
   uint32_t prev_cell;
   rt_rng rng;
   /* the vertex the path continues from after next-event estimation */
@@ -533,6 +535,95 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
   }
 }
 
+/* Adds an escape of path i with throughput w. */
+static void add_escape(scratch *sc, const path *P, uint32_t i, vec3 w, uint32_t *nesc) {
+  uint32_t k = (*nesc)++;
+  sc->esc[k] = i;
+  sc->esc_w[k] = w;
+  sc->esc_cell[k] = P->prev_cell;
+  sc->esc_dir[3 * k] = P->d.x;
+  sc->esc_dir[3 * k + 1] = P->d.y;
+  sc->esc_dir[3 * k + 2] = P->d.z;
+}
+
+/* One ray's segment with volume_samples > 0: next-event estimation along the
+   whole medium interval, whether or not the path scatters in it. Of the
+   radiance T(t) sigma_s L_s(t) dt + T L_end arriving over the segment:
+   - in-scattering: M distance samples, stratified, from the transmittance
+     on [t0, t1] (density sigma_t e^(-sigma_t (t - t0)) / (1 - T)), each with
+     light_samples light samples; MIS against phase sampling with the joint
+     sample count M K / (1 - T) (M K samples at a density 1 / (1 - T) times
+     that of the free flight that places the phase-sampled vertex);
+   - the end: the surface's light samples and the map seen past it, weighted
+     by T, always;
+   - the path goes on by free flight: it scatters with probability 1 - T
+     (phase sampling, throughput sigma_s / sigma_t), else it continues from
+     the surface with its throughput unchanged (T / T).
+   The same integral as the free-flight estimator's, with in-scattered light
+   estimated on every segment instead of on the fraction that scatters. */
+static void segment(const rt_renderer *r, scratch *sc, path *P, uint32_t i, const hit *h, int in_fog, float t0,
+                    float t1, uint32_t depth, uint32_t *nreq, uint32_t *nesc) {
+  const rt_fog *fog = &r->desc.fog;
+  const float sigma_t = fog->sigma_s + fog->sigma_a;
+  const uint32_t M = r->s.volume_samples, nl = r->s.light_samples ? r->s.light_samples : 1;
+  const float fl = (float)nl;
+  float omT = in_fog ? -expm1f(-sigma_t * (t1 - t0)) : 0.0f, T = 1.0f - omT;
+  vec3 beta = P->beta;
+  int live = depth < r->s.max_depth;
+  /* the free-flight decision first: it tells whether the surface is the vertex */
+  float ts = INFINITY;
+  if (in_fog) ts = t0 - logf(1.0f - rt_rng_float(&P->rng)) / sigma_t;
+  int scatter = in_fog && ts < t1;
+  float cseg = omT > 0.0f ? (float)M * fl / omT : 0.0f;
+  if (in_fog && live && omT > 0.0f) {
+    vec3 w = v_scale(beta, fog->sigma_s / sigma_t * omT / (float)M);
+    for (uint32_t k = 0; k < M; ++k) {
+      float u = ((float)k + rt_rng_float(&P->rng)) / (float)M;
+      float t = t0 - log1pf(-u * omT) / sigma_t;
+      if (t > t1) t = t1;
+      nee_req *q = add_req(sc, nreq);
+      if (!q) return;
+      q->p = q->q = v_add(P->o, v_scale(P->d, t));
+      q->w = w;
+      q->c = cseg;
+      q->path = i;
+      q->volume = 1;
+      q->vertex = 0;
+    }
+  }
+  if (!h->valid) {
+    add_escape(sc, P, i, v_scale(beta, T), nesc);
+  } else if (live) {
+    vec3 p = v_add(h->p, v_scale(h->n, EPS * fmaxf(1.0f, fabsf(h->t))));
+    nee_req *q = add_req(sc, nreq);
+    if (!q) return;
+    q->p = p;
+    q->q = h->p;
+    q->n = h->n;
+    q->wo = v_scale(P->d, -1.0f);
+    q->w = v_scale(beta, T);
+    q->c = fl;
+    q->path = i;
+    q->mat = r->desc.mesh.materials[h->prim];
+    q->volume = 0;
+    q->vertex = !scatter;
+    if (!scatter) {
+      P->cont = CONT_SURFACE;
+      P->vmat = q->mat;
+      P->vwo = q->wo;
+      P->vn = h->n;
+      P->vq = h->p;
+      P->vp = p;
+    }
+  }
+  if (scatter && live) {
+    P->beta = v_scale(beta, fog->sigma_s / sigma_t);
+    P->cont = CONT_VOLUME;
+    P->vp = P->vq = v_add(P->o, v_scale(P->d, ts));
+    P->vc = cseg;
+  }
+}
+
 /* Renders one tile's pixels for pass j->pass and adds them to the sums. */
 static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_t y0, scratch *sc, counters *cnt) {
   const rt_fog *fog = &r->desc.fog;
@@ -555,7 +646,7 @@ static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_
       sc->active[na] = na;
       ++na;
     }
-  const uint32_t npaths = na;
+  const uint32_t npaths = na, nvs = r->s.volume_samples;
   for (uint32_t depth = 0; na > 0; ++depth) {
     /* 1: trace, and decide each path's events at this bounce */
     uint32_t nreq = 0, nesc = 0;
@@ -566,7 +657,12 @@ static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_
       hit h = intersect(r, P->o, P->d);
       cnt->camera++;
       float t0, t1;
-      if (fog_interval(r, P->o, P->d, h.t, &t0, &t1)) {
+      int in_fog = fog_interval(r, P->o, P->d, h.t, &t0, &t1);
+      if (nvs) {
+        segment(r, sc, P, i, &h, in_fog, t0, t1, depth, &nreq, &nesc);
+        continue;
+      }
+      if (in_fog) {
         /* free-flight distance sampling inside the medium interval; passing
            through has probability T, which cancels the transmittance */
         float t = t0 - logf(1.0f - rt_rng_float(&P->rng)) / sigma_t;
@@ -577,7 +673,7 @@ static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_
           vec3 p = v_add(P->o, v_scale(P->d, t));
           P->cont = CONT_VOLUME;
           P->vp = P->vq = p;
-          P->prev_c = fl;
+          P->vc = fl;
           nee_req *q = add_req(sc, &nreq);
           if (!q) continue;
           q->p = q->q = p;
@@ -671,6 +767,7 @@ static void render_tile(const rt_renderer *r, const job *j, uint32_t x0, uint32_
         P->o = P->vp;
         P->d = uniform_sphere(rt_rng_float(&P->rng), rt_rng_float(&P->rng));
         P->prev_pdf = phase;
+        P->prev_c = P->vc;
         P->prev_cell = P->vcell;
         sc->active[nn++] = i;
       } else if (P->cont == CONT_SURFACE) {

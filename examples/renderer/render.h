@@ -16,6 +16,10 @@ typedef struct rt_settings {
   double time_budget;    /* > 0: render 1-spp passes until learning + render >= this (s) */
   uint32_t max_depth;    /* bounces with light gathered: 1 = direct light only; default 3 */
   uint32_t light_samples; /* environment samples per vertex (next-event estimation); default 1 */
+  /* fog: distance samples per medium segment, each with light_samples
+     light samples, taken whether the path scatters there or not; 0 = light
+     samples only at the free-flight scattering point; default 1 */
+  uint32_t volume_samples;
   uint64_t seed;
   uint32_t threads;      /* 0 = all cores */
   int progress;          /* progress bar on stderr */
