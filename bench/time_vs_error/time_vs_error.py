@@ -39,6 +39,24 @@ CONFIGS = {
                   scenes=["interior", "exterior", "fog", "blinds"], direct=["interior", "exterior"],
                   modes=["classical", "classical-comp", "adaptive", "adaptive-comp", "uniform"]),
 }
+# The generated sky's sweep (--sky-sweep): ae_render options per map. Sun directions depend on the kind of scene:
+# the rooms' windows are in the wall x = 4; outdoors the camera looks at the house along -z. "Low" is about 20
+# degrees of elevation.
+SKY_SWEEP = {
+    "sun-behind": dict(room=["--sun", "-0.7,0.3,0.35"], outdoor=["--sun", "-0.137,0.3,-0.917"]),
+    "sun-front": dict(room=["--sun", "0.8,0.3,0.2"], outdoor=["--sun", "0.3,0.3,0.9"]),
+    "noon": dict(all=["--sun", "0.15,1,0.1"]),
+    "overcast": dict(all=["--sky-model", "overcast", "--sun-ratio", "0"]),
+    "night": dict(all=["--sky-model", "night", "--sun-ratio", "0", "--sky-lights", "400"]),
+}
+ROOM_SCENES = ("interior", "blinds", "plane", "occluded")
+
+
+def sky_args(name, scene):
+    m = SKY_SWEEP[name]
+    return m.get("all") or m["room" if scene in ROOM_SCENES else "outdoor"]
+
+
 TKEY = "cpu_s"
 EPS_REL = 1e-2  # relative MSE: (t - r)^2 / (r^2 + EPS_REL), on luminance
 
@@ -106,6 +124,12 @@ def main():
     ap.add_argument("--ladder", help="comma-separated spp ladder")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--extra", default="", help="extra ae_render arguments for the adaptive modes")
+    ap.add_argument("--env", help="environment map for every render (EXR or Radiance HDR, through ae_render --env) "
+                                   "instead of the generated sky")
+    ap.add_argument("--sky-sweep", nargs="?", const=",".join(SKY_SWEEP),
+                    help="instead: classical against adaptive on --scenes under each generated sky of the comma-"
+                         "separated list (default all: " + ", ".join(SKY_SWEEP) + "), the speedup at every rung and "
+                         "its minimum over rungs")
     ap.add_argument("--render-args", default="",
                     help="extra ae_render arguments for every render, references included (e.g. '--volume-samples 4')")
     ap.add_argument("--tag", default="", help="suffix of the output names (sweeps)")
@@ -145,7 +169,13 @@ def main():
     common = ["--width", str(W), "--height", str(H), "--scene-dir", os.path.join(a.out, "scenes")]
     if a.threads: common += ["--threads", str(a.threads)]
     common += a.render_args.split()
+    if a.env:
+        if not os.path.exists(a.env):
+            raise SystemExit(f"{a.env} not found")
+        common += ["--env", a.env]
     t_start = time.time()
+    if a.sky_sweep:
+        return sky_sweep(a, cfg, exe, common, log, t_start)
     if a.sweep_table1:
         return sweep_table1(a, cfg, exe, common, log, t_start)
     if a.why:
@@ -154,79 +184,10 @@ def main():
     records = []
     for scene, depth in jobs:
         label = scene if depth == cfg["depth"] else f"{scene}-direct"
+        if a.env:
+            label += "_" + os.path.splitext(os.path.basename(a.env))[0]
         base = common + ["--scene", scene, "--depth", str(depth)]
-        # ---- reference, two halves, cached ----
-        ref, ref_noise = reference(a, exe, base, scene, W, H, depth, cfg["ref_spp"], log)
-        per_mode = {}
-        for mode in cfg["modes"]:
-            ladder = cfg["ladder"] if mode != "uniform" else cfg["ladder"][:2]
-            pts = []
-            for spp in ladder:
-                name = f"{label}_{mode}_{spp}spp{a.tag}"
-                pfm = os.path.join(a.out, "renders", name + ".pfm")
-                extra = a.extra.split() if (a.extra and mode.startswith("adaptive")) else []
-                rec = run_render(exe, base + ["--mode", mode, "--spp", str(spp), "--seed", "1", "--pfm", pfm,
-                                              "--out", os.path.join(a.out, "renders", name)] + extra, log)
-                rel, mse, worst = errors(read_pfm(pfm), ref, ref_noise)
-                rec.update(rel_mse=rel, mse=mse, worst1_share=worst, label=label)
-                pts.append(rec)
-                print(f"[time_vs_error] {label:16s} {mode:15s} spp {spp:3d}  wall {rec['time_s']:7.3f}s "
-                      f"(learn {rec['learn_s']:.3f}s) cpu {rec['cpu_s']:7.3f}s (learn {rec['learn_cpu_s']:.3f}s)  relMSE {rel:.4e}  MSE {mse:.4e}  worst1% {worst:.2f}",
-                      flush=True)
-            per_mode[mode] = pts
-        # ---- effective speedups against classical ----
-        ca, cb = fit_loglog([(p[TKEY], p["rel_mse"]) for p in per_mode["classical"]])
-        fits = {m: fit_loglog([(p[TKEY], p["rel_mse"]) for p in pts]) for m, pts in per_mode.items()}
-        for mode, pts in per_mode.items():
-            same = "classical-comp" if mode.endswith("-comp") and "classical-comp" in fits else "classical"
-            sa_, sb_ = fits[same]
-            sp_same = math.exp((math.log(pts[-1]["rel_mse"]) - sa_) / sb_) / pts[-1][TKEY]
-            sp = []
-            for p in pts:
-                t_equiv = math.exp((math.log(p["rel_mse"]) - ca) / cb)
-                sp.append(t_equiv / p[TKEY])
-            a_m, b_m = fit_loglog([(p[TKEY], p["rel_mse"]) for p in pts])
-            last = pts[-1]
-            records.append(dict(
-                scene=label, mode=mode, depth=depth, width=W, height=H,
-                effective_speedup=sp[-1], speedups=sp, slope=b_m,
-                speedup_vs_same_compensation=sp_same, same_compensation_baseline=same,
-                render_cost_per_spp_ratio=(pts[-1][TKEY] - pts[-1]["learn_cpu_s" if TKEY == "cpu_s" else "learn_s"])
-                / per_mode["classical"][-1][TKEY] * per_mode["classical"][-1]["spp"] / pts[-1]["spp"],
-                equal_spp_variance_ratio=per_mode["classical"][min(len(pts), len(per_mode["classical"])) - 1]["rel_mse"] / last["rel_mse"]
-                if mode != "uniform" else None,
-                clock=a.clock, learn_s=last["learn_s"], learn_cpu_s=last["learn_cpu_s"],
-                time_s=[p["time_s"] for p in pts], cpu_s=[p["cpu_s"] for p in pts], spp=[p["spp"] for p in pts],
-                rel_mse=[p["rel_mse"] for p in pts], mse=[p["mse"] for p in pts],
-                worst1_share=[p["worst1_share"] for p in pts],
-                learning_rays=last["learning_rays"], cells_visited=last["cells_visited"],
-                cells_adaptive=last["cells_adaptive"], rays_per_visited_cell=last["rays_per_visited_cell"],
-                rays_per_active_cell=last["rays_per_adaptive_cell"],
-                learning_rays_per_pixel=last["learning_rays"] / float(W * H)))
-        if not a.no_plots:
-            plot_scene(a, label, per_mode, ref, cfg)
-        if a.equal_time > 0:
-            eq = {}
-            expo = display_exposure(ref)
-            for mode in ("classical", "adaptive"):
-                name = f"{label}_{mode}_equal{a.equal_time:g}s{a.tag}"
-                pfm = os.path.join(a.out, "renders", name + ".pfm")
-                rec = run_render(exe, base + ["--mode", mode, "--time", str(a.equal_time), "--seed", "11",
-                                              "--exposure", f"{expo:.6g}", "--pfm", pfm, "--out", os.path.join(a.out, "renders", name)], log)
-                rec["rel_mse"], rec["mse"], rec["worst1_share"] = errors(read_pfm(pfm), ref, ref_noise)
-                rec["pfm"] = pfm
-                rec["png"] = os.path.join(a.out, "renders", name + ".png")
-                eq[mode] = rec
-                print(f"[time_vs_error] equal time {label} {mode:10s}: {rec['spp']} spp in {rec['time_s']:.2f} s "
-                      f"(learning {rec['learn_s']:.2f} s), relMSE {rec['rel_mse']:.4e}, MSE {rec['mse']:.4e}, "
-                      f"worst 1% {rec['worst1_share']:.2f}", flush=True)
-            ratio = eq["classical"]["rel_mse"] / eq["adaptive"]["rel_mse"]
-            eq_rec = dict(scene=label, mode="equal-time", seconds=a.equal_time, error_ratio=ratio,
-                          mse_ratio=eq["classical"]["mse"] / eq["adaptive"]["mse"],
-                          classical=eq["classical"], adaptive=eq["adaptive"])
-            records.append(eq_rec)
-            if not a.no_plots:
-                plot_equal_time(a, label, eq, ref)
+        run_case(a, cfg, exe, base, scene, label, depth, log, records)
     total = time.time() - t_start
     out = dict(config=a.config, width=W, height=H, ref_spp=cfg["ref_spp"], ladder=cfg["ladder"],
                wall_seconds=total, records=records)
@@ -261,6 +222,135 @@ def main():
         with open(os.path.join(a.out, f"results{a.tag}.md"), "a") as f:
             f.write("\n" + msg + "\n")
     print(f"[time_vs_error] wrote {a.out}/results{a.tag}.json, results{a.tag}.md and the plots; wall {total:.0f} s")
+
+
+def run_case(a, cfg, exe, base, scene, label, depth, log, records):
+    """The ladder of every mode on one scene (and map), against its reference; appends the records and returns
+    the per-mode render records."""
+    W, H = cfg["width"], cfg["height"]
+    # ---- reference, two halves, cached ----
+    ref, ref_noise = reference(a, exe, base, scene, W, H, depth, cfg["ref_spp"], log)
+    per_mode = {}
+    for mode in cfg["modes"]:
+        ladder = cfg["ladder"] if mode != "uniform" else cfg["ladder"][:2]
+        pts = []
+        for spp in ladder:
+            name = f"{label}_{mode}_{spp}spp{a.tag}"
+            pfm = os.path.join(a.out, "renders", name + ".pfm")
+            extra = a.extra.split() if (a.extra and mode.startswith("adaptive")) else []
+            rec = run_render(exe, base + ["--mode", mode, "--spp", str(spp), "--seed", "1", "--pfm", pfm,
+                                          "--out", os.path.join(a.out, "renders", name)] + extra, log)
+            rel, mse, worst = errors(read_pfm(pfm), ref, ref_noise)
+            rec.update(rel_mse=rel, mse=mse, worst1_share=worst, label=label)
+            pts.append(rec)
+            print(f"[time_vs_error] {label:16s} {mode:15s} spp {spp:3d}  wall {rec['time_s']:7.3f}s "
+                  f"(learn {rec['learn_s']:.3f}s) cpu {rec['cpu_s']:7.3f}s (learn {rec['learn_cpu_s']:.3f}s)  relMSE {rel:.4e}  MSE {mse:.4e}  worst1% {worst:.2f}",
+                  flush=True)
+        per_mode[mode] = pts
+    # ---- effective speedups against classical ----
+    ca, cb = fit_loglog([(p[TKEY], p["rel_mse"]) for p in per_mode["classical"]])
+    fits = {m: fit_loglog([(p[TKEY], p["rel_mse"]) for p in pts]) for m, pts in per_mode.items()}
+    for mode, pts in per_mode.items():
+        same = "classical-comp" if mode.endswith("-comp") and "classical-comp" in fits else "classical"
+        sa_, sb_ = fits[same]
+        sp_same = math.exp((math.log(pts[-1]["rel_mse"]) - sa_) / sb_) / pts[-1][TKEY]
+        sp = []
+        for p in pts:
+            t_equiv = math.exp((math.log(p["rel_mse"]) - ca) / cb)
+            sp.append(t_equiv / p[TKEY])
+        a_m, b_m = fit_loglog([(p[TKEY], p["rel_mse"]) for p in pts])
+        last = pts[-1]
+        records.append(dict(
+            scene=label, mode=mode, depth=depth, width=W, height=H,
+            effective_speedup=sp[-1], speedups=sp, slope=b_m,
+            speedup_vs_same_compensation=sp_same, same_compensation_baseline=same,
+            render_cost_per_spp_ratio=(pts[-1][TKEY] - pts[-1]["learn_cpu_s" if TKEY == "cpu_s" else "learn_s"])
+            / per_mode["classical"][-1][TKEY] * per_mode["classical"][-1]["spp"] / pts[-1]["spp"],
+            equal_spp_variance_ratio=per_mode["classical"][min(len(pts), len(per_mode["classical"])) - 1]["rel_mse"] / last["rel_mse"]
+            if mode != "uniform" else None,
+            clock=a.clock, learn_s=last["learn_s"], learn_cpu_s=last["learn_cpu_s"],
+            time_s=[p["time_s"] for p in pts], cpu_s=[p["cpu_s"] for p in pts], spp=[p["spp"] for p in pts],
+            rel_mse=[p["rel_mse"] for p in pts], mse=[p["mse"] for p in pts],
+            worst1_share=[p["worst1_share"] for p in pts],
+            learning_rays=last["learning_rays"], cells_visited=last["cells_visited"],
+            cells_adaptive=last["cells_adaptive"], rays_per_visited_cell=last["rays_per_visited_cell"],
+            rays_per_active_cell=last["rays_per_adaptive_cell"],
+            learning_rays_per_pixel=last["learning_rays"] / float(W * H)))
+    if not a.no_plots:
+        plot_scene(a, label, per_mode, ref, cfg)
+    if a.equal_time > 0:
+        eq = {}
+        expo = display_exposure(ref)
+        for mode in ("classical", "adaptive"):
+            name = f"{label}_{mode}_equal{a.equal_time:g}s{a.tag}"
+            pfm = os.path.join(a.out, "renders", name + ".pfm")
+            rec = run_render(exe, base + ["--mode", mode, "--time", str(a.equal_time), "--seed", "11",
+                                          "--exposure", f"{expo:.6g}", "--pfm", pfm, "--out", os.path.join(a.out, "renders", name)], log)
+            rec["rel_mse"], rec["mse"], rec["worst1_share"] = errors(read_pfm(pfm), ref, ref_noise)
+            rec["pfm"] = pfm
+            rec["png"] = os.path.join(a.out, "renders", name + ".png")
+            eq[mode] = rec
+            print(f"[time_vs_error] equal time {label} {mode:10s}: {rec['spp']} spp in {rec['time_s']:.2f} s "
+                  f"(learning {rec['learn_s']:.2f} s), relMSE {rec['rel_mse']:.4e}, MSE {rec['mse']:.4e}, "
+                  f"worst 1% {rec['worst1_share']:.2f}", flush=True)
+        ratio = eq["classical"]["rel_mse"] / eq["adaptive"]["rel_mse"]
+        eq_rec = dict(scene=label, mode="equal-time", seconds=a.equal_time, error_ratio=ratio,
+                      mse_ratio=eq["classical"]["mse"] / eq["adaptive"]["mse"],
+                      classical=eq["classical"], adaptive=eq["adaptive"])
+        records.append(eq_rec)
+        if not a.no_plots:
+            plot_equal_time(a, label, eq, ref)
+    return per_mode
+
+
+def sky_sweep(a, cfg, exe, common, log, t_start):
+    """Classical against adaptive under every map of the sweep: per scene and map the effective speedup at every
+    rung of the ladder (classical time to the same relative MSE / adaptive time, learning included) and its
+    minimum over rungs (all rungs, and rungs of 4 spp or more)."""
+    W, H = cfg["width"], cfg["height"]
+    maps = a.sky_sweep.split(",")
+    for m in maps:
+        if m not in SKY_SWEEP:
+            raise SystemExit(f"unknown sky {m} (sweep: {', '.join(SKY_SWEEP)})")
+    if not a.modes:
+        cfg["modes"] = ["classical", "adaptive"]
+    rows = []
+    for scene in cfg["scenes"]:
+        for m in maps:
+            records = []
+            depth = cfg["depth"]
+            base = common + ["--scene", scene, "--depth", str(depth)] + sky_args(m, scene)
+            run_case(a, cfg, exe, base, scene, f"{scene}_{m}", depth, log, records)
+            for r in records:
+                if r["mode"] == "classical" or r["mode"] == "equal-time":
+                    continue
+                sp = r["speedups"]
+                from4 = [x for x, spp in zip(sp, r["spp"]) if spp >= 4]
+                rows.append(dict(scene=scene, map=m, mode=r["mode"], spp=r["spp"], speedups=sp, min_speedup=min(sp),
+                                 min_speedup_from_4spp=min(from4) if from4 else None,
+                                 equal_spp_variance_ratio=r["equal_spp_variance_ratio"],
+                                 render_cost_per_spp_ratio=r["render_cost_per_spp_ratio"],
+                                 learn_cpu_s=r["learn_cpu_s"], cells_adaptive=r["cells_adaptive"],
+                                 sky_args=sky_args(m, scene)))
+                print(f"[sky-sweep] {scene:9s} {m:11s} {r['mode']:13s} speedups {' '.join(f'{x:.2f}' for x in sp)}  "
+                      f"min {min(sp):.2f}", flush=True)
+    with open(os.path.join(a.out, f"sky_sweep{a.tag}.json"), "w") as f:
+        json.dump(dict(width=W, height=H, ladder=cfg["ladder"], ref_spp=cfg["ref_spp"], clock=a.clock,
+                       render_args=a.render_args, rows=rows), f, indent=1)
+    lines = [f"Sky sweep ({W}x{H}, ladder {cfg['ladder']} spp, reference {cfg['ref_spp']} spp, {a.clock} time, "
+             "learning included): effective speedup against classical", "",
+             "| scene | map | mode | speedup per rung | min over rungs | min, rungs >= 4 spp | equal-spp variance ratio "
+             "(last rung) | render cost per spp | learning cpu s |", "|---|" + "---|" * 8]
+    for q in rows:
+        m4 = q["min_speedup_from_4spp"]
+        lines.append(f"| {q['scene']} | {q['map']} | {q['mode']} | {' '.join(f'{x:.2f}' for x in q['speedups'])} | "
+                     f"{q['min_speedup']:.2f} | {('%.2f' % m4) if m4 is not None else '-'} | "
+                     f"{q['equal_spp_variance_ratio']:.2f} | {q['render_cost_per_spp_ratio']:.2f} | "
+                     f"{q['learn_cpu_s']:.2f} |")
+    md = "\n".join(lines) + f"\n\nwall {time.time() - t_start:.0f} s\n"
+    with open(os.path.join(a.out, f"sky_sweep{a.tag}.md"), "w") as f:
+        f.write(md)
+    print(md)
 
 
 def reference(a, exe, base, scene, W, H, depth, ref_spp, log):

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../sky/sky.h"
 #include "scene.h"
 
 typedef enum opt_kind {
@@ -32,6 +33,8 @@ typedef struct opt {
 } opt;
 
 static const char *const modes[] = {"uniform", "classical", "classical-comp", "adaptive", "adaptive-comp", NULL};
+static const char *const sky_models[] = {"clear", "overcast", "night", NULL};
+static const int sky_model_values[] = {AE_SKY_CLEAR, AE_SKY_OVERCAST, AE_SKY_NIGHT};
 static const char *const estimators[] = {"all", "blocks", "naive", NULL};
 static const int estimator_values[] = {AE_LEARN_PER_TILE_ALL, AE_LEARN_PER_TILE_BLOCKS, AE_LEARN_NAIVE};
 
@@ -49,6 +52,12 @@ static const opt table[] = {
     {"--sky", "WxH", K_SIZE2, F(sky_size), "resolution of the generated sky (default: the scene's)", NULL, NULL},
     {"--sun-ratio", "R", K_F32, F(sun_ratio), "sun / zenith-sky radiance of the generated sky (default 2e5)", NULL, NULL},
     {"--sun", "X,Y,Z", K_VEC3, F(sun), "sun direction of the generated sky (default: the scene's)", NULL, NULL},
+    {"--sky-model", "M", K_CHOICE, F(sky_model),
+     "generated sky: clear | overcast | night (default clear; --sun-ratio 0: no sun)", sky_models, sky_model_values},
+    {"--sky-lights", "N", K_U32, F(sky_lights), "small lights (stars, lamps) in the generated sky (default 0)", NULL,
+     NULL},
+    {"--sky-light-ratio", "R", K_F32, F(sky_light_ratio), "their radiance / zenith-sky radiance (default 5e3)", NULL,
+     NULL},
     SECTION("sampling"),
     {"--mode", "M", K_CHOICE, F(mode),
      "uniform | classical | classical-comp | adaptive | adaptive-comp\n(-comp: MIS compensation); default adaptive",
@@ -97,6 +106,8 @@ void rt_cli_init(rt_cli *c) {
   c->out = "out/render";
   c->mode = "adaptive";
   c->sun_ratio = 2e5f;
+  c->sky_model = AE_SKY_CLEAR;
+  c->sky_light_ratio = 5e3f;
   c->exposure = 1.0f;
   c->sun = v3(0, 1, 0);
   rt_settings_init(&c->s);
@@ -241,6 +252,10 @@ int rt_cli_parse(rt_cli *c, int argc, char **argv, char *err, size_t err_size) {
   const rt_settings *s = &c->s;
   if (!s->light_samples || s->light_samples > 1024) {
     snprintf(err, err_size, "--light-samples must be in [1, 1024]");
+    return -1;
+  }
+  if (!(c->sun_ratio >= 0.0f) || !(c->sky_light_ratio > 0.0f) || c->sky_lights > 100000) {
+    snprintf(err, err_size, "--sun-ratio must be >= 0, --sky-light-ratio > 0, --sky-lights at most 100000");
     return -1;
   }
   if (s->volume_samples > 64) {

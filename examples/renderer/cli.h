@@ -16,6 +16,9 @@ typedef struct rt_cli {
   const char *out, *pfm, *mode;
   uint32_t sky_size[2]; /* --sky W x H; 0 x 0 = the scene's */
   float sun_ratio, exposure;
+  int sky_model;            /* ae_sky_model */
+  uint32_t sky_lights;      /* small lights of the generated sky */
+  float sky_light_ratio;
   vec3 sun;             /* --sun; valid when rt_cli_given(c, "--sun") */
   int json;
   rt_settings s;

@@ -113,9 +113,13 @@ int main(int argc, char **argv) {
       scene.sky_height = sky_h;
     }
     if (mkdirs(scene_dir)) return 1;
-    snprintf(sky_path, sizeof sky_path, "%s/sky_%s_%ux%u_%g_%.4f_%.4f_%.4f.exr", scene_dir, sky_tag,
+    /* the name holds every parameter of the map (the clear sky's as before) */
+    char model_tag[64] = "";
+    if (cli.sky_model != AE_SKY_CLEAR || cli.sky_lights)
+      snprintf(model_tag, sizeof model_tag, "_m%d_l%u_%g", cli.sky_model, cli.sky_lights, (double)cli.sky_light_ratio);
+    snprintf(sky_path, sizeof sky_path, "%s/sky_%s_%ux%u_%g_%.4f_%.4f_%.4f%s.exr", scene_dir, sky_tag,
              scene.sky_width, scene.sky_height, (double)sun_ratio, (double)scene.sun_dir.x,
-             (double)scene.sun_dir.y, (double)scene.sun_dir.z);
+             (double)scene.sun_dir.y, (double)scene.sun_dir.z, model_tag);
     if (!file_exists(sky_path) || !scene_name) {
       ae_sky_params sp;
       ae_sky_params_init(&sp);
@@ -123,6 +127,9 @@ int main(int argc, char **argv) {
       sp.sun_dir[1] = scene.sun_dir.y;
       sp.sun_dir[2] = scene.sun_dir.z;
       sp.sun_ratio = sun_ratio;
+      sp.model = (ae_sky_model)cli.sky_model;
+      sp.num_lights = cli.sky_lights;
+      sp.light_ratio = cli.sky_light_ratio;
       float *img = ae_sky_make(scene.sky_width, scene.sky_height, &sp);
       if (!img || rt_write_exr(sky_path, img, scene.sky_width, scene.sky_height)) {
         fprintf(stderr, "ae_render: cannot write %s\n", sky_path);

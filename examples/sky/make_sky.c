@@ -8,9 +8,12 @@
 
 static void usage(void) {
   printf("usage: ae_make_sky [--width W] [--height H] [--sun X,Y,Z] [--sun-ratio R]\n"
-         "                   [--sun-radius DEG] [--png PATH] --out PATH.exr\n"
+         "                   [--sun-radius DEG] [--model clear|overcast|night] [--lights N]\n"
+         "                   [--light-ratio R] [--png PATH] --out PATH.exr\n"
          "  W x H up to 16384 x 8192 (default 2048 x 1024); R = sun radiance / zenith sky\n"
-         "  luminance (default 2e5, at least 1e5 for the benchmark's scenes).\n");
+         "  luminance (default 2e5, at least 1e5 for the benchmark's scenes; 0 = no sun);\n"
+         "  N small lights (stars, lamps) of radiance up to --light-ratio (default 5e3) times\n"
+         "  the zenith sky.\n");
 }
 
 int main(int argc, char **argv) {
@@ -35,6 +38,16 @@ int main(int argc, char **argv) {
       if (sscanf(v, "%f,%f,%f", &p.sun_dir[0], &p.sun_dir[1], &p.sun_dir[2]) != 3) return 2;
     } else if (!strcmp(a, "--sun-ratio")) p.sun_ratio = strtof(v, NULL);
     else if (!strcmp(a, "--sun-radius")) p.sun_radius_deg = strtof(v, NULL);
+    else if (!strcmp(a, "--model")) {
+      if (!strcmp(v, "clear")) p.model = AE_SKY_CLEAR;
+      else if (!strcmp(v, "overcast")) p.model = AE_SKY_OVERCAST;
+      else if (!strcmp(v, "night")) p.model = AE_SKY_NIGHT;
+      else {
+        usage();
+        return 2;
+      }
+    } else if (!strcmp(a, "--lights")) p.num_lights = (uint32_t)strtoul(v, NULL, 10);
+    else if (!strcmp(a, "--light-ratio")) p.light_ratio = strtof(v, NULL);
     else if (!strcmp(a, "--out")) out = v;
     else if (!strcmp(a, "--png")) png = v;
     else {
