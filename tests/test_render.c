@@ -172,7 +172,8 @@ static void test_cli(void) {
   char err[256] = "";
   const char *ok[] = {"--scene", "fog", "--mode", "adaptive-comp", "--sky", "256x128", "--sun", "0.5,-1,2e-1",
                       "--estimator", "naive", "--spp", "7", "--seed", "18446744073709551615", "--learn-spp", "0.25",
-                      "--alpha", "0.125", "--quiet", "--json", "--out", "", NULL};
+                      "--alpha", "0.125", "--quiet", "--json", "--out", "", "--volume-samples", "3",
+                      "--sky-model", "night", "--sky-lights", "40", "--sun-ratio", "0", NULL};
   CHECK(parse_args(&c, ok, err, sizeof err) == 0, "option table: valid line refused: %s", err);
   CHECK(!strcmp(c.scene_name, "fog") && !strcmp(c.mode, "adaptive-comp"), "option table: strings");
   CHECK(c.ec.mode == ENV_ADAPTIVE && c.ec.mis_compensation == 1, "option table: --mode applied");
@@ -181,6 +182,8 @@ static void test_cli(void) {
   CHECK(c.ec.estimator == AE_LEARN_NAIVE && c.s.spp == 7 && c.s.seed == UINT64_MAX, "option table: numbers");
   CHECK(c.s.learn_spp == 0.25 && c.ec.alpha == 0.125f && c.s.progress == 0 && c.json == 1 && !*c.out,
         "option table: floats and flags");
+  CHECK(c.s.volume_samples == 3 && c.sky_model == AE_SKY_NIGHT && c.sky_lights == 40 && c.sun_ratio == 0.0f,
+        "option table: fog and sky options");
   CHECK(!rt_cli_given(&c, "--env") && c.s.width == 640 && c.s.max_depth == 3, "option table: defaults kept");
   const char *defaults[] = {NULL};
   CHECK(parse_args(&c, defaults, err, sizeof err) == 0 && !strcmp(c.scene_name, "interior") &&
@@ -189,7 +192,8 @@ static void test_cli(void) {
   const char *bad[][3] = {{"--spp", "x", NULL},         {"--spp", "-1", NULL},        {"--spp", "4294967296", NULL},
                           {"--alpha", "nan", NULL},     {"--sky", "256", NULL},       {"--sun", "1,2", NULL},
                           {"--mode", "fast", NULL},     {"--estimator", "x", NULL},   {"--bogus", NULL, NULL},
-                          {"--width", NULL, NULL},      {"--light-samples", "0", NULL}, {"--width", "0", NULL}};
+                          {"--width", NULL, NULL},      {"--light-samples", "0", NULL}, {"--width", "0", NULL},
+                          {"--volume-samples", "65", NULL}, {"--sky-model", "dusk", NULL}, {"--sun-ratio", "-1", NULL}};
   for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
     err[0] = 0;
     CHECK(parse_args(&c, bad[k], err, sizeof err) == -1 && err[0], "option table: %s %s accepted", bad[k][0],
@@ -200,8 +204,55 @@ static void test_cli(void) {
   printf("option table: valid, default, %zu bad and help lines as expected\n", sizeof bad / sizeof bad[0]);
 }
 
+/* The generated sky's models: finite everywhere without a sun, the overcast
+   sky three times brighter at the zenith than at the horizon, the night's
+   small lights holding most of its energy. */
+static void test_sky(void) {
+  const uint32_t w = 256, h = 128;
+  ae_sky_params p;
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_OVERCAST;
+  p.sun_ratio = 0.0f;
+  float *img = ae_sky_make(w, h, &p);
+  int finite = img != NULL;
+  for (size_t i = 0; img && i < (size_t)w * h * 3; ++i) finite &= isfinite(img[i]) && img[i] >= 0.0f;
+  CHECK(finite, "overcast sky without sun: non-finite or negative pixels");
+  if (img) {
+    double zen = img[1], hor = img[3 * ((size_t)(h / 2 - 1) * w) + 1];
+    CHECK(fabs(zen / hor - 3.0) < 0.1, "overcast sky: zenith / horizon %.3f, expected 3", zen / hor);
+  }
+  free(img);
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_NIGHT;
+  p.sun_ratio = 0.0f;
+  p.num_lights = 200;
+  img = ae_sky_make(w, h, &p);
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_NIGHT;
+  p.sun_ratio = 0.0f;
+  float *dark = ae_sky_make(w, h, &p);
+  double e_all = 0.0, e_sky = 0.0;
+  finite = img && dark;
+  for (uint32_t y = 0; finite && y < h; ++y) {
+    double omega = (cos(RT_PI * y / h) - cos(RT_PI * (y + 1.0) / h)) * 2.0 * RT_PI / w;
+    for (uint32_t x = 0; x < w; ++x) {
+      size_t i = 3 * ((size_t)y * w + x) + 1;
+      finite &= isfinite(img[i]);
+      e_all += img[i] * omega;
+      e_sky += dark[i] * omega;
+    }
+  }
+  CHECK(finite, "night sky: non-finite pixels");
+  CHECK(e_all > 3.0 * e_sky, "night sky: its 200 lights hold %.3f of the energy", 1.0 - e_sky / e_all);
+  printf("generated sky: overcast without sun finite, night sky's 200 lights hold %.2f of its energy\n",
+         1.0 - e_sky / e_all);
+  free(img);
+  free(dark);
+}
+
 int main(void) {
   test_cli();
+  test_sky();
   /* ---- 1: analytic radiance of a white diffuse plane under a constant map ---- */
   rt_scene_desc plane;
   if (load_scene("plane", &plane)) {
