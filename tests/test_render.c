@@ -1,11 +1,15 @@
-/* the example renderer against analytic radiance and across
-   sampling modes.
+/* The example renderer against analytic radiance and across sampling modes.
+   0. The option table parses every kind of option and refuses bad values;
+      the generated sky's overcast and night models are sound.
    1. A white diffuse plane (albedo 0.8) under a constant map (radiance 1) has
       radiance 0.8 everywhere: every mode (uniform, classical, classical with
       MIS compensation — whose compensated map is all zero —, adaptive,
       adaptive with compensation) must give it within error bars.
    2. A plane under a roof with one opening, lit by a sun-and-sky map:
       classical and adaptive agree within error bars over image blocks.
+   3. Fog: light samples along every medium segment (--volume-samples)
+      against the free-flight estimator, classical and adaptive, within error
+      bars over image blocks.
    The scenes go through OBJ (written, then loaded by tinyobjloader). */
 #include <adaptenv/adaptenv.h>
 #include <math.h>

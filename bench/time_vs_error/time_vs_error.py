@@ -12,11 +12,20 @@ The reference is rendered as two independent halves A and B (classical, MIS);
 its own noise (estimated per pixel as (A - B)^2 / 4) is subtracted from every
 error, so a finite reference does not flatten the curves.
 
+Maps: the scene's generated sun-and-sky by default; --env FILE renders every
+case (reference included) under any EXR or Radiance HDR map; --sky-sweep runs
+classical against adaptive under each generated sky of SKY_SWEEP (sun low
+behind the building, sun low in front, noon, overcast without sun, a night
+sky of many small lights) and reports per scene and map the speedup at every
+rung and its minimum over rungs. --render-args passes ae_render options to
+every render (e.g. --volume-samples 0 for the free-flight fog estimator).
+
 Needs numpy and matplotlib (pip install numpy matplotlib).
 
 Writes under --out (default out/time_vs_error): results.json (one record per
 scene and mode, with its effective_speedup), results.md (markdown table),
-error_vs_time_<scene>.png, crops_<scene>.png, and the renders themselves.
+error_vs_time_<scene>.png, crops_<scene>.png, and the renders themselves;
+with --sky-sweep, sky_sweep.json and sky_sweep.md.
 """
 import argparse
 import hashlib
