@@ -340,6 +340,10 @@ def sky_sweep(a, cfg, exe, common, log, t_start):
                                  equal_spp_variance_ratio=r["equal_spp_variance_ratio"],
                                  render_cost_per_spp_ratio=r["render_cost_per_spp_ratio"],
                                  learn_cpu_s=r["learn_cpu_s"], cells_adaptive=r["cells_adaptive"],
+                                 learning_share=r["learn_cpu_s"] / r["cpu_s"][-1],
+                                 # what limits the case: the speedup if learning were free
+                                 speedup_without_learning=r["equal_spp_variance_ratio"]
+                                 / r["render_cost_per_spp_ratio"],
                                  sky_args=sky_args(m, scene)))
                 print(f"[sky-sweep] {scene:9s} {m:11s} {r['mode']:13s} speedups {' '.join(f'{x:.2f}' for x in sp)}  "
                       f"min {min(sp):.2f}", flush=True)
@@ -349,13 +353,14 @@ def sky_sweep(a, cfg, exe, common, log, t_start):
     lines = [f"Sky sweep ({W}x{H}, ladder {cfg['ladder']} spp, reference {cfg['ref_spp']} spp, {a.clock} time, "
              "learning included): effective speedup against classical", "",
              "| scene | map | mode | speedup per rung | min over rungs | min, rungs >= 4 spp | equal-spp variance ratio "
-             "(last rung) | render cost per spp | learning cpu s |", "|---|" + "---|" * 8]
+             "(last rung) | render cost per spp | learning share (last rung) | speedup without learning |",
+             "|---|" + "---|" * 9]
     for q in rows:
         m4 = q["min_speedup_from_4spp"]
         lines.append(f"| {q['scene']} | {q['map']} | {q['mode']} | {' '.join(f'{x:.2f}' for x in q['speedups'])} | "
                      f"{q['min_speedup']:.2f} | {('%.2f' % m4) if m4 is not None else '-'} | "
                      f"{q['equal_spp_variance_ratio']:.2f} | {q['render_cost_per_spp_ratio']:.2f} | "
-                     f"{q['learn_cpu_s']:.2f} |")
+                     f"{q['learning_share']:.2f} | {q['speedup_without_learning']:.2f} |")
     md = "\n".join(lines) + f"\n\nwall {time.time() - t_start:.0f} s\n"
     with open(os.path.join(a.out, f"sky_sweep{a.tag}.md"), "w") as f:
         f.write(md)
