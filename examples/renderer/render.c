@@ -418,7 +418,7 @@ typedef struct path {
   vec3 o, d, beta, L;
   float prev_pdf; /* BSDF/phase pdf of the direction that led here; 0 = camera */
   float prev_c;   /* the light strategy's sample count in that vertex's MIS */
-  float vc;       /* prev_c of the vertex below, once the path continues from it */
+  float vc;       /* that count at the vertex it continues from (prev_c afterwards) */
   uint32_t prev_cell;
   rt_rng rng;
   /* the vertex the path continues from after next-event estimation */
@@ -446,7 +446,7 @@ typedef struct scratch {
   uint32_t reqs_cap;
   /* escapes: paths whose ray left the scene, weighted by the light's pdf */
   uint32_t esc[MAX_PATHS], esc_cell[MAX_PATHS];
-  float esc_dir[3 * MAX_PATHS], esc_pdf[MAX_PATHS];
+  float esc_dir[3 * MAX_PATHS];
   vec3 esc_w[MAX_PATHS];
   /* batch buffers */
   float pts[3 * BATCH], u[2 * BATCH], dirs[3 * BATCH], pdf[BATCH];

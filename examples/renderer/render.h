@@ -1,7 +1,8 @@
 /* The example path tracer: Embree 3 for rays, diffuse + one glossy lobe,
    next-event estimation of the environment with MIS against BSDF (or phase
-   function) sampling, optional homogeneous fog, multithreaded over tiles,
-   deterministic for a seed. */
+   function) sampling, optional homogeneous fog (light samples along every
+   medium segment), multithreaded over tiles whose paths advance together so
+   that the light is queried in batches, deterministic for a seed. */
 #ifndef AE_RT_RENDER_H
 #define AE_RT_RENDER_H
 
