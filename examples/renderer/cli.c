@@ -56,7 +56,7 @@ static const opt table[] = {
      "generated sky: clear | overcast | night (default clear; --sun-ratio 0: no sun)", sky_models, sky_model_values},
     {"--sky-lights", "N", K_U32, F(sky_lights), "small lights (stars, lamps) in the generated sky (default 0)", NULL,
      NULL},
-    {"--sky-light-ratio", "R", K_F32, F(sky_light_ratio), "their radiance / zenith-sky radiance (default 5e3)", NULL,
+    {"--sky-light-ratio", "R", K_F32, F(sky_light_ratio), "their radiance at most / zenith-sky radiance (default 5e3)", NULL,
      NULL},
     SECTION("sampling"),
     {"--mode", "M", K_CHOICE, F(mode),
