@@ -1,11 +1,15 @@
-/* the example renderer against analytic radiance and across
-   sampling modes.
+/* The example renderer against analytic radiance and across sampling modes.
+   0. The option table parses every kind of option and refuses bad values;
+      the generated sky's overcast and night models are sound.
    1. A white diffuse plane (albedo 0.8) under a constant map (radiance 1) has
       radiance 0.8 everywhere: every mode (uniform, classical, classical with
       MIS compensation — whose compensated map is all zero —, adaptive,
       adaptive with compensation) must give it within error bars.
    2. A plane under a roof with one opening, lit by a sun-and-sky map:
       classical and adaptive agree within error bars over image blocks.
+   3. Fog: light samples along every medium segment (--volume-samples)
+      against the free-flight estimator, classical and adaptive, within error
+      bars over image blocks.
    The scenes go through OBJ (written, then loaded by tinyobjloader). */
 #include <adaptenv/adaptenv.h>
 #include <math.h>
@@ -13,6 +17,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../examples/renderer/cli.h"
 #include "../examples/renderer/render.h"
 #include "../examples/renderer/scene.h"
 #include "../examples/sky/sky.h"
@@ -57,8 +62,9 @@ static int load_scene(const char *name, rt_scene_desc *sc) {
 
 /* Renders `images` independent images; per block of bs x bs pixels, the mean
    over images of the block's mean luminance and its standard error. */
-static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
-                           uint32_t spp, uint32_t light_samples, int images, uint32_t bs, double *mean, double *se) {
+static int render_blocks_v(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
+                           uint32_t spp, uint32_t light_samples, uint32_t volume_samples, int images, uint32_t bs,
+                           double *mean, double *se) {
   env_light_config ec;
   mode_config(mode, &ec, sc);
   char err[512];
@@ -81,6 +87,7 @@ static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mo
     s.progress = 0;
     s.learn_spp = 0.5;
     s.light_samples = light_samples;
+    s.volume_samples = volume_samples;
     rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
     rt_render_stats st;
     if (!r || rt_render(r, rgb, &st, err, sizeof err)) {
@@ -111,6 +118,11 @@ static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mo
   free(rgb);
   env_light_release(env);
   return 0;
+}
+
+static int render_blocks_k(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
+                           uint32_t spp, uint32_t light_samples, int images, uint32_t bs, double *mean, double *se) {
+  return render_blocks_v(sc, map, mode, w, h, spp, light_samples, 0, images, bs, mean, se);
 }
 
 static int render_blocks(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h, uint32_t spp,
@@ -147,7 +159,104 @@ static float *render_once(const rt_scene_desc *sc, const ae_envmap *map, uint32_
   return rgb;
 }
 
+
+/* The option table: every kind of value parses into its target, bad values
+   and unknown options are refused with a message, --help stops parsing. */
+static int parse_args(rt_cli *c, const char *const *args, char *err, size_t n) {
+  char *argv[64];
+  int argc = 0;
+  argv[argc++] = (char *)"ae_render";
+  for (; *args && argc < 64; ++args) argv[argc++] = (char *)*args;
+  rt_cli_init(c);
+  return rt_cli_parse(c, argc, argv, err, n);
+}
+
+static void test_cli(void) {
+  rt_cli c;
+  char err[256] = "";
+  const char *ok[] = {"--scene", "fog", "--mode", "adaptive-comp", "--sky", "256x128", "--sun", "0.5,-1,2e-1",
+                      "--estimator", "naive", "--spp", "7", "--seed", "18446744073709551615", "--learn-spp", "0.25",
+                      "--alpha", "0.125", "--quiet", "--json", "--out", "", "--volume-samples", "3",
+                      "--sky-model", "night", "--sky-lights", "40", "--sun-ratio", "0", NULL};
+  CHECK(parse_args(&c, ok, err, sizeof err) == 0, "option table: valid line refused: %s", err);
+  CHECK(!strcmp(c.scene_name, "fog") && !strcmp(c.mode, "adaptive-comp"), "option table: strings");
+  CHECK(c.ec.mode == ENV_ADAPTIVE && c.ec.mis_compensation == 1, "option table: --mode applied");
+  CHECK(c.sky_size[0] == 256 && c.sky_size[1] == 128, "option table: --sky");
+  CHECK(c.sun.x == 0.5f && c.sun.y == -1.0f && c.sun.z == 0.2f && rt_cli_given(&c, "--sun"), "option table: --sun");
+  CHECK(c.ec.estimator == AE_LEARN_NAIVE && c.s.spp == 7 && c.s.seed == UINT64_MAX, "option table: numbers");
+  CHECK(c.s.learn_spp == 0.25 && c.ec.alpha == 0.125f && c.s.progress == 0 && c.json == 1 && !*c.out,
+        "option table: floats and flags");
+  CHECK(c.s.volume_samples == 3 && c.sky_model == AE_SKY_NIGHT && c.sky_lights == 40 && c.sun_ratio == 0.0f,
+        "option table: fog and sky options");
+  CHECK(!rt_cli_given(&c, "--env") && c.s.width == 640 && c.s.max_depth == 3, "option table: defaults kept");
+  const char *defaults[] = {NULL};
+  CHECK(parse_args(&c, defaults, err, sizeof err) == 0 && !strcmp(c.scene_name, "interior") &&
+            c.ec.mode == ENV_ADAPTIVE && c.s.progress == 1,
+        "option table: defaults");
+  const char *bad[][3] = {{"--spp", "x", NULL},         {"--spp", "-1", NULL},        {"--spp", "4294967296", NULL},
+                          {"--alpha", "nan", NULL},     {"--sky", "256", NULL},       {"--sun", "1,2", NULL},
+                          {"--mode", "fast", NULL},     {"--estimator", "x", NULL},   {"--bogus", NULL, NULL},
+                          {"--width", NULL, NULL},      {"--light-samples", "0", NULL}, {"--width", "0", NULL},
+                          {"--volume-samples", "65", NULL}, {"--sky-model", "dusk", NULL}, {"--sun-ratio", "-1", NULL}};
+  for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+    err[0] = 0;
+    CHECK(parse_args(&c, bad[k], err, sizeof err) == -1 && err[0], "option table: %s %s accepted", bad[k][0],
+          bad[k][1] ? bad[k][1] : "");
+  }
+  const char *help[] = {"--spp", "3", "-h", "--bogus", NULL};
+  CHECK(parse_args(&c, help, err, sizeof err) == 1, "option table: -h");
+  printf("option table: valid, default, %zu bad and help lines as expected\n", sizeof bad / sizeof bad[0]);
+}
+
+/* The generated sky's models: finite everywhere without a sun, the overcast
+   sky three times brighter at the zenith than at the horizon, the night's
+   small lights holding most of its energy. */
+static void test_sky(void) {
+  const uint32_t w = 256, h = 128;
+  ae_sky_params p;
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_OVERCAST;
+  p.sun_ratio = 0.0f;
+  float *img = ae_sky_make(w, h, &p);
+  int finite = img != NULL;
+  for (size_t i = 0; img && i < (size_t)w * h * 3; ++i) finite &= isfinite(img[i]) && img[i] >= 0.0f;
+  CHECK(finite, "overcast sky without sun: non-finite or negative pixels");
+  if (img) {
+    double zen = img[1], hor = img[3 * ((size_t)(h / 2 - 1) * w) + 1];
+    CHECK(fabs(zen / hor - 3.0) < 0.1, "overcast sky: zenith / horizon %.3f, expected 3", zen / hor);
+  }
+  free(img);
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_NIGHT;
+  p.sun_ratio = 0.0f;
+  p.num_lights = 200;
+  img = ae_sky_make(w, h, &p);
+  ae_sky_params_init(&p);
+  p.model = AE_SKY_NIGHT;
+  p.sun_ratio = 0.0f;
+  float *dark = ae_sky_make(w, h, &p);
+  double e_all = 0.0, e_sky = 0.0;
+  finite = img && dark;
+  for (uint32_t y = 0; finite && y < h; ++y) {
+    double omega = (cos(RT_PI * y / h) - cos(RT_PI * (y + 1.0) / h)) * 2.0 * RT_PI / w;
+    for (uint32_t x = 0; x < w; ++x) {
+      size_t i = 3 * ((size_t)y * w + x) + 1;
+      finite &= isfinite(img[i]);
+      e_all += img[i] * omega;
+      e_sky += dark[i] * omega;
+    }
+  }
+  CHECK(finite, "night sky: non-finite pixels");
+  CHECK(e_all > 3.0 * e_sky, "night sky: its 200 lights hold %.3f of the energy", 1.0 - e_sky / e_all);
+  printf("generated sky: overcast without sun finite, night sky's 200 lights hold %.2f of its energy\n",
+         1.0 - e_sky / e_all);
+  free(img);
+  free(dark);
+}
+
 int main(void) {
+  test_cli();
+  test_sky();
   /* ---- 1: analytic radiance of a white diffuse plane under a constant map ---- */
   rt_scene_desc plane;
   if (load_scene("plane", &plane)) {
@@ -244,6 +353,47 @@ int main(void) {
     ae_envmap_release(map);
   }
   rt_mesh_free(&occ.mesh);
+
+  /* ---- 3: fog, light samples along every medium segment against the
+     free-flight estimator (same integral), classical and adaptive ---- */
+  rt_scene_desc fog;
+  if (load_scene("fog", &fog)) {
+    fprintf(stderr, "FAIL: cannot load the fog scene\n");
+    return 1;
+  }
+  {
+    ae_sky_params sp;
+    ae_sky_params_init(&sp);
+    sp.sun_dir[0] = fog.sun_dir.x;
+    sp.sun_dir[1] = fog.sun_dir.y;
+    sp.sun_dir[2] = fog.sun_dir.z;
+    float *sky = ae_sky_make(256, 128, &sp);
+    ae_image_view view = {sky, 256, 128, 3, 0};
+    ae_envmap *map = NULL;
+    CHECK(ae_envmap_create(&view, NULL, &map) == AE_SUCCESS, "fog sky map");
+    free(sky);
+    double m0[16], s0[16], m4[16], s4[16], ma[16], sa[16];
+    int ok = map && !render_blocks_v(&fog, map, 1, 32, 32, 16, 1, 0, 8, 8, m0, s0) &&
+             !render_blocks_v(&fog, map, 1, 32, 32, 16, 1, 4, 8, 8, m4, s4) &&
+             !render_blocks_v(&fog, map, 3, 32, 32, 16, 2, 3, 8, 8, ma, sa);
+    CHECK(ok, "fog renders");
+    double worst = 0.0, vr = 0.0;
+    for (int b = 0; ok && b < 16; ++b) {
+      double z = fabs(m0[b] - m4[b]) / sqrt(s0[b] * s0[b] + s4[b] * s4[b] + 1e-12);
+      double za = fabs(m0[b] - ma[b]) / sqrt(s0[b] * s0[b] + sa[b] * sa[b] + 1e-12);
+      worst = fmax(worst, fmax(z, za));
+      vr += (s0[b] * s0[b]) / fmax(s4[b] * s4[b], 1e-30) / 16.0;
+      CHECK(z < 4.5, "fog block %d: free flight %.5f +- %.5f, 4 volume samples %.5f +- %.5f", b, m0[b], s0[b], m4[b],
+            s4[b]);
+      CHECK(za < 4.5, "fog block %d: free flight %.5f +- %.5f, adaptive with 3 volume samples %.5f +- %.5f", b, m0[b],
+            s0[b], ma[b], sa[b]);
+    }
+    printf("fog: free flight against 4 volume samples (classical) and 3 (adaptive, 2 light samples): worst |z| %.2f; "
+           "mean block variance ratio free flight / 4 volume samples %.2f\n",
+           worst, vr);
+    ae_envmap_release(map);
+  }
+  rt_mesh_free(&fog.mesh);
   if (failures) fprintf(stderr, "%d failures\n", failures);
   else printf("test_render: all passed\n");
   return failures ? 1 : 0;

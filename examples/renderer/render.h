@@ -1,7 +1,8 @@
 /* The example path tracer: Embree 3 for rays, diffuse + one glossy lobe,
    next-event estimation of the environment with MIS against BSDF (or phase
-   function) sampling, optional homogeneous fog, multithreaded over tiles,
-   deterministic for a seed. */
+   function) sampling, optional homogeneous fog (light samples along every
+   medium segment), multithreaded over tiles whose paths advance together so
+   that the light is queried in batches, deterministic for a seed. */
 #ifndef AE_RT_RENDER_H
 #define AE_RT_RENDER_H
 
@@ -16,6 +17,10 @@ typedef struct rt_settings {
   double time_budget;    /* > 0: render 1-spp passes until learning + render >= this (s) */
   uint32_t max_depth;    /* bounces with light gathered: 1 = direct light only; default 3 */
   uint32_t light_samples; /* environment samples per vertex (next-event estimation); default 1 */
+  /* fog: distance samples per medium segment, each with light_samples
+     light samples, taken whether the path scatters there or not; 0 = light
+     samples only at the free-flight scattering point; default 1 */
+  uint32_t volume_samples;
   uint64_t seed;
   uint32_t threads;      /* 0 = all cores */
   int progress;          /* progress bar on stderr */
@@ -39,6 +44,12 @@ typedef struct rt_render_stats {
   double learn_cpu_seconds, render_cpu_seconds;
   uint64_t learn_paths;
   uint64_t camera_rays, shadow_rays, learning_rays;
+  /* The render passes' CPU time inside: the sampler's own calls (cell
+     lookup + sampling + pdf), the map's radiance lookups, and the shadow
+     rays (transmittance included); from the calls' shares of the workers'
+     time on a cheap clock. */
+  double sampler_seconds, cell_seconds, sample_seconds, pdf_seconds;
+  double eval_seconds, shadow_seconds;
   env_light_stats env;
 } rt_render_stats;
 
