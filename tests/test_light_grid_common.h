@@ -57,4 +57,41 @@ static inline int tg_learn_cell(ae_light_grid *g, uint32_t cell, uint32_t points
   return 1;
 }
 
+/* A counter-based uniform in [0, 1) (the same value for the same key on any
+   thread). */
+static inline float tg_uniform(uint64_t key) {
+  key += 0x9E3779B97F4A7C15ull;
+  key = (key ^ (key >> 30)) * 0xBF58476D1CE4E5B9ull;
+  key = (key ^ (key >> 27)) * 0x94D049BB133111EBull;
+  key ^= key >> 31;
+  return (float)(key >> 40) * (1.0f / 16777216.0f);
+}
+
+/* `count` next-event samples of shading points in `cell`, drawn from the
+   grid's committed distribution with the synthetic visibility (V: dir.x
+   above the cell's threshold; normal +Y), as a renderer would report them.
+   Returns 0 on an API failure. */
+static inline int tg_make_reports(const ae_light_grid *g, const ae_envmap *map, uint32_t cell,
+                                  uint32_t count, uint64_t seed, ae_light_report *out) {
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint64_t key = (seed * 0x2545F4914F6CDD1Dull) ^ ((uint64_t)cell << 40) ^ i;
+    const float u[2] = {tg_uniform(2 * key), tg_uniform(2 * key + 1)};
+    ae_sample s;
+    float rgb[3];
+    if (ae_light_grid_sample(g, cell, u, &s) != AE_SUCCESS ||
+        ae_envmap_eval(map, s.direction, rgb) != AE_SUCCESS)
+      return 0;
+    ae_light_report *r = &out[i];
+    memset(r, 0, sizeof *r);
+    memcpy(r->direction, s.direction, sizeof r->direction);
+    r->pdf = s.pdf;
+    r->visibility = s.direction[0] < -0.6 + 0.15 * (double)(cell % 9) ? 0.0f : 1.0f;
+    r->cosine = s.direction[1];
+    r->contribution = (float)tu_luminance(rgb);
+    r->cell = cell;
+    r->tile = (i & 1) ? s.tile : AE_REPORT_TILE_UNKNOWN; /* both ways to name the tile */
+  }
+  return 1;
+}
+
 #endif

@@ -114,6 +114,96 @@ static void *read_grid(void *arg) {
   return NULL;
 }
 
+/* Next-event reports (ae_light_grid_report_samples) from several threads,
+   each in batches of its own slice, including the first touch of a cell. */
+typedef struct {
+  ae_light_grid *grid;
+  const ae_light_report *reports;
+  size_t begin, end, batch;
+  int ok;
+} report_feeder;
+
+static void *feed_reports(void *arg) {
+  report_feeder *f = (report_feeder *)arg;
+  f->ok = 1;
+  for (size_t i = f->begin; i < f->end; i += f->batch) {
+    size_t n = f->end - i < f->batch ? f->end - i : f->batch;
+    f->ok &= ae_light_grid_report_samples(f->grid, f->reports + i, n) == AE_SUCCESS;
+  }
+  return NULL;
+}
+
+/* Three progressive passes: each pass's reports are drawn from the last
+   commit (on the main thread, so they are the same in every run), reported
+   by `threads` threads in interleaved batches, then committed. Returns the
+   final blob. */
+#define REPORTS_PER_CELL 400u
+static unsigned char *progressive(const tg_env *e, uint32_t threads, size_t *size) {
+  ae_light_grid_config c;
+  ae_light_grid_config_init(&c);
+  c.cells_x = CELLS_X;
+  c.cells_y = CELLS_Y;
+  c.num_threads = 1;
+  ae_light_grid *g = NULL;
+  if (ae_light_grid_create(e->sampler, &c, &g) != AE_SUCCESS)
+    return NULL;
+  const uint32_t nc = CELLS_X * CELLS_Y;
+  ae_light_report *r =
+      (ae_light_report *)malloc(sizeof(ae_light_report) * nc * REPORTS_PER_CELL * 4);
+  int ok = r != NULL;
+  for (uint32_t p = 1; ok && p <= 4; p *= 2) {
+    const size_t per = (size_t)REPORTS_PER_CELL * p;
+    for (uint32_t cell = 0; ok && cell < nc; ++cell)
+      ok = tg_make_reports(g, e->map, cell, (uint32_t)per, p, r + cell * per);
+    /* interleave the cells, so that threads hit the same cells at once */
+    const size_t total = per * nc, chunk = (total + threads - 1) / threads;
+    pthread_t tid[8];
+    report_feeder f[8];
+    for (uint32_t t = 0; ok && t < threads; ++t) {
+      size_t b = t * chunk, en = b + chunk < total ? b + chunk : total;
+      f[t] = (report_feeder){g, r, b, en, 37, 0};
+      if (pthread_create(&tid[t], NULL, feed_reports, &f[t]) != 0)
+        ok = 0;
+    }
+    for (uint32_t t = 0; ok && t < threads; ++t) {
+      pthread_join(tid[t], NULL);
+      ok &= f[t].ok;
+    }
+    ok = ok && ae_light_grid_commit(g) == AE_SUCCESS;
+  }
+  free(r);
+  ae_light_grid_info info;
+  ok = ok && ae_light_grid_get_info(g, &info) == AE_SUCCESS;
+  TU_CHECK(ok && info.cells_adaptive > 0 && info.reports == 7ull * REPORTS_PER_CELL * nc,
+           "%u threads: %u adaptive cells, %llu reports", threads, ok ? info.cells_adaptive : 0,
+           ok ? (unsigned long long)info.reports : 0ull);
+  unsigned char *blob = NULL;
+  if (ok && ae_light_grid_save(g, NULL, 0, size) == AE_SUCCESS) {
+    blob = (unsigned char *)malloc(*size);
+    if (blob && ae_light_grid_save(g, blob, *size, size) != AE_SUCCESS) {
+      free(blob);
+      blob = NULL;
+    }
+  }
+  ae_light_grid_release(g);
+  return blob;
+}
+
+static void test_reports(const tg_env *e) {
+  size_t ref_size = 0;
+  unsigned char *ref = progressive(e, 1, &ref_size);
+  TU_CHECK(ref != NULL, "progressive reports, 1 thread");
+  for (uint32_t threads = 2; ref && threads <= 4; threads += 2) {
+    size_t size = 0;
+    unsigned char *blob = progressive(e, threads, &size);
+    TU_CHECK(blob && size == ref_size && memcmp(blob, ref, size) == 0,
+             "progressive reports from %u threads: committed grid identical to 1 thread's",
+             threads);
+    free(blob);
+  }
+  free(ref);
+}
+
 int main(void) {
   tg_env e;
   if (!tg_env_create(&e, 128, 64, 0)) {
@@ -202,6 +292,7 @@ int main(void) {
     TU_CHECK(same_result, "4 concurrent readers agree with each other, pdf(sample) == pdf");
     ae_light_grid_release(g);
   }
+  test_reports(&e);
   free(ref);
   free(forward);
   free(shuffled);

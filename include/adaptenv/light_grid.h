@@ -18,6 +18,17 @@
    cells share the classical distribution. A cell's pdf is
    P_c(t) * q(pixel) / Q_t / Omega(pixel), exactly as sampled.
 
+   Learning from the renderer (ae_light_grid_report_samples): its next-event
+   samples, drawn from the committed distributions, each estimate what its
+   cell's tile receives (V cos Y / (pdf sum E)), in the same accumulators as
+   learning points, so the renderer's own shading points weight the data.
+   Between progressive passes a commit rebuilds the changed cells; each pass
+   samples a distribution fixed before it began (unbiased). A cell with at
+   least min_reports reports is decided by them: the defensive share with
+   the lowest held-out second moment (reports split in two halves by a hash:
+   each half's distribution judged on the other's samples), adaptive only if
+   its estimated variance is below the classical one's by adaptive_cost.
+
    Thread safety: learning-ray generation, reports, sampling, pdf and every
    query may run from any number of threads at once. commit, reset, load and
    drop_learning change the grid: call them while no other call on the grid
@@ -73,6 +84,20 @@ typedef struct ae_light_grid_config {
      its mean, clamped at 0, through the grid's own copy of the map and tables.
      Directions below the mean get pdf 0: use it only with MIS. Default 0. */
   int mis_compensation;
+  /* ---- learning from the renderer's own next-event samples
+     (ae_light_grid_report_samples) ---- */
+  /* Reports a cell needs before they decide its distribution; with fewer,
+     the cell is decided by its learning points alone. Default 64, >= 2. */
+  uint32_t min_reports;
+  /* A cell whose first this many reports (all drawn classically) saw
+     neither occlusion nor a back-facing direction stops learning and samples
+     classically (AE_CELL_UNOCCLUDED). 0 disables it. Default 64. */
+  uint32_t unoccluded_reports;
+  /* Cost of one next-event sample of a learned cell relative to a classical
+     one, the caller's shadow ray included; a cell commits a learned
+     distribution only when its estimated variance reduction exceeds it.
+     In [1, 100]. Default 1.05. */
+  float adaptive_cost;
 } ae_light_grid_config;
 
 AE_API void ae_light_grid_config_init(ae_light_grid_config *config);
@@ -91,14 +116,23 @@ typedef enum ae_cell_state {
   AE_CELL_FEW_POINTS = 2,  /* fewer than min_points */
   AE_CELL_OCCLUDED = 3,    /* learning found no visible energy (even pooled) */
   AE_CELL_NO_GAIN = 4,     /* learned distribution not better than the classical one */
-  AE_CELL_UNCOMMITTED = 5  /* learning not committed yet */
+  AE_CELL_UNCOMMITTED = 5,  /* learning not committed yet */
+  AE_CELL_UNOCCLUDED = 6,   /* reports saw no occlusion: learning stopped */
+  AE_CELL_FEW_REPORTS = 7,  /* some reports, fewer than min_reports, and no learning points */
+  AE_CELL_NO_PAYOFF = 8     /* learned distribution better, but not by adaptive_cost */
 } ae_cell_state;
 
 typedef struct ae_light_grid_cell_info {
   ae_cell_state state;
   uint64_t points;          /* learning points reported for the cell */
   uint64_t rays;            /* rays reported for the cell */
-  double estimated_gain;    /* classical / learned estimated second moment (1 if none) */
+  double estimated_gain;    /* classical / learned estimated second moment (1 if none);
+                               cells decided by reports: estimated variance ratio, held out */
+  /* appended: learning from next-event samples */
+  uint64_t reports;         /* next-event samples reported (ae_light_grid_report_samples) */
+  uint64_t reports_skipped; /* reports dropped because the cell stopped learning */
+  double alpha;             /* defensive share of its committed distribution (0: classical,
+                               or loaded from a blob) */
 } ae_light_grid_cell_info;
 
 typedef struct ae_light_grid_info {
@@ -116,6 +150,10 @@ typedef struct ae_light_grid_info {
   double commit_seconds;
   int mis_compensated;         /* the grid samples the MIS-compensated distribution */
   int mis_skipped;             /* compensation requested, map has nothing above its mean */
+  /* appended: learning from next-event samples */
+  uint32_t cells_unoccluded, cells_few_reports, cells_no_payoff;
+  uint32_t cells_rebuilt;      /* cells the last commit recomputed (the others were unchanged) */
+  uint64_t reports, reports_skipped;
 } ae_light_grid_info;
 
 /* The grid keeps a reference to `sampler` (and so its map), which must
@@ -158,8 +196,38 @@ AE_API ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell,
                                       const ae_learning_ray *rays, const float *values,
                                       uint32_t count);
 
+/* One next-event sample of the renderer, for ae_light_grid_report_samples.
+   Layout fixed (40 bytes, ten 4-byte fields, no padding). */
+typedef struct ae_light_report {
+  float direction[3];  /* world space, as sampled */
+  float pdf;           /* solid-angle density it was drawn from (ae_sample.pdf), > 0 */
+  float visibility;    /* V in [0, 1] */
+  float cosine;        /* n . omega at the shading point (< 0 counts as 0); volume points: 1 */
+  float contribution;  /* >= 0: the map's importance (luminance) of the unshadowed radiance,
+                          optionally times the caller's weight of the vertex */
+  uint32_t cell;
+  uint32_t tile;       /* ae_sample.tile, or AE_REPORT_TILE_UNKNOWN: found from direction */
+  uint32_t reserved;   /* 0 */
+} ae_light_report;
+
+#define AE_REPORT_TILE_UNKNOWN 0xFFFFFFFFu
+
+/* Reports next-event samples drawn from the grid's committed distribution of
+   their cell (ae_light_grid_sample or the batch calls since the last
+   commit). Each adds V * cos * contribution / (pdf * sum E) to its cell's
+   tile, the same estimate a learning point makes, plus what estimates the
+   second moment of candidate distributions. Any number of threads, lock-free;
+   integer sums, so the result does not depend on order or thread count.
+   The whole batch is checked first: on an error nothing is added. */
+AE_API ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
+                                              size_t count);
+
 /* Builds the per-cell distributions from everything reported so far
-   (learning may continue afterwards and be committed again). */
+   (learning may continue afterwards and be committed again). Only cells
+   whose data (or, with pooling, a neighbour's) changed since the last commit
+   are recomputed; the result equals a rebuild of every cell. Cells decided by
+   reports choose their defensive share from held-out second-moment
+   estimates. */
 AE_API ae_status ae_light_grid_commit(ae_light_grid *grid);
 
 /* Forgets everything learned and committed: every cell is classical again. */

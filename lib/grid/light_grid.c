@@ -22,6 +22,9 @@ void ae_light_grid_config_init(ae_light_grid_config *config) {
   config->rays_per_cell = 8192;
   config->min_gain = 0.02f;
   config->num_threads = 0;
+  config->min_reports = 64;
+  config->unoccluded_reports = 64;
+  config->adaptive_cost = 1.05f;
 }
 
 void ae__lg_free_committed(ae_light_grid *g) {
@@ -32,6 +35,8 @@ void ae__lg_free_committed(ae_light_grid *g) {
   g->cell_total = NULL;
   free(g->state);
   free(g->gain);
+  free(g->alpha);
+  g->alpha = NULL;
   g->slot = NULL;
   g->cdf = NULL;
   g->state = NULL;
@@ -71,9 +76,10 @@ void ae_light_grid_release(ae_light_grid *grid) {
     return;
   if (grid->acc) {
     for (uint32_t c = 0; c < grid->num_cells; ++c)
-      free(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
+      ae__lg_free_acc(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
     free((void *)grid->acc);
   }
+  free((void *)grid->dirty);
   ae__lg_free_committed(grid);
   ae_sampler_release(grid->mis_sampler);
   ae_envmap_release(grid->mis_map);
@@ -135,6 +141,12 @@ static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9]
   if (!(c->min_gain >= 0.0f && c->min_gain < 1.0f))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: min_gain %g outside [0, 1)", fn,
                            (double)c->min_gain);
+  if (c->min_reports < 2)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: min_reports %u < 2", fn,
+                           c->min_reports);
+  if (!(c->adaptive_cost >= 1.0f && c->adaptive_cost <= 100.0f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: adaptive_cost %g outside [1, 100]", fn,
+                           (double)c->adaptive_cost);
   return AE_SUCCESS;
 }
 
@@ -192,12 +204,16 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
   g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
   g->acc = (_Atomic(ae_lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
-  if (!g->energy_share || !g->base_prob || !g->acc) {
+  g->dirty = (_Atomic uint8_t *)calloc(g->num_cells, sizeof(*g->dirty));
+  g->force_full = 1;
+  if (!g->energy_share || !g->base_prob || !g->acc || !g->dirty) {
     ae_light_grid_release(g);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_light_grid_create: out of memory");
   }
-  for (uint32_t c = 0; c < g->num_cells; ++c)
+  for (uint32_t c = 0; c < g->num_cells; ++c) {
     atomic_init(&g->acc[c], NULL);
+    atomic_init(&g->dirty[c], 0);
+  }
   double total = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     total += sampler->tiles[t].energy;
@@ -282,6 +298,10 @@ static size_t ae_lg_acc_bytes(const ae_light_grid *g) {
   return sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
 }
 
+static size_t ae_lg_ext_bytes(const ae_light_grid *g) {
+  return sizeof(ae_lg_ext) + 4 * sizeof(uint64_t) * (size_t)g->num_tiles;
+}
+
 ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *out_info) {
   if (!grid || !out_info)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_get_info: NULL argument");
@@ -299,13 +319,20 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
           : 0;
   info.committed = grid->committed;
   info.tiles_skipped = grid->num_tiles - grid->tiles_with_energy;
-  size_t visited = 0;
+  size_t visited = 0, reported = 0;
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
     ae_lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
     if (a) {
       ++visited;
       info.learning_points += atomic_load_explicit(&a->points, memory_order_relaxed);
       info.learning_rays += atomic_load_explicit(&a->rays, memory_order_relaxed);
+      ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+      if (e) {
+        ++reported;
+        info.reports += atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
+                        atomic_load_explicit(&e->reports[1], memory_order_relaxed);
+        info.reports_skipped += atomic_load_explicit(&e->skipped, memory_order_relaxed);
+      }
     }
     if (grid->committed) {
       switch ((ae_cell_state)grid->state[c]) {
@@ -315,6 +342,9 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
       case AE_CELL_OCCLUDED: ++info.cells_occluded; break;
       case AE_CELL_NO_GAIN: ++info.cells_no_gain; break;
       case AE_CELL_UNCOMMITTED: break;
+      case AE_CELL_UNOCCLUDED: ++info.cells_unoccluded; break;
+      case AE_CELL_FEW_REPORTS: ++info.cells_few_reports; break;
+      case AE_CELL_NO_PAYOFF: ++info.cells_no_payoff; break;
       }
     }
   }
@@ -323,15 +353,16 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   if (grid->committed)
     info.committed_bytes = sizeof(uint32_t) *
                                ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
-                           (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float)) *
+                           (sizeof(uint32_t) + 2 * sizeof(uint8_t) + sizeof(float)) *
                                (size_t)grid->num_cells +
                            (grid->guide ? (size_t)grid->num_active *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
                                         : 0);
-  info.learning_bytes = visited * ae_lg_acc_bytes(grid);
+  info.learning_bytes = visited * ae_lg_acc_bytes(grid) + reported * ae_lg_ext_bytes(grid);
   info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
-               sizeof(*grid->acc) * (size_t)grid->num_cells + info.committed_bytes +
-               info.learning_bytes;
+               (sizeof(*grid->acc) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
+               info.committed_bytes + info.learning_bytes;
+  info.cells_rebuilt = grid->cells_rebuilt;
   info.commit_seconds = grid->commit_seconds;
   info.mis_compensated = grid->mis_sampler != NULL;
   info.mis_skipped = grid->mis_skipped;
@@ -359,10 +390,18 @@ ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
   if (a) {
     info.points = atomic_load_explicit(&a->points, memory_order_relaxed);
     info.rays = atomic_load_explicit(&a->rays, memory_order_relaxed);
+    ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+    if (e) {
+      info.reports = atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
+                     atomic_load_explicit(&e->reports[1], memory_order_relaxed);
+      info.reports_skipped = atomic_load_explicit(&e->skipped, memory_order_relaxed);
+    }
   }
   if (grid->committed) {
     info.state = (ae_cell_state)grid->state[cell];
     info.estimated_gain = grid->gain[cell];
+    info.alpha = grid->alpha && grid->alpha[cell] ? ae__lg_alpha_of(grid, grid->alpha[cell] - 1u)
+                                                   : 0.0;
   } else {
     info.state = AE_CELL_UNCOMMITTED;
     info.estimated_gain = 1.0;

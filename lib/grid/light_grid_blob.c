@@ -199,7 +199,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   for (uint32_t c = 0; c < nc; ++c) {
     state[c] = q[c];
     slot[c] = AE_LG_NO_SLOT;
-    if (state[c] > AE_CELL_NO_GAIN && st == AE_SUCCESS)
+    if ((state[c] > AE_CELL_NO_PAYOFF || state[c] == AE_CELL_UNCOMMITTED) && st == AE_SUCCESS)
       st = ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: cell %u has bad state %u", fn, c, state[c]);
     adaptive += state[c] == AE_CELL_ADAPTIVE;
   }
@@ -247,6 +247,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   grid->cdf = cdf;
   grid->num_active = active;
   grid->committed = 1;
+  grid->force_full = 1; /* the loaded cells did not come from the accumulators */
   ae__lg_build_search_hints(grid);
   return AE_SUCCESS;
 }

@@ -1,7 +1,10 @@
 /* The light grid's commit: pooled per-cell estimates -> defensive mixture ->
    integer CDF with the tile tables' quantization rule; cells that do not gain
    share the classical distribution. Deterministic: it reads integer sums and
-   combines them in a fixed order, whatever the number of threads. */
+   combines them in a fixed order, whatever the number of threads. Only cells
+   whose data or pooling neighbourhood changed since the last commit are
+   recomputed; the others keep their state and layout (the same result, as
+   every input of a cell's computation is unchanged). */
 #include "grid/light_grid_internal.h"
 #include "common/memory.h"
 #include "common/parallel.h"
@@ -15,9 +18,23 @@ typedef struct {
   ae_light_grid *g;
   const uint32_t *cells; /* candidate cells */
   uint32_t *units;       /* per candidate: num_tiles units (then its CDF) */
-  double **scratch;      /* per worker: 3 * num_tiles doubles */
+  double **scratch;      /* per worker: 5 * num_tiles doubles */
   ae_status *status;     /* per candidate */
+  uint8_t *by_reports;   /* per candidate: decided by its next-event reports */
 } ae_lg_commit_job;
+
+
+static uint64_t ae_lg_reports(const ae_lg_acc *a) {
+  const ae_lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
+  return e ? atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
+                 atomic_load_explicit(&e->reports[1], memory_order_relaxed)
+           : 0;
+}
+
+/* Estimates a learning point's worth: learning points and reports. */
+static double ae_lg_estimates(const ae_lg_acc *a) {
+  return (double)atomic_load_explicit(&a->points, memory_order_relaxed) + (double)ae_lg_reports(a);
+}
 
 static double ae_lg_now(void) {
   struct timespec ts;
@@ -36,6 +53,22 @@ static uint32_t ae_lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) 
   return k;
 }
 
+/* Held-out second moment of the mixture (1 - alpha) own_h / sum_h + alpha
+   share, built from one half and judged on the other half's reports. */
+static double ae_lg_heldout_moment(const ae_light_grid *g, const double *own_h, double sum_h,
+                                   const _Atomic uint64_t *s_other, double n_other, double alpha) {
+  double m = 0.0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t) {
+    const double s2 = (double)atomic_load_explicit(&s_other[t], memory_order_relaxed);
+    if (!(s2 > 0.0) || !(g->base_prob[t] > 0.0))
+      continue;
+    const double q = sum_h > 0.0 ? (1.0 - alpha) * own_h[t] / sum_h + alpha * g->energy_share[t]
+                                 : g->energy_share[t];
+    m += s2 / q;
+  }
+  return m / (n_other * AE_LG_FIXED_SCALE);
+}
+
 static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   ae_lg_commit_job *job = (ae_lg_commit_job *)context;
   ae_light_grid *g = job->g;
@@ -43,15 +76,16 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   const uint32_t cell = job->cells[index];
   const uint32_t cx = cell % g->cells_x, cy = cell / g->cells_x;
   double *own = job->scratch[worker], *pool = own + nt, *w = pool + nt;
+  double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
   const ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
-  const double points = (double)atomic_load_explicit(&a->points, memory_order_relaxed);
 
   for (uint32_t t = 0; t < nt; ++t) {
     own[t] = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
     pool[t] = 0.0;
   }
   const double k = g->cfg.pool_points;
+  double scale = 0.0;
   if (k > 0.0) {
     uint32_t cols[3];
     uint32_t ncols = ae_lg_neighbour_cols(cx, g->cells_x, cols);
@@ -65,16 +99,15 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
             atomic_load_explicit(&g->acc[(uint32_t)y * g->cells_x + cols[j]], memory_order_acquire);
         if (!n)
           continue;
-        pool_points += (double)atomic_load_explicit(&n->points, memory_order_relaxed);
+        pool_points += ae_lg_estimates(n);
         for (uint32_t t = 0; t < nt; ++t)
           pool[t] += (double)atomic_load_explicit(&n->a[t], memory_order_relaxed);
       }
     }
-    const double scale = pool_points > 0.0 ? k / pool_points : 0.0;
+    scale = pool_points > 0.0 ? k / pool_points : 0.0;
     for (uint32_t t = 0; t < nt; ++t)
       own[t] += scale * pool[t];
   }
-  (void)points;
   double sum = 0.0;
   for (uint32_t t = 0; t < nt; ++t)
     sum += own[t];
@@ -83,7 +116,67 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     g->gain[cell] = 1.0f;
     return;
   }
-  const double alpha = g->cfg.alpha;
+  uint32_t alpha_index = AE_LG_NUM_ALPHAS;
+  double alpha = g->cfg.alpha;
+  double gain;
+  const int by_reports = job->by_reports[index];
+  if (by_reports) {
+    /* Held-out estimates of the next-event estimator's second moment under
+       candidate mixtures, from the reports (drawn where the renderer shades,
+       weighted as it uses them); the classical one's from every report. */
+    const ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+    const _Atomic uint64_t *e0 = e->v, *e1 = e->v + nt, *s0 = e->v + 2 * (size_t)nt,
+                           *s1 = e->v + 3 * (size_t)nt;
+    const double n0 = (double)atomic_load_explicit(&e->reports[0], memory_order_relaxed);
+    const double n1 = (double)atomic_load_explicit(&e->reports[1], memory_order_relaxed);
+    double sum0 = 0.0, sum1 = 0.0, mean = 0.0, m_base = 0.0;
+    for (uint32_t t = 0; t < nt; ++t) {
+      const uint64_t a0 = atomic_load_explicit(&e0[t], memory_order_relaxed);
+      const uint64_t a1 = atomic_load_explicit(&e1[t], memory_order_relaxed);
+      const uint64_t all = atomic_load_explicit(&a->a[t], memory_order_relaxed);
+      const double learn = (double)(all - a0 - a1) + scale * pool[t];
+      own0[t] = learn + (double)a0;
+      own1[t] = learn + (double)a1;
+      sum0 += own0[t];
+      sum1 += own1[t];
+      mean += (double)(a0 + a1);
+      if (g->base_prob[t] > 0.0)
+        m_base += (double)(atomic_load_explicit(&s0[t], memory_order_relaxed) +
+                           atomic_load_explicit(&s1[t], memory_order_relaxed)) /
+                  g->base_prob[t];
+    }
+    mean /= (n0 + n1) * AE_LG_FIXED_SCALE;
+    m_base /= (n0 + n1) * AE_LG_FIXED_SCALE;
+    double best = 0.0;
+    for (uint32_t i = 0; i <= AE_LG_NUM_ALPHAS; ++i) {
+      const double al = ae__lg_alpha_of(g, i);
+      const double m = 0.5 * (ae_lg_heldout_moment(g, own0, sum0, s1, n1, al) +
+                              ae_lg_heldout_moment(g, own1, sum1, s0, n0, al));
+      if (i == 0 || m < best) {
+        best = m;
+        alpha = al;
+        alpha_index = i;
+      }
+    }
+    /* Variances with the mean over the cell's points squared: the spread of
+       the points' own means is in both and cannot be sampled away, so the
+       ratio errs towards classical. */
+    const double mu2 = mean * mean;
+    const double v_base = m_base - mu2;
+    double v_cell = best - mu2;
+    v_cell = v_cell > 1e-12 * m_base ? v_cell : 1e-12 * m_base;
+    gain = v_base > 0.0 ? v_base / v_cell : 1.0;
+    g->gain[cell] = (float)gain;
+    const double keep = 1.0 - (double)g->cfg.min_gain;
+    if (!(v_base > 0.0) || !(v_cell <= keep * v_base)) {
+      g->state[cell] = AE_CELL_NO_GAIN;
+      return;
+    }
+    if (!(v_cell * (double)g->cfg.adaptive_cost <= keep * v_base)) {
+      g->state[cell] = AE_CELL_NO_PAYOFF;
+      return;
+    }
+  }
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]
                                  : 0.0;
@@ -93,22 +186,25 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     job->status[index] = st != AE_SUCCESS ? st : AE_ERROR_ZERO_ENERGY;
     return;
   }
-  /* Estimated second moments (tile t: E_t * a_t / P(t), a_t = own[t]). */
-  double s_cell = 0.0, s_base = 0.0;
-  for (uint32_t t = 0; t < nt; ++t) {
-    if (!(own[t] > 0.0) || units[t] == 0)
-      continue;
-    double m = g->energy_share[t] * (own[t] / sum);
-    s_cell += m / ((double)units[t] / (double)total);
-    s_base += m / g->base_prob[t];
-  }
-  double gain = s_cell > 0.0 ? s_base / s_cell : 1.0;
-  g->gain[cell] = (float)gain;
-  if (!(s_cell <= (1.0 - (double)g->cfg.min_gain) * s_base)) {
-    g->state[cell] = AE_CELL_NO_GAIN;
-    return;
+  if (!by_reports) {
+    /* Estimated second moments (tile t: E_t * a_t / P(t), a_t = own[t]). */
+    double s_cell = 0.0, s_base = 0.0;
+    for (uint32_t t = 0; t < nt; ++t) {
+      if (!(own[t] > 0.0) || units[t] == 0)
+        continue;
+      double m = g->energy_share[t] * (own[t] / sum);
+      s_cell += m / ((double)units[t] / (double)total);
+      s_base += m / g->base_prob[t];
+    }
+    gain = s_cell > 0.0 ? s_base / s_cell : 1.0;
+    g->gain[cell] = (float)gain;
+    if (!(s_cell <= (1.0 - (double)g->cfg.min_gain) * s_base)) {
+      g->state[cell] = AE_CELL_NO_GAIN;
+      return;
+    }
   }
   g->state[cell] = AE_CELL_ADAPTIVE;
+  g->alpha[cell] = (uint8_t)(1 + alpha_index);
   /* Cumulative units in the two-level layout (w is free now: park the units there). */
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = (double)units[t];
@@ -119,32 +215,80 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   }
 }
 
+/* Whether cell c must be recomputed: its data changed, or (pooling) a
+   neighbour's did. */
+static int ae_lg_needs_rebuild(const ae_light_grid *g, uint32_t c) {
+  if (atomic_load_explicit(&g->dirty[c], memory_order_relaxed))
+    return 1;
+  if (!(g->cfg.pool_points > 0.0f))
+    return 0;
+  const uint32_t cx = c % g->cells_x, cy = c / g->cells_x;
+  uint32_t cols[3];
+  const uint32_t ncols = ae_lg_neighbour_cols(cx, g->cells_x, cols);
+  for (int dy = -1; dy <= 1; ++dy) {
+    const int64_t y = (int64_t)cy + dy;
+    if (y < 0 || y >= (int64_t)g->cells_y)
+      continue;
+    for (uint32_t j = 0; j < ncols; ++j)
+      if (atomic_load_explicit(&g->dirty[(uint32_t)y * g->cells_x + cols[j]],
+                               memory_order_relaxed))
+        return 1;
+  }
+  return 0;
+}
+
 ae_status ae_light_grid_commit(ae_light_grid *grid) {
   if (!grid)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_commit: grid is NULL");
   double start = ae_lg_now();
   ae_light_grid *g = grid;
   const uint32_t nc = g->num_cells, nt = g->num_tiles;
+  const int full = g->force_full || !g->committed || !g->state || !g->alpha;
   uint8_t *state = (uint8_t *)malloc(nc);
   float *gain = (float *)malloc(sizeof(float) * nc);
+  uint8_t *alpha = (uint8_t *)calloc(nc, 1);
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
   uint32_t *cells = (uint32_t *)malloc(sizeof(uint32_t) * nc);
-  if (!state || !gain || !slot || !cells) {
-    free(state); free(gain); free(slot); free(cells);
+  uint8_t *by_reports = (uint8_t *)malloc(nc);
+  uint8_t *kept = (uint8_t *)malloc(nc);
+  if (!state || !gain || !alpha || !slot || !cells || !by_reports || !kept) {
+    free(state); free(gain); free(alpha); free(slot); free(cells); free(by_reports); free(kept);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_light_grid_commit: out of memory");
   }
-  uint32_t ncand = 0;
+  uint32_t ncand = 0, rebuilt = 0;
   for (uint32_t c = 0; c < nc; ++c) {
-    const ae_lg_acc *a = atomic_load_explicit(&g->acc[c], memory_order_acquire);
-    gain[c] = 1.0f;
     slot[c] = AE_LG_NO_SLOT;
+    kept[c] = !full && !ae_lg_needs_rebuild(g, c);
+    if (kept[c]) {
+      state[c] = g->state[c];
+      gain[c] = g->gain[c];
+      alpha[c] = g->alpha[c];
+      continue;
+    }
+    ++rebuilt;
+    const ae_lg_acc *a = atomic_load_explicit(&g->acc[c], memory_order_acquire);
+    const ae_lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
+    gain[c] = 1.0f;
     uint64_t points = a ? atomic_load_explicit(&a->points, memory_order_relaxed) : 0;
-    if (!a || points == 0)
+    uint64_t n0 = e ? atomic_load_explicit(&e->reports[0], memory_order_relaxed) : 0;
+    uint64_t n1 = e ? atomic_load_explicit(&e->reports[1], memory_order_relaxed) : 0;
+    const uint32_t stop = g->cfg.unoccluded_reports;
+    if (!a || (points == 0 && n0 + n1 == 0)) {
       state[c] = AE_CELL_UNVISITED;
-    else if (points < g->cfg.min_points)
-      state[c] = AE_CELL_FEW_POINTS;
-    else
+    } else if (e && stop && n0 + n1 >= stop &&
+               atomic_load_explicit(&e->occluded, memory_order_relaxed) == 0 &&
+               atomic_load_explicit(&e->adaptive, memory_order_relaxed) == 0) {
+      /* every classical sample so far was useful: nothing to learn */
+      state[c] = AE_CELL_UNOCCLUDED;
+    } else if (n0 + n1 >= g->cfg.min_reports && n0 && n1) {
+      by_reports[ncand] = 1;
       cells[ncand++] = c;
+    } else if (points >= g->cfg.min_points) {
+      by_reports[ncand] = 0;
+      cells[ncand++] = c;
+    } else {
+      state[c] = points == 0 ? AE_CELL_FEW_REPORTS : AE_CELL_FEW_POINTS;
+    }
   }
   uint32_t *units = ncand ? (uint32_t *)malloc(sizeof(uint32_t) * (size_t)ncand * nt) : NULL;
   ae_status *status = ncand ? (ae_status *)calloc(ncand, sizeof(ae_status)) : NULL;
@@ -152,7 +296,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   double **scratch = (double **)calloc(workers, sizeof(double *));
   int ok = (!ncand || (units && status)) && scratch;
   for (uint32_t w = 0; ok && w < workers; ++w)
-    ok = (scratch[w] = (double *)malloc(sizeof(double) * 3 * (size_t)nt)) != NULL;
+    ok = (scratch[w] = (double *)malloc(sizeof(double) * 5 * (size_t)nt)) != NULL;
   ae_status st = ok ? AE_SUCCESS
                     : ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                                       "ae_light_grid_commit: out of memory for %u cells", ncand);
@@ -161,12 +305,15 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
        workers see them through the grid. */
     uint8_t *old_state = g->state;
     float *old_gain = g->gain;
+    uint8_t *old_alpha = g->alpha;
     g->state = state;
     g->gain = gain;
-    ae_lg_commit_job job = {g, cells, units, scratch, status};
+    g->alpha = alpha;
+    ae_lg_commit_job job = {g, cells, units, scratch, status, by_reports};
     ae__parallel_for(workers, ncand, ae_lg_commit_cell, &job);
     g->state = old_state;
     g->gain = old_gain;
+    g->alpha = old_alpha;
     for (uint32_t i = 0; i < ncand && st == AE_SUCCESS; ++i)
       if (status[i] != AE_SUCCESS)
         st = ae_report_error(status[i], "ae_light_grid_commit: cell %u could not be quantized",
@@ -176,24 +323,25 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     free(scratch[w]);
   free(scratch);
   free(status);
+  free(by_reports);
   if (st != AE_SUCCESS) {
-    free(state); free(gain); free(slot); free(cells); free(units);
+    free(state); free(gain); free(alpha); free(slot); free(cells); free(units); free(kept);
     return st;
   }
   /* The adaptive cells' CDFs, in cell order, each at its slot's place
      (ae__lg_layout_offset), in huge pages where the OS has them: random-cell
      queries touch a different CDF each time, and with 4 KiB pages each costs
      a TLB miss too (measured: random-cell sampling 0.65x -> 0.71-0.77x of
-     classical). */
+     classical). Kept cells copy their layout from the previous commit. */
   uint32_t active = 0;
-  for (uint32_t i = 0; i < ncand; ++i)
-    if (state[cells[i]] == AE_CELL_ADAPTIVE)
-      slot[cells[i]] = active++;
+  for (uint32_t c = 0; c < nc; ++c)
+    if (state[c] == AE_CELL_ADAPTIVE)
+      slot[c] = active++;
   uint32_t *cdf = NULL;
   if (active) {
     cdf = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * ae__lg_layout_entries(nt, active));
     if (!cdf) {
-      free(state); free(gain); free(slot); free(cells); free(units);
+      free(state); free(gain); free(alpha); free(slot); free(cells); free(units); free(kept);
       return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                              "ae_light_grid_commit: out of memory for %u cell CDFs", active);
     }
@@ -204,17 +352,27 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
       memcpy(cdf + ae__lg_layout_offset(nt, slot[c]), units + (size_t)i * nt,
              sizeof(uint32_t) * nt);
     }
+    for (uint32_t c = 0; c < nc; ++c)
+      if (kept[c] && state[c] == AE_CELL_ADAPTIVE)
+        memcpy(cdf + ae__lg_layout_offset(nt, slot[c]),
+               g->cdf + ae__lg_layout_offset(nt, g->slot[c]), sizeof(uint32_t) * nt);
     ae__lg_clear_spare_lines(cdf, nt, active);
   }
   free(cells);
   free(units);
+  free(kept);
   ae__lg_free_committed(g);
   g->state = state;
   g->gain = gain;
+  g->alpha = alpha;
   g->slot = slot;
   g->cdf = cdf;
   g->num_active = active;
   g->committed = 1;
+  g->force_full = 0;
+  g->cells_rebuilt = rebuilt;
+  for (uint32_t c = 0; c < nc; ++c)
+    atomic_store_explicit(&g->dirty[c], 0, memory_order_relaxed);
   ae__lg_build_search_hints(g);
   g->commit_seconds = ae_lg_now() - start;
   return AE_SUCCESS;

@@ -23,11 +23,27 @@
 #define AE_LG_BLOCK_ROWS 2u
 #define AE_LG_BLOCK_COLS 4u
 
+/* What a cell's next-event reports add (ae_light_grid_report_samples),
+   allocated on its first report. Reports fall in two halves by a hash of
+   their content, so that a distribution built from one half can be judged on
+   the other (held-out second moments, no optimism from reusing the data). */
+typedef struct ae_lg_ext {
+  _Atomic uint64_t reports[2]; /* per half */
+  _Atomic uint64_t occluded;   /* reports with V < 1 or cos <= 0 */
+  _Atomic uint64_t adaptive;   /* reports drawn while the cell had a learned distribution */
+  _Atomic uint64_t skipped;    /* reports dropped: the cell stopped learning */
+  /* 4 x num_tiles, 32.32 fixed point: e0, e1 (each half's part of a[]),
+     s0, s1 (each half's x^2 P_used(t), x the report's estimate: sum_t s[t] /
+     Q(t) / reports estimates the second moment under tile distribution Q) */
+  _Atomic uint64_t v[];
+} ae_lg_ext;
+
 /* Learning accumulators of one visited cell. */
 typedef struct ae_lg_acc {
   _Atomic uint64_t points;
   _Atomic uint64_t rays;
-  _Atomic uint64_t a[]; /* num_tiles, 32.32 fixed point */
+  _Atomic(ae_lg_ext *) ext; /* NULL until the cell's first next-event report */
+  _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points and reports) */
 } ae_lg_acc;
 
 struct ae_light_grid {
@@ -46,6 +62,11 @@ struct ae_light_grid {
   double *energy_share;  /* E_t / sum E */
   double *base_prob;     /* classical P(t), exactly as sampled */
   _Atomic(ae_lg_acc *) *acc; /* num_cells; NULL = unvisited */
+  /* num_cells: set by a report that changed the cell's data since the last
+     commit, which rebuilds only those (and their pooling neighbours) */
+  _Atomic uint8_t *dirty;
+  int force_full;        /* next commit rebuilds every cell (after reset, drop, load) */
+  uint32_t cells_rebuilt;
   /* Committed state. */
   int committed;
   uint32_t *slot;        /* num_cells: index into cdf, or AE_LG_NO_SLOT */
@@ -64,6 +85,9 @@ struct ae_light_grid {
   uint32_t *cell_total;
   uint8_t *state;        /* num_cells ae_cell_state */
   float *gain;           /* num_cells estimated gain (1 for classical cells) */
+  /* num_cells: which defensive share an adaptive cell chose, 1 + its index
+     in ae__lg_alpha_of's list; 0 for the others */
+  uint8_t *alpha;
   double commit_seconds;
 };
 
@@ -395,6 +419,7 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
     return NULL;
   atomic_init(&fresh->points, 0);
   atomic_init(&fresh->rays, 0);
+  atomic_init(&fresh->ext, NULL);
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     atomic_init(&fresh->a[t], 0);
   ae_lg_acc *expected = NULL;
@@ -403,6 +428,49 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
     return fresh;
   free(fresh); /* another thread published first */
   return expected;
+}
+
+/* A cell's report accumulators, allocated like ae__lg_cell_acc's. */
+static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
+  ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+  if (e)
+    return e;
+  const size_t n = 4 * (size_t)g->num_tiles;
+  ae_lg_ext *fresh = (ae_lg_ext *)calloc(1, sizeof(ae_lg_ext) + sizeof(uint64_t) * n);
+  if (!fresh)
+    return NULL;
+  atomic_init(&fresh->reports[0], 0);
+  atomic_init(&fresh->reports[1], 0);
+  atomic_init(&fresh->occluded, 0);
+  atomic_init(&fresh->adaptive, 0);
+  atomic_init(&fresh->skipped, 0);
+  for (size_t i = 0; i < n; ++i)
+    atomic_init(&fresh->v[i], 0);
+  ae_lg_ext *expected = NULL;
+  if (atomic_compare_exchange_strong_explicit(&a->ext, &expected, fresh, memory_order_acq_rel,
+                                              memory_order_acquire))
+    return fresh;
+  free(fresh);
+  return expected;
+}
+
+static inline void ae__lg_free_acc(ae_lg_acc *a) {
+  if (a)
+    free(atomic_load_explicit(&a->ext, memory_order_acquire));
+  free(a);
+}
+
+static inline void ae__lg_mark_dirty(ae_light_grid *g, uint32_t cell) {
+  if (!atomic_load_explicit(&g->dirty[cell], memory_order_relaxed))
+    atomic_store_explicit(&g->dirty[cell], 1, memory_order_relaxed);
+}
+
+/* Defensive shares a report-decided cell chooses from; index
+   AE_LG_NUM_ALPHAS is config.alpha. */
+#define AE_LG_NUM_ALPHAS 4u
+static inline double ae__lg_alpha_of(const ae_light_grid *g, uint32_t index) {
+  static const double alphas[AE_LG_NUM_ALPHAS] = {0.05, 0.1, 0.25, 0.5};
+  return index < AE_LG_NUM_ALPHAS ? alphas[index] : (double)g->cfg.alpha;
 }
 
 /* Internal entry points shared between the files. */

@@ -154,14 +154,130 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
   }
   atomic_fetch_add_explicit(&a->rays, count, memory_order_relaxed);
   atomic_fetch_add_explicit(&a->points, 1, memory_order_relaxed);
+  ae__lg_mark_dirty(grid, cell);
+  return AE_SUCCESS;
+}
+
+static inline uint32_t ae_lg_float_bits(float f) {
+  uint32_t u;
+  memcpy(&u, &f, sizeof u);
+  return u;
+}
+
+/* Which half a report falls in: a hash of what it says, so the same report
+   lands in the same half on any thread, in any order. */
+static inline uint32_t ae_lg_report_half(const ae_light_report *r) {
+  uint64_t h = ae__lg_mix(((uint64_t)r->cell << 32) ^ ae_lg_float_bits(r->direction[0]));
+  h = ae__lg_mix(h ^ ((uint64_t)ae_lg_float_bits(r->direction[1]) << 32) ^
+                 ae_lg_float_bits(r->direction[2]));
+  h = ae__lg_mix(h ^ ae_lg_float_bits(r->pdf));
+  return (uint32_t)(h >> 63);
+}
+
+static ae_status ae_lg_check_report(const ae_light_grid *g, const ae_light_report *r, size_t i) {
+  const char *fn = "ae_light_grid_report_samples";
+  if (r->cell >= g->num_cells)
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: cell %u >= %u", fn, i, r->cell,
+                           g->num_cells);
+  if (r->tile != AE_REPORT_TILE_UNKNOWN && r->tile >= g->num_tiles)
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: tile %u >= %u", fn, i, r->tile,
+                           g->num_tiles);
+  if (!ae__direction_ok(r->direction))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: direction (%g, %g, %g) is zero or not finite", fn, i,
+                           (double)r->direction[0], (double)r->direction[1],
+                           (double)r->direction[2]);
+  if (!(r->pdf > 0.0f) || !isfinite(r->pdf))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: pdf %g is not finite and > 0", fn, i, (double)r->pdf);
+  if (!(r->visibility >= 0.0f && r->visibility <= 1.0f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: visibility %g outside [0, 1]", fn, i,
+                           (double)r->visibility);
+  if (!isfinite(r->cosine) || !isfinite(r->contribution) || !(r->contribution >= 0.0f))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: cosine %g or contribution %g is not finite (or the "
+                           "contribution is negative)",
+                           fn, i, (double)r->cosine, (double)r->contribution);
+  if (r->reserved != 0)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: report %zu: reserved is %u, not 0", fn,
+                           i, r->reserved);
+  return AE_SUCCESS;
+}
+
+static inline uint64_t ae_lg_fixed(double x) {
+  x = x < (double)AE_LG_MAX_WEIGHT ? x : (double)AE_LG_MAX_WEIGHT;
+  return (uint64_t)(x * AE_LG_FIXED_SCALE + 0.5);
+}
+
+ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
+                                       size_t count) {
+  const char *fn = "ae_light_grid_report_samples";
+  if (!grid || (count && !reports))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  for (size_t i = 0; i < count; ++i) {
+    ae_status st = ae_lg_check_report(grid, &reports[i], i);
+    if (st != AE_SUCCESS)
+      return st;
+  }
+  const ae_sampler *s = grid->sampler;
+  const uint32_t nt = grid->num_tiles;
+  const double inv_total = 1.0 / grid->total_energy;
+  for (size_t i = 0; i < count; ++i) {
+    const ae_light_report *r = &reports[i];
+    const uint32_t cell = r->cell;
+    ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
+    ae_lg_ext *e = a ? ae__lg_cell_ext(grid, a) : NULL;
+    if (!e)
+      return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                             "%s: out of memory for cell %u's accumulators (%zu of %zu reports "
+                             "added)",
+                             fn, cell, i, count);
+    if (grid->committed && grid->state[cell] == AE_CELL_UNOCCLUDED) {
+      atomic_fetch_add_explicit(&e->skipped, 1, memory_order_relaxed);
+      continue;
+    }
+    uint32_t t = r->tile;
+    if (t == AE_REPORT_TILE_UNKNOWN) {
+      uint32_t x, y;
+      ae__world_dir_to_pixel(s->map, r->direction, &x, &y);
+      t = ae__tile_of(s, x, y);
+    }
+    const float cosine = r->cosine > 0.0f ? (r->cosine < 1.0f ? r->cosine : 1.0f) : 0.0f;
+    const uint32_t half = ae_lg_report_half(r);
+    /* The tile probability it was drawn with: the cell's committed one. */
+    const uint32_t *L = ae__lg_cell_cdf(grid, cell);
+    const double p_used =
+        L ? ae__lg_tile_prob_t(L, nt, t, ae__lg_cell_total(grid, cell, L)) : grid->base_prob[t];
+    if (p_used > 0.0) {
+      const double x = (double)r->visibility * (double)cosine * (double)r->contribution /
+                       (double)r->pdf * inv_total;
+      const uint64_t f = ae_lg_fixed(x);
+      const uint64_t f2 = ae_lg_fixed(x * x * p_used);
+      if (f) {
+        atomic_fetch_add_explicit(&a->a[t], f, memory_order_relaxed);
+        atomic_fetch_add_explicit(&e->v[(size_t)half * nt + t], f, memory_order_relaxed);
+      }
+      if (f2)
+        atomic_fetch_add_explicit(&e->v[(size_t)(2 + half) * nt + t], f2, memory_order_relaxed);
+    }
+    atomic_fetch_add_explicit(&e->reports[half], 1, memory_order_relaxed);
+    if (r->visibility < 1.0f || !(cosine > 0.0f))
+      atomic_fetch_add_explicit(&e->occluded, 1, memory_order_relaxed);
+    if (L)
+      atomic_fetch_add_explicit(&e->adaptive, 1, memory_order_relaxed);
+    ae__lg_mark_dirty(grid, cell);
+  }
   return AE_SUCCESS;
 }
 
 static void ae_lg_free_accumulators(ae_light_grid *grid) {
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
-    free(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
+    ae__lg_free_acc(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
     atomic_store_explicit(&grid->acc[c], NULL, memory_order_release);
+    atomic_store_explicit(&grid->dirty[c], 0, memory_order_relaxed);
   }
+  grid->force_full = 1;
 }
 
 ae_status ae_light_grid_drop_learning(ae_light_grid *grid) {

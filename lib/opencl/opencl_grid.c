@@ -282,6 +282,7 @@ ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
     for (uint32_t t = 0; t < g->num_tiles; ++t)
       if (src[2 + t])
         atomic_fetch_add_explicit(&a->a[t], src[2 + t], memory_order_relaxed);
+    ae__lg_mark_dirty(g, c);
   }
   free(h);
   if (st == AE_SUCCESS) {

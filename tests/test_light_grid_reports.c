@@ -1,0 +1,358 @@
+/* Light grid learning from next-event reports (ae_light_grid_report_samples):
+   bad input, progressive commits (a commit of the changed cells only equals a
+   rebuild of every cell), the committed distributions' samples against their
+   pdfs (chi-square per cell, pdf bit-equal), the renderer's estimator
+   unbiased against an analytic reference after progressive passes, and the
+   cells that stop learning or do not pay. Thread-count determinism is in
+   test_light_grid_threads (run under TSan too). */
+#include "test_light_grid_common.h"
+
+#define CELLS_X 4u
+#define CELLS_Y 2u
+#define NCELLS (CELLS_X * CELLS_Y)
+
+static ae_light_grid *make_grid_n(const ae_sampler *s, uint32_t cx, uint32_t cy,
+                                  uint32_t min_reports, float cost) {
+  ae_light_grid_config c;
+  ae_light_grid_config_init(&c);
+  c.cells_x = cx;
+  c.cells_y = cy;
+  c.num_threads = 1;
+  c.min_reports = min_reports;
+  c.adaptive_cost = cost;
+  ae_light_grid *g = NULL;
+  if (ae_light_grid_create(s, &c, &g) != AE_SUCCESS)
+    return NULL;
+  return g;
+}
+
+static ae_light_grid *make_grid(const ae_sampler *s, uint32_t min_reports, float cost) {
+  return make_grid_n(s, CELLS_X, CELLS_Y, min_reports, cost);
+}
+
+/* One progressive pass: `per_cell` reports of every cell in [first, last),
+   drawn from the current commit, then a commit. */
+static int pass(ae_light_grid *g, const ae_envmap *map, uint32_t first, uint32_t last,
+                uint32_t per_cell, uint64_t seed, ae_light_report *buf) {
+  for (uint32_t c = first; c < last; ++c) {
+    if (!tg_make_reports(g, map, c, per_cell, seed, buf))
+      return 0;
+    if (ae_light_grid_report_samples(g, buf, per_cell) != AE_SUCCESS)
+      return 0;
+  }
+  return ae_light_grid_commit(g) == AE_SUCCESS;
+}
+
+static unsigned char *save(const ae_light_grid *g, size_t *size) {
+  if (ae_light_grid_save(g, NULL, 0, size) != AE_SUCCESS)
+    return NULL;
+  unsigned char *b = (unsigned char *)malloc(*size);
+  if (b && ae_light_grid_save(g, b, *size, size) != AE_SUCCESS) {
+    free(b);
+    return NULL;
+  }
+  return b;
+}
+
+static void test_bad_input(const tg_env *e) {
+  ae_light_grid *g = make_grid(e->sampler, 64, 1.05f);
+  TU_CHECK(g != NULL, "grid");
+  if (!g)
+    return;
+  ae_light_report r[2];
+  TU_CHECK(tg_make_reports(g, e->map, 1, 2, 7, r), "reports");
+  TU_STATUS(ae_light_grid_report_samples(NULL, r, 2), AE_ERROR_INVALID_ARGUMENT);
+  TU_STATUS(ae_light_grid_report_samples(g, NULL, 2), AE_ERROR_INVALID_ARGUMENT);
+  TU_OK(ae_light_grid_report_samples(g, NULL, 0)); /* nothing to report */
+  struct {
+    const char *what;
+    ae_light_report r;
+    ae_status expected;
+  } bad[12];
+  int n = 0;
+  for (int i = 0; i < 12; ++i)
+    bad[i].r = r[1];
+  bad[n].what = "NaN pdf"; bad[n].r.pdf = NAN; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "negative pdf"; bad[n].r.pdf = -1.0f; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "zero pdf"; bad[n].r.pdf = 0.0f; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "infinite pdf"; bad[n].r.pdf = INFINITY; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "cell"; bad[n].r.cell = NCELLS; bad[n++].expected = AE_ERROR_OUT_OF_RANGE;
+  bad[n].what = "tile"; bad[n].r.tile = 512; bad[n++].expected = AE_ERROR_OUT_OF_RANGE;
+  bad[n].what = "visibility"; bad[n].r.visibility = 1.5f; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "NaN visibility"; bad[n].r.visibility = NAN; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "NaN cosine"; bad[n].r.cosine = NAN; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "negative contribution"; bad[n].r.contribution = -1.0f; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "zero direction"; memset(bad[n].r.direction, 0, 12); bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  bad[n].what = "reserved"; bad[n].r.reserved = 1; bad[n++].expected = AE_ERROR_INVALID_ARGUMENT;
+  for (int i = 0; i < n; ++i) {
+    ae_light_report pair[2] = {r[0], bad[i].r}; /* a good one first: nothing may be added */
+    ae_status st = ae_light_grid_report_samples(g, pair, 2);
+    TU_CHECK(st == bad[i].expected && ae_last_error_message()[0] != '\0',
+             "%s: %s (%s)", bad[i].what, ae_status_string(st), ae_last_error_message());
+  }
+  ae_light_grid_cell_info ci;
+  TU_OK(ae_light_grid_get_cell_info(g, 1, &ci));
+  TU_CHECK(ci.reports == 0, "a refused batch adds nothing (%llu reports)",
+           (unsigned long long)ci.reports);
+  TU_OK(ae_light_grid_report_samples(g, r, 2));
+  TU_OK(ae_light_grid_get_cell_info(g, 1, &ci));
+  TU_CHECK(ci.reports == 2, "2 reports counted (%llu)", (unsigned long long)ci.reports);
+  /* zero counts: a commit of cells with too few reports and no learning points */
+  TU_OK(ae_light_grid_commit(g));
+  TU_OK(ae_light_grid_get_cell_info(g, 1, &ci));
+  TU_CHECK(ci.state == AE_CELL_FEW_REPORTS, "2 reports: state %d", (int)ci.state);
+  TU_OK(ae_light_grid_get_cell_info(g, 2, &ci));
+  TU_CHECK(ci.state == AE_CELL_UNVISITED, "no report: state %d", (int)ci.state);
+  ae_light_grid_config c;
+  ae_light_grid_config_init(&c);
+  ae_light_grid *bad_grid = NULL;
+  c.min_reports = 1;
+  TU_STATUS(ae_light_grid_create(e->sampler, &c, &bad_grid), AE_ERROR_INVALID_ARGUMENT);
+  c.min_reports = 64;
+  c.adaptive_cost = 0.5f;
+  TU_STATUS(ae_light_grid_create(e->sampler, &c, &bad_grid), AE_ERROR_INVALID_ARGUMENT);
+  c.adaptive_cost = NAN;
+  TU_STATUS(ae_light_grid_create(e->sampler, &c, &bad_grid), AE_ERROR_INVALID_ARGUMENT);
+  ae_light_grid_release(g);
+}
+
+/* Progressive passes of 1, 2, 4, 8 units on an 8 x 4 grid; the last one
+   reaches only cells 0 and 1, so its commit recomputes only those and their
+   pooling neighbours. A twin
+   grid with the same history rebuilds every cell (a load forces that) and
+   must give the same bytes. Then each cell's samples against its pdf. */
+static void test_progressive(const tg_env *e) {
+  const uint32_t ncells = 32;
+  ae_light_grid *g = make_grid_n(e->sampler, 8, 4, 64, 1.05f);
+  ae_light_grid *twin = make_grid_n(e->sampler, 8, 4, 64, 1.05f);
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 8 * 400);
+  TU_CHECK(g && twin && buf, "setup");
+  if (!g || !twin || !buf)
+    goto done;
+  for (uint32_t k = 1; k <= 4; k *= 2) {
+    TU_CHECK(pass(g, e->map, 0, ncells, 400 * k, 100 + k, buf), "pass %u", k);
+    TU_CHECK(pass(twin, e->map, 0, ncells, 400 * k, 100 + k, buf), "twin pass %u", k);
+  }
+  /* the 8 unit pass in cells 0 and 1 only */
+  for (uint32_t c = 0; c < 2; ++c) {
+    TU_CHECK(tg_make_reports(g, e->map, c, 3200, 108, buf), "reports");
+    TU_OK(ae_light_grid_report_samples(g, buf, 3200));
+    TU_CHECK(tg_make_reports(twin, e->map, c, 3200, 108, buf), "reports");
+    TU_OK(ae_light_grid_report_samples(twin, buf, 3200));
+  }
+  TU_OK(ae_light_grid_commit(g));
+  ae_light_grid_info info;
+  TU_OK(ae_light_grid_get_info(g, &info));
+  TU_CHECK(info.cells_rebuilt == 8, "dirty-only commit rebuilt %u of %u cells (8 expected)",
+           info.cells_rebuilt, ncells);
+  size_t sa = 0, sb = 0;
+  unsigned char *mid = save(twin, &sa);
+  TU_CHECK(mid && ae_light_grid_load(twin, mid, sa) == AE_SUCCESS, "twin reload");
+  free(mid);
+  TU_OK(ae_light_grid_commit(twin));
+  ae_light_grid_info tinfo;
+  TU_OK(ae_light_grid_get_info(twin, &tinfo));
+  TU_CHECK(tinfo.cells_rebuilt == ncells, "full commit rebuilt %u cells", tinfo.cells_rebuilt);
+  unsigned char *a = save(g, &sa), *b = save(twin, &sb);
+  TU_CHECK(a && b && sa == sb && memcmp(a, b, sa) == 0,
+           "dirty-only commit equals a full commit (%zu vs %zu bytes)", sa, sb);
+  free(a);
+  free(b);
+  TU_CHECK(info.cells_adaptive >= 8, "%u adaptive cells after progressive passes",
+           info.cells_adaptive);
+  TU_CHECK(info.reports == (uint64_t)ncells * 2800 + 6400, "%llu reports",
+           (unsigned long long)info.reports);
+
+  double prob[512];
+  uint64_t counts[512];
+  const uint32_t n = 100000;
+  for (uint32_t c = 0; c < ncells; ++c) {
+    ae_light_grid_cell_info ci;
+    TU_OK(ae_light_grid_get_cell_info(g, c, &ci));
+    if (ci.state == AE_CELL_ADAPTIVE)
+      TU_CHECK(ci.alpha > 0.0 && ci.alpha <= 0.5 && ci.estimated_gain > 1.05,
+               "cell %u: alpha %g, gain %g", c, ci.alpha, ci.estimated_gain);
+    TU_OK(ae_light_grid_tile_probabilities(g, c, prob, 512));
+    memset(counts, 0, sizeof counts);
+    uint32_t mismatched = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+      const float u[2] = {tg_uniform(((uint64_t)c << 32) + 2 * i),
+                          tg_uniform(((uint64_t)c << 32) + 2 * i + 1)};
+      ae_sample s;
+      float pdf = -1.0f;
+      if (ae_light_grid_sample(g, c, u, &s) != AE_SUCCESS ||
+          ae_light_grid_pdf(g, c, s.direction, &pdf) != AE_SUCCESS)
+        ++mismatched;
+      else {
+        mismatched += !tu_same_float(pdf, s.pdf);
+        counts[s.tile < 512 ? s.tile : 0]++;
+      }
+    }
+    TU_CHECK(mismatched == 0, "cell %u: %u samples whose pdf is not bit-equal", c, mismatched);
+    tu_chi2_result r = tu_chi2(prob, counts, 512, n, 20.0);
+    TU_CHECK(r.p > 1e-4 && r.impossible == 0, "cell %u (state %d): chi2 %.1f, df %d, p %.3g", c,
+             (int)ci.state, r.chi2, r.df, r.p);
+  }
+done:
+  free(buf);
+  ae_light_grid_release(g);
+  ae_light_grid_release(twin);
+}
+
+/* A map whose upper hemisphere has luminance 1 (the lower 0.25), seen from
+   points with normal +Y behind an occluder of the half-space x < 0: the
+   visible cosine-weighted integral is exactly pi / 2. After progressive
+   passes, the renderer's estimator V cos Y / pdf with the committed
+   distributions must average to it, with less variance than classical. */
+static void test_unbiased(void) {
+  const uint32_t W = 64, H = 32;
+  float *px = (float *)malloc(sizeof(float) * 3 * W * H);
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x)
+      for (int k = 0; k < 3; ++k)
+        px[3 * (y * W + x) + k] = y < H / 2 ? 1.0f : 0.25f;
+  ae_image_view v = {px, W, H, 3, 0};
+  ae_envmap *map = NULL;
+  ae_sampler *s = NULL;
+  TU_OK(ae_envmap_create(&v, NULL, &map));
+  TU_OK(ae_sampler_create(map, NULL, &s));
+  ae_light_grid *g = s ? make_grid(s, 64, 1.05f) : NULL;
+  const uint32_t cell = 0, per = 4000;
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 8 * per);
+  TU_CHECK(g && buf, "setup");
+  if (!g || !buf)
+    goto done;
+  for (uint32_t k = 1; k <= 8; k *= 2) {
+    for (uint32_t i = 0; i < k * per; ++i) {
+      const float u[2] = {tg_uniform(((uint64_t)k << 40) + 2 * i),
+                          tg_uniform(((uint64_t)k << 40) + 2 * i + 1)};
+      ae_sample sm;
+      float rgb[3];
+      TU_OK(ae_light_grid_sample(g, cell, u, &sm));
+      TU_OK(ae_envmap_eval(map, sm.direction, rgb));
+      ae_light_report *r = &buf[i];
+      memset(r, 0, sizeof *r);
+      memcpy(r->direction, sm.direction, 12);
+      r->pdf = sm.pdf;
+      r->visibility = sm.direction[0] < 0.0f ? 0.0f : 1.0f;
+      r->cosine = sm.direction[1];
+      r->contribution = (float)tu_luminance(rgb);
+      r->cell = cell;
+      r->tile = sm.tile;
+    }
+    TU_OK(ae_light_grid_report_samples(g, buf, k * per));
+    TU_OK(ae_light_grid_commit(g));
+  }
+  ae_light_grid_cell_info ci;
+  TU_OK(ae_light_grid_get_cell_info(g, cell, &ci));
+  TU_CHECK(ci.state == AE_CELL_ADAPTIVE, "occluded cell adaptive (state %d, gain %g)",
+           (int)ci.state, ci.estimated_gain);
+  double mean[2] = {0, 0}, m2[2] = {0, 0};
+  const uint32_t n = 400000;
+  for (int mode = 0; mode < 2; ++mode) {
+    for (uint32_t i = 0; i < n; ++i) {
+      const float u[2] = {tg_uniform((1ull << 50) + 2 * i), tg_uniform((1ull << 50) + 2 * i + 1)};
+      ae_sample sm;
+      float rgb[3];
+      if (mode == 0)
+        ae_light_grid_sample(g, cell, u, &sm);
+      else
+        ae_sampler_sample(s, u, &sm);
+      ae_envmap_eval(map, sm.direction, rgb);
+      double f = sm.direction[0] >= 0.0f && sm.direction[1] > 0.0f
+                     ? tu_luminance(rgb) * sm.direction[1] / sm.pdf
+                     : 0.0;
+      mean[mode] += f;
+      m2[mode] += f * f;
+    }
+    mean[mode] /= n;
+    m2[mode] = m2[mode] / n - mean[mode] * mean[mode];
+    double se = sqrt(m2[mode] / n);
+    TU_CHECK(fabs(mean[mode] - TU_PI / 2) < 5.0 * se,
+             "%s estimate %.5f vs pi/2 = %.5f (se %.5f)", mode ? "classical" : "adaptive",
+             mean[mode], TU_PI / 2, se);
+  }
+  TU_CHECK(m2[0] < 0.8 * m2[1], "adaptive variance %.4f vs classical %.4f", m2[0], m2[1]);
+  tu_info("visible integral pi/2: adaptive %.5f (var %.4f), classical %.5f (var %.4f), alpha %g",
+          mean[0], m2[0], mean[1], m2[1], ci.alpha);
+done:
+  free(buf);
+  ae_light_grid_release(g);
+  ae_sampler_release(s);
+  ae_envmap_release(map);
+  free(px);
+}
+
+/* Cells that stop learning (nothing occluded) and cells whose learned
+   distribution does not pay for its cost. */
+static void test_skips(const tg_env *e) {
+  ae_light_grid *g = make_grid(e->sampler, 64, 1.05f);
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 256);
+  TU_CHECK(g && buf, "setup");
+  if (!g || !buf)
+    goto done;
+  /* cell 3: every report visible with a positive cosine */
+  TU_CHECK(tg_make_reports(g, e->map, 3, 256, 5, buf), "reports");
+  for (uint32_t i = 0; i < 256; ++i) {
+    buf[i].visibility = 1.0f;
+    buf[i].cosine = 0.5f;
+  }
+  TU_OK(ae_light_grid_report_samples(g, buf, 64));
+  TU_OK(ae_light_grid_commit(g));
+  ae_light_grid_cell_info ci;
+  TU_OK(ae_light_grid_get_cell_info(g, 3, &ci));
+  TU_CHECK(ci.state == AE_CELL_UNOCCLUDED, "unoccluded cell: state %d", (int)ci.state);
+  TU_OK(ae_light_grid_report_samples(g, buf + 64, 192));
+  TU_OK(ae_light_grid_get_cell_info(g, 3, &ci));
+  TU_CHECK(ci.reports == 64 && ci.reports_skipped == 192,
+           "after it stopped: %llu reports, %llu skipped", (unsigned long long)ci.reports,
+           (unsigned long long)ci.reports_skipped);
+  TU_OK(ae_light_grid_commit(g)); /* skipped reports change nothing */
+  ae_light_grid_info info;
+  TU_OK(ae_light_grid_get_info(g, &info));
+  TU_CHECK(info.cells_unoccluded == 1 && info.reports_skipped == 192 && info.cells_rebuilt == 0,
+           "info: %u unoccluded, %llu skipped, %u rebuilt", info.cells_unoccluded,
+           (unsigned long long)info.reports_skipped, info.cells_rebuilt);
+  ae_light_grid_release(g);
+  /* the same occluded cell, once at the default cost and once at cost 100 */
+  uint32_t states[2];
+  for (int k = 0; k < 2; ++k) {
+    g = make_grid(e->sampler, 64, k ? 100.0f : 1.05f);
+    if (!g)
+      break;
+    for (int p = 0; p < 4; ++p) {
+      TU_CHECK(tg_make_reports(g, e->map, 7, 256, 9 + p, buf), "reports");
+      TU_OK(ae_light_grid_report_samples(g, buf, 256));
+      TU_OK(ae_light_grid_commit(g));
+    }
+    TU_OK(ae_light_grid_get_cell_info(g, 7, &ci));
+    states[k] = ci.state;
+    tu_info("cost %g: state %d, estimated gain %.2f", k ? 100.0 : 1.05, (int)ci.state,
+            ci.estimated_gain);
+    TU_OK(ae_light_grid_get_info(g, &info));
+    if (k)
+      TU_CHECK(info.cells_no_payoff + info.cells_no_gain == 1 && info.cells_adaptive == 0,
+               "cost 100: %u no payoff, %u no gain", info.cells_no_payoff, info.cells_no_gain);
+    ae_light_grid_release(g);
+    g = NULL;
+  }
+  TU_CHECK(states[0] == AE_CELL_ADAPTIVE && states[1] == AE_CELL_NO_PAYOFF,
+           "occluded cell: state %u at cost 1.05, %u at cost 100", states[0], states[1]);
+done:
+  free(buf);
+  ae_light_grid_release(g);
+}
+
+int main(void) {
+  tg_env e;
+  if (!tg_env_create(&e, 256, 128, 0)) {
+    printf("setup failed: %s\n", ae_last_error_message());
+    return 1;
+  }
+  test_bad_input(&e);
+  test_progressive(&e);
+  test_unbiased();
+  test_skips(&e);
+  tg_env_destroy(&e);
+  return tu_finish();
+}
