@@ -319,6 +319,42 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
     bad_prob += memcmp(pa, pb, sizeof(double) * ia.num_tiles) != 0;
   }
   CHECK(bad_prob == 0, "%s: %u cells' distributions differ after device learning", name, bad_prob);
+  /* Two progressive passes of next-event reports on b (the host's own
+     learning: per-cell defensive shares, a commit of the changed cells),
+     uploaded: the device must sample exactly what the host commits. */
+  uint32_t by_reports = 0;
+  {
+    const uint32_t per = 200;
+    ae_light_report *rep = malloc(sizeof *rep * per);
+    for (int pass = 0; pass < 2 && rep; ++pass) {
+      for (uint32_t c = 0; c < ib.num_cells; c += 1 + (uint32_t)pass) {
+        for (uint32_t i = 0; i < per; ++i) {
+          float uu[2] = {aet_rng_float(&rng), aet_rng_float(&rng)}, rgb[3];
+          ae_sample sm;
+          ae_light_grid_sample(b, c, uu, &sm);
+          ae_envmap_eval(s->map, sm.direction, rgb);
+          memset(&rep[i], 0, sizeof rep[i]);
+          memcpy(rep[i].direction, sm.direction, sizeof rep[i].direction);
+          rep[i].pdf = sm.pdf;
+          rep[i].visibility =
+              sm.direction[1] > 0.2f ? 1.0f : (sm.direction[0] > 0.5f ? 0.3f : 0.0f);
+          rep[i].cosine = 1.0f;
+          rep[i].contribution = 0.2126f * rgb[0] + 0.7152f * rgb[1] + 0.0722f * rgb[2];
+          rep[i].cell = c;
+          rep[i].tile = sm.tile;
+        }
+        CHECK(ae_light_grid_report_samples(b, rep, per) == AE_SUCCESS, "%s: reports", name);
+      }
+      CHECK(ae_light_grid_commit(b) == AE_SUCCESS, "%s: progressive commit", name);
+    }
+    free(rep);
+    for (uint32_t c = 0; c < ib.num_cells; ++c) {
+      ae_light_grid_cell_info ci;
+      ae_light_grid_get_cell_info(b, c, &ci);
+      by_reports += ci.state == AE_CELL_ADAPTIVE && ci.reports >= gc.min_reports;
+    }
+    CHECK(by_reports > 0, "%s: no cell adaptive from its reports", name);
+  }
   CHECK(ae_opencl_grid_update(dg, b) == AE_SUCCESS, "update");
   /* Sampling and pdf per cell. */
   const uint32_t n = 50005; /* not a multiple of the 8 queries a work-item */
@@ -372,11 +408,12 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   CHECK(bad_rp <= n / 100000, "%s: grid pdf of %u random directions (%u on the equator): %u "
         "differ", name, n, edge, bad_rp);
   printf("  %s grid%s%s%s: %u cells identical, %u adaptive cells identical after device learning "
-         "and after the device commit, %u grid samples identical (%u dirs off), grid pdf of %u "
-         "random directions (%u on the equator) identical\n",
+         "and after the device commit, %u grid samples identical (%u dirs off) after progressive "
+         "reports (%u cells adaptive from them), grid pdf of %u random directions (%u on the "
+         "equator) identical\n",
          name, rotated_camera ? " (rotated camera)" : "", mis ? " (MIS)" : "",
          variant == 1 ? " (no pooling)" : (variant == 2 ? " (min_gain 0.1, alpha 0.4)" : ""),
-         points, ia.cells_adaptive, n, bad_dir, n, edge);
+         points, ia.cells_adaptive, n, bad_dir, by_reports, n, edge);
   free(u); free(dir); free(pdf); free(pdf2); free(tile); free(pix); free(qc);
   free(pa); free(pb); free(rays); free(vals); free(w); free(tiles); free(cells); free(pts);
   free(seeds); free(dcells); free(ddir);

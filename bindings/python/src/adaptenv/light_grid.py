@@ -48,6 +48,9 @@ class CellState(enum.IntEnum):
     OCCLUDED = lib.AE_CELL_OCCLUDED
     NO_GAIN = lib.AE_CELL_NO_GAIN
     UNCOMMITTED = lib.AE_CELL_UNCOMMITTED
+    UNOCCLUDED = lib.AE_CELL_UNOCCLUDED    #: reports saw no occlusion: learning stopped
+    FEW_REPORTS = lib.AE_CELL_FEW_REPORTS  #: fewer than min_reports and no learning points
+    NO_PAYOFF = lib.AE_CELL_NO_PAYOFF      #: learned distribution better, not by adaptive_cost
 
 
 c.register_enum("ae_learning_estimator", LearningEstimator)
@@ -55,6 +58,33 @@ c.register_enum("ae_cell_state", CellState)
 
 #: numpy dtype with the exact layout of ``ae_learning_ray``.
 LEARNING_RAY_DTYPE: np.dtype = c.struct_dtype("ae_learning_ray")
+
+#: numpy dtype with the exact layout of ``ae_light_report`` (one next-event
+#: sample: direction, pdf, visibility, cosine, contribution, cell, tile, reserved).
+LIGHT_REPORT_DTYPE: np.dtype = c.struct_dtype("ae_light_report")
+
+#: ``tile`` of a report whose tile the library finds from its direction.
+REPORT_TILE_UNKNOWN: int = int(lib.AE_REPORT_TILE_UNKNOWN)
+
+
+def light_reports(cells: Any, directions: Any, pdf: Any, visibility: Any, cosine: Any,
+                  contribution: Any, tiles: Any = None) -> np.ndarray:
+    """A :data:`LIGHT_REPORT_DTYPE` array from per-sample arrays (broadcast
+    to the directions' rows): what :meth:`LightGrid.report_samples` takes.
+    `tiles` None: each tile is found from its direction."""
+    d = c.float_rows(directions, 3, np.float32, "directions").reshape(-1, 3)
+    n = d.shape[0]
+    out = np.zeros(n, LIGHT_REPORT_DTYPE)
+    out["direction"] = d
+    for name, v in (("pdf", pdf), ("visibility", visibility), ("cosine", cosine),
+                    ("contribution", contribution)):
+        out[name] = np.broadcast_to(np.asarray(v, np.float32), (n,))
+    out["cell"] = np.broadcast_to(c.index_array(cells, "cells"), (n,))
+    if tiles is None:
+        out["tile"] = REPORT_TILE_UNKNOWN
+    else:
+        out["tile"] = np.broadcast_to(c.index_array(tiles, "tiles"), (n,))
+    return out
 
 #: Defaults of ae_light_grid_config, as ae_light_grid_config_init sets them.
 LIGHT_GRID_DEFAULTS: Dict[str, Any] = c.c_defaults("ae_light_grid_config",
@@ -99,6 +129,11 @@ class LightGrid(c.Owned):
         min_gain: minimum estimated gain to keep a learned distribution.
         num_threads: threads of commit (0: all cores).
         mis_compensation: sample the MIS-compensated distribution (bool).
+        min_reports: next-event reports a cell needs before they decide it.
+        unoccluded_reports: reports without occlusion after which a cell stops
+            learning (0: never).
+        adaptive_cost: cost of a learned cell's next-event sample relative to
+            a classical one; a cell adapts only when it gains more.
 
     Every default is the C library's (``ae_light_grid_config_init``); see
     light_grid.h for the reasons behind them.
@@ -117,7 +152,10 @@ class LightGrid(c.Owned):
                  rays_per_cell: int = _D["rays_per_cell"],
                  min_gain: float = _D["min_gain"],
                  num_threads: int = _D["num_threads"],
-                 mis_compensation: bool = bool(_D["mis_compensation"])) -> None:
+                 mis_compensation: bool = bool(_D["mis_compensation"]),
+                 min_reports: int = _D["min_reports"],
+                 unoccluded_reports: int = _D["unoccluded_reports"],
+                 adaptive_cost: float = _D["adaptive_cost"]) -> None:
         if not isinstance(sampler, Sampler):
             raise TypeError(f"sampler: expected an adaptenv.Sampler, got {type(sampler).__name__}")
         cfg = c.new_config("ae_light_grid_config", lib.ae_light_grid_config_init, {
@@ -126,7 +164,9 @@ class LightGrid(c.Owned):
             "naive_rays_per_point": naive_rays_per_point, "alpha": alpha,
             "pool_points": pool_points, "min_points": min_points,
             "rays_per_cell": rays_per_cell, "min_gain": min_gain,
-            "num_threads": num_threads, "mis_compensation": 1 if mis_compensation else 0})
+            "num_threads": num_threads, "mis_compensation": 1 if mis_compensation else 0,
+            "min_reports": min_reports, "unoccluded_reports": unoccluded_reports,
+            "adaptive_cost": adaptive_cost})
         sampler_h = sampler._h()
         out = ffi.new("ae_light_grid **")
         c.check(lib.ae_light_grid_create(sampler_h, cfg, out))
@@ -287,6 +327,18 @@ class LightGrid(c.Owned):
         rays = self.learning_rays(seed, cell if progressive else None)
         self.report(cell, rays, visibility(rays["direction"]))
         return int(rays.size)
+
+    def report_samples(self, reports: np.ndarray) -> None:
+        """Reports next-event samples drawn from the committed distributions
+        (a :data:`LIGHT_REPORT_DTYPE` array, e.g. from :func:`light_reports`),
+        in one call without a copy when contiguous. Thread-safe, lock-free; a
+        refused batch adds nothing."""
+        if not isinstance(reports, np.ndarray) or reports.dtype != LIGHT_REPORT_DTYPE:
+            raise c.invalid_argument("reports: expected an array of dtype LIGHT_REPORT_DTYPE "
+                                     "(see light_reports)")
+        r = np.ascontiguousarray(reports.reshape(-1))
+        rp = ffi.cast("ae_light_report *", ffi.from_buffer(r)) if r.size else ffi.NULL
+        c.check(lib.ae_light_grid_report_samples(self._h(), rp, r.size))
 
     def commit(self) -> None:
         """Builds the per-cell distributions from everything reported so far.
