@@ -18,16 +18,9 @@
    cells share the classical distribution. A cell's pdf is
    P_c(t) * q(pixel) / Q_t / Omega(pixel), exactly as sampled.
 
-   Learning from the renderer (ae_light_grid_report_samples): its next-event
-   samples, drawn from the committed distributions, each estimate what its
-   cell's tile receives (V cos Y / (pdf sum E)), in the same accumulators as
-   learning points, so the renderer's own shading points weight the data.
-   Between progressive passes a commit rebuilds the changed cells; each pass
-   samples a distribution fixed before it began (unbiased). A cell with at
-   least min_reports reports is decided by them: the defensive share with
-   the lowest held-out second moment (reports split in two halves by a hash:
-   each half's distribution judged on the other's samples), adaptive only if
-   its estimated variance is below the classical one's by adaptive_cost.
+   Learning from the renderer: ae_light_grid_report_samples takes its
+   next-event samples; commits between progressive passes rebuild the
+   changed cells (docs/design.md section 4.9).
 
    Thread safety: learning-ray generation, reports, sampling, pdf and every
    query may run from any number of threads at once. commit, reset, load and

@@ -12,6 +12,7 @@ pub const AE_DEFAULT_TILE_COLS: u32 = 32;
 pub const AE_DEFAULT_GRID_CELLS_X: u32 = 100;
 pub const AE_DEFAULT_GRID_CELLS_Y: u32 = 50;
 pub const AE_MAX_GRID_CELLS: u32 = 16777216;
+pub const AE_REPORT_TILE_UNKNOWN: u32 = 4294967295;
 unsafe extern "C" {
     pub fn ae_version() -> u32;
 }
@@ -499,12 +500,15 @@ pub struct ae_light_grid_config {
     pub min_gain: f32,
     pub num_threads: u32,
     pub mis_compensation: ::core::ffi::c_int,
+    pub min_reports: u32,
+    pub unoccluded_reports: u32,
+    pub adaptive_cost: f32,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
     [
         "Size of ae_light_grid_config",
-    ][::core::mem::size_of::<ae_light_grid_config>() - 104usize];
+    ][::core::mem::size_of::<ae_light_grid_config>() - 112usize];
     [
         "Alignment of ae_light_grid_config",
     ][::core::mem::align_of::<ae_light_grid_config>() - 8usize];
@@ -550,6 +554,15 @@ const _: () = {
     [
         "Offset of field: ae_light_grid_config::mis_compensation",
     ][::core::mem::offset_of!(ae_light_grid_config, mis_compensation) - 96usize];
+    [
+        "Offset of field: ae_light_grid_config::min_reports",
+    ][::core::mem::offset_of!(ae_light_grid_config, min_reports) - 100usize];
+    [
+        "Offset of field: ae_light_grid_config::unoccluded_reports",
+    ][::core::mem::offset_of!(ae_light_grid_config, unoccluded_reports) - 104usize];
+    [
+        "Offset of field: ae_light_grid_config::adaptive_cost",
+    ][::core::mem::offset_of!(ae_light_grid_config, adaptive_cost) - 108usize];
 };
 unsafe extern "C" {
     pub fn ae_light_grid_config_init(config: *mut ae_light_grid_config);
@@ -584,6 +597,9 @@ impl ae_cell_state {
     pub const AE_CELL_OCCLUDED: ae_cell_state = ae_cell_state(3);
     pub const AE_CELL_NO_GAIN: ae_cell_state = ae_cell_state(4);
     pub const AE_CELL_UNCOMMITTED: ae_cell_state = ae_cell_state(5);
+    pub const AE_CELL_UNOCCLUDED: ae_cell_state = ae_cell_state(6);
+    pub const AE_CELL_FEW_REPORTS: ae_cell_state = ae_cell_state(7);
+    pub const AE_CELL_NO_PAYOFF: ae_cell_state = ae_cell_state(8);
 }
 #[repr(transparent)]
 #[derive(Debug, Copy, Clone, Hash, PartialEq, Eq)]
@@ -595,12 +611,15 @@ pub struct ae_light_grid_cell_info {
     pub points: u64,
     pub rays: u64,
     pub estimated_gain: f64,
+    pub reports: u64,
+    pub reports_skipped: u64,
+    pub alpha: f64,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
     [
         "Size of ae_light_grid_cell_info",
-    ][::core::mem::size_of::<ae_light_grid_cell_info>() - 32usize];
+    ][::core::mem::size_of::<ae_light_grid_cell_info>() - 56usize];
     [
         "Alignment of ae_light_grid_cell_info",
     ][::core::mem::align_of::<ae_light_grid_cell_info>() - 8usize];
@@ -616,6 +635,15 @@ const _: () = {
     [
         "Offset of field: ae_light_grid_cell_info::estimated_gain",
     ][::core::mem::offset_of!(ae_light_grid_cell_info, estimated_gain) - 24usize];
+    [
+        "Offset of field: ae_light_grid_cell_info::reports",
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports) - 32usize];
+    [
+        "Offset of field: ae_light_grid_cell_info::reports_skipped",
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports_skipped) - 40usize];
+    [
+        "Offset of field: ae_light_grid_cell_info::alpha",
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, alpha) - 48usize];
 };
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
@@ -641,12 +669,18 @@ pub struct ae_light_grid_info {
     pub commit_seconds: f64,
     pub mis_compensated: ::core::ffi::c_int,
     pub mis_skipped: ::core::ffi::c_int,
+    pub cells_unoccluded: u32,
+    pub cells_few_reports: u32,
+    pub cells_no_payoff: u32,
+    pub cells_rebuilt: u32,
+    pub reports: u64,
+    pub reports_skipped: u64,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
     [
         "Size of ae_light_grid_info",
-    ][::core::mem::size_of::<ae_light_grid_info>() - 112usize];
+    ][::core::mem::size_of::<ae_light_grid_info>() - 144usize];
     [
         "Alignment of ae_light_grid_info",
     ][::core::mem::align_of::<ae_light_grid_info>() - 8usize];
@@ -713,6 +747,24 @@ const _: () = {
     [
         "Offset of field: ae_light_grid_info::mis_skipped",
     ][::core::mem::offset_of!(ae_light_grid_info, mis_skipped) - 108usize];
+    [
+        "Offset of field: ae_light_grid_info::cells_unoccluded",
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_unoccluded) - 112usize];
+    [
+        "Offset of field: ae_light_grid_info::cells_few_reports",
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_few_reports) - 116usize];
+    [
+        "Offset of field: ae_light_grid_info::cells_no_payoff",
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_no_payoff) - 120usize];
+    [
+        "Offset of field: ae_light_grid_info::cells_rebuilt",
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_rebuilt) - 124usize];
+    [
+        "Offset of field: ae_light_grid_info::reports",
+    ][::core::mem::offset_of!(ae_light_grid_info, reports) - 128usize];
+    [
+        "Offset of field: ae_light_grid_info::reports_skipped",
+    ][::core::mem::offset_of!(ae_light_grid_info, reports_skipped) - 136usize];
 };
 unsafe extern "C" {
     pub fn ae_light_grid_create(
@@ -777,6 +829,56 @@ unsafe extern "C" {
         rays: *const ae_learning_ray,
         values: *const f32,
         count: u32,
+    ) -> ae_status;
+}
+#[repr(C)]
+#[derive(Debug, Copy, Clone)]
+pub struct ae_light_report {
+    pub direction: [f32; 3usize],
+    pub pdf: f32,
+    pub visibility: f32,
+    pub cosine: f32,
+    pub contribution: f32,
+    pub cell: u32,
+    pub tile: u32,
+    pub reserved: u32,
+}
+#[allow(clippy::unnecessary_operation, clippy::identity_op)]
+const _: () = {
+    ["Size of ae_light_report"][::core::mem::size_of::<ae_light_report>() - 40usize];
+    [
+        "Alignment of ae_light_report",
+    ][::core::mem::align_of::<ae_light_report>() - 4usize];
+    [
+        "Offset of field: ae_light_report::direction",
+    ][::core::mem::offset_of!(ae_light_report, direction) - 0usize];
+    [
+        "Offset of field: ae_light_report::pdf",
+    ][::core::mem::offset_of!(ae_light_report, pdf) - 12usize];
+    [
+        "Offset of field: ae_light_report::visibility",
+    ][::core::mem::offset_of!(ae_light_report, visibility) - 16usize];
+    [
+        "Offset of field: ae_light_report::cosine",
+    ][::core::mem::offset_of!(ae_light_report, cosine) - 20usize];
+    [
+        "Offset of field: ae_light_report::contribution",
+    ][::core::mem::offset_of!(ae_light_report, contribution) - 24usize];
+    [
+        "Offset of field: ae_light_report::cell",
+    ][::core::mem::offset_of!(ae_light_report, cell) - 28usize];
+    [
+        "Offset of field: ae_light_report::tile",
+    ][::core::mem::offset_of!(ae_light_report, tile) - 32usize];
+    [
+        "Offset of field: ae_light_report::reserved",
+    ][::core::mem::offset_of!(ae_light_report, reserved) - 36usize];
+};
+unsafe extern "C" {
+    pub fn ae_light_grid_report_samples(
+        grid: *mut ae_light_grid,
+        reports: *const ae_light_report,
+        count: usize,
     ) -> ae_status;
 }
 unsafe extern "C" {

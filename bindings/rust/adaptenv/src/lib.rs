@@ -56,7 +56,9 @@ mod sampler;
 
 pub use envmap::{EnvMap, EnvMapInfo, EnvMapOptions, Image, Importance, NonFinite};
 pub use error::{Error, Result, Status, last_error_message, report_error};
-pub use light_grid::{CellInfo, CellState, Estimator, LearningRay, LightGrid, LightGridConfig, LightGridInfo};
+pub use light_grid::{
+    CellInfo, CellState, Estimator, LearningRay, LightGrid, LightGridConfig, LightGridInfo, LightReport,
+};
 pub use sampler::{BatchOptions, Isa, Rect, Sample, Sampler, SamplerConfig, SamplerInfo, TileInfo};
 
 use std::ffi::CStr;

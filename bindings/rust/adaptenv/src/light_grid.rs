@@ -105,6 +105,21 @@ impl LightGridConfig {
         self.raw.mis_compensation = on as i32;
         self
     }
+    /// Next-event reports a cell needs before they decide it (>= 2).
+    pub fn min_reports(mut self, n: u32) -> Self {
+        self.raw.min_reports = n;
+        self
+    }
+    /// Reports without occlusion after which a cell stops learning (0: never).
+    pub fn unoccluded_reports(mut self, n: u32) -> Self {
+        self.raw.unoccluded_reports = n;
+        self
+    }
+    /// Cost of a learned cell's next-event sample relative to a classical one, in [1, 100].
+    pub fn adaptive_cost(mut self, c: f32) -> Self {
+        self.raw.adaptive_cost = c;
+        self
+    }
 
     pub fn get_camera_position(&self) -> [f32; 3] {
         self.raw.camera_position
@@ -146,6 +161,15 @@ impl LightGridConfig {
     pub fn get_mis_compensation(&self) -> bool {
         self.raw.mis_compensation != 0
     }
+    pub fn get_min_reports(&self) -> u32 {
+        self.raw.min_reports
+    }
+    pub fn get_unoccluded_reports(&self) -> u32 {
+        self.raw.unoccluded_reports
+    }
+    pub fn get_adaptive_cost(&self) -> f32 {
+        self.raw.adaptive_cost
+    }
     /// The C struct.
     pub fn as_raw(&self) -> &sys::ae_light_grid_config {
         &self.raw
@@ -180,6 +204,53 @@ impl LearningRay {
     }
 }
 
+/// One next-event sample for [`LightGrid::report_samples`], drawn from the
+/// grid's committed distribution of its cell. Same layout as `ae_light_report`.
+#[repr(transparent)]
+#[derive(Debug, Clone, Copy)]
+pub struct LightReport(sys::ae_light_report);
+
+impl LightReport {
+    /// `direction`: world space, as sampled; `pdf`: the density it was drawn
+    /// from (> 0); `visibility` in [0, 1]; `cosine` at the shading point
+    /// (volume points: 1); `contribution`: the map's importance (luminance)
+    /// of the unshadowed radiance; `tile`: the sample's tile, or `None` to
+    /// let the library find it from the direction.
+    pub fn new(
+        cell: u32,
+        direction: [f32; 3],
+        pdf: f32,
+        visibility: f32,
+        cosine: f32,
+        contribution: f32,
+        tile: Option<u32>,
+    ) -> Self {
+        LightReport(sys::ae_light_report {
+            direction,
+            pdf,
+            visibility,
+            cosine,
+            contribution,
+            cell,
+            tile: tile.unwrap_or(sys::AE_REPORT_TILE_UNKNOWN),
+            reserved: 0,
+        })
+    }
+    pub fn cell(&self) -> u32 {
+        self.0.cell
+    }
+    pub fn direction(&self) -> [f32; 3] {
+        self.0.direction
+    }
+    pub fn pdf(&self) -> f32 {
+        self.0.pdf
+    }
+    /// The C struct.
+    pub fn as_raw(&self) -> &sys::ae_light_report {
+        &self.0
+    }
+}
+
 /// Why a cell uses the classical distribution (or that it does not).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
@@ -190,6 +261,12 @@ pub enum CellState {
     Occluded,
     NoGain,
     Uncommitted,
+    /// Reports saw no occlusion: learning stopped.
+    Unoccluded,
+    /// Fewer than `min_reports` reports and no learning points.
+    FewReports,
+    /// Learned distribution better, but not by `adaptive_cost`.
+    NoPayoff,
     Unknown(u32),
 }
 
@@ -199,8 +276,15 @@ pub struct CellInfo {
     pub state: CellState,
     pub points: u64,
     pub rays: u64,
-    /// Classical / learned estimated second moment (1 if none).
+    /// Classical / learned estimated second moment (1 if none); cells
+    /// decided by reports: the held-out estimated variance ratio.
     pub estimated_gain: f64,
+    /// Next-event samples reported.
+    pub reports: u64,
+    /// Reports dropped because the cell stopped learning.
+    pub reports_skipped: u64,
+    /// Defensive share of its committed distribution (0: classical, or loaded).
+    pub alpha: f64,
 }
 
 /// What [`LightGrid::info`] reports.
@@ -228,6 +312,13 @@ pub struct LightGridInfo {
     pub commit_seconds: f64,
     pub mis_compensated: bool,
     pub mis_skipped: bool,
+    pub cells_unoccluded: u32,
+    pub cells_few_reports: u32,
+    pub cells_no_payoff: u32,
+    /// Cells the last commit recomputed (the others were unchanged).
+    pub cells_rebuilt: u32,
+    pub reports: u64,
+    pub reports_skipped: u64,
 }
 
 #[derive(Debug)]
@@ -337,6 +428,12 @@ impl<'a> LightGrid<'a> {
             commit_seconds: i.commit_seconds,
             mis_compensated: i.mis_compensated != 0,
             mis_skipped: i.mis_skipped != 0,
+            cells_unoccluded: i.cells_unoccluded,
+            cells_few_reports: i.cells_few_reports,
+            cells_no_payoff: i.cells_no_payoff,
+            cells_rebuilt: i.cells_rebuilt,
+            reports: i.reports,
+            reports_skipped: i.reports_skipped,
         })
     }
 
@@ -353,9 +450,20 @@ impl<'a> LightGrid<'a> {
             sys::ae_cell_state::AE_CELL_OCCLUDED => CellState::Occluded,
             sys::ae_cell_state::AE_CELL_NO_GAIN => CellState::NoGain,
             sys::ae_cell_state::AE_CELL_UNCOMMITTED => CellState::Uncommitted,
+            sys::ae_cell_state::AE_CELL_UNOCCLUDED => CellState::Unoccluded,
+            sys::ae_cell_state::AE_CELL_FEW_REPORTS => CellState::FewReports,
+            sys::ae_cell_state::AE_CELL_NO_PAYOFF => CellState::NoPayoff,
             sys::ae_cell_state(other) => CellState::Unknown(other),
         };
-        Ok(CellInfo { state, points: i.points, rays: i.rays, estimated_gain: i.estimated_gain })
+        Ok(CellInfo {
+            state,
+            points: i.points,
+            rays: i.rays,
+            estimated_gain: i.estimated_gain,
+            reports: i.reports,
+            reports_skipped: i.reports_skipped,
+            alpha: i.alpha,
+        })
     }
 
     /// Cell of a world-space point (finite).
@@ -447,7 +555,18 @@ impl<'a> LightGrid<'a> {
         })
     }
 
-    /// Builds the per-cell distributions from everything reported so far.
+    /// Reports next-event samples drawn from the committed distributions.
+    /// Lock-free: call it from any number of threads; a refused batch adds
+    /// nothing.
+    pub fn report_samples(&self, reports: &[LightReport]) -> Result<()> {
+        // SAFETY: an array of reports.len() elements; LightReport is transparent.
+        check(unsafe {
+            sys::ae_light_grid_report_samples(self.raw.as_ptr(), reports.as_ptr().cast(), reports.len())
+        })
+    }
+
+    /// Builds the per-cell distributions from everything reported so far;
+    /// only cells whose data changed since the last commit are recomputed.
     pub fn commit(&mut self) -> Result<()> {
         // SAFETY: &mut self: no other call on the grid runs.
         check(unsafe { sys::ae_light_grid_commit(self.raw.as_ptr()) })
