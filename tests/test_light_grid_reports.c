@@ -54,6 +54,34 @@ static unsigned char *save(const ae_light_grid *g, size_t *size) {
   return b;
 }
 
+/* Samples of `cell` against its tile probabilities (chi-square), and
+   pdf(sample) bit-equal to the sample's pdf. */
+static void check_cell_sampling(const ae_light_grid *g, uint32_t c, int state) {
+  double prob[512];
+  uint64_t counts[512];
+  const uint32_t n = 100000;
+    TU_OK(ae_light_grid_tile_probabilities(g, c, prob, 512));
+    memset(counts, 0, sizeof counts);
+    uint32_t mismatched = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+      const float u[2] = {tg_uniform(((uint64_t)c << 32) + 2 * i),
+                          tg_uniform(((uint64_t)c << 32) + 2 * i + 1)};
+      ae_sample s;
+      float pdf = -1.0f;
+      if (ae_light_grid_sample(g, c, u, &s) != AE_SUCCESS ||
+          ae_light_grid_pdf(g, c, s.direction, &pdf) != AE_SUCCESS)
+        ++mismatched;
+      else {
+        mismatched += !tu_same_float(pdf, s.pdf);
+        counts[s.tile < 512 ? s.tile : 0]++;
+      }
+    }
+    TU_CHECK(mismatched == 0, "cell %u: %u samples whose pdf is not bit-equal", c, mismatched);
+    tu_chi2_result r = tu_chi2(prob, counts, 512, n, 20.0);
+    TU_CHECK(r.p > 1e-4 && r.impossible == 0, "cell %u (state %d): chi2 %.1f, df %d, p %.3g", c,
+             state, r.chi2, r.df, r.p);
+}
+
 static void test_bad_input(const tg_env *e) {
   ae_light_grid *g = make_grid(e->sampler, 64, 1.05f);
   TU_CHECK(g != NULL, "grid");
@@ -163,35 +191,13 @@ static void test_progressive(const tg_env *e) {
   TU_CHECK(info.reports == (uint64_t)ncells * 2800 + 6400, "%llu reports",
            (unsigned long long)info.reports);
 
-  double prob[512];
-  uint64_t counts[512];
-  const uint32_t n = 100000;
   for (uint32_t c = 0; c < ncells; ++c) {
     ae_light_grid_cell_info ci;
     TU_OK(ae_light_grid_get_cell_info(g, c, &ci));
     if (ci.state == AE_CELL_ADAPTIVE)
       TU_CHECK(ci.alpha > 0.0 && ci.alpha <= 0.5 && ci.estimated_gain > 1.05,
                "cell %u: alpha %g, gain %g", c, ci.alpha, ci.estimated_gain);
-    TU_OK(ae_light_grid_tile_probabilities(g, c, prob, 512));
-    memset(counts, 0, sizeof counts);
-    uint32_t mismatched = 0;
-    for (uint32_t i = 0; i < n; ++i) {
-      const float u[2] = {tg_uniform(((uint64_t)c << 32) + 2 * i),
-                          tg_uniform(((uint64_t)c << 32) + 2 * i + 1)};
-      ae_sample s;
-      float pdf = -1.0f;
-      if (ae_light_grid_sample(g, c, u, &s) != AE_SUCCESS ||
-          ae_light_grid_pdf(g, c, s.direction, &pdf) != AE_SUCCESS)
-        ++mismatched;
-      else {
-        mismatched += !tu_same_float(pdf, s.pdf);
-        counts[s.tile < 512 ? s.tile : 0]++;
-      }
-    }
-    TU_CHECK(mismatched == 0, "cell %u: %u samples whose pdf is not bit-equal", c, mismatched);
-    tu_chi2_result r = tu_chi2(prob, counts, 512, n, 20.0);
-    TU_CHECK(r.p > 1e-4 && r.impossible == 0, "cell %u (state %d): chi2 %.1f, df %d, p %.3g", c,
-             (int)ci.state, r.chi2, r.df, r.p);
+    check_cell_sampling(g, c, (int)ci.state);
   }
 done:
   free(buf);
@@ -343,6 +349,70 @@ done:
   ae_light_grid_release(g);
 }
 
+/* AE_MIS_CELL_MEAN against the global mean: a cell whose points see the sky
+   but not the sun (everything above the map's mean is hidden). With the
+   global mean nothing it sees is above the mean, so light sampling leaves
+   its sky to BSDF sampling; with its own mean most of its learned
+   distribution goes to the sky, and every tile with energy keeps P > 0. */
+static void test_cell_mean(const tg_env *e) {
+  ae_envmap_info mi;
+  TU_OK(ae_envmap_get_info(e->map, &mi));
+  const double global_mean = mi.total_weight / (4.0 * TU_PI);
+  double plain[512], prob[2][512];
+  ae_light_grid *g0 = make_grid(e->sampler, 64, 1.05f);
+  TU_OK(ae_light_grid_tile_probabilities(g0, 0, plain, 512));
+  ae_light_grid_release(g0);
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 4000);
+  double sky_mass[2] = {0, 0};
+  for (int k = 0; k < 2 && buf; ++k) {
+    ae_light_grid_config c;
+    ae_light_grid_config_init(&c);
+    c.cells_x = CELLS_X;
+    c.cells_y = CELLS_Y;
+    c.num_threads = 1;
+    c.mis_compensation = k ? AE_MIS_CELL_MEAN : AE_MIS_GLOBAL_MEAN;
+    ae_light_grid *g = NULL;
+    if (!TU_OK_IF(ae_light_grid_create(e->sampler, &c, &g)))
+      break;
+    for (int pass = 0; pass < 3; ++pass) {
+      TU_CHECK(tg_make_reports(g, e->map, 0, 4000, 40 + pass, buf), "reports");
+      for (uint32_t i = 0; i < 4000; ++i) {
+        buf[i].visibility = buf[i].contribution > global_mean ? 0.0f : 1.0f;
+        buf[i].cosine = 1.0f;
+      }
+      TU_OK(ae_light_grid_report_samples(g, buf, 4000));
+      TU_OK(ae_light_grid_commit(g));
+    }
+    ae_light_grid_info info;
+    TU_OK(ae_light_grid_get_info(g, &info));
+    TU_CHECK(info.mis_compensated == !k && info.mis_cell_mean == k, "mode %d: flags %d %d", k,
+             info.mis_compensated, info.mis_cell_mean);
+    TU_OK(ae_light_grid_tile_probabilities(g, 0, prob[k], 512));
+    ae_light_grid_cell_info ci;
+    TU_OK(ae_light_grid_get_cell_info(g, 0, &ci));
+    if (k) {
+      TU_CHECK(ci.state == AE_CELL_ADAPTIVE, "cell mean: state %d", (int)ci.state);
+      tu_info("cell mean: alpha %g, estimated gain %.2f", ci.alpha, ci.estimated_gain);
+      uint32_t bad = 0;
+      for (uint32_t t = 0; t < 512; ++t)
+        bad += (prob[1][t] > 0.0) != (plain[t] > 0.0);
+      TU_CHECK(bad == 0, "cell mean: %u tiles with energy but P = 0 (or the reverse)", bad);
+      check_cell_sampling(g, 0, (int)ci.state);
+    }
+    ae_light_grid_release(g);
+  }
+  /* the sky: tiles the global compensation gives nothing */
+  for (uint32_t t = 0; t < 512; ++t)
+    if (prob[0][t] == 0.0) {
+      sky_mass[0] += prob[0][t];
+      sky_mass[1] += prob[1][t];
+    }
+  TU_CHECK(sky_mass[0] == 0.0 && sky_mass[1] > 0.3,
+           "probability of the tiles below the map's mean: %.3f with the global mean, %.3f with "
+           "the cell's own", sky_mass[0], sky_mass[1]);
+  free(buf);
+}
+
 int main(void) {
   tg_env e;
   if (!tg_env_create(&e, 256, 128, 0)) {
@@ -353,6 +423,7 @@ int main(void) {
   test_progressive(&e);
   test_unbiased();
   test_skips(&e);
+  test_cell_mean(&e);
   tg_env_destroy(&e);
   return tu_finish();
 }

@@ -43,6 +43,13 @@ typedef struct ae_light_grid ae_light_grid;
 #define AE_DEFAULT_GRID_CELLS_Y 50u
 #define AE_MAX_GRID_CELLS (1u << 24)
 
+/* config.mis_compensation. AE_MIS_CELL_MEAN: each adaptive cell's learned
+   part subtracts the cell's own visible mean instead of the map's (tile by
+   tile, the in-tile choice follows the map); its defensive part stays
+   classical, so every direction with radiance keeps pdf > 0. */
+#define AE_MIS_GLOBAL_MEAN 1
+#define AE_MIS_CELL_MEAN 2
+
 typedef enum ae_learning_estimator {
   AE_LEARN_PER_TILE_BLOCKS = 0, /* one ray into one tile of each 2 x 4 block */
   AE_LEARN_PER_TILE_ALL = 1,    /* one ray into every tile with energy (default) */
@@ -76,7 +83,7 @@ typedef struct ae_light_grid_config {
   /* MIS compensation (Karlik et al. 2019): sample the map's importance minus
      its mean, clamped at 0, through the grid's own copy of the map and tables.
      Directions below the mean get pdf 0: use it only with MIS. Default 0. */
-  int mis_compensation;
+  int mis_compensation;   /* AE_MIS_GLOBAL_MEAN (or any other nonzero), AE_MIS_CELL_MEAN */
   /* ---- learning from the renderer's own next-event samples
      (ae_light_grid_report_samples) ---- */
   /* Reports a cell needs before they decide its distribution; with fewer,
@@ -147,6 +154,7 @@ typedef struct ae_light_grid_info {
   uint32_t cells_unoccluded, cells_few_reports, cells_no_payoff;
   uint32_t cells_rebuilt;      /* cells the last commit recomputed (the others were unchanged) */
   uint64_t reports, reports_skipped;
+  int mis_cell_mean;           /* AE_MIS_CELL_MEAN: adaptive cells subtract their own mean */
 } ae_light_grid_info;
 
 /* The grid keeps a reference to `sampler` (and so its map), which must

@@ -82,6 +82,10 @@ void ae_light_grid_release(ae_light_grid *grid) {
   free((void *)grid->dirty);
   ae__lg_free_committed(grid);
   ae_sampler_release(grid->mis_sampler);
+  free(grid->cm_first);
+  free(grid->cm_y);
+  free(grid->cm_omega);
+  free(grid->cm_weight);
   ae_envmap_release(grid->mis_map);
   free(grid->energy_share);
   free(grid->base_prob);
@@ -187,7 +191,13 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->sampler = sampler;
   g->user_sampler = sampler;
   g->cfg = cfg;
-  if (cfg.mis_compensation) {
+  if (cfg.mis_compensation == AE_MIS_CELL_MEAN) {
+    st = ae__lg_build_cell_mean(g);
+    if (st != AE_SUCCESS) {
+      ae_light_grid_release(g);
+      return st;
+    }
+  } else if (cfg.mis_compensation) {
     st = ae__lg_build_compensated(g);
     if (st != AE_SUCCESS) {
       ae_light_grid_release(g);
@@ -366,6 +376,10 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   info.commit_seconds = grid->commit_seconds;
   info.mis_compensated = grid->mis_sampler != NULL;
   info.mis_skipped = grid->mis_skipped;
+  info.mis_cell_mean = grid->cm_first != NULL;
+  if (grid->cm_first)
+    info.bytes += sizeof(size_t) * (grid->num_tiles + 1) +
+                  3 * sizeof(double) * grid->cm_first[grid->num_tiles];
   if (grid->mis_sampler) {
     ae_envmap_info mi;
     ae_sampler_info si;

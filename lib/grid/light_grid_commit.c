@@ -177,6 +177,17 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       return;
     }
   }
+  /* AE_MIS_CELL_MEAN: a report-decided cell was judged uncompensated (the
+     second moments are those of light sampling alone); what it commits
+     subtracts its own mean. */
+  if (by_reports && g->cm_first) {
+    const double csum = ae__lg_cell_mean_compensate(g, own, sum);
+    if (csum > 0.0)
+      sum = csum;
+    else
+      for (uint32_t t = 0; t < nt; ++t) /* nothing above the mean: keep it plain */
+        own[t] = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed) + scale * pool[t];
+  }
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]
                                  : 0.0;
@@ -201,6 +212,20 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     if (!(s_cell <= (1.0 - (double)g->cfg.min_gain) * s_base)) {
       g->state[cell] = AE_CELL_NO_GAIN;
       return;
+    }
+    if (g->cm_first) { /* decided uncompensated, as above */
+      const double csum = ae__lg_cell_mean_compensate(g, own, sum);
+      if (csum > 0.0) {
+        for (uint32_t t = 0; t < nt; ++t)
+          w[t] = g->base_prob[t] > 0.0
+                     ? (1.0 - alpha) * (own[t] / csum) + alpha * g->energy_share[t]
+                     : 0.0;
+        st = ae__quantize_weights(w, nt, units, &total);
+        if (st != AE_SUCCESS || total == 0) {
+          job->status[index] = st != AE_SUCCESS ? st : AE_ERROR_ZERO_ENERGY;
+          return;
+        }
+      }
     }
   }
   g->state[cell] = AE_CELL_ADAPTIVE;

@@ -52,6 +52,12 @@ struct ae_light_grid {
   ae_envmap *mis_map;        /* MIS compensation: max(0, I - mean) and its tables */
   ae_sampler *mis_sampler;
   int mis_skipped;           /* requested, but the map has nothing above its mean */
+  /* AE_MIS_CELL_MEAN: per tile (pixels tile_px[t] .. tile_px[t + 1] - 1),
+     its pixels' importance in decreasing order with the running sums of
+     their solid angles and weights, so that C_t(m) = sum over pixels of
+     max(0, Y - m) Omega is two reads after a search; NULL otherwise. */
+  size_t *cm_first;
+  double *cm_y, *cm_omega, *cm_weight;
   ae_light_grid_config cfg;
   double w2c[9];
   int rotated;
@@ -475,6 +481,11 @@ static inline double ae__lg_alpha_of(const ae_light_grid *g, uint32_t index) {
 
 /* Internal entry points shared between the files. */
 ae_status ae__lg_build_compensated(ae_light_grid *g);
+ae_status ae__lg_build_cell_mean(ae_light_grid *g);
+/* AE_MIS_CELL_MEAN: turns a cell's pooled tile estimates own[] (sum `sum`)
+   into its compensated ones in place; returns their new sum (0: leave the
+   cell uncompensated). */
+double ae__lg_cell_mean_compensate(const ae_light_grid *g, double *own, double sum);
 void ae__lg_free_committed(ae_light_grid *g);
 /* Fills g->guide and g->cell_total from the committed CDFs; leaves both
    NULL where the blocks do not fit a byte or memory is short (they only

@@ -52,3 +52,109 @@ ae_status ae__lg_build_compensated(ae_light_grid *g) {
   g->sampler = g->mis_sampler;
   return AE_SUCCESS;
 }
+
+/* ---- the cell's own mean (AE_MIS_CELL_MEAN) -------------------------------
+   A cell that adapts samples, in its learned part, tile t in proportion to
+   own_t * C_t(m_c) / C_t(0): its visible estimate scaled by the share of
+   the tile's energy above the cell's visible mean m_c, as if visibility were
+   uniform inside the tile. m_c = (energy the cell sees) / (solid angle it
+   sees), both from own_t (own_t / share_t is the tile's seen fraction), so
+   the cosine weighting cancels. Pixels inside a tile are still drawn by the
+   map's tables and the defensive part stays classical: pdf > 0 wherever
+   there is radiance, only less of the budget goes below the cell's mean. */
+
+typedef struct {
+  double y, omega;
+} ae_lg_px;
+
+static int ae_lg_px_desc(const void *a, const void *b) {
+  const double ya = ((const ae_lg_px *)a)->y, yb = ((const ae_lg_px *)b)->y;
+  return ya < yb ? 1 : (ya > yb ? -1 : 0);
+}
+
+ae_status ae__lg_build_cell_mean(ae_light_grid *g) {
+  const ae_sampler *s = g->user_sampler;
+  const ae_envmap *m = s->map;
+  const uint32_t nt = s->num_tiles;
+  if (m->info.is_constant) {
+    g->mis_skipped = 1; /* nothing above any mean */
+    return AE_SUCCESS;
+  }
+  size_t total = 0;
+  for (uint32_t t = 0; t < nt; ++t)
+    total += (size_t)s->tiles[t].w * s->tiles[t].h;
+  g->cm_first = (size_t *)malloc(sizeof(size_t) * (nt + 1));
+  g->cm_y = (double *)malloc(sizeof(double) * (total ? total : 1));
+  g->cm_omega = (double *)malloc(sizeof(double) * (total ? total : 1));
+  g->cm_weight = (double *)malloc(sizeof(double) * (total ? total : 1));
+  size_t widest = 1;
+  for (uint32_t t = 0; t < nt; ++t)
+    widest = (size_t)s->tiles[t].w * s->tiles[t].h > widest ? (size_t)s->tiles[t].w * s->tiles[t].h
+                                                            : widest;
+  ae_lg_px *px = (ae_lg_px *)malloc(sizeof(ae_lg_px) * widest);
+  if (!g->cm_first || !g->cm_y || !g->cm_omega || !g->cm_weight || !px) {
+    free(px);
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                           "ae_light_grid_create: out of memory for the per-cell mean tables");
+  }
+  size_t at = 0;
+  for (uint32_t t = 0; t < nt; ++t) {
+    const ae_tile *tl = &s->tiles[t];
+    size_t n = 0;
+    for (uint32_t y = tl->y0; y < tl->y0 + tl->h; ++y)
+      for (uint32_t x = tl->x0; x < tl->x0 + tl->w; ++x) {
+        px[n].y = ae__importance(m, ae__pixel(m, x, y));
+        px[n].omega = m->row_omega[y];
+        ++n;
+      }
+    qsort(px, n, sizeof *px, ae_lg_px_desc);
+    g->cm_first[t] = at;
+    double so = 0.0, sw = 0.0;
+    for (size_t i = 0; i < n; ++i, ++at) {
+      so += px[i].omega;
+      sw += px[i].y * px[i].omega;
+      g->cm_y[at] = px[i].y;
+      g->cm_omega[at] = so;
+      g->cm_weight[at] = sw;
+    }
+  }
+  g->cm_first[nt] = at;
+  free(px);
+  return AE_SUCCESS;
+}
+
+/* C_t(mean) = sum over the tile's pixels of max(0, Y - mean) * Omega. */
+static double ae_lg_above(const ae_light_grid *g, uint32_t t, double mean) {
+  const size_t first = g->cm_first[t], end = g->cm_first[t + 1];
+  size_t lo = first, hi = end; /* first pixel with Y <= mean */
+  while (lo < hi) {
+    const size_t mid = lo + (hi - lo) / 2;
+    if (g->cm_y[mid] > mean)
+      lo = mid + 1;
+    else
+      hi = mid;
+  }
+  if (lo == first)
+    return 0.0;
+  return g->cm_weight[lo - 1] - mean * g->cm_omega[lo - 1];
+}
+
+double ae__lg_cell_mean_compensate(const ae_light_grid *g, double *own, double sum) {
+  const ae_sampler *s = g->sampler;
+  double seen_omega = 0.0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    if (own[t] > 0.0 && g->energy_share[t] > 0.0)
+      seen_omega += own[t] / g->energy_share[t] * ae__tile_solid_angle(s->map, &s->tiles[t]);
+  if (!(seen_omega > 0.0))
+    return 0.0;
+  const double mean = sum / seen_omega * g->total_energy;
+  double out = 0.0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t) {
+    if (!(own[t] > 0.0))
+      continue;
+    const double all = g->cm_weight[g->cm_first[t + 1] - 1];
+    own[t] = all > 0.0 ? own[t] * (ae_lg_above(g, t, mean) / all) : 0.0;
+    out += own[t];
+  }
+  return out;
+}

@@ -69,6 +69,7 @@ ae_status ae_opencl_grid_create(ae_opencl *cl, const ae_light_grid *g, ae_opencl
   dg->num_tiles = g->num_tiles;
   dg->pool_k = g->cfg.pool_points;
   dg->alpha = g->cfg.alpha;
+  dg->cell_mean = g->cm_first != NULL;
   dg->min_gain = g->cfg.min_gain;
   dg->min_points = g->cfg.min_points;
   ae_status st = ae_opencl_sampler_upload(cl, g->sampler, &dg->sampler);

@@ -14,6 +14,12 @@ ae_status ae_opencl_grid_commit(ae_opencl_grid *dg, uint32_t *out_active_cells) 
   if (!dg->acc)
     return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: device %s lacks cl_khr_int64_base_atomics",
                            fn, dg->cl->name);
+  if (dg->cell_mean)
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "%s: a grid with AE_MIS_CELL_MEAN commits on the host only "
+                           "(ae_opencl_grid_merge_learning, ae_light_grid_commit, "
+                           "ae_opencl_grid_update)",
+                           fn);
   ae_opencl *cl = dg->cl;
   const uint32_t nc = dg->num_cells, nt = dg->num_tiles;
   uint32_t *state = (uint32_t *)malloc(sizeof(uint32_t) * nc); /* then: per candidate */

@@ -72,6 +72,7 @@ struct ae_opencl_grid {
   ae_cl_grid host_grid;           /* what the grid buffer holds */
   /* the commit's parameters, as the core's commit converts them */
   double pool_k, alpha, min_gain;
+  int cell_mean; /* AE_MIS_CELL_MEAN: the device commit does not compensate */
   uint32_t min_points;
   ae_io io;
 };

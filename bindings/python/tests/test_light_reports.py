@@ -70,6 +70,19 @@ def test_tile_from_direction_same_as_given(sky_sampler, sky_map):
     assert blobs[0] == blobs[1]
 
 
+def test_cell_mean_keeps_every_tile(sky_sampler, sky_map):
+    g = ae.LightGrid(sky_sampler, cells_x=CELLS_X, cells_y=CELLS_Y, mis_compensation=ae.MIS_CELL_MEAN)
+    assert g.info.mis_cell_mean and not g.info.mis_compensated
+    for k in range(3):
+        g.report_samples(nee_reports(g, sky_map, 12, 3000, 50 + k))
+        g.commit()
+    assert g.cell_info(12).state == ae.CellState.ADAPTIVE
+    plain = ae.LightGrid(sky_sampler, cells_x=CELLS_X, cells_y=CELLS_Y).tile_probabilities(12)
+    assert ((g.tile_probabilities(12) > 0) == (plain > 0)).all()
+    s = g.sample(12, uniforms(20000, 9))
+    assert (g.pdf(12, s["direction"]) == s["pdf"]).all()
+
+
 def test_refused(sky_sampler, sky_map):
     g = ae.LightGrid(sky_sampler, cells_x=CELLS_X, cells_y=CELLS_Y)
     r = nee_reports(g, sky_map, 1, 4, 4)

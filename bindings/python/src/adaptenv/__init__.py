@@ -24,7 +24,7 @@ from ._common import (AdaptenvError, ClosedError, CorruptDataError, FileIOError,
                       ZeroEnergyError, error_class, ffi, last_error_message, lib, report_error)
 from .envmap import ENVMAP_DEFAULTS, EnvMap, EnvMapInfo, Importance, NonfinitePolicy
 from .light_grid import (LEARNING_RAY_DTYPE, LIGHT_GRID_DEFAULTS, LIGHT_REPORT_DTYPE,
-                         REPORT_TILE_UNKNOWN, CellInfo, CellState, LearningEstimator, LightGrid,
+                         MIS_CELL_MEAN, MIS_GLOBAL_MEAN, REPORT_TILE_UNKNOWN, CellInfo, CellState, LearningEstimator, LightGrid,
                          LightGridInfo, light_reports)
 from .sampler import (BATCH_DEFAULTS, HAS_BATCH, SAMPLE_DTYPE, SAMPLER_DEFAULTS, Isa, Sampler,
                       SamplerInfo, TileInfo)
@@ -66,6 +66,7 @@ __all__ = [
     "EnvMapInfo", "SamplerInfo", "TileInfo", "LightGridInfo", "CellInfo", "Rect",
     "Importance", "NonfinitePolicy", "LearningEstimator", "CellState", "Isa", "Status",
     "SAMPLE_DTYPE", "LEARNING_RAY_DTYPE", "LIGHT_REPORT_DTYPE", "REPORT_TILE_UNKNOWN", "light_reports",
+    "MIS_GLOBAL_MEAN", "MIS_CELL_MEAN",
     "ENVMAP_DEFAULTS", "SAMPLER_DEFAULTS", "LIGHT_GRID_DEFAULTS", "BATCH_DEFAULTS",
     "AdaptenvError", "InvalidArgumentError", "OutOfRangeError", "TooLargeError",
     "OutOfMemoryError", "InvalidPixelError", "ZeroEnergyError", "FileIOError",

@@ -63,6 +63,10 @@ LEARNING_RAY_DTYPE: np.dtype = c.struct_dtype("ae_learning_ray")
 #: sample: direction, pdf, visibility, cosine, contribution, cell, tile, reserved).
 LIGHT_REPORT_DTYPE: np.dtype = c.struct_dtype("ae_light_report")
 
+#: ``mis_compensation`` values: subtract the map's mean, or each cell's own.
+MIS_GLOBAL_MEAN: int = int(lib.AE_MIS_GLOBAL_MEAN)
+MIS_CELL_MEAN: int = int(lib.AE_MIS_CELL_MEAN)
+
 #: ``tile`` of a report whose tile the library finds from its direction.
 REPORT_TILE_UNKNOWN: int = int(lib.AE_REPORT_TILE_UNKNOWN)
 
@@ -128,7 +132,9 @@ class LightGrid(c.Owned):
         rays_per_cell: the learning budget (advice, see info.points_per_cell).
         min_gain: minimum estimated gain to keep a learned distribution.
         num_threads: threads of commit (0: all cores).
-        mis_compensation: sample the MIS-compensated distribution (bool).
+        mis_compensation: sample the MIS-compensated distribution: True (or
+            MIS_GLOBAL_MEAN) subtracts the map's mean, MIS_CELL_MEAN each
+            adaptive cell's own visible mean.
         min_reports: next-event reports a cell needs before they decide it.
         unoccluded_reports: reports without occlusion after which a cell stops
             learning (0: never).
@@ -152,7 +158,7 @@ class LightGrid(c.Owned):
                  rays_per_cell: int = _D["rays_per_cell"],
                  min_gain: float = _D["min_gain"],
                  num_threads: int = _D["num_threads"],
-                 mis_compensation: bool = bool(_D["mis_compensation"]),
+                 mis_compensation: Union[bool, int] = bool(_D["mis_compensation"]),
                  min_reports: int = _D["min_reports"],
                  unoccluded_reports: int = _D["unoccluded_reports"],
                  adaptive_cost: float = _D["adaptive_cost"]) -> None:
@@ -164,7 +170,8 @@ class LightGrid(c.Owned):
             "naive_rays_per_point": naive_rays_per_point, "alpha": alpha,
             "pool_points": pool_points, "min_points": min_points,
             "rays_per_cell": rays_per_cell, "min_gain": min_gain,
-            "num_threads": num_threads, "mis_compensation": 1 if mis_compensation else 0,
+            "num_threads": num_threads,
+            "mis_compensation": int(mis_compensation) if mis_compensation else 0,
             "min_reports": min_reports, "unoccluded_reports": unoccluded_reports,
             "adaptive_cost": adaptive_cost})
         sampler_h = sampler._h()

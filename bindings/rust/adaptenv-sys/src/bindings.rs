@@ -12,6 +12,8 @@ pub const AE_DEFAULT_TILE_COLS: u32 = 32;
 pub const AE_DEFAULT_GRID_CELLS_X: u32 = 100;
 pub const AE_DEFAULT_GRID_CELLS_Y: u32 = 50;
 pub const AE_MAX_GRID_CELLS: u32 = 16777216;
+pub const AE_MIS_GLOBAL_MEAN: u32 = 1;
+pub const AE_MIS_CELL_MEAN: u32 = 2;
 pub const AE_REPORT_TILE_UNKNOWN: u32 = 4294967295;
 unsafe extern "C" {
     pub fn ae_version() -> u32;
@@ -675,12 +677,13 @@ pub struct ae_light_grid_info {
     pub cells_rebuilt: u32,
     pub reports: u64,
     pub reports_skipped: u64,
+    pub mis_cell_mean: ::core::ffi::c_int,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
     [
         "Size of ae_light_grid_info",
-    ][::core::mem::size_of::<ae_light_grid_info>() - 144usize];
+    ][::core::mem::size_of::<ae_light_grid_info>() - 152usize];
     [
         "Alignment of ae_light_grid_info",
     ][::core::mem::align_of::<ae_light_grid_info>() - 8usize];
@@ -765,6 +768,9 @@ const _: () = {
     [
         "Offset of field: ae_light_grid_info::reports_skipped",
     ][::core::mem::offset_of!(ae_light_grid_info, reports_skipped) - 136usize];
+    [
+        "Offset of field: ae_light_grid_info::mis_cell_mean",
+    ][::core::mem::offset_of!(ae_light_grid_info, mis_cell_mean) - 144usize];
 };
 unsafe extern "C" {
     pub fn ae_light_grid_create(

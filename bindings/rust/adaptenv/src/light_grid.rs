@@ -105,6 +105,12 @@ impl LightGridConfig {
         self.raw.mis_compensation = on as i32;
         self
     }
+    /// MIS compensation by each adaptive cell's own visible mean (`AE_MIS_CELL_MEAN`):
+    /// every direction with radiance keeps pdf > 0.
+    pub fn mis_cell_mean(mut self) -> Self {
+        self.raw.mis_compensation = sys::AE_MIS_CELL_MEAN as i32;
+        self
+    }
     /// Next-event reports a cell needs before they decide it (>= 2).
     pub fn min_reports(mut self, n: u32) -> Self {
         self.raw.min_reports = n;
@@ -319,6 +325,8 @@ pub struct LightGridInfo {
     pub cells_rebuilt: u32,
     pub reports: u64,
     pub reports_skipped: u64,
+    /// Adaptive cells subtract their own mean (`AE_MIS_CELL_MEAN`).
+    pub mis_cell_mean: bool,
 }
 
 #[derive(Debug)]
@@ -434,6 +442,7 @@ impl<'a> LightGrid<'a> {
             cells_rebuilt: i.cells_rebuilt,
             reports: i.reports,
             reports_skipped: i.reports_skipped,
+            mis_cell_mean: i.mis_cell_mean != 0,
         })
     }
 

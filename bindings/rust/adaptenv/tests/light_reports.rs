@@ -89,3 +89,20 @@ fn states_and_refused_reports() {
     assert_eq!(grid.cell_info(1).unwrap().reports, 0);
     grid.report_samples(&[]).unwrap();
 }
+
+#[test]
+fn cell_mean_keeps_every_tile() {
+    let map = sky_map(128, 64);
+    let sampler = Sampler::with_config(&map, &SamplerConfig::new()).unwrap();
+    let mut grid = LightGrid::with_config(&sampler, &LightGridConfig::new().cells(8, 4).mis_cell_mean()).unwrap();
+    assert!(grid.info().unwrap().mis_cell_mean);
+    for k in 0..3 {
+        let r = nee_reports(&grid, &map, 12, 3000, 50 + k);
+        grid.report_samples(&r).unwrap();
+        grid.commit().unwrap();
+    }
+    assert_eq!(grid.cell_info(12).unwrap().state, CellState::Adaptive);
+    let plain = LightGrid::with_config(&sampler, &LightGridConfig::new().cells(8, 4)).unwrap();
+    let (p, q) = (grid.tile_probabilities(12).unwrap(), plain.tile_probabilities(12).unwrap());
+    assert!(p.iter().zip(&q).all(|(a, b)| (*a > 0.0) == (*b > 0.0)));
+}
