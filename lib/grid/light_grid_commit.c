@@ -59,7 +59,8 @@ static double ae_lg_heldout_moment(const ae_light_grid *g, const double *own_h, 
                                    const _Atomic uint64_t *s_other, double n_other, double alpha) {
   double m = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
-    const double s2 = (double)atomic_load_explicit(&s_other[t], memory_order_relaxed);
+    const double s2 =
+        (double)atomic_load_explicit(&s_other[AE_LG_EXT_STRIDE * (size_t)t], memory_order_relaxed);
     if (!(s2 > 0.0) || !(g->base_prob[t] > 0.0))
       continue;
     const double q = sum_h > 0.0 ? (1.0 - alpha) * own_h[t] / sum_h + alpha * g->energy_share[t]
@@ -79,9 +80,10 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
   const ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+  const ae_lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
 
   for (uint32_t t = 0; t < nt; ++t) {
-    own[t] = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
+    own[t] = ae__lg_tile_sum(a, ext, t);
     pool[t] = 0.0;
   }
   const double k = g->cfg.pool_points;
@@ -100,8 +102,9 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
         if (!n)
           continue;
         pool_points += ae_lg_estimates(n);
+        const ae_lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
         for (uint32_t t = 0; t < nt; ++t)
-          pool[t] += (double)atomic_load_explicit(&n->a[t], memory_order_relaxed);
+          pool[t] += ae__lg_tile_sum(n, ne, t);
       }
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
@@ -125,24 +128,24 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
        candidate mixtures, from the reports (drawn where the renderer shades,
        weighted as it uses them); the classical one's from every report. */
     const ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
-    const _Atomic uint64_t *e0 = e->v, *e1 = e->v + nt, *s0 = e->v + 2 * (size_t)nt,
-                           *s1 = e->v + 3 * (size_t)nt;
+    const _Atomic uint64_t *s0 = e->v + 2, *s1 = e->v + 3;
     const double n0 = (double)atomic_load_explicit(&e->reports[0], memory_order_relaxed);
     const double n1 = (double)atomic_load_explicit(&e->reports[1], memory_order_relaxed);
     double sum0 = 0.0, sum1 = 0.0, mean = 0.0, m_base = 0.0;
     for (uint32_t t = 0; t < nt; ++t) {
-      const uint64_t a0 = atomic_load_explicit(&e0[t], memory_order_relaxed);
-      const uint64_t a1 = atomic_load_explicit(&e1[t], memory_order_relaxed);
-      const uint64_t all = atomic_load_explicit(&a->a[t], memory_order_relaxed);
-      const double learn = (double)(all - a0 - a1) + scale * pool[t];
+      const _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+      const uint64_t a0 = atomic_load_explicit(&v[0], memory_order_relaxed);
+      const uint64_t a1 = atomic_load_explicit(&v[1], memory_order_relaxed);
+      const double learn =
+          (double)atomic_load_explicit(&a->a[t], memory_order_relaxed) + scale * pool[t];
       own0[t] = learn + (double)a0;
       own1[t] = learn + (double)a1;
       sum0 += own0[t];
       sum1 += own1[t];
       mean += (double)(a0 + a1);
       if (g->base_prob[t] > 0.0)
-        m_base += (double)(atomic_load_explicit(&s0[t], memory_order_relaxed) +
-                           atomic_load_explicit(&s1[t], memory_order_relaxed)) /
+        m_base += (double)(atomic_load_explicit(&v[2], memory_order_relaxed) +
+                           atomic_load_explicit(&v[3], memory_order_relaxed)) /
                   g->base_prob[t];
     }
     mean /= (n0 + n1) * AE_LG_FIXED_SCALE;
@@ -157,6 +160,15 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
         alpha = al;
         alpha_index = i;
       }
+    }
+    /* The held-out mixtures saw half the reports each; the committed one
+       sees all of them, and less noise wants less of the defensive part:
+       the next smaller candidate (interior and blinds in time_vs_error,
+       equal-spp error ratios: 3.80 -> 4.06 and 1.49 -> 1.54). The second
+       moment judged stays the held-out one's, which errs towards classical. */
+    if (alpha_index > 0 && alpha_index < AE_LG_NUM_ALPHAS) {
+      --alpha_index;
+      alpha = ae__lg_alpha_of(g, alpha_index);
     }
     /* Variances with the mean over the cell's points squared: the spread of
        the points' own means is in both and cannot be sampled away, so the
@@ -186,7 +198,7 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       sum = csum;
     else
       for (uint32_t t = 0; t < nt; ++t) /* nothing above the mean: keep it plain */
-        own[t] = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed) + scale * pool[t];
+        own[t] = ae__lg_tile_sum(a, ext, t) + scale * pool[t];
   }
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]

@@ -32,18 +32,22 @@ typedef struct ae_lg_ext {
   _Atomic uint64_t occluded;   /* reports with V < 1 or cos <= 0 */
   _Atomic uint64_t adaptive;   /* reports drawn while the cell had a learned distribution */
   _Atomic uint64_t skipped;    /* reports dropped: the cell stopped learning */
-  /* 4 x num_tiles, 32.32 fixed point: e0, e1 (each half's part of a[]),
-     s0, s1 (each half's x^2 P_used(t), x the report's estimate: sum_t s[t] /
-     Q(t) / reports estimates the second moment under tile distribution Q) */
+  _Atomic uint64_t pad[3];     /* v starts a cache line (the block is line-aligned) */
+  /* per tile t at v[AE_LG_EXT_STRIDE * t], 32.32 fixed point: e0, e1 (each
+     half's tile sums, added to a[] by readers), s0, s1 (each half's
+     x^2 P_used(t), x the report's estimate: sum_t s[t] / Q(t) / reports
+     estimates the second moment under tile distribution Q). A report
+     touches one line. */
   _Atomic uint64_t v[];
 } ae_lg_ext;
+#define AE_LG_EXT_STRIDE 4u
 
 /* Learning accumulators of one visited cell. */
 typedef struct ae_lg_acc {
   _Atomic uint64_t points;
   _Atomic uint64_t rays;
   _Atomic(ae_lg_ext *) ext; /* NULL until the cell's first next-event report */
-  _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points and reports) */
+  _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points; reports: ext) */
 } ae_lg_acc;
 
 struct ae_light_grid {
@@ -441,15 +445,19 @@ static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
   ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
   if (e)
     return e;
-  const size_t n = 4 * (size_t)g->num_tiles;
-  ae_lg_ext *fresh = (ae_lg_ext *)calloc(1, sizeof(ae_lg_ext) + sizeof(uint64_t) * n);
+  const size_t n = AE_LG_EXT_STRIDE * (size_t)g->num_tiles;
+  const size_t bytes = (sizeof(ae_lg_ext) + sizeof(uint64_t) * n + 63) / 64 * 64;
+  ae_lg_ext *fresh = (ae_lg_ext *)aligned_alloc(64, bytes);
   if (!fresh)
     return NULL;
+  memset(fresh, 0, bytes);
   atomic_init(&fresh->reports[0], 0);
   atomic_init(&fresh->reports[1], 0);
   atomic_init(&fresh->occluded, 0);
   atomic_init(&fresh->adaptive, 0);
   atomic_init(&fresh->skipped, 0);
+  for (int i = 0; i < 3; ++i)
+    atomic_init(&fresh->pad[i], 0);
   for (size_t i = 0; i < n; ++i)
     atomic_init(&fresh->v[i], 0);
   ae_lg_ext *expected = NULL;
@@ -464,6 +472,17 @@ static inline void ae__lg_free_acc(ae_lg_acc *a) {
   if (a)
     free(atomic_load_explicit(&a->ext, memory_order_acquire));
   free(a);
+}
+
+/* A cell's tile sum: its learning points' and its reports'. */
+static inline double ae__lg_tile_sum(const ae_lg_acc *a, const ae_lg_ext *e, uint32_t t) {
+  double v = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
+  if (e) {
+    const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+    v += (double)(atomic_load_explicit(&p[0], memory_order_relaxed) +
+                  atomic_load_explicit(&p[1], memory_order_relaxed));
+  }
+  return v;
 }
 
 static inline void ae__lg_mark_dirty(ae_light_grid *g, uint32_t cell) {

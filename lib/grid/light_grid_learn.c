@@ -223,18 +223,40 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   const ae_sampler *s = grid->sampler;
   const uint32_t nt = grid->num_tiles;
   const double inv_total = 1.0 / grid->total_energy;
-  for (size_t i = 0; i < count; ++i) {
-    const ae_light_report *r = &reports[i];
-    const uint32_t cell = r->cell;
-    ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
-    ae_lg_ext *e = a ? ae__lg_cell_ext(grid, a) : NULL;
-    if (!e)
-      return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
-                             "%s: out of memory for cell %u's accumulators (%zu of %zu reports "
-                             "added)",
-                             fn, cell, i, count);
-    if (grid->committed && grid->state[cell] == AE_CELL_UNOCCLUDED) {
-      atomic_fetch_add_explicit(&e->skipped, 1, memory_order_relaxed);
+  /* Counters go out once per run of reports of the same cell (a renderer's
+     batch is mostly coherent): fewer atomics on the cell's hot line. */
+  ae_lg_ext *e = NULL;
+  uint32_t cell = UINT32_MAX;
+  uint64_t n[2] = {0, 0}, occluded = 0, skipped = 0;
+  int closed = 0;
+  const uint32_t *L = NULL;
+  for (size_t i = 0; i <= count; ++i) {
+    const ae_light_report *r = i < count ? &reports[i] : NULL;
+    if (!r || r->cell != cell) {
+      if (e) {
+        if (n[0]) atomic_fetch_add_explicit(&e->reports[0], n[0], memory_order_relaxed);
+        if (n[1]) atomic_fetch_add_explicit(&e->reports[1], n[1], memory_order_relaxed);
+        if (occluded) atomic_fetch_add_explicit(&e->occluded, occluded, memory_order_relaxed);
+        if (L && n[0] + n[1]) atomic_fetch_add_explicit(&e->adaptive, n[0] + n[1], memory_order_relaxed);
+        if (skipped) atomic_fetch_add_explicit(&e->skipped, skipped, memory_order_relaxed);
+        if (n[0] + n[1]) ae__lg_mark_dirty(grid, cell);
+      }
+      if (!r)
+        break;
+      cell = r->cell;
+      n[0] = n[1] = occluded = skipped = 0;
+      ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
+      e = a ? ae__lg_cell_ext(grid, a) : NULL;
+      if (!e)
+        return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                               "%s: out of memory for cell %u's accumulators (%zu of %zu reports "
+                               "added)",
+                               fn, cell, i, count);
+      closed = grid->committed && grid->state[cell] == AE_CELL_UNOCCLUDED;
+      L = ae__lg_cell_cdf(grid, cell);
+    }
+    if (closed) {
+      ++skipped;
       continue;
     }
     uint32_t t = r->tile;
@@ -246,7 +268,6 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
     const float cosine = r->cosine > 0.0f ? (r->cosine < 1.0f ? r->cosine : 1.0f) : 0.0f;
     const uint32_t half = ae_lg_report_half(r);
     /* The tile probability it was drawn with: the cell's committed one. */
-    const uint32_t *L = ae__lg_cell_cdf(grid, cell);
     const double p_used =
         L ? ae__lg_tile_prob_t(L, nt, t, ae__lg_cell_total(grid, cell, L)) : grid->base_prob[t];
     if (p_used > 0.0) {
@@ -254,19 +275,14 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
                        (double)r->pdf * inv_total;
       const uint64_t f = ae_lg_fixed(x);
       const uint64_t f2 = ae_lg_fixed(x * x * p_used);
-      if (f) {
-        atomic_fetch_add_explicit(&a->a[t], f, memory_order_relaxed);
-        atomic_fetch_add_explicit(&e->v[(size_t)half * nt + t], f, memory_order_relaxed);
-      }
+      _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+      if (f)
+        atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
       if (f2)
-        atomic_fetch_add_explicit(&e->v[(size_t)(2 + half) * nt + t], f2, memory_order_relaxed);
+        atomic_fetch_add_explicit(&v[2 + half], f2, memory_order_relaxed);
     }
-    atomic_fetch_add_explicit(&e->reports[half], 1, memory_order_relaxed);
-    if (r->visibility < 1.0f || !(cosine > 0.0f))
-      atomic_fetch_add_explicit(&e->occluded, 1, memory_order_relaxed);
-    if (L)
-      atomic_fetch_add_explicit(&e->adaptive, 1, memory_order_relaxed);
-    ae__lg_mark_dirty(grid, cell);
+    ++n[half];
+    occluded += r->visibility < 1.0f || !(cosine > 0.0f);
   }
   return AE_SUCCESS;
 }
