@@ -239,6 +239,14 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
     g->tiles_with_energy += units > 0;
   }
   g->rays_per_point = ae_lg_rays_per_point(g);
+  /* A report is one ray, a learning point rays_per_point of them (every
+     tile's, stratified): weighted as one learning point, thousands of
+     reports drown the points' precise estimates and the pooling (its
+     pseudo-points are learning points). time_vs_error, 320x180, equal-spp
+     error ratios at 16 spp, weight 1 -> 1/32 -> 1/rays_per_point: interior
+     4.05 -> 5.17 -> 5.26, exterior 1.34 -> 1.68 -> 1.75, fog 0.93 -> 1.02
+     -> 1.11, blinds 1.54 -> 1.62 -> 1.63. */
+  g->report_weight = g->rays_per_point ? 1.0 / (double)g->rays_per_point : 1.0;
   *out_grid = g;
   return AE_SUCCESS;
 }

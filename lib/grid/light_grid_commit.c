@@ -31,9 +31,10 @@ static uint64_t ae_lg_reports(const ae_lg_acc *a) {
            : 0;
 }
 
-/* Estimates a learning point's worth: learning points and reports. */
-static double ae_lg_estimates(const ae_lg_acc *a) {
-  return (double)atomic_load_explicit(&a->points, memory_order_relaxed) + (double)ae_lg_reports(a);
+/* What a cell's tile sums are worth in learning points. */
+static double ae_lg_estimates(const ae_lg_acc *a, double rw) {
+  return (double)atomic_load_explicit(&a->points, memory_order_relaxed) +
+         rw * (double)ae_lg_reports(a);
 }
 
 static double ae_lg_now(void) {
@@ -83,7 +84,7 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   const ae_lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
 
   for (uint32_t t = 0; t < nt; ++t) {
-    own[t] = ae__lg_tile_sum(a, ext, t);
+    own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
     pool[t] = 0.0;
   }
   const double k = g->cfg.pool_points;
@@ -101,10 +102,10 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
             atomic_load_explicit(&g->acc[(uint32_t)y * g->cells_x + cols[j]], memory_order_acquire);
         if (!n)
           continue;
-        pool_points += ae_lg_estimates(n);
+        pool_points += ae_lg_estimates(n, g->report_weight);
         const ae_lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
         for (uint32_t t = 0; t < nt; ++t)
-          pool[t] += ae__lg_tile_sum(n, ne, t);
+          pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
       }
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
@@ -138,8 +139,8 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       const uint64_t a1 = atomic_load_explicit(&v[1], memory_order_relaxed);
       const double learn =
           (double)atomic_load_explicit(&a->a[t], memory_order_relaxed) + scale * pool[t];
-      own0[t] = learn + (double)a0;
-      own1[t] = learn + (double)a1;
+      own0[t] = learn + g->report_weight * (double)a0;
+      own1[t] = learn + g->report_weight * (double)a1;
       sum0 += own0[t];
       sum1 += own1[t];
       mean += (double)(a0 + a1);
@@ -198,7 +199,7 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       sum = csum;
     else
       for (uint32_t t = 0; t < nt; ++t) /* nothing above the mean: keep it plain */
-        own[t] = ae__lg_tile_sum(a, ext, t) + scale * pool[t];
+        own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight) + scale * pool[t];
   }
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]

@@ -67,6 +67,7 @@ struct ae_light_grid {
   int rotated;
   uint32_t cells_x, cells_y, num_cells, num_tiles;
   uint32_t rays_per_point;
+  double report_weight;  /* one report against one learning point (commit) */
   uint32_t tiles_with_energy;
   double total_energy;   /* sum of E_t */
   double *energy_share;  /* E_t / sum E */
@@ -474,13 +475,14 @@ static inline void ae__lg_free_acc(ae_lg_acc *a) {
   free(a);
 }
 
-/* A cell's tile sum: its learning points' and its reports'. */
-static inline double ae__lg_tile_sum(const ae_lg_acc *a, const ae_lg_ext *e, uint32_t t) {
+/* A cell's tile sum: its learning points' and its reports', each report
+   weighted `rw` (g->report_weight) against a learning point. */
+static inline double ae__lg_tile_sum(const ae_lg_acc *a, const ae_lg_ext *e, uint32_t t, double rw) {
   double v = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
   if (e) {
     const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;
-    v += (double)(atomic_load_explicit(&p[0], memory_order_relaxed) +
-                  atomic_load_explicit(&p[1], memory_order_relaxed));
+    v += rw * (double)(atomic_load_explicit(&p[0], memory_order_relaxed) +
+                       atomic_load_explicit(&p[1], memory_order_relaxed));
   }
   return v;
 }
