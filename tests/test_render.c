@@ -60,6 +60,9 @@ static int load_scene(const char *name, rt_scene_desc *sc) {
   return 0;
 }
 
+/* Adaptive renders learn from their own light samples too (--progressive). */
+static int g_progressive = 0;
+
 /* Renders `images` independent images; per block of bs x bs pixels, the mean
    over images of the block's mean luminance and its standard error. */
 static int render_blocks_v(const rt_scene_desc *sc, const ae_envmap *map, int mode, uint32_t w, uint32_t h,
@@ -86,6 +89,7 @@ static int render_blocks_v(const rt_scene_desc *sc, const ae_envmap *map, int mo
     s.threads = 2;
     s.progress = 0;
     s.learn_spp = 0.5;
+    s.progressive = g_progressive;
     s.light_samples = light_samples;
     s.volume_samples = volume_samples;
     rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
@@ -147,6 +151,7 @@ static float *render_once(const rt_scene_desc *sc, const ae_envmap *map, uint32_
   s.threads = threads;
   s.progress = 0;
   s.learn_spp = 1.0;
+  s.progressive = g_progressive;
   float *rgb = malloc((size_t)s.width * s.height * 3 * sizeof(float));
   rt_renderer *r = rt_renderer_create(sc, env, &s, err, sizeof err);
   rt_render_stats st;
@@ -350,6 +355,29 @@ int main(void) {
     if (a && b) printf("adaptive render with 1 and 3 threads: %s\n", memcmp(a, b, 48 * 32 * 3 * sizeof(float)) ? "differ" : "identical");
     free(a);
     free(b);
+    /* progressive learning (the passes' light samples reported, committed
+       after 1, 2 and 4 passes): the same expectation, deterministic too */
+    g_progressive = 1;
+    double mp[16], sp_[16];
+    int okp = ok && !render_blocks(&occ, map, 3, 64, 64, 16, 8, 16, mp, sp_);
+    CHECK(okp, "occluded progressive renders");
+    double worst_p = 0.0, vrp = 0.0;
+    for (int b2 = 0; okp && b2 < 16; ++b2) {
+      double z = fabs(mc[b2] - mp[b2]) / sqrt(sc[b2] * sc[b2] + sp_[b2] * sp_[b2] + 1e-12);
+      worst_p = fmax(worst_p, z);
+      vrp += (sc[b2] * sc[b2]) / fmax(sp_[b2] * sp_[b2], 1e-30) / 16.0;
+      CHECK(z < 4.5, "occluded block %d: classical %.5f +- %.5f, adaptive progressive %.5f +- %.5f", b2, mc[b2],
+            sc[b2], mp[b2], sp_[b2]);
+    }
+    printf("occluded scene: classical vs adaptive progressive worst |z| %.2f; mean block variance ratio %.2f\n",
+           worst_p, vrp);
+    a = map ? render_once(&occ, map, 1) : NULL;
+    b = map ? render_once(&occ, map, 3) : NULL;
+    CHECK(a && b && !memcmp(a, b, 48 * 32 * 3 * sizeof(float)),
+          "progressive adaptive render differs between 1 and 3 threads");
+    free(a);
+    free(b);
+    g_progressive = 0;
     ae_envmap_release(map);
   }
   rt_mesh_free(&occ.mesh);

@@ -42,12 +42,16 @@ CONFIGS = {
     # default: within 10 minutes on 2 cores (measured, see README)
     "small": dict(width=640, height=360, ref_spp=64, ladder=[2, 4, 8, 16], depth=3,
                   scenes=["interior", "exterior", "fog", "blinds"], direct=["interior"],
-                  modes=["classical", "classical-comp", "adaptive", "adaptive-comp", "uniform"]),
+                  modes=["classical", "classical-comp", "adaptive", "adaptive-comp", "adaptive-prog", "uniform"]),
     # larger: 1280x720, longer ladder, better reference (about an hour on 2 cores)
     "large": dict(width=1280, height=720, ref_spp=256, ladder=[1, 2, 4, 8, 16, 32], depth=3,
                   scenes=["interior", "exterior", "fog", "blinds"], direct=["interior", "exterior"],
-                  modes=["classical", "classical-comp", "adaptive", "adaptive-comp", "uniform"]),
+                  modes=["classical", "classical-comp", "adaptive", "adaptive-comp", "adaptive-prog", "uniform"]),
 }
+# Benchmark modes that are an ae_render mode plus flags: adaptive-prog also learns from the render's own light
+# samples (ae_render --progressive; add it to --modes).
+MODE_FLAGS = {"adaptive-prog": ("adaptive", ["--progressive"]), "adaptive-prog-comp": ("adaptive-comp", ["--progressive"])}
+
 # The generated sky's sweep (--sky-sweep): ae_render options per map. Sun directions depend on the kind of scene:
 # the rooms' windows are in the wall x = 4; outdoors the camera looks at the house along -z. "Low" is about 20
 # degrees of elevation.
@@ -133,6 +137,8 @@ def main():
     ap.add_argument("--ladder", help="comma-separated spp ladder")
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--extra", default="", help="extra ae_render arguments for the adaptive modes")
+    ap.add_argument("--prog-extra", default="",
+                    help="extra ae_render arguments for the progressive modes only (after --extra)")
     ap.add_argument("--env", help="environment map for every render (EXR or Radiance HDR, through ae_render --env) "
                                    "instead of the generated sky")
     ap.add_argument("--sky-sweep", nargs="?", const=",".join(SKY_SWEEP),
@@ -247,7 +253,10 @@ def run_case(a, cfg, exe, base, scene, label, depth, log, records):
             name = f"{label}_{mode}_{spp}spp{a.tag}"
             pfm = os.path.join(a.out, "renders", name + ".pfm")
             extra = a.extra.split() if (a.extra and mode.startswith("adaptive")) else []
-            rec = run_render(exe, base + ["--mode", mode, "--spp", str(spp), "--seed", "1", "--pfm", pfm,
+            rmode, flags = MODE_FLAGS.get(mode, (mode, []))
+            if flags:
+                extra = flags + extra + (a.prog_extra.split() if a.prog_extra else [])
+            rec = run_render(exe, base + ["--mode", rmode, "--spp", str(spp), "--seed", "1", "--pfm", pfm,
                                           "--out", os.path.join(a.out, "renders", name)] + extra, log)
             rel, mse, worst = errors(read_pfm(pfm), ref, ref_noise)
             rec.update(rel_mse=rel, mse=mse, worst1_share=worst, label=label)

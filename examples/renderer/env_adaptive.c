@@ -71,7 +71,7 @@ int env_adaptive_cell_batch(const env_adaptive *a, uint32_t n, const float *poin
 }
 
 int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
-                              float *pdf) {
+                              float *pdf, uint32_t *tiles) {
   ae_batch_uniforms bu = {u, u + 1, 2};
   ae_batch_samples out;
   memset(&out, 0, sizeof out);
@@ -80,6 +80,7 @@ int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t 
   out.dir_z = dirs + 2;
   out.dir_stride = 3;
   out.pdf = pdf;
+  out.tile = tiles;
   out.stride = 1;
   return ae_light_grid_sample_batch(a->grid, n, cells, 1, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
 }
@@ -123,6 +124,11 @@ int env_adaptive_commit(env_adaptive *a, char *err, size_t err_size) {
   return 0;
 }
 
+void env_adaptive_report_samples(env_adaptive *a, const ae_light_report *r, uint32_t n) {
+  /* a refused batch (NaN from the integrator) only loses its learning */
+  ae_light_grid_report_samples(a->grid, r, n);
+}
+
 void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out) {
   ae_light_grid_info info;
   memset(out, 0, sizeof *out);
@@ -136,6 +142,9 @@ void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out) {
   out->cells_no_gain = info.cells_no_gain;
   out->learning_points = info.learning_points;
   out->learning_rays = info.learning_rays;
+  out->reports = info.reports;
+  out->cells_unoccluded = info.cells_unoccluded;
+  out->cells_no_payoff = info.cells_no_payoff;
   out->bytes = info.bytes;
   out->commit_seconds = info.commit_seconds;
   uint64_t arays = 0;

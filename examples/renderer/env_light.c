@@ -163,11 +163,11 @@ void env_light_cell_batch(const env_light *e, uint32_t n, const float *points, u
 }
 
 void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
-                            float *pdf) {
+                            float *pdf, uint32_t *tiles) {
   int ok = -1;
   if (e->cfg.mode != ENV_UNIFORM) {
     if (e->adaptive) {
-      ok = env_adaptive_sample_batch(e->adaptive, n, cells, u, dirs, pdf);
+      ok = env_adaptive_sample_batch(e->adaptive, n, cells, u, dirs, pdf, tiles);
     } else {
       ae_batch_uniforms bu = {u, u + 1, 2};
       ae_batch_samples out;
@@ -177,6 +177,7 @@ void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cell
       out.dir_z = dirs + 2;
       out.dir_stride = 3;
       out.pdf = pdf;
+      out.tile = tiles;
       out.stride = 1;
       ok = ae_sampler_sample_batch(e->sampler, n, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
     }
@@ -194,6 +195,7 @@ void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cell
     dirs[3 * i + 1] = d.y;
     dirs[3 * i + 2] = d.z;
     pdf[i] = p;
+    if (tiles) tiles[i] = AE_REPORT_TILE_UNKNOWN;
   }
 }
 
@@ -220,6 +222,29 @@ uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_v
 
 int env_light_commit(env_light *e, char *err, size_t err_size) {
   return e->adaptive ? env_adaptive_commit(e->adaptive, err, err_size) : 0;
+}
+
+void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
+                      float vis, float cosine, vec3 Le) {
+  if (!e->adaptive) return;
+  ae_light_report *r = &b->r[b->n++];
+  r->direction[0] = dir.x;
+  r->direction[1] = dir.y;
+  r->direction[2] = dir.z;
+  r->pdf = pdf;
+  r->visibility = vis < 0.0f ? 0.0f : (vis > 1.0f ? 1.0f : vis);
+  r->cosine = cosine;
+  /* the importance the map samples by (its luminance) */
+  r->contribution = vis > 0.0f ? 0.2126f * Le.x + 0.7152f * Le.y + 0.0722f * Le.z : 0.0f;
+  r->cell = cell;
+  r->tile = tile;
+  r->reserved = 0;
+  if (b->n == ENV_REPORT_BATCH) env_light_flush_reports(e, b);
+}
+
+void env_light_flush_reports(env_light *e, env_report_buf *b) {
+  if (e->adaptive && b->n) env_adaptive_report_samples(e->adaptive, b->r, b->n);
+  b->n = 0;
 }
 
 void env_light_get_stats(const env_light *e, env_light_stats *out) {

@@ -46,6 +46,8 @@ typedef struct env_light_stats {
   uint32_t cells_total, cells_visited, cells_adaptive;
   uint32_t cells_few_points, cells_occluded, cells_no_gain;
   uint64_t learning_points, learning_rays;
+  uint64_t reports;              /* next-event samples reported (progressive learning) */
+  uint32_t cells_unoccluded, cells_no_payoff;
   double rays_per_visited_cell;  /* learning rays / visited cells */
   double rays_per_adaptive_cell; /* learning rays of adaptive cells / adaptive cells */
   size_t bytes;
@@ -70,10 +72,11 @@ float env_light_pdf(const env_light *e, uint32_t cell, vec3 dir);
 /* Batches of the three calls above, through the library's batch API (one
    call per batch, SIMD inside); element i is exactly the single call's.
    points and dirs: packed xyz triples; u: packed (u0, u1) pairs; a sample
-   that yields none gets pdf 0. */
+   that yields none gets pdf 0. tiles (may be NULL): each sample's tile of
+   the sampler, AE_REPORT_TILE_UNKNOWN where there is none. */
 void env_light_cell_batch(const env_light *e, uint32_t n, const float *points, uint32_t *cells);
 void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
-                            float *pdf);
+                            float *pdf, uint32_t *tiles);
 void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
 
 /* ---- learning (adaptive mode; the others ignore it) ---- */
@@ -84,6 +87,21 @@ int env_light_wants_learning(const env_light *e);
 uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
 /* Builds the learned distributions; call with no other call running. */
 int env_light_commit(env_light *e, char *err, size_t err_size);
+
+/* ---- next-event reports (adaptive mode: progressive learning from the
+   render's own light samples) ---- */
+#define ENV_REPORT_BATCH 512
+typedef struct env_report_buf {
+  uint32_t n;
+  ae_light_report r[ENV_REPORT_BATCH];
+} env_report_buf;
+/* Appends one light sample of a vertex in `cell` (its tile as sampled,
+   visibility or transmittance vis, cosine at the vertex, 1 for volumes; Le
+   the unshadowed radiance), handing a full buffer to the light. One buffer
+   per thread. */
+void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
+                      float vis, float cosine, vec3 Le);
+void env_light_flush_reports(env_light *e, env_report_buf *b);
 void env_light_get_stats(const env_light *e, env_light_stats *out);
 
 /* ---- the adaptive module's entry points (env_adaptive.c) ---- */
@@ -94,11 +112,12 @@ uint32_t env_adaptive_cell(const env_adaptive *a, vec3 point);
 int env_adaptive_sample(const env_adaptive *a, uint32_t cell, const float u[2], vec3 *dir, float *pdf);
 int env_adaptive_cell_batch(const env_adaptive *a, uint32_t n, const float *points, uint32_t *cells);
 int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
-                              float *pdf);
+                              float *pdf, uint32_t *tiles);
 int env_adaptive_pdf_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
 float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir);
 uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
 int env_adaptive_commit(env_adaptive *a, char *err, size_t err_size);
+void env_adaptive_report_samples(env_adaptive *a, const ae_light_report *r, uint32_t n);
 void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out);
 
 #endif

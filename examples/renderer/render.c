@@ -269,8 +269,8 @@ static vec3 uniform_sphere(float u0, float u1) {
    cache line so that threads do not share one. */
 typedef struct counters {
   uint64_t camera, shadow, learning;
-  uint64_t t_cell, t_sample, t_pdf, t_eval, t_shadow, t_render;
-  char pad[128 - 9 * sizeof(uint64_t)];
+  uint64_t t_cell, t_sample, t_pdf, t_eval, t_shadow, t_render, t_report;
+  char pad[128 - 10 * sizeof(uint64_t)];
 } counters;
 
 /* A cheap clock for the timings above: the time-stamp counter where there is
@@ -395,6 +395,7 @@ typedef struct job {
   _Atomic int failed; /* a worker could not allocate its scratch memory */
   uint64_t learn_paths;
   int learning; /* 1: trace learning paths, 2: trace learning rays of kept vertices */
+  int reporting; /* progressive learning: the pass reports its light samples */
   learn_vertex *verts;
   uint64_t *kept;
   uint64_t num_kept;
@@ -450,8 +451,10 @@ typedef struct scratch {
   vec3 esc_w[MAX_PATHS];
   /* batch buffers */
   float pts[3 * BATCH], u[2 * BATCH], dirs[3 * BATCH], pdf[BATCH];
-  uint32_t cells[BATCH], idx[BATCH];
+  uint32_t cells[BATCH], idx[BATCH], tiles[BATCH];
   int oom; /* a request list could not grow */
+  int reporting; /* progressive learning: this pass reports its light samples */
+  env_report_buf rb;
 } scratch;
 
 static nee_req *add_req(scratch *sc, uint32_t *n) {
@@ -503,7 +506,8 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
       sc->cells[ns] = q->cell;
     }
   }
-  TIMED(cnt, t_sample, env_light_sample_batch(r->env, ns, sc->cells, sc->u, sc->dirs, sc->pdf));
+  TIMED(cnt, t_sample,
+        env_light_sample_batch(r->env, ns, sc->cells, sc->u, sc->dirs, sc->pdf, sc->reporting ? sc->tiles : NULL));
   ns = 0;
   for (uint32_t i = b; i < e; ++i) {
     const nee_req *q = &sc->reqs[i];
@@ -515,16 +519,28 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
       vec3 wl = v3(sc->dirs[3 * ns], sc->dirs[3 * ns + 1], sc->dirs[3 * ns + 2]);
       vec3 f = v3(0, 0, 0);
       float pb = phase;
+      const float cosr = m ? v_dot(q->n, wl) : 1.0f;
       if (m) {
         bsdf_eval(m, q->n, q->wo, wl, &f, &pb);
-        if (!(pb > 0.0f)) continue;
+        if (!(pb > 0.0f)) {
+          /* below the surface: a sample the light could have spent elsewhere */
+          if (sc->reporting)
+            TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+          continue;
+        }
       }
       float tr;
       TIMED(cnt, t_shadow, tr = env_transmittance(r, q->p, wl));
       cnt->shadow++;
-      if (!(tr > 0.0f)) continue;
+      if (!(tr > 0.0f)) {
+        if (sc->reporting)
+          TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+        continue;
+      }
       vec3 Le;
       TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
+      if (sc->reporting)
+        TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, tr, cosr, Le));
       if (m) {
         float cosl = v_dot(q->n, wl);
         P->L = v_add(P->L, v_scale(v_mul(v_mul(q->w, f), Le), cosl * tr / (fl * pl) * mis(q->c * pl, pb)));
@@ -825,6 +841,7 @@ static void *worker(void *arg) {
   scratch *sc = (scratch *)calloc(1, sizeof *sc);
   /* without memory, keep counting tiles so that the progress loop ends */
   if (!sc) atomic_store(&j->failed, 1);
+  if (sc) sc->reporting = j->reporting;
   for (;;) {
     uint32_t t = atomic_fetch_add(&j->next, 1u);
     if (t >= ntiles) break;
@@ -834,6 +851,7 @@ static void *worker(void *arg) {
     atomic_fetch_add(&j->done_units, 1u);
   }
   if (sc && sc->oom) atomic_store(&j->failed, 1);
+  if (sc && sc->reporting) TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
   if (sc) free(sc->reqs);
   free(sc);
   return NULL;
@@ -951,6 +969,11 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   st->learn_seconds = t1 - t0;
   st->learn_cpu_seconds = c1 - c0;
   uint32_t ntiles = j->tiles_x * j->tiles_y, passes = 0;
+  /* progressive learning: commits after 1, 3, 7 and 15 passes (groups of
+     1, 2, 4, 8) while at least as many passes follow (16 spp: after 1, 3
+     and 7); the passes before a commit report their light samples */
+  const int progressive = r->s.progressive && env_light_wants_learning(r->env);
+  uint32_t next_commit = 1, group = 1, commits = 0;
   for (;;) {
     if (r->s.time_budget > 0.0) {
       if (passes > 0 && now_s() - t0 >= r->s.time_budget) break;
@@ -966,8 +989,22 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
       frac0 = (double)passes / r->s.spp;
       span = 1.0 / r->s.spp;
     }
+    const int worth = r->s.time_budget > 0.0 || 2 * next_commit <= r->s.spp;
+    j->reporting = progressive && commits < 4 && worth;
     run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
     ++passes;
+    if (j->reporting && passes == next_commit && !atomic_load(&j->failed)) {
+      double tc0 = now_s();
+      if (env_light_commit(r->env, err, err_size)) {
+        free(j);
+        free(accum);
+        return -1;
+      }
+      st->progressive_commit_seconds += now_s() - tc0;
+      ++commits;
+      group *= 2;
+      next_commit += group;
+    }
     if (atomic_load(&j->failed)) {
       free(j);
       free(accum);
@@ -992,8 +1029,9 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   }
   /* the timed calls' shares of the workers' rendering time, as CPU seconds
      (learning runs none of them) */
-  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0;
+  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0, trep = 0;
   for (int i = 0; i < 64; ++i) {
+    trep += j->cnt[i].t_report;
     tc += j->cnt[i].t_cell;
     ts += j->cnt[i].t_sample;
     tp += j->cnt[i].t_pdf;
@@ -1007,6 +1045,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   st->pdf_seconds = spt * (double)(tp - before.t_pdf);
   st->eval_seconds = spt * (double)(te - before.t_eval);
   st->shadow_seconds = spt * (double)(tsh - before.t_shadow);
+  st->report_seconds = spt * (double)trep;
   st->sampler_seconds = st->cell_seconds + st->sample_seconds + st->pdf_seconds;
   env_light_get_stats(r->env, &st->env);
   free(j);

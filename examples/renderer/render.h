@@ -28,6 +28,10 @@ typedef struct rt_settings {
   double learn_rays_per_cell; /* learning rays per cell at most (primary vertices); default 4096 */
   uint32_t learn_secondary_points; /* per-cell cap for vertices after the first; default 2 */
   double learn_spp;           /* learning paths per pixel (each vertex a learning point, capped per cell); default 0.125 */
+  /* progressive learning: the passes' own light samples are reported and
+     committed after 1, 2, 4 and 8 more passes (each pass samples what was
+     committed before it) */
+  int progressive;
 } rt_settings;
 
 void rt_settings_init(rt_settings *s);
@@ -50,6 +54,9 @@ typedef struct rt_render_stats {
      time on a cheap clock. */
   double sampler_seconds, cell_seconds, sample_seconds, pdf_seconds;
   double eval_seconds, shadow_seconds;
+  /* progressive learning: reporting the light samples (CPU seconds, as
+     above) and the commits between passes (wall seconds) */
+  double report_seconds, progressive_commit_seconds;
   env_light_stats env;
 } rt_render_stats;
 
