@@ -29,8 +29,8 @@ typedef struct rt_settings {
   uint32_t learn_secondary_points; /* per-cell cap for vertices after the first; default 2 */
   double learn_spp;           /* learning paths per pixel (each vertex a learning point, capped per cell); default 0.125 */
   /* progressive learning: the passes' own light samples are reported and
-     committed after 1, 2, 4 and 8 more passes (each pass samples what was
-     committed before it) */
+     committed after 1, 2, 4 and 8 more passes while at least as many passes
+     follow (each pass samples what was committed before it) */
   int progressive;
 } rt_settings;
 
