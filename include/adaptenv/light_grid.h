@@ -82,7 +82,8 @@ typedef struct ae_light_grid_config {
   uint32_t num_threads;
   /* MIS compensation (Karlik et al. 2019): sample the map's importance minus
      its mean, clamped at 0, through the grid's own copy of the map and tables.
-     Directions below the mean get pdf 0: use it only with MIS. Default 0. */
+     Directions below the mean get pdf 0 (AE_MIS_GLOBAL_MEAN; not with
+     AE_MIS_CELL_MEAN): use it only with MIS. Default 0. */
   int mis_compensation;   /* AE_MIS_GLOBAL_MEAN (or any other nonzero), AE_MIS_CELL_MEAN */
   /* ---- learning from the renderer's own next-event samples
      (ae_light_grid_report_samples) ---- */
@@ -219,7 +220,7 @@ typedef struct ae_light_report {
    tile, the same estimate a learning point makes, plus what estimates the
    second moment of candidate distributions. Any number of threads, lock-free;
    integer sums, so the result does not depend on order or thread count.
-   The whole batch is checked first: on an error nothing is added. */
+   The whole batch is checked first: a batch with a bad report adds nothing. */
 AE_API ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
                                               size_t count);
 
