@@ -108,15 +108,18 @@ if(AE_WITH_OPENCL AND NOT OpenCL_FOUND)
 endif()
 if(AE_WITH_OPENCL)
   set(_ae_cl_src ${CMAKE_CURRENT_BINARY_DIR}/ae_cl_source.c)
+  # The device source, in order: the installed device headers, then adaptenv.cl.
+  set(_ae_cl_headers ${PROJECT_SOURCE_DIR}/include/adaptenv/opencl/layout.h
+    ${PROJECT_SOURCE_DIR}/include/adaptenv/opencl/shared_math.h)
+  set(_ae_cl_device ${_ae_cl_headers} ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl)
+  string(REPLACE ";" "|" _ae_cl_device_arg "${_ae_cl_device}")
   add_custom_command(OUTPUT ${_ae_cl_src}
-    COMMAND ${CMAKE_COMMAND} -DOUT=${_ae_cl_src}
-      -DLAYOUT=${PROJECT_SOURCE_DIR}/include/adaptenv/cl_layout.h
-      -DDEVICE=${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
+    COMMAND ${CMAKE_COMMAND} -DOUT=${_ae_cl_src} "-DDEVICE=${_ae_cl_device_arg}"
       -DKERNELS=${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl
       -P ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
-    DEPENDS ${PROJECT_SOURCE_DIR}/include/adaptenv/cl_layout.h ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
-      ${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
-    COMMENT "Embedding the OpenCL device code")
+    DEPENDS ${_ae_cl_device} ${PROJECT_SOURCE_DIR}/opencl/adaptenv_kernels.cl
+      ${PROJECT_SOURCE_DIR}/opencl/embed.cmake
+    COMMENT "Embedding the OpenCL device code" VERBATIM)
   add_library(adaptenv_opencl SHARED opencl/opencl.c opencl/opencl_buffers.c
     opencl/opencl_tables.c opencl/opencl_queries.c opencl/opencl_grid.c
     opencl/opencl_grid_commit.c ${_ae_cl_src})
@@ -137,6 +140,9 @@ if(AE_WITH_OPENCL)
     RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   install(FILES ${PROJECT_SOURCE_DIR}/include/adaptenv/opencl.h
     DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptenv)
+  # The device headers, for renderers' kernels (and host code that reads the
+  # buffer layouts): <adaptenv/opencl/layout.h>, <adaptenv/opencl/shared_math.h>.
+  install(FILES ${_ae_cl_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptenv/opencl)
   # The device code for renderers that #include it: -I<prefix>/include -I<prefix>/share/adaptenv/opencl
   install(FILES ${PROJECT_SOURCE_DIR}/opencl/adaptenv.cl
     DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptenv/opencl)
@@ -150,7 +156,7 @@ install(TARGETS ${AE_INSTALL_TARGETS} EXPORT adaptenvTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h cl_layout.h)
+set(AE_INSTALL_HEADERS adaptenv.h export.h version.h status.h envmap.h sampler.h light_grid.h batch.h)
 if(AE_WITH_OPENEXR)
   list(APPEND AE_INSTALL_HEADERS exr.h)
 endif()

@@ -1,11 +1,14 @@
 /* adaptenv device code (OpenCL C 1.2 or later).
 
-   A renderer's kernel includes this file (after adaptenv/cl_layout.h, or with
-   the include path set so that <adaptenv/cl_layout.h> resolves; the string
-   from ae_opencl_device_source() holds both, ready to prepend to a kernel)
-   and calls the ae_cl_* functions on the buffers the host library exports
+   A renderer's kernel includes this file (after adaptenv/opencl/layout.h and
+   adaptenv/opencl/shared_math.h, or with the include path set so that
+   <adaptenv/opencl/...> resolves; the string from ae_opencl_device_source()
+   holds all three, ready to prepend to a kernel) and calls the ae_cl_*
+   functions on the buffers the host library exports
    (ae_opencl_sampler_buffers, ae_opencl_grid_buffers; layouts in
-   cl_layout.h).
+   adaptenv/opencl/layout.h). The arithmetic the C core shares (uniforms,
+   quantization, tile and cell maps, pixel directions, hashing) is defined
+   once, in shared_math.h.
 
    Requirements: cl_khr_fp64 (the pdfs and directions are computed in double,
    as in the C core); cl_khr_int64_base_atomics only for the learning
@@ -28,27 +31,16 @@
 #ifndef ADAPTENV_CL
 #define ADAPTENV_CL
 
-#ifndef ADAPTENV_CL_LAYOUT_H
-#include <adaptenv/cl_layout.h>
-#endif
-
-/* Every device function is inlined: PoCL left the larger ones (pixel pick,
-   direction mapping, sincos) as calls in the sample kernel, each a barrier
-   to optimisation and, on any CPU runtime, to vectorising the work-item
-   loop; GPU compilers inline them anyway. Define AE_CL_INLINE before
-   including to override. */
-#ifndef AE_CL_INLINE
-#ifdef __clang__
-#define AE_CL_INLINE inline __attribute__((always_inline))
-#else
-#define AE_CL_INLINE inline
-#endif
-#endif
-
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
 #pragma OPENCL FP_CONTRACT OFF
 #ifndef AE_CL_NO_LEARNING
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#endif
+
+/* layout.h, and the functions shared with the C core (AE_CL_INLINE: define
+   it before including to override how device functions are declared) */
+#ifndef ADAPTENV_OPENCL_SHARED_MATH_H
+#include <adaptenv/opencl/shared_math.h>
 #endif
 
 /* The sampler's buffers, as one value to pass around in private memory. */
@@ -74,86 +66,17 @@ typedef struct ae_cl_result {
   uint tile, pixel_x, pixel_y;
 } ae_cl_result;
 
-/* ---- uniforms ----------------------------------------------------------- */
-
-/* Whether a u value is accepted (in [0, 1], not NaN). */
-AE_CL_INLINE int ae_cl_u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
+/* ---- direction -> cell ----------------------------------------------------
+   ae_cl_u_ok, ae_cl_u_bits, ae_cl_remap, ae_cl_unit, the polynomial
+   ae_cl_sincos_fast / ae_cl_atan2_fast and ae_cl_latlong_cell (the reference
+   mapping, with the builtin atan2): shared_math.h. A direction -> pixel
+   mapping whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge
+   (or whose components are tiny, huge or on the axis) is recomputed with
+   the builtin atan2, so the pixel found is always the one the builtin
+   mapping gives. */
+#define AE_CL_PIXEL_MARGIN 1e-7
       
-      /* u in [0, 1] -> 32-bit uniform; 1 acts as 1 - 2^-24. */
-      AE_CL_INLINE uint ae_cl_u_bits(float v) {
-  if (v == 1.0f)
-    v = AE_ONE_MINUS_ULP;
-  return (uint)((double)v * AE_TWO_POW_32);
-}
-
-AE_CL_INLINE uint ae_cl_remap(ulong X, uint lower, uint width) {
-  return (uint)((X - ((ulong)lower << 32)) / width);
-}
-
-AE_CL_INLINE double ae_cl_unit(uint U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
-      
-      /* ---- fast sin / cos / atan2 ------------------------------------------------
-         PoCL's double sin, cos and atan2 cost ~100 ns each. These are the CPU SIMD
-         path's (lib/batch/batch_simd_impl.h): fdlibm's sin / cos kernels with
-         Cody-Waite reduction for phi in [-pi, pi] (within 1 double ulp), and
-         Cephes' atan on [0, 1] (within ~1e-15 rad). A direction -> pixel mapping
-         whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge (or whose
-         components are tiny, huge or on the axis) is recomputed with the builtin
-         atan2, so the pixel found is always the one the builtin mapping gives. */
-      #define AE_CL_PIXEL_MARGIN 1e-7
-      
-      AE_CL_INLINE void ae_cl_sincos(double phi, double *out_sin, double *out_cos) {
-  const double n = rint(phi * 6.36619772367581382433e-01);
-  const double r = (phi - n * 1.57079632673412561417e+00) - n * 6.07710050650619224932e-11;
-  const double z = r * r;
-  double ps = fma(z, 1.58969099521155010221e-10, -2.50507602534068634195e-08);
-  ps = fma(z, ps, 2.75573137070700676789e-06);
-  ps = fma(z, ps, -1.98412698298579493134e-04);
-  ps = fma(z, ps, 8.33333333332248946124e-03);
-  const double v = z * r;
-  const double sr = r + v * fma(z, ps, -1.66666666666666324348e-01);
-  double pc = fma(z, -1.13596475577881948265e-11, 2.08757232129817482790e-09);
-  pc = fma(z, pc, -2.75573143513906633035e-07);
-  pc = fma(z, pc, 2.48015872894767294178e-05);
-  pc = fma(z, pc, -1.38888888888741095749e-03);
-  pc = fma(z, pc, 4.16666666666666019037e-02);
-  const double hz = 0.5 * z;
-  const double w = 1.0 - hz;
-  const double cr = w + (((1.0 - w) - hz) + (z * z) * pc);
-  const double an = fabs(n);
-  const int odd = an > 0.5 && an < 1.5, two = an > 1.5;
-  double sv = odd ? cr : sr, cv = odd ? sr : cr;
-  *out_sin = (two || n < -0.5) ? -sv : sv;
-  *out_cos = (two || (odd && n > 0.5)) ? -cv : cv;
-}
-
-AE_CL_INLINE double ae_cl_atan2_fast(double y, double x) {
-  const double ax = fabs(x), ay = fabs(y);
-  const int swap = ay > ax;
-  const double num = swap ? ax : ay, den = swap ? ay : ax;
-  const int big = num > 0.66 * den;
-  const double xr = (big ? num - den : num) / (big ? num + den : den);
-  const double z = xr * xr;
-  double p = fma(z, -8.750608600031904122785e-01, -1.615753718733365076637e+01);
-  p = fma(z, p, -7.500855792314704667340e+01);
-  p = fma(z, p, -1.228866684490136173410e+02);
-  p = fma(z, p, -6.485021904942025371773e+01);
-  double q = z + 2.485846490142306297962e+01;
-  q = fma(z, q, 1.650270098316988542046e+02);
-  q = fma(z, q, 4.328810604912902668951e+02);
-  q = fma(z, q, 4.853903996359136964868e+02);
-  q = fma(z, q, 1.945506571482613964425e+02);
-  double a = fma(xr, (z * p) / q, xr);
-  if (big)
-    a = 7.853981633974483096157e-01 + (a + 3.061616997868382943065e-17);
-  if (swap)
-    a = (1.57079632679489655800e+00 - a) + 6.12323399573676603587e-17;
-  if (signbit(x))
-    a = (3.14159265358979311600e+00 - a) + 1.22464679914735317723e-16;
-  return signbit(y) ? -a : a;
-}
-
-/* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
+      /* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
    the coordinate lies within AE_CL_PIXEL_MARGIN of a cell edge, or the
    components are tiny, huge or on the Y axis. */
 AE_CL_INLINE int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, uint *y) {
@@ -174,33 +97,18 @@ AE_CL_INLINE int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint 
   return 1;
 }
 
-/* The reference mapping (the C core's, with the builtin atan2). */
-AE_CL_INLINE void ae_cl_dir_to_cell_exact(const double d[3], uint W, uint H, uint *x, uint *y) {
-  double phi = atan2(d[0], d[2]);
-  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
-  double u = 0.5 - phi / (2.0 * AE_PI);
-  double v = theta / AE_PI;
-  double fx = floor(u * W), fy = floor(v * H);
-  uint ix = fx <= 0.0 ? 0u : (uint)fx;
-  uint iy = fy <= 0.0 ? 0u : (uint)fy;
-  *x = ix >= W ? 0u : ix;
-  *y = iy >= H ? H - 1 : iy;
-}
-
 /* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
    with the core's rule (seam: column 0; poles: rows 0 and H - 1). */
 AE_CL_INLINE void ae_cl_dir_to_cell(const double d[3], uint W, uint H, uint *x, uint *y) {
   if (!ae_cl_dir_to_cell_fast(d, W, H, x, y))
-    ae_cl_dir_to_cell_exact(d, W, H, x, y);
+    ae_cl_latlong_cell(d, W, H, x, y);
 }
 
 /* ---- map geometry ------------------------------------------------------- */
 
 AE_CL_INLINE uint ae_cl_tile_of(const ae_cl_sampler *s, uint x, uint y) {
   __global const ae_cl_map *m = s->map;
-  uint tr = (uint)((((ulong)y + 1) * m->tile_rows - 1) / m->height);
-  uint tc = (uint)((((ulong)x + 1) * m->tile_cols - 1) / m->width);
-  return tr * m->tile_cols + tc;
+  return ae_cl_tile_index(x, y, m->tile_rows, m->tile_cols, m->width, m->height);
 }
 
 AE_CL_INLINE void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double d[3]) {
@@ -242,15 +150,8 @@ AE_CL_INLINE void ae_cl_world_dir_to_pixel(const ae_cl_sampler *s, const float w
    and b (across, uniform in phi). */
 AE_CL_INLINE void ae_cl_pixel_point_dir(const ae_cl_sampler *s, uint x, uint y, double a, double b,
                                         float out[3]) {
-  double c0 = s->cos_edge[y], c1 = s->cos_edge[y + 1];
-  double z = c0 - a * (c0 - c1);
-  double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
-  double phi = AE_PI * (1.0 - 2.0 * (((double)x + b) / (double)s->map->width));
-  double d[3], sp, cp;
-  ae_cl_sincos(phi, &sp, &cp);
-  d[0] = sp * st;
-  d[1] = z;
-  d[2] = cp * st;
+  double d[3];
+  ae_cl_pixel_map_dir(s->cos_edge[y], s->cos_edge[y + 1], x, s->map->width, a, b, d);
   ae_cl_map_to_world(s, d, out);
 }
 
@@ -530,16 +431,7 @@ AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3
   return ae_cl_cell_of_direction(g, d);
 }
 
-AE_CL_INLINE uint ae_cl_lg_nblocks(uint n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
-      
-      /* Position of tile t's inclusive cumulative units in a cell CDF's two-level
-         layout (the core's ae__lg_pos). */
-      AE_CL_INLINE uint ae_cl_lg_pos(uint n, uint t) {
-  uint b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
-  uint len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  return j == len - 1 ? b : ae_cl_lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j;
-}
-
+/* ae_cl_lg_nblocks, ae_cl_lg_pos (the cell CDF layout): shared_math.h. */
 AE_CL_INLINE uint ae_cl_lg_cum(__global const uint *L, uint n, uint t) {
   return L[ae_cl_lg_pos(n, t)];
 }
@@ -670,16 +562,7 @@ AE_CL_INLINE float ae_cl_grid_pdf(const ae_cl_sampler *s, const ae_cl_light_grid
 
 /* ---- learning ----------------------------------------------------------- */
 
-AE_CL_INLINE ulong ae_cl_lg_mix(ulong z) {
-  z += 0x9E3779B97F4A7C15ul;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ul;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBul;
-  return z ^ (z >> 31);
-}
-
-AE_CL_INLINE ulong ae_cl_lg_hash(ulong seed, ulong k) {
-  return ae_cl_lg_mix(seed ^ ae_cl_lg_mix(k * 0xD1B54A32D192ED03ul + 0x632BE59BD9B4E019ul));
-}
+/* ae_cl_lg_hash (the learning rays' uniforms): shared_math.h. */
 
 /* Learning ray k of a learning point drawn from `seed`, for the per-tile
    estimators: `tile` and `weight` are entry k of the host's ray list
@@ -700,9 +583,7 @@ AE_CL_INLINE void ae_cl_learning_ray(const ae_cl_sampler *s, ulong seed, uint ti
    32.32 fixed-point increment as ae_light_grid_report, added atomically. */
 AE_CL_INLINE void ae_cl_learn_report(__global ulong *acc, uint num_tiles, uint cell, uint tile,
                                      float weight, float value) {
-  float v = value > 1.0f ? 1.0f : (value > 0.0f ? value : 0.0f);
-  double x = (double)weight * (double)v * AE_LG_FIXED_SCALE;
-  ulong f = (ulong)(x + 0.5);
+  const ulong f = ae_cl_lg_report_units(weight, value);
   if (f)
     atom_add(acc + (ulong)cell * AE_CL_ACC_STRIDE(num_tiles) + 2 + tile, f);
 }

@@ -58,20 +58,20 @@ typedef double8 ae_vd;
 typedef long8 ae_vm; /* comparison results: -1 true, 0 false */
 
 AE_CL_INLINE void ae_cl_sincos8(ae_vd phi, ae_vd *out_sin, ae_vd *out_cos) {
-  const ae_vd n = rint(phi * 6.36619772367581382433e-01);
-  const ae_vd r = (phi - n * 1.57079632673412561417e+00) - n * 6.07710050650619224932e-11;
+  const ae_vd n = rint(phi * AE_SINCOS_2_OVER_PI);
+  const ae_vd r = (phi - n * AE_SINCOS_PIO2_HI) - n * AE_SINCOS_PIO2_LO;
   const ae_vd z = r * r;
-  ae_vd ps = fma(z, (ae_vd)1.58969099521155010221e-10, (ae_vd)-2.50507602534068634195e-08);
-  ps = fma(z, ps, (ae_vd)2.75573137070700676789e-06);
-  ps = fma(z, ps, (ae_vd)-1.98412698298579493134e-04);
-  ps = fma(z, ps, (ae_vd)8.33333333332248946124e-03);
+  ae_vd ps = fma(z, (ae_vd)AE_SIN_S6, (ae_vd)AE_SIN_S5);
+  ps = fma(z, ps, (ae_vd)AE_SIN_S4);
+  ps = fma(z, ps, (ae_vd)AE_SIN_S3);
+  ps = fma(z, ps, (ae_vd)AE_SIN_S2);
   const ae_vd v = z * r;
-  const ae_vd sr = r + v * fma(z, ps, (ae_vd)-1.66666666666666324348e-01);
-  ae_vd pc = fma(z, (ae_vd)-1.13596475577881948265e-11, (ae_vd)2.08757232129817482790e-09);
-  pc = fma(z, pc, (ae_vd)-2.75573143513906633035e-07);
-  pc = fma(z, pc, (ae_vd)2.48015872894767294178e-05);
-  pc = fma(z, pc, (ae_vd)-1.38888888888741095749e-03);
-  pc = fma(z, pc, (ae_vd)4.16666666666666019037e-02);
+  const ae_vd sr = r + v * fma(z, ps, (ae_vd)AE_SIN_S1);
+  ae_vd pc = fma(z, (ae_vd)AE_COS_C6, (ae_vd)AE_COS_C5);
+  pc = fma(z, pc, (ae_vd)AE_COS_C4);
+  pc = fma(z, pc, (ae_vd)AE_COS_C3);
+  pc = fma(z, pc, (ae_vd)AE_COS_C2);
+  pc = fma(z, pc, (ae_vd)AE_COS_C1);
   const ae_vd hz = 0.5 * z;
   const ae_vd w = 1.0 - hz;
   const ae_vd cr = w + (((1.0 - w) - hz) + (z * z) * pc);
@@ -86,22 +86,22 @@ AE_CL_INLINE ae_vd ae_cl_atan2_fast8(ae_vd y, ae_vd x) {
   const ae_vd ax = fabs(x), ay = fabs(y);
   const ae_vm swap = ay > ax;
   const ae_vd num = select(ay, ax, swap), den = select(ax, ay, swap);
-  const ae_vm big = num > 0.66 * den;
+  const ae_vm big = num > AE_ATAN_SPLIT * den;
   const ae_vd xr = select(num, num - den, big) / select(den, num + den, big);
   const ae_vd z = xr * xr;
-  ae_vd p = fma(z, (ae_vd)-8.750608600031904122785e-01, (ae_vd)-1.615753718733365076637e+01);
-  p = fma(z, p, (ae_vd)-7.500855792314704667340e+01);
-  p = fma(z, p, (ae_vd)-1.228866684490136173410e+02);
-  p = fma(z, p, (ae_vd)-6.485021904942025371773e+01);
-  ae_vd q = z + 2.485846490142306297962e+01;
-  q = fma(z, q, (ae_vd)1.650270098316988542046e+02);
-  q = fma(z, q, (ae_vd)4.328810604912902668951e+02);
-  q = fma(z, q, (ae_vd)4.853903996359136964868e+02);
-  q = fma(z, q, (ae_vd)1.945506571482613964425e+02);
+  ae_vd p = fma(z, (ae_vd)AE_ATAN_P4, (ae_vd)AE_ATAN_P3);
+  p = fma(z, p, (ae_vd)AE_ATAN_P2);
+  p = fma(z, p, (ae_vd)AE_ATAN_P1);
+  p = fma(z, p, (ae_vd)AE_ATAN_P0);
+  ae_vd q = z + AE_ATAN_Q4;
+  q = fma(z, q, (ae_vd)AE_ATAN_Q3);
+  q = fma(z, q, (ae_vd)AE_ATAN_Q2);
+  q = fma(z, q, (ae_vd)AE_ATAN_Q1);
+  q = fma(z, q, (ae_vd)AE_ATAN_Q0);
   ae_vd a = fma(xr, (z * p) / q, xr);
-  a = select(a, 7.853981633974483096157e-01 + (a + 3.061616997868382943065e-17), big);
-  a = select(a, (1.57079632679489655800e+00 - a) + 6.12323399573676603587e-17, swap);
-  a = select(a, (3.14159265358979311600e+00 - a) + 1.22464679914735317723e-16, signbit(x));
+  a = select(a, AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO), big);
+  a = select(a, (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO, swap);
+  a = select(a, (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO, signbit(x));
   return select(a, -a, signbit(y));
 }
 
@@ -540,22 +540,9 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
 #define AE_CL_BUILD_VEC(n, w) 0u
 #endif
 
-AE_CL_INLINE uint ae_cl_fixed_bits(ulong n) {
-  uint log2n = 0;
-  while (log2n < 62 && ((ulong)1 << log2n) < n)
-    ++log2n;
-  uint room = 62u - log2n;
-  return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
-}
-
-AE_CL_INLINE ulong ae_cl_to_fixed(double w, double scale) {
-  if (!(w > 0.0))
-    return 0;
-  const double big = 0x1p52;
-  double r = (w * scale + big) - big;
-  ulong f = (ulong)(long)r;
-  return f ? f : (ulong)1;
-}
+/* ae_cl_fixed_bits, ae_cl_fixed_scale, ae_cl_to_fixed, ae_cl_floor_step: the
+   C core's quantization arithmetic (shared_math.h); the 8-wide passes below
+   are the same operations lane by lane. */
 
 /* Quantizes n = w * h weights (pixels of a tile, or `weights` when non-zero)
    into q (inclusive 2D prefix sums, w a row) and rows (the last column; may be
@@ -639,7 +626,7 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
       __global const float *px = pixels + ((ulong)y * width + x) * channels;
       double omega = row_omega[y];
       v = channels == 1 ? (double)px[0] * omega
-                        : ((c0 * (double)px[0] + c1 * (double)px[1]) + c2 * (double)px[2]) * omega;
+                        : ae_cl_importance_rgb(c0, c1, c2, (double)px[0], (double)px[1], (double)px[2]) * omega;
       x += step_x;
       y += step_y;
       if (x >= x0 + w) {
@@ -661,10 +648,7 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   barrier(CLK_LOCAL_MEM_FENCE);
   mx = lred[0];
   const int live = mx > 0.0; /* uniform */
-  int e = 0;
-  if (live)
-    (void)frexp(mx, &e);
-  const double scale = ldexp(1.0, (int)ae_cl_fixed_bits(n) - e);
+  const double scale = ae_cl_fixed_scale(mx, ae_cl_fixed_bits(n));
   /* 2. fixed point, exact total, positive count */
   ulong tot = 0;
   uint pos = 0;
@@ -745,19 +729,11 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
       f[k] = 0;
       continue;
     }
-    ulong fk = f[k];
-    long qk = (long)((double)(long)fk * ratio);
-    long rem = (long)(fk * budget - (ulong)qk * total);
-    if (rem < 0) {
-      --qk;
-      rem += big;
-    } else if (rem >= big) {
-      ++qk;
-      rem -= big;
-    }
-    q[k] = (uint)qk;
-    f[k] = (ulong)rem;
-    floors += (ulong)qk;
+    ulong rem;
+    const uint qk = ae_cl_floor_step(f[k], budget, total, ratio, &rem);
+    q[k] = qk;
+    f[k] = rem;
+    floors += qk;
   }
   barrier(CLK_LOCAL_MEM_FENCE);
   lsum[lid] = floors;

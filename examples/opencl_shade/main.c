@@ -17,6 +17,7 @@
       (ae_light_grid_sample with the same uniforms). */
 #include <adaptenv/adaptenv.h>
 #include <adaptenv/opencl.h>
+#include <adaptenv/opencl/layout.h> /* AE_PI, as the device code has it */
 
 #include "testmaps.h"
 

@@ -5,7 +5,7 @@
    - Device code for a renderer's own kernels: ae_opencl_device_source()
      (ae_cl_sample, ae_cl_pdf, ae_cl_grid_sample, ...) on the buffers that
      ae_opencl_sampler_buffers_get / ae_opencl_grid_buffers_get export
-     (layouts in <adaptenv/cl_layout.h>).
+     (layouts in <adaptenv/opencl/layout.h>).
    - Host side: a context, device tables (uploaded or built on the device),
      light grids (uploaded, or learned and committed on the device) and batch
      sample / pdf calls, with the CPU's integers.
@@ -28,7 +28,6 @@
 #include <CL/cl.h>
 #endif
 
-#include <adaptenv/cl_layout.h>
 #include <adaptenv/export.h>
 #include <adaptenv/light_grid.h>
 #include <adaptenv/sampler.h>
@@ -111,8 +110,8 @@ AE_API ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *map
                                              ae_opencl_sampler **out);
 AE_API void ae_opencl_sampler_release(ae_opencl_sampler *sampler);
 
-/* The buffers a renderer's kernel passes to the device code (cl_layout.h).
-   Owned by the ae_opencl_sampler. */
+/* The buffers a renderer's kernel passes to the device code (layouts in
+   adaptenv/opencl/layout.h). Owned by the ae_opencl_sampler. */
 typedef struct ae_opencl_sampler_buffers {
   cl_mem map, tiles, tile_cdf, table, row_cdf, cos_edge, row_omega;
   uint32_t num_tiles;
@@ -157,7 +156,7 @@ AE_API ae_opencl_sampler *ae_opencl_grid_sampler(ae_opencl_grid *dgrid);
 
 typedef struct ae_opencl_grid_buffers {
   cl_mem grid, slot, cell_cdf; /* ae_cl_light_grid's members */
-  cl_mem acc;                  /* learning accumulators (cl_layout.h) */
+  cl_mem acc;                  /* learning accumulators (adaptenv/opencl/layout.h) */
   cl_mem ray_tiles;            /* rays_per_point u32: tile of learning ray k */
   cl_mem ray_weights;          /* rays_per_point float: its weight */
   uint32_t num_cells, num_tiles;

@@ -57,23 +57,23 @@ static int AE_SIMD_FN(steps)(uint32_t n) {
 
 /* ---- sin and cos of phi in [-pi, pi] (fdlibm kernels, Cody-Waite) ---- */
 static inline void AE_SIMD_FN(sincos)(VD phi, VD *out_sin, VD *out_cos) {
-  const VD n = vd_nearest(vd_mul(phi, vd_set1(6.36619772367581382433e-01)));
-  VD r = vd_sub(vd_sub(phi, vd_mul(n, vd_set1(1.57079632673412561417e+00))),
-                vd_mul(n, vd_set1(6.07710050650619224932e-11)));
+  const VD n = vd_nearest(vd_mul(phi, vd_set1(AE_SINCOS_2_OVER_PI)));
+  VD r = vd_sub(vd_sub(phi, vd_mul(n, vd_set1(AE_SINCOS_PIO2_HI))),
+                vd_mul(n, vd_set1(AE_SINCOS_PIO2_LO)));
   const VD z = vd_mul(r, r);
   /* sin(r) = r + r z (S1 + z (S2 + ...)) */
-  VD ps = vd_fma(z, vd_set1(1.58969099521155010221e-10), vd_set1(-2.50507602534068634195e-08));
-  ps = vd_fma(z, ps, vd_set1(2.75573137070700676789e-06));
-  ps = vd_fma(z, ps, vd_set1(-1.98412698298579493134e-04));
-  ps = vd_fma(z, ps, vd_set1(8.33333333332248946124e-03));
+  VD ps = vd_fma(z, vd_set1(AE_SIN_S6), vd_set1(AE_SIN_S5));
+  ps = vd_fma(z, ps, vd_set1(AE_SIN_S4));
+  ps = vd_fma(z, ps, vd_set1(AE_SIN_S3));
+  ps = vd_fma(z, ps, vd_set1(AE_SIN_S2));
   const VD v = vd_mul(z, r);
-  const VD sr = vd_add(r, vd_mul(v, vd_fma(z, ps, vd_set1(-1.66666666666666324348e-01))));
+  const VD sr = vd_add(r, vd_mul(v, vd_fma(z, ps, vd_set1(AE_SIN_S1))));
   /* cos(r) = w + (((1 - w) - z/2) + z^2 C(z)), w = 1 - z/2 */
-  VD pc = vd_fma(z, vd_set1(-1.13596475577881948265e-11), vd_set1(2.08757232129817482790e-09));
-  pc = vd_fma(z, pc, vd_set1(-2.75573143513906633035e-07));
-  pc = vd_fma(z, pc, vd_set1(2.48015872894767294178e-05));
-  pc = vd_fma(z, pc, vd_set1(-1.38888888888741095749e-03));
-  pc = vd_fma(z, pc, vd_set1(4.16666666666666019037e-02));
+  VD pc = vd_fma(z, vd_set1(AE_COS_C6), vd_set1(AE_COS_C5));
+  pc = vd_fma(z, pc, vd_set1(AE_COS_C4));
+  pc = vd_fma(z, pc, vd_set1(AE_COS_C3));
+  pc = vd_fma(z, pc, vd_set1(AE_COS_C2));
+  pc = vd_fma(z, pc, vd_set1(AE_COS_C1));
   const VD hz = vd_mul(vd_set1(0.5), z);
   const VD w = vd_sub(vd_set1(1.0), hz);
   const VD cr = vd_add(w, vd_add(vd_sub(vd_sub(vd_set1(1.0), w), hz), vd_mul(vd_mul(z, z), pc)));
@@ -93,29 +93,29 @@ static inline VD AE_SIMD_FN(atan2)(VD y, VD x) {
   const VD ax = vd_abs(x), ay = vd_abs(y);
   const VD num = vd_min(ax, ay), den = vd_max(ax, ay); /* num / den in [0, 1] */
   /* ratio > 0.66: atan(r) = pi/4 + atan((r - 1) / (r + 1)), one division either way */
-  const MD big = vd_gt(num, vd_mul(vd_set1(0.66), den));
+  const MD big = vd_gt(num, vd_mul(vd_set1(AE_ATAN_SPLIT), den));
   /* reciprocal estimates instead of divisions: the callers' edge margins
      cover their error (see vd_rcp) */
   const VD xr = vd_mul(vd_sub(num, vd_keep(big, den)), vd_rcp(vd_add(den, vd_keep(big, num))));
   const VD z = vd_mul(xr, xr);
-  VD p = vd_fma(z, vd_set1(-8.750608600031904122785e-01), vd_set1(-1.615753718733365076637e+01));
-  p = vd_fma(z, p, vd_set1(-7.500855792314704667340e+01));
-  p = vd_fma(z, p, vd_set1(-1.228866684490136173410e+02));
-  p = vd_fma(z, p, vd_set1(-6.485021904942025371773e+01));
-  VD q = vd_add(z, vd_set1(2.485846490142306297962e+01));
-  q = vd_fma(z, q, vd_set1(1.650270098316988542046e+02));
-  q = vd_fma(z, q, vd_set1(4.328810604912902668951e+02));
-  q = vd_fma(z, q, vd_set1(4.853903996359136964868e+02));
-  q = vd_fma(z, q, vd_set1(1.945506571482613964425e+02));
+  VD p = vd_fma(z, vd_set1(AE_ATAN_P4), vd_set1(AE_ATAN_P3));
+  p = vd_fma(z, p, vd_set1(AE_ATAN_P2));
+  p = vd_fma(z, p, vd_set1(AE_ATAN_P1));
+  p = vd_fma(z, p, vd_set1(AE_ATAN_P0));
+  VD q = vd_add(z, vd_set1(AE_ATAN_Q4));
+  q = vd_fma(z, q, vd_set1(AE_ATAN_Q3));
+  q = vd_fma(z, q, vd_set1(AE_ATAN_Q2));
+  q = vd_fma(z, q, vd_set1(AE_ATAN_Q1));
+  q = vd_fma(z, q, vd_set1(AE_ATAN_Q0));
   const VD t = vd_mul(vd_mul(z, p), vd_rcp(q));
   VD a = vd_fma(xr, t, xr);
-  a = vd_add(vd_keep(big, vd_set1(7.853981633974483096157e-01)),
-             vd_add(a, vd_keep(big, vd_set1(3.061616997868382943065e-17))));
+  a = vd_add(vd_keep(big, vd_set1(AE_ATAN_PIO4_HI)),
+             vd_add(a, vd_keep(big, vd_set1(AE_ATAN_PIO4_LO))));
   /* |y| > |x| exactly where ax - ay is negative */
-  a = vd_sel_sign(vd_sub(ax, ay), vd_add(vd_sub(vd_set1(1.57079632679489655800e+00), a),
-                                         vd_set1(6.12323399573676603587e-17)), a);
-  a = vd_sel_sign(x, vd_add(vd_sub(vd_set1(3.14159265358979311600e+00), a),
-                            vd_set1(1.22464679914735317723e-16)), a);
+  a = vd_sel_sign(vd_sub(ax, ay), vd_add(vd_sub(vd_set1(AE_ATAN_PIO2_HI), a),
+                                         vd_set1(AE_ATAN_PIO2_LO)), a);
+  a = vd_sel_sign(x, vd_add(vd_sub(vd_set1(AE_ATAN_PI_HI), a),
+                            vd_set1(AE_ATAN_PI_LO)), a);
   /* a >= +0 here: the sign of y is the result's */
   return vd_or_sign(a, y);
 }

@@ -253,18 +253,6 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
 
 /* ---- lookup ------------------------------------------------------------ */
 
-static uint32_t ae_lg_cell_of(const ae_light_grid *g, const double d[3]) {
-  double phi = atan2(d[0], d[2]);
-  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
-  double u = 0.5 - phi / (2.0 * AE_PI);
-  double v = theta / AE_PI;
-  double fx = floor(u * g->cells_x), fy = floor(v * g->cells_y);
-  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
-  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
-  ix = ix >= g->cells_x ? 0u : ix;
-  iy = iy >= g->cells_y ? g->cells_y - 1 : iy;
-  return iy * g->cells_x + ix;
-}
 
 static void ae_lg_to_camera(const ae_light_grid *g, const double w[3], double d[3]) {
   if (!g->rotated) {
@@ -291,7 +279,7 @@ ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float poi
   } else {
     ae_lg_to_camera(grid, w, d);
   }
-  *out_cell = ae_lg_cell_of(grid, d);
+  *out_cell = ae__lg_cell_of_camera_dir(grid, d);
   return AE_SUCCESS;
 }
 
@@ -306,7 +294,7 @@ ae_status ae_light_grid_cell_of_direction(const ae_light_grid *grid, const float
                            "not finite",
                            (double)dir[0], (double)dir[1], (double)dir[2]);
   double d[3] = {dir[0], dir[1], dir[2]};
-  *out_cell = ae_lg_cell_of(grid, d);
+  *out_cell = ae__lg_cell_of_camera_dir(grid, d);
   return AE_SUCCESS;
 }
 

@@ -102,14 +102,7 @@ struct ae_light_grid {
   double commit_seconds;
 };
 
-/* ---- hashing (counter-based, identical on every thread) ---------------- */
-
-static inline uint64_t ae__lg_mix(uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+/* Hashing (ae__lg_mix, ae__lg_hash): adaptenv/opencl/shared_math.h. */
 
 /* ---- cell CDFs ---------------------------------------------------------- */
 
@@ -128,7 +121,7 @@ static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t
       lo = mid + 1;
   }
   uint32_t below = lo ? cdf[lo - 1] : 0u;
-  *rest = ae_remap(X, below, cdf[lo] - below);
+  *rest = ae__remap(X, below, cdf[lo] - below);
   return lo;
 }
 
@@ -139,7 +132,8 @@ static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t
    block the cumulative units of its other tiles (AE_LG_BLOCK - 1 slots each;
    only the last block may be shorter). */
 
-static inline uint32_t ae__lg_nblocks(uint32_t n) { return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK; }
+/* ae__lg_nblocks and ae__lg_pos (the position of tile t's inclusive
+   cumulative units): adaptenv/opencl/shared_math.h. */
 
 /* Where slot s's layout starts in g->cdf: after every AE_LG_SKEW_CELLS
    layouts, one cache line of nothing. The default grid's layouts are 2 KB
@@ -166,13 +160,6 @@ static inline void ae__lg_clear_spare_lines(uint32_t *cdf, uint32_t n, uint32_t 
   for (uint32_t s = AE_LG_SKEW_CELLS; s < active; s += AE_LG_SKEW_CELLS)
     memset(cdf + ae__lg_layout_offset(n, s) - AE_LG_SKEW_ENTRIES, 0,
            sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
-}
-
-/* Position in the layout of the inclusive cumulative units of tile t. */
-static inline uint32_t ae__lg_pos(uint32_t n, uint32_t t) {
-  uint32_t b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
-  uint32_t len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  return j == len - 1 ? b : ae__lg_nblocks(n) + b * (AE_LG_BLOCK - 1) + j;
 }
 
 static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
@@ -248,7 +235,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
     ++j;
   uint32_t at = j < len - 1 ? inner[j] : L[b];
   uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
-  *rest = ae_remap(X, below, at - below);
+  *rest = ae__remap(X, below, at - below);
   *width = at - below;
   return b * AE_LG_BLOCK + j;
 }
@@ -341,15 +328,8 @@ static inline uint32_t ae__lg_cell_total(const ae_light_grid *g, uint32_t cell,
 /* Cell of a camera-space direction (the arithmetic of light_grid.c's cell
    lookup, for the batch paths: same IEEE operations, same answer). */
 static inline uint32_t ae__lg_cell_of_camera_dir(const ae_light_grid *g, const double d[3]) {
-  double phi = atan2(d[0], d[2]);
-  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
-  double u = 0.5 - phi / (2.0 * AE_PI);
-  double v = theta / AE_PI;
-  double fx = floor(u * g->cells_x), fy = floor(v * g->cells_y);
-  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
-  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
-  ix = ix >= g->cells_x ? 0u : ix;
-  iy = iy >= g->cells_y ? g->cells_y - 1 : iy;
+  uint32_t ix, iy;
+  ae__latlong_cell(d, g->cells_x, g->cells_y, &ix, &iy);
   return iy * g->cells_x + ix;
 }
 

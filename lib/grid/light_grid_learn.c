@@ -5,10 +5,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-static inline uint64_t ae_lg_hash(uint64_t seed, uint64_t k) {
-  return ae__lg_mix(seed ^ ae__lg_mix(k * 0xD1B54A32D192ED03ull + 0x632BE59BD9B4E019ull));
-}
-
 static void ae_lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, float weight,
                               ae_learning_ray *ray) {
   uint32_t x, y;
@@ -34,7 +30,7 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
   case AE_LEARN_PER_TILE_ALL:
     for (uint32_t t = 0; t < grid->num_tiles; ++t)
       if (grid->base_prob[t] > 0.0)
-        ae_lg_ray_in_tile(grid, t, ae_lg_hash(seed, t), (float)grid->energy_share[t],
+        ae_lg_ray_in_tile(grid, t, ae__lg_hash(seed, t), (float)grid->energy_share[t],
                           &out_rays[n++]);
     break;
   case AE_LEARN_PER_TILE_BLOCKS: {
@@ -50,7 +46,7 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
           }
         if (m == 0)
           continue;
-        uint64_t h = ae_lg_hash(seed, block);
+        uint64_t h = ae__lg_hash(seed, block);
         uint32_t pick = (uint32_t)(((ae__lg_mix(h) >> 32) * m) >> 32);
         uint32_t t = members[pick];
         ae_lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n++]);
@@ -59,7 +55,7 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
   }
   case AE_LEARN_NAIVE:
     for (uint32_t k = 0; k < grid->rays_per_point; ++k) {
-      uint64_t h = ae_lg_hash(seed, k);
+      uint64_t h = ae__lg_hash(seed, k);
       uint32_t rest;
       uint32_t t = ae__lg_pick_cdf(s->tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
       /* Y(L) / pdf of the classical distribution, normalized by sum E:
@@ -97,7 +93,7 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
   const uint32_t nt = grid->num_tiles, n = grid->rays_per_point;
   const double total = cdf ? (double)ae__lg_layout_total(cdf, nt) : 0.0;
   for (uint32_t k = 0; k < n; ++k) {
-    uint64_t h = ae_lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
+    uint64_t h = ae__lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
     uint32_t rest, t;
     double p;
     if (cdf) {
@@ -144,11 +140,8 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_light_grid_report: out of memory for cell %u's accumulators", cell);
   for (uint32_t i = 0; i < count; ++i) {
-    float v = values[i];
-    v = v > 1.0f ? 1.0f : (v > 0.0f ? v : 0.0f);
     /* One rounding of an exact-enough product: the same bits on any thread. */
-    double x = (double)rays[i].weight * (double)v * AE_LG_FIXED_SCALE;
-    uint64_t f = (uint64_t)(x + 0.5);
+    uint64_t f = ae__lg_report_units(rays[i].weight, values[i]);
     if (f)
       atomic_fetch_add_explicit(&a->a[rays[i].tile], f, memory_order_relaxed);
   }

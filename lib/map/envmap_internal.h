@@ -2,7 +2,7 @@
 #ifndef AE_ENVMAP_INTERNAL_H
 #define AE_ENVMAP_INTERNAL_H
 
-#include <adaptenv/cl_layout.h> /* AE_PI and the other constants shared with OpenCL */
+#include <adaptenv/opencl/shared_math.h> /* AE_PI and the formulas shared with OpenCL */
 #include <adaptenv/envmap.h>
 #include <math.h>
 
@@ -26,7 +26,7 @@ struct ae_envmap {
    product is rounded separately (the library builds with -ffp-contract=off)
    so every backend gets the same bits. */
 static inline double ae__importance3(const double c[3], const float *px) {
-  return (c[0] * (double)px[0] + c[1] * (double)px[1]) + c[2] * (double)px[2];
+  return ae__importance_rgb(c[0], c[1], c[2], (double)px[0], (double)px[1], (double)px[2]);
 }
 
 static inline double ae__importance(const ae_envmap *m, const float *px) {
@@ -77,15 +77,7 @@ static inline void ae__map_to_world(const ae_envmap *m, const double d[3], float
    mapping: the seam (phi = +-pi) belongs to column 0. */
 static inline void ae__map_dir_to_pixel(const ae_envmap *m, const double d[3], uint32_t *x,
                                         uint32_t *y) {
-  double phi = atan2(d[0], d[2]);
-  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
-  double u = 0.5 - phi / (2.0 * AE_PI);
-  double v = theta / AE_PI;
-  double fx = floor(u * m->width), fy = floor(v * m->height);
-  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
-  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
-  *x = ix >= m->width ? 0u : ix;
-  *y = iy >= m->height ? m->height - 1 : iy;
+  ae__latlong_cell(d, m->width, m->height, x, y);
 }
 
 static inline void ae__world_dir_to_pixel(const ae_envmap *m, const float w[3], uint32_t *x,
@@ -99,11 +91,8 @@ static inline void ae__world_dir_to_pixel(const ae_envmap *m, const float w[3], 
    row band, uniform in cos(theta)) and b (across, uniform in phi), in (0,1). */
 static inline void ae__pixel_point_dir(const ae_envmap *m, uint32_t x, uint32_t y, double a,
                                        double b, float out[3]) {
-  double c0 = m->cos_edge[y], c1 = m->cos_edge[y + 1];
-  double z = c0 - a * (c0 - c1);
-  double s = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
-  double phi = AE_PI * (1.0 - 2.0 * (((double)x + b) / (double)m->width));
-  double d[3] = {sin(phi) * s, z, cos(phi) * s};
+  double d[3];
+  ae__pixel_map_dir(m->cos_edge[y], m->cos_edge[y + 1], x, m->width, a, b, d);
   ae__map_to_world(m, d, out);
 }
 

@@ -17,8 +17,8 @@ static ae_status ae_grid_upload_committed(ae_opencl_grid *dg, const ae_light_gri
   hg.cells_y = g->cells_y;
   hg.num_cells = g->num_cells;
   hg.num_tiles = g->num_tiles;
-  hg.rotated = (ae_cl_u32)g->rotated;
-  hg.committed = (ae_cl_u32)(g->committed && g->slot);
+  hg.rotated = (ae_u32)g->rotated;
+  hg.committed = (ae_u32)(g->committed && g->slot);
   hg.num_active = hg.committed ? g->num_active : 0;
   dg->host_grid = hg;
   ae__cl_release_mem(cl, &dg->slot);

@@ -12,8 +12,8 @@ static void ae_fill_map(const ae_envmap *m, uint32_t rows, uint32_t cols, int co
   out->tile_rows = rows;
   out->tile_cols = cols;
   out->num_tiles = rows * cols;
-  out->is_constant = (ae_cl_u32)constant;
-  out->rotated = (ae_cl_u32)m->rotated;
+  out->is_constant = (ae_u32)constant;
+  out->rotated = (ae_u32)m->rotated;
   out->channels = m->channels;
   memcpy(out->world_to_map, m->world_to_map, sizeof out->world_to_map);
 }

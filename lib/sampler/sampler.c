@@ -345,7 +345,7 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   uint32_t t0, t1, chosen = UINT32_MAX;
   uint64_t units = 0, chosen_units = 0;
   ae_rect_tiles(sampler, rect, &t0, &t1);
-  const double target = ae_unit(U[0]) * total;
+  const double target = ae__unit(U[0]) * total;
   double before = 0.0, chosen_w = 0.0, chosen_before = 0.0;
   int done = 0;
   for (uint32_t r = t0 / sampler->tile_cols; !done && r <= t1 / sampler->tile_cols; ++r)

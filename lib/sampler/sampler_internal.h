@@ -7,7 +7,7 @@
 
 #include "map/envmap_internal.h"
 /* Constants and device buffer layouts shared with the OpenCL code. */
-#include <adaptenv/cl_layout.h>
+#include <adaptenv/opencl/shared_math.h>
 
 #define AE_NO_TABLE UINT64_MAX
 
@@ -66,10 +66,7 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
 
 /* Tile index of a pixel. */
 static inline uint32_t ae__tile_of(const ae_sampler *s, uint32_t x, uint32_t y) {
-  const ae_envmap *m = s->map;
-  uint32_t tr = (uint32_t)((((uint64_t)y + 1) * s->tile_rows - 1) / m->height);
-  uint32_t tc = (uint32_t)((((uint64_t)x + 1) * s->tile_cols - 1) / m->width);
-  return tr * s->tile_cols + tc;
+  return ae__tile_index(x, y, s->tile_rows, s->tile_cols, s->map->width, s->map->height);
 }
 
 /* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile.

@@ -9,17 +9,8 @@
 
 #include "sampler/sampler_internal.h"
 
-/* AE_TWO_POW_32, AE_INV_TWO_POW_32, AE_ONE_MINUS_ULP, AE_INV_4PI: cl_layout.h. */
-
-/* u in [0, 1] (already checked) -> 32-bit uniform; 1 acts as 1 - 2^-24. */
-static inline uint32_t ae__u_bits(float v) {
-  if (v == 1.0f)
-    v = AE_ONE_MINUS_ULP;
-  return (uint32_t)((double)v * AE_TWO_POW_32);
-}
-
-/* Whether a u value is accepted (in [0, 1], not NaN). */
-static inline int ae__u_ok(float v) { return v >= 0.0f && v <= 1.0f; }
+/* ae__u_ok, ae__u_bits, ae__remap, ae__unit and the constants:
+   adaptenv/opencl/shared_math.h (shared with the device code). */
 
 /* Checks and converts a caller's u pair (the single-sample entry points). */
 static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *function) {
@@ -37,14 +28,6 @@ static inline double ae__tile_solid_angle(const ae_envmap *m, const ae_tile *t) 
   return (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) * (2.0 * AE_PI * t->w / m->width);
 }
 
-/* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
-   that X / 2^32 fell in: a fresh uniform for the next choice. */
-static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
-  return (uint32_t)((X - ((uint64_t)lower << 32)) / width);
-}
-
-static inline double ae_unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
-
 static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
   const uint32_t *cdf = s->tile_cdf;
   uint64_t X = (uint64_t)U * s->tile_total;
@@ -57,7 +40,7 @@ static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *r
     else
       hi = mid;
   }
-  *rest = ae_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
+  *rest = ae__remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
   return lo;
 }
 
@@ -101,7 +84,7 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
                       : ae__prefix(s, t, (int64_t)x1 - 1, y) - ae__prefix(s, t, (int64_t)x0 - 1, y) -
                             corner_a + corner_b;
   const uint32_t row_units = at - below;
-  out->ua = ae_remap(X, below, row_units);
+  out->ua = ae__remap(X, below, row_units);
 
   /* The column search below walks rows y - 1 and y one dependent load at a
      time, and with random tiles each of its first steps misses the cache:
@@ -140,7 +123,7 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
   out->x = x;
   out->y = y;
   out->q = cat - cbelow;
-  out->ub = ae_remap(X, cbelow, out->q);
+  out->ub = ae__remap(X, cbelow, out->q);
 }
 
 
@@ -269,7 +252,7 @@ static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint3
    fixed order, until one's float direction lies inside. */
 static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
                                       uint32_t ub, float out[3]) {
-  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
+  ae__pixel_point_dir(m, x, y, ae__unit(ua), ae__unit(ub), out);
   if (ae__dir_in_pixel(m, out, x, y))
     return;
   for (int k = 0; k < 64; ++k) {
@@ -307,7 +290,7 @@ static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0,
                            uint32_t y1, const uint32_t U[2], ae_sample *out) {
   const ae_envmap *m = s->map;
   double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
-  double z = c0 - ae_unit(U[0]) * (c0 - c1);
+  double z = c0 - ae__unit(U[0]) * (c0 - c1);
   uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
@@ -316,7 +299,7 @@ static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0,
     else
       lo = mid + 1;
   }
-  double col = (double)x0 + ae_unit(U[1]) * (double)(x1 - x0);
+  double col = (double)x0 + ae__unit(U[1]) * (double)(x1 - x0);
   uint32_t x = (uint32_t)col;
   x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
   uint32_t y = lo;

@@ -123,7 +123,6 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
 static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
                                      double ratio, double scale, int shift, uint32_t *q,
                                      uint32_t *hist) {
-  const int64_t big = (int64_t)total;
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
     if (scale > 0.0) {
@@ -131,22 +130,12 @@ static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, ui
       memcpy(&w, &f[k], sizeof w);
       f[k] = ae__to_fixed(w, scale);
     }
-    /* floor(f * budget / total) from a double estimate that is off by at most
-       one; the remainder f * budget - q * total then lies in (-total, 2 total)
-       and total <= 2^62, so wrapping 64-bit arithmetic gives it exactly. */
-    int64_t qk = (int64_t)((double)(int64_t)f[k] * ratio);
-    int64_t rem = (int64_t)(f[k] * budget - (uint64_t)qk * total);
-    if (rem < 0) {
-      --qk;
-      rem += big;
-    } else if (rem >= big) {
-      ++qk;
-      rem -= big;
-    }
-    q[k] = (uint32_t)qk;
-    f[k] = (uint64_t)rem;
-    ++hist[((uint64_t)rem >> shift) & (AE_DIGITS - 1)];
-    floors += (uint64_t)qk;
+    uint64_t rem;
+    const uint32_t qk = ae__floor_step(f[k], budget, total, ratio, &rem);
+    q[k] = qk;
+    f[k] = rem;
+    ++hist[(rem >> shift) & (AE_DIGITS - 1)];
+    floors += qk;
   }
   return floors;
 }

@@ -12,41 +12,13 @@
 #ifndef AE_QUANTIZE_H
 #define AE_QUANTIZE_H
 
-#include <adaptenv/cl_layout.h> /* AE_FIXED_BITS, AE_MAX_QUANTIZE_COUNT: shared with OpenCL */
+/* ae__fixed_bits, ae__fixed_scale, ae__to_fixed, ae__floor_step (the
+   per-element arithmetic, shared with the device build): */
+#include <adaptenv/opencl/shared_math.h>
 #include <adaptenv/status.h>
 #include <math.h>
 #include <stdint.h>
 
-
-/* Fixed-point bits for n weights, so that n * 2^bits <= 2^62 (room for the
-   signed 64-bit remainder arithmetic in quantize.c). */
-static inline uint32_t ae__fixed_bits(uint64_t n) {
-  uint32_t log2n = 0;
-  while (log2n < 62 && (1ull << log2n) < n)
-    ++log2n;
-  uint32_t room = 62u - log2n;
-  return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
-}
-
-/* 2^(bits - e) where max_weight = mantissa * 2^e, mantissa in [0.5, 1):
-   multiplying by it is exact and maps the maximum below 2^bits. */
-static inline double ae__fixed_scale(double max_weight, uint32_t bits) {
-  int e;
-  (void)frexp(max_weight, &e);
-  return ldexp(1.0, (int)bits - e);
-}
-
-/* Round to nearest, ties to even, of w * scale < 2^52 by the add-and-subtract
-   trick: exact IEEE arithmetic, so every backend (rint in OpenCL) agrees, and
-   no libm call on the hot path. */
-static inline uint64_t ae__to_fixed(double w, double scale) {
-  if (!(w > 0.0))
-    return 0;
-  const double big = 0x1p52; /* not folded: compilers keep IEEE semantics by default */
-  double r = (w * scale + big) - big;
-  uint64_t f = (uint64_t)(int64_t)r; /* r < 2^52: the signed conversion is one instruction */
-  return f ? f : 1u; /* positive weights stay positive */
-}
 
 /* The rounding left to do after ae__quantize_floor: which remainders earn
    one more unit. Apply it to every element in index order. */

@@ -83,6 +83,7 @@ static uint64_t AE_SAT_FN(fixed_sum)(const uint64_t *f, uint32_t n, double scale
 static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)(
     uint64_t *f, uint32_t n, uint64_t total, uint64_t budget, double ratio, double scale,
     int convert, int shift, uint32_t *q, uint32_t *hist) {
+  /* ae__floor_step, lane by lane (the estimate by the 2^52 trick) */
   const VD R = vd_set1(ratio), BIG = vd_set1(0x1p52);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), TOT = vq_set1(total),
            TOTM1 = vq_set1(total - 1), BUD = vq_set1(budget), one = vq_set1(1),
@@ -121,25 +122,16 @@ static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)
   }
   uint64_t fl = vq_hsum(floors);
   const uint32_t vec_end = k;
-  const int64_t big = (int64_t)total;
   for (; k < n; ++k) {
     if (convert) {
       double w;
       memcpy(&w, &f[k], sizeof w);
       f[k] = ae__to_fixed(w, scale);
     }
-    int64_t qk = (int64_t)((double)(int64_t)f[k] * ratio);
-    int64_t rem = (int64_t)(f[k] * budget - (uint64_t)qk * total);
-    if (rem < 0) {
-      --qk;
-      rem += big;
-    } else if (rem >= big) {
-      ++qk;
-      rem -= big;
-    }
-    q[k] = (uint32_t)qk;
-    f[k] = (uint64_t)rem;
-    fl += (uint64_t)qk;
+    uint64_t rem;
+    q[k] = ae__floor_step(f[k], budget, total, ratio, &rem);
+    f[k] = rem;
+    fl += q[k];
   }
   /* the histogram of the remainders' top digit, in two halves so that runs
      of equal remainders do not serialize on one counter */

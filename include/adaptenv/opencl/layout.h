@@ -1,28 +1,58 @@
-/* adaptenv: constants and buffer layouts shared by the C core and the OpenCL
-   device code (opencl/adaptenv.cl). Written in the common subset of C99, C++
-   and OpenCL C, so that one file is the single source of truth for both
-   sides: the core includes it (lib/sampler/sampler_internal.h,
-   lib/tables/quantize.h) and so does the device code
-   (ae_opencl_device_source() embeds it first).
+/* adaptenv device layout: constants and buffer layouts shared by the C core
+   and the OpenCL device code, and the dialect both compile (this file and
+   <adaptenv/opencl/shared_math.h> are written in the common subset of C99,
+   C++ and OpenCL C). The core includes them from lib/, the device code from
+   opencl/ (ae_opencl_device_source() holds them, ready to prepend to a
+   kernel).
 
    Everything here is plain data: no functions, no allocation. The structs
    are laid out with 4- and 8-byte members only, every 8-byte member on an
    8-byte boundary, so the host (C, x86-64 / AArch64 ABI) and OpenCL C agree
    on their layout; lib/opencl checks the sizes with static assertions. */
-#ifndef ADAPTENV_CL_LAYOUT_H
-#define ADAPTENV_CL_LAYOUT_H
+#ifndef ADAPTENV_OPENCL_LAYOUT_H
+#define ADAPTENV_OPENCL_LAYOUT_H
 
+/* ---- the dialect --------------------------------------------------------
+   ae_u32 / ae_u64 / ae_i32 / ae_i64: fixed-width integers in both.
+   AE_U64_C(c): a 64-bit unsigned literal.
+   AE_GLOBAL: the address space of buffer pointers (__global on devices).
+   AE_SHARED_FN: how shared functions are declared; AE_SHARED(name) names
+   them ae__name in the C core (shared internal) and ae_cl_name on devices. */
 #if defined(__OPENCL_C_VERSION__) || defined(__OPENCL_VERSION__)
-typedef uint ae_cl_u32;
-typedef ulong ae_cl_u64;
-typedef float ae_cl_f32;
-typedef double ae_cl_f64;
+#define AE_OPENCL_C 1
+/* the layouts and the shared math are in double, computed without contraction */
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#pragma OPENCL FP_CONTRACT OFF
+typedef uint ae_u32;
+typedef ulong ae_u64;
+typedef int ae_i32;
+typedef long ae_i64;
+#define AE_GLOBAL __global
+#define AE_U64_C(c) c##ul
+/* Every device function is inlined: PoCL left the larger ones (pixel pick,
+   direction mapping, sincos) as calls in the sample kernel, each a barrier
+   to optimisation and, on any CPU runtime, to vectorising the work-item
+   loop; GPU compilers inline them anyway. Define AE_CL_INLINE before
+   including to override. */
+#ifndef AE_CL_INLINE
+#ifdef __clang__
+#define AE_CL_INLINE inline __attribute__((always_inline))
+#else
+#define AE_CL_INLINE inline
+#endif
+#endif
+#define AE_SHARED_FN AE_CL_INLINE
+#define AE_SHARED(name) ae_cl_##name
 #else
 #include <stdint.h>
-typedef uint32_t ae_cl_u32;
-typedef uint64_t ae_cl_u64;
-typedef float ae_cl_f32;
-typedef double ae_cl_f64;
+typedef uint32_t ae_u32;
+typedef uint64_t ae_u64;
+typedef int32_t ae_i32;
+typedef int64_t ae_i64;
+#define AE_GLOBAL
+#define AE_U64_C(c) c##ull
+#define AE_SHARED_FN static inline
+#define AE_SHARED(name) ae__##name
 #endif
 
 /* ---- numeric constants of the sampling arithmetic ----------------------
@@ -89,32 +119,32 @@ typedef double ae_cl_f64;
 #define AE_CL_CELL_FAILED 255u    /* nothing left after quantization (the core's error) */
 
 typedef struct ae_cl_tile {
-  ae_cl_u32 x0, y0, w, h; /* pixels of the tile */
-  ae_cl_u32 units;        /* Q_t; 0: no energy (never sampled, table unused) */
-  ae_cl_u32 reserved;
-  ae_cl_u64 offset;       /* first entry of its table */
-  ae_cl_u64 row_offset;   /* first entry of its row sums */
+  ae_u32 x0, y0, w, h; /* pixels of the tile */
+  ae_u32 units;        /* Q_t; 0: no energy (never sampled, table unused) */
+  ae_u32 reserved;
+  ae_u64 offset;       /* first entry of its table */
+  ae_u64 row_offset;   /* first entry of its row sums */
 } ae_cl_tile;             /* 40 bytes */
 
 typedef struct ae_cl_map {
-  ae_cl_u32 width, height;
-  ae_cl_u32 tile_rows, tile_cols;
-  ae_cl_u32 num_tiles;
-  ae_cl_u32 is_constant;      /* 1: constant map, uniform sphere, no table */
-  ae_cl_u32 rotated;          /* world_to_map is not the identity */
-  ae_cl_u32 channels;         /* of the uploaded pixels (device SAT build) */
-  ae_cl_f32 world_to_map[9];  /* row-major, map = R * world */
-  ae_cl_u32 reserved[3];
+  ae_u32 width, height;
+  ae_u32 tile_rows, tile_cols;
+  ae_u32 num_tiles;
+  ae_u32 is_constant;      /* 1: constant map, uniform sphere, no table */
+  ae_u32 rotated;          /* world_to_map is not the identity */
+  ae_u32 channels;         /* of the uploaded pixels (device SAT build) */
+  float world_to_map[9];  /* row-major, map = R * world */
+  ae_u32 reserved[3];
 } ae_cl_map;                  /* 80 bytes */
 
 typedef struct ae_cl_grid {
-  ae_cl_f64 world_to_camera[9]; /* row-major, as doubles (the core's w2c) */
-  ae_cl_f64 camera_position[3];
-  ae_cl_u32 cells_x, cells_y, num_cells, num_tiles;
-  ae_cl_u32 rotated;            /* world_to_camera is not the identity */
-  ae_cl_u32 committed;          /* 0: every cell samples the classical distribution */
-  ae_cl_u32 num_active;         /* cells with their own CDF */
-  ae_cl_u32 reserved;
+  double world_to_camera[9]; /* row-major, as doubles (the core's w2c) */
+  double camera_position[3];
+  ae_u32 cells_x, cells_y, num_cells, num_tiles;
+  ae_u32 rotated;            /* world_to_camera is not the identity */
+  ae_u32 committed;          /* 0: every cell samples the classical distribution */
+  ae_u32 num_active;         /* cells with their own CDF */
+  ae_u32 reserved;
 } ae_cl_grid;                   /* 128 bytes */
 
 #endif

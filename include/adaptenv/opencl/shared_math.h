@@ -1,0 +1,288 @@
+/* adaptenv shared math: the one definition of every formula that the C core
+   and the OpenCL device code both compute, so that both get the same
+   integers and the same IEEE double operations. Written in the dialect of
+   <adaptenv/opencl/layout.h> (C99, C++ and OpenCL C): each function is
+   AE_SHARED(name), i.e. ae__name in the core and ae_cl_name on devices.
+   Build both sides without contracted multiply-adds (-ffp-contract=off;
+   no -cl-mad-enable): the fma calls below are the only fused operations.
+
+   The SIMD paths (lib/batch, lib/tables/sat_*, the 8-wide device passes)
+   compute the same formulas lane by lane; they take their constants from
+   here. */
+#ifndef ADAPTENV_OPENCL_SHARED_MATH_H
+#define ADAPTENV_OPENCL_SHARED_MATH_H
+
+#ifndef ADAPTENV_OPENCL_LAYOUT_H
+#include <adaptenv/opencl/layout.h>
+#endif
+#ifndef AE_OPENCL_C
+#include <math.h>
+#endif
+
+/* ---- uniforms ----------------------------------------------------------- */
+
+/* Whether a u value is accepted (in [0, 1], not NaN). */
+AE_SHARED_FN int AE_SHARED(u_ok)(float v) { return v >= 0.0f && v <= 1.0f; }
+
+/* u in [0, 1] (already checked) -> 32-bit uniform; 1 acts as 1 - 2^-24. */
+AE_SHARED_FN ae_u32 AE_SHARED(u_bits)(float v) {
+  if (v == 1.0f)
+    v = AE_ONE_MINUS_ULP;
+  return (ae_u32)((double)v * AE_TWO_POW_32);
+}
+
+/* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
+   that X / 2^32 fell in: a fresh uniform for the next choice. */
+AE_SHARED_FN ae_u32 AE_SHARED(remap)(ae_u64 X, ae_u32 lower, ae_u32 width) {
+  return (ae_u32)((X - ((ae_u64)lower << 32)) / width);
+}
+
+/* A 32-bit uniform as a double in (0, 1). */
+AE_SHARED_FN double AE_SHARED(unit)(ae_u32 U) {
+  return ((double)U + 0.5) * AE_INV_TWO_POW_32;
+}
+
+/* ---- quantization (lib/tables/quantize.h) -------------------------------- */
+
+/* Fixed-point bits for n weights, so that n * 2^bits <= 2^62 (room for the
+   signed 64-bit remainder arithmetic of the floor step). */
+AE_SHARED_FN ae_u32 AE_SHARED(fixed_bits)(ae_u64 n) {
+  ae_u32 log2n = 0;
+  while (log2n < 62 && ((ae_u64)1 << log2n) < n)
+    ++log2n;
+  ae_u32 room = 62u - log2n;
+  return room < AE_FIXED_BITS ? room : AE_FIXED_BITS;
+}
+
+/* 2^(bits - e) where max_weight = mantissa * 2^e, mantissa in [0.5, 1)
+   (e = 0 for 0): multiplying by it is exact and maps the maximum below
+   2^bits. */
+AE_SHARED_FN double AE_SHARED(fixed_scale)(double max_weight, ae_u32 bits) {
+  int e = 0;
+  (void)frexp(max_weight, &e);
+  return ldexp(1.0, (int)bits - e);
+}
+
+/* Round to nearest, ties to even, of w * scale < 2^52 by the add-and-subtract
+   trick: exact IEEE arithmetic and no libm call on the hot path. Positive
+   weights stay positive. */
+AE_SHARED_FN ae_u64 AE_SHARED(to_fixed)(double w, double scale) {
+  if (!(w > 0.0))
+    return 0;
+  const double big = 0x1p52; /* not folded: compilers keep IEEE semantics by default */
+  double r = (w * scale + big) - big;
+  ae_u64 f = (ae_u64)(ae_i64)r; /* r < 2^52: the signed conversion is one instruction */
+  return f ? f : (ae_u64)1;
+}
+
+/* The floor step: floor(f * budget / total) from the estimate
+   ratio = budget / total in double, which is off by at most one; the
+   remainder f * budget - q * total then lies in (-total, 2 total) and
+   total <= 2^62, so wrapping 64-bit arithmetic gives it exactly. Returns the
+   floor, *rem the exact remainder in [0, total). */
+AE_SHARED_FN ae_u32 AE_SHARED(floor_step)(ae_u64 f, ae_u64 budget, ae_u64 total, double ratio,
+                                          ae_u64 *rem) {
+  const ae_i64 big = (ae_i64)total;
+  ae_i64 qk = (ae_i64)((double)(ae_i64)f * ratio);
+  ae_i64 r = (ae_i64)(f * budget - (ae_u64)qk * total);
+  if (r < 0) {
+    --qk;
+    r += big;
+  } else if (r >= big) {
+    ++qk;
+    r -= big;
+  }
+  *rem = (ae_u64)r;
+  return (ae_u32)qk;
+}
+
+/* ---- map geometry ------------------------------------------------------- */
+
+/* Importance of an RGB pixel: (c0 R + c1 G) + c2 B, each product rounded. */
+AE_SHARED_FN double AE_SHARED(importance_rgb)(double c0, double c1, double c2, double r,
+                                              double g, double b) {
+  return (c0 * r + c1 * g) + c2 * b;
+}
+
+/* Tile of pixel (x, y) in a width x height map cut into tile_rows x
+   tile_cols tiles (row-major tile index). */
+AE_SHARED_FN ae_u32 AE_SHARED(tile_index)(ae_u32 x, ae_u32 y, ae_u32 tile_rows,
+                                          ae_u32 tile_cols, ae_u32 width, ae_u32 height) {
+  ae_u32 tr = (ae_u32)((((ae_u64)y + 1) * tile_rows - 1) / height);
+  ae_u32 tc = (ae_u32)((((ae_u64)x + 1) * tile_cols - 1) / width);
+  return tr * tile_cols + tc;
+}
+
+/* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
+   with the library's rule: column floor(W (0.5 - atan2(d.x, d.z) / 2 pi)),
+   row floor(H theta / pi); the seam belongs to column 0, the poles to rows
+   0 and H - 1. Environment-map pixels and light-grid cells both use it. */
+AE_SHARED_FN void AE_SHARED(latlong_cell)(const double d[3], ae_u32 W, ae_u32 H, ae_u32 *x,
+                                          ae_u32 *y) {
+  double phi = atan2(d[0], d[2]);
+  double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
+  double u = 0.5 - phi / (2.0 * AE_PI);
+  double v = theta / AE_PI;
+  double fx = floor(u * W), fy = floor(v * H);
+  ae_u32 ix = fx <= 0.0 ? 0u : (ae_u32)fx;
+  ae_u32 iy = fy <= 0.0 ? 0u : (ae_u32)fy;
+  *x = ix >= W ? 0u : ix;
+  *y = iy >= H ? H - 1 : iy;
+}
+
+/* ---- polynomial sin / cos / atan2 ---------------------------------------
+   For phi in [-pi, pi]: fdlibm's sin / cos kernels with Cody-Waite
+   reduction by pi / 2 (within 1 double ulp). atan2: Cephes' atan on [0, 1]
+   with the pi / 4 split (within ~1e-15 rad). The CPU SIMD batch paths and
+   the devices use them (a device's double sin, cos and atan2 cost ~100 ns
+   each on PoCL); the scalar C core uses libm. */
+#define AE_SINCOS_2_OVER_PI 6.36619772367581382433e-01
+#define AE_SINCOS_PIO2_HI 1.57079632673412561417e+00
+#define AE_SINCOS_PIO2_LO 6.07710050650619224932e-11
+#define AE_SIN_S1 (-1.66666666666666324348e-01)
+#define AE_SIN_S2 8.33333333332248946124e-03
+#define AE_SIN_S3 (-1.98412698298579493134e-04)
+#define AE_SIN_S4 2.75573137070700676789e-06
+#define AE_SIN_S5 (-2.50507602534068634195e-08)
+#define AE_SIN_S6 1.58969099521155010221e-10
+#define AE_COS_C1 4.16666666666666019037e-02
+#define AE_COS_C2 (-1.38888888888741095749e-03)
+#define AE_COS_C3 2.48015872894767294178e-05
+#define AE_COS_C4 (-2.75573143513906633035e-07)
+#define AE_COS_C5 2.08757232129817482790e-09
+#define AE_COS_C6 (-1.13596475577881948265e-11)
+/* atan(x) = x + x z P(z) / Q(z), z = x^2 (Q monic) */
+#define AE_ATAN_P0 (-6.485021904942025371773e+01)
+#define AE_ATAN_P1 (-1.228866684490136173410e+02)
+#define AE_ATAN_P2 (-7.500855792314704667340e+01)
+#define AE_ATAN_P3 (-1.615753718733365076637e+01)
+#define AE_ATAN_P4 (-8.750608600031904122785e-01)
+#define AE_ATAN_Q0 1.945506571482613964425e+02
+#define AE_ATAN_Q1 4.853903996359136964868e+02
+#define AE_ATAN_Q2 4.328810604912902668951e+02
+#define AE_ATAN_Q3 1.650270098316988542046e+02
+#define AE_ATAN_Q4 2.485846490142306297962e+01
+/* ratio above it: atan(r) = pi / 4 + atan((r - 1) / (r + 1)) */
+#define AE_ATAN_SPLIT 0.66
+/* pi / 4, pi / 2 and pi as a double plus the rest */
+#define AE_ATAN_PIO4_HI 7.853981633974483096157e-01
+#define AE_ATAN_PIO4_LO 3.061616997868382943065e-17
+#define AE_ATAN_PIO2_HI 1.57079632679489655800e+00
+#define AE_ATAN_PIO2_LO 6.12323399573676603587e-17
+#define AE_ATAN_PI_HI 3.14159265358979311600e+00
+#define AE_ATAN_PI_LO 1.22464679914735317723e-16
+
+AE_SHARED_FN void AE_SHARED(sincos_fast)(double phi, double *out_sin, double *out_cos) {
+  const double n = rint(phi * AE_SINCOS_2_OVER_PI);
+  const double r = (phi - n * AE_SINCOS_PIO2_HI) - n * AE_SINCOS_PIO2_LO;
+  const double z = r * r;
+  /* sin(r) = r + r z (S1 + z (S2 + ...)) */
+  double ps = fma(z, AE_SIN_S6, AE_SIN_S5);
+  ps = fma(z, ps, AE_SIN_S4);
+  ps = fma(z, ps, AE_SIN_S3);
+  ps = fma(z, ps, AE_SIN_S2);
+  const double v = z * r;
+  const double sr = r + v * fma(z, ps, AE_SIN_S1);
+  /* cos(r) = w + (((1 - w) - z/2) + z^2 C(z)), w = 1 - z/2 */
+  double pc = fma(z, AE_COS_C6, AE_COS_C5);
+  pc = fma(z, pc, AE_COS_C4);
+  pc = fma(z, pc, AE_COS_C3);
+  pc = fma(z, pc, AE_COS_C2);
+  pc = fma(z, pc, AE_COS_C1);
+  const double hz = 0.5 * z;
+  const double w = 1.0 - hz;
+  const double cr = w + (((1.0 - w) - hz) + (z * z) * pc);
+  /* quadrant n in {-2, ..., 2} */
+  const double an = fabs(n);
+  const int odd = an > 0.5 && an < 1.5, two = an > 1.5;
+  double sv = odd ? cr : sr, cv = odd ? sr : cr;
+  *out_sin = (two || n < -0.5) ? -sv : sv;
+  *out_cos = (two || (odd && n > 0.5)) ? -cv : cv;
+}
+
+AE_SHARED_FN double AE_SHARED(atan2_fast)(double y, double x) {
+  const double ax = fabs(x), ay = fabs(y);
+  const int swap = ay > ax;
+  const double num = swap ? ax : ay, den = swap ? ay : ax;
+  const int big = num > AE_ATAN_SPLIT * den;
+  const double xr = (big ? num - den : num) / (big ? num + den : den);
+  const double z = xr * xr;
+  double p = fma(z, AE_ATAN_P4, AE_ATAN_P3);
+  p = fma(z, p, AE_ATAN_P2);
+  p = fma(z, p, AE_ATAN_P1);
+  p = fma(z, p, AE_ATAN_P0);
+  double q = z + AE_ATAN_Q4;
+  q = fma(z, q, AE_ATAN_Q3);
+  q = fma(z, q, AE_ATAN_Q2);
+  q = fma(z, q, AE_ATAN_Q1);
+  q = fma(z, q, AE_ATAN_Q0);
+  double a = fma(xr, (z * p) / q, xr);
+  if (big)
+    a = AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO);
+  if (swap)
+    a = (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO;
+  if (signbit(x))
+    a = (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO;
+  return signbit(y) ? -a : a;
+}
+
+/* Map-space unit direction inside pixel (x, y) of a map `width` pixels wide,
+   whose row's band edges have cosines c0 (top) and c1, at fractions a (down
+   the band, uniform in cos theta) and b (across, uniform in phi). sin / cos:
+   libm's on the host, the polynomial on devices. */
+AE_SHARED_FN void AE_SHARED(pixel_map_dir)(double c0, double c1, ae_u32 x, ae_u32 width,
+                                           double a, double b, double d[3]) {
+  double z = c0 - a * (c0 - c1);
+  double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
+  double phi = AE_PI * (1.0 - 2.0 * (((double)x + b) / (double)width));
+  double sp, cp;
+#ifdef AE_OPENCL_C
+  ae_cl_sincos_fast(phi, &sp, &cp);
+#else
+  sp = sin(phi);
+  cp = cos(phi);
+#endif
+  d[0] = sp * st;
+  d[1] = z;
+  d[2] = cp * st;
+}
+
+/* ---- light grid (lib/grid/light_grid_internal.h) ------------------------- */
+
+/* Counter-based hash (splitmix64's finaliser), identical on every thread. */
+AE_SHARED_FN ae_u64 AE_SHARED(lg_mix)(ae_u64 z) {
+  z += AE_U64_C(0x9E3779B97F4A7C15);
+  z = (z ^ (z >> 30)) * AE_U64_C(0xBF58476D1CE4E5B9);
+  z = (z ^ (z >> 27)) * AE_U64_C(0x94D049BB133111EB);
+  return z ^ (z >> 31);
+}
+
+/* The uniforms of learning ray k of a learning point drawn from `seed`. */
+AE_SHARED_FN ae_u64 AE_SHARED(lg_hash)(ae_u64 seed, ae_u64 k) {
+  return AE_SHARED(lg_mix)(seed ^
+                           AE_SHARED(lg_mix)(k * AE_U64_C(0xD1B54A32D192ED03) + AE_U64_C(0x632BE59BD9B4E019)));
+}
+
+/* A learning report's 32.32 fixed-point increment: weight * value, value
+   clamped to [0, 1], in one rounding of an exact-enough product. */
+AE_SHARED_FN ae_u64 AE_SHARED(lg_report_units)(float weight, float value) {
+  float v = value > 1.0f ? 1.0f : (value > 0.0f ? value : 0.0f);
+  double x = (double)weight * (double)v * AE_LG_FIXED_SCALE;
+  return (ae_u64)(x + 0.5);
+}
+
+/* Cell CDF layout: the inclusive cumulative units of n tiles, blocks of
+   AE_LG_BLOCK; first each block's last entry (nblocks of them, a coarse
+   CDF), then the other AE_LG_BLOCK - 1 entries of every block. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_nblocks)(ae_u32 n) {
+  return (n + AE_LG_BLOCK - 1) / AE_LG_BLOCK;
+}
+
+/* Position of tile t's inclusive cumulative units in that layout. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_pos)(ae_u32 n, ae_u32 t) {
+  ae_u32 b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
+  ae_u32 len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  return j == len - 1 ? b : AE_SHARED(lg_nblocks)(n) + b * (AE_LG_BLOCK - 1) + j;
+}
+
+#endif
