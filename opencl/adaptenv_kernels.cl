@@ -544,26 +544,23 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
    C core's quantization arithmetic (shared_math.h); the 8-wide passes below
    are the same operations lane by lane. */
 
-/* Quantizes n = w * h weights (pixels of a tile, or `weights` when non-zero)
-   into q (inclusive 2D prefix sums, w a row) and rows (the last column; may be
-   0 only when h == 1). Returns the integer total; *energy_out = F / scale.
-   Every barrier is unconditional (PoCL needs provably uniform barriers):
-   a tile without energy or without a deficit runs through with empty loops. */
-AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, uint channels,
-                                      double c0, double c1, double c2,
-                                      __global const double *row_omega,
-                                      __global const double *weights, uint x0, uint y0, uint w,
-                                      uint h, __global ulong *f, __global uint *q,
-                                      __global uint *rows, __local double *lred,
-                                      __local ulong *lsum, __local uint *lcnt, __local uint *hist,
-                                      __local uint *hrows, __local ulong *lstate,
-                                      double *energy_out) {
+/* The device table build: quantization (the core's ae__quantize_fixed,
+   lib/tables/quantize.c, in the same integers) and the 2D prefix sums, by one
+   work-group, in phases. Every barrier is unconditional (PoCL needs provably
+   uniform barriers): every work-item calls every phase, and a tile without
+   energy or without a deficit runs through with empty loops. n8: the
+   entries [0, n8) go in chunks of 8 (AE_CL_BUILD_VEC). */
+
+/* Phase 1: the n = w * h weights (pixels of a tile, or `weights` when
+   non-zero), their bits parked in f; returns the group's maximum. */
+AE_CL_INLINE double ae_cl_qs_weights(__global const float *pixels, uint width, uint channels,
+                                     double c0, double c1, double c2,
+                                     __global const double *row_omega,
+                                     __global const double *weights, uint x0, uint y0, uint w,
+                                     uint h, uint n8, __global ulong *f, __local double *lred) {
   const uint lid = get_local_id(0), L = get_local_size(0);
   const uint n = w * h;
-  /* 1. weights (their bits parked in f) and the maximum */
   double mx = 0.0;
-  /* entries [0, n8) in chunks of 8, the rest one by one */
-  const uint n8 = AE_CL_BUILD_VEC(n, w);
 #if AE_CL_LANES == 8
   {
     ae_vd mx8 = 0.0;
@@ -646,10 +643,15 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     lred[0] = m;
   }
   barrier(CLK_LOCAL_MEM_FENCE);
-  mx = lred[0];
-  const int live = mx > 0.0; /* uniform */
-  const double scale = ae_cl_fixed_scale(mx, ae_cl_fixed_bits(n));
-  /* 2. fixed point, exact total, positive count */
+  return lred[0];
+}
+
+/* Phase 2: f becomes fixed point (with scale); returns the exact total,
+   *positive the count of non-zero entries. */
+AE_CL_INLINE ulong ae_cl_qs_fixed(__global ulong *f, uint n, uint n8, int live, double scale,
+                                  __local ulong *lsum, __local uint *lcnt, __local ulong *lstate,
+                                  uint *positive) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
   ulong tot = 0;
   uint pos = 0;
 #if AE_CL_LANES == 8
@@ -657,6 +659,7 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     ulong8 tot8 = 0;
     long8 pos8 = 0;
     for (uint k = 8 * lid; live && k < n8; k += 8 * L) {
+      /* ae_cl_to_fixed, lane by lane */
       const ae_vd wv = as_double8(vload8(0, f + k));
       const ae_vd r = (wv * scale + 0x1p52) - 0x1p52;
       ulong8 fk = as_ulong8(convert_long8(r));
@@ -693,18 +696,23 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     lstate[1] = p;
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
-  const ulong total = lstate[0];
-  const uint positive = (uint)lstate[1];
-  *energy_out = live ? (double)total / scale : 0.0;
-  /* 3. floors and exact remainders */
-  const ulong budget = 0xFFFFFFFFul - positive;
-  const double ratio = live ? (double)budget / (double)(long)total : 0.0;
+  *positive = (uint)lstate[1];
+  return lstate[0];
+}
+
+/* Phase 3: floors into q, exact remainders into f; returns the deficit (the
+   units left to hand out) and starts the selection's state in lstate. */
+AE_CL_INLINE ulong ae_cl_qs_floors(__global ulong *f, __global uint *q, uint n, uint n8, int live,
+                                   ulong total, ulong budget, double ratio, __local ulong *lsum,
+                                   __local ulong *lstate) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
   const long big = (long)total;
   ulong floors = 0;
 #if AE_CL_LANES == 8
   {
     ulong8 fl8 = 0;
     for (uint k = 8 * lid; k < n8; k += 8 * L) {
+      /* ae_cl_floor_step, lane by lane */
       const ulong8 fk = vload8(0, f + k);
       long8 qk = convert_long8(convert_double8(as_long8(fk)) * ratio);
       long8 rem = as_long8(fk * budget - as_ulong8(qk) * total);
@@ -750,15 +758,23 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     lstate[6] = deficit ? 0 : 1; /* done */
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
-  const ulong deficit = lstate[2];
-  /* 4. which remainders earn one more unit: those above the deficit-th
-     largest, and of those equal to it the first `need` by index. Radix
-     selection on 8-bit digits from the top (at most 8 rounds); it stops early
-     once a whole digit bucket is taken (the same outcome). The first digit is
-     the top 8 bits of the remainders' bound, so that it spreads them over 128
-     buckets or more (byte-aligned digits could leave it 1 or 2, hence one more
-     pass); where the last digit overlaps bits already fixed, the candidates
-     share those and the bucket order is still theirs. */
+  return lstate[2];
+}
+
+/* Phase 4: which remainders earn one more unit: those above the deficit-th
+   largest, and of those equal to it the first `need` by index (entries whose
+   bits under *mask_out equal *prefix_out). Radix selection on 8-bit digits
+   from the top (at most 8 rounds); it stops early once a whole digit bucket
+   is taken (the same outcome). The first digit is the top 8 bits of the
+   remainders' bound, so that it spreads them over 128 buckets or more
+   (byte-aligned digits could leave it 1 or 2, hence one more pass); where the
+   last digit overlaps bits already fixed, the candidates share those and the
+   bucket order is still theirs. */
+AE_CL_INLINE void ae_cl_qs_select(__global const ulong *f, uint n, ulong total,
+                                  __local ulong *lsum, __local uint *lcnt, __local uint *hist,
+                                  __local uint *hrows, __local ulong *lstate, ulong *prefix_out,
+                                  ulong *mask_out, ulong *need_out) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
   const uint bits = total ? 64 - (uint)clz(total) : 1;
   int shift = bits > 8 ? (int)bits - 8 : 0;
   for (int it = 0; it < 8; ++it) {
@@ -848,12 +864,20 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     }
     barrier(CLK_LOCAL_MEM_FENCE);
   }
-  const ulong prefix = lstate[3], mask = lstate[4], need = lstate[5];
-  /* 5. final rounding and row scans, rows strided over the work-items; the
-     elements equal to the threshold are ranked in index order through
-     per-row counts (parked in `rows`). */
+  *prefix_out = lstate[3];
+  *mask_out = lstate[4];
+  *need_out = lstate[5];
+}
+
+/* Phase 5: final rounding and row scans, rows strided over the work-items;
+   the elements equal to the threshold are ranked in index order through
+   per-row counts (parked in `rows`). q then holds each row's inclusive
+   prefix sums. */
+AE_CL_INLINE void ae_cl_qs_round_rows(__global const ulong *f, __global uint *q,
+                                      __global uint *rows, uint w, uint h, uint w8,
+                                      ulong deficit, ulong prefix, ulong mask, ulong need) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
   const int ranked = deficit != 0 && rows != 0;
-  const uint w8 = n8 ? w & ~7u : 0; /* a row's chunks of 8: [0, w8) */
   for (uint y = lid; ranked && y < h; y += L) {
     uint eq = 0;
 #if AE_CL_LANES == 8
@@ -924,6 +948,13 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
     }
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+}
+
+/* Phase 6: column scans (q becomes the 2D prefix sums) and the row sums
+   (the last column) into rows; returns the total. */
+AE_CL_INLINE uint ae_cl_qs_columns(__global uint *q, __global uint *rows, uint w, uint h,
+                                   uint w8) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
 #if AE_CL_LANES == 8
   for (uint x = 8 * lid; x < w8; x += 8 * L) {
     uint8 acc = 0;
@@ -945,7 +976,39 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
   for (uint y = lid; rows && y < h; y += L)
     rows[y] = q[(ulong)y * w + w - 1];
-  return q[(ulong)n - 1];
+  return q[(ulong)w * h - 1];
+}
+
+/* Quantizes n = w * h weights (pixels of a tile, or `weights` when non-zero)
+   into q (inclusive 2D prefix sums, w a row) and rows (the last column; may be
+   0 only when h == 1). Returns the integer total; *energy_out = F / scale. */
+AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, uint channels,
+                                      double c0, double c1, double c2,
+                                      __global const double *row_omega,
+                                      __global const double *weights, uint x0, uint y0, uint w,
+                                      uint h, __global ulong *f, __global uint *q,
+                                      __global uint *rows, __local double *lred,
+                                      __local ulong *lsum, __local uint *lcnt, __local uint *hist,
+                                      __local uint *hrows, __local ulong *lstate,
+                                      double *energy_out) {
+  const uint n = w * h;
+  const uint n8 = AE_CL_BUILD_VEC(n, w);
+  const double mx = ae_cl_qs_weights(pixels, width, channels, c0, c1, c2, row_omega, weights, x0,
+                                     y0, w, h, n8, f, lred);
+  const int live = mx > 0.0; /* uniform */
+  const double scale = ae_cl_fixed_scale(mx, ae_cl_fixed_bits(n));
+  uint positive;
+  const ulong total = ae_cl_qs_fixed(f, n, n8, live, scale, lsum, lcnt, lstate, &positive);
+  *energy_out = live ? (double)total / scale : 0.0;
+  const ulong budget = 0xFFFFFFFFul - positive;
+  const double ratio = live ? (double)budget / (double)(long)total : 0.0;
+  const ulong deficit =
+      ae_cl_qs_floors(f, q, n, n8, live, total, budget, ratio, lsum, lstate);
+  ulong prefix, mask, need;
+  ae_cl_qs_select(f, n, total, lsum, lcnt, hist, hrows, lstate, &prefix, &mask, &need);
+  const uint w8 = n8 ? w & ~7u : 0; /* a row's chunks of 8: [0, w8) */
+  ae_cl_qs_round_rows(f, q, rows, w, h, w8, deficit, prefix, mask, need);
+  return ae_cl_qs_columns(q, rows, w, h, w8);
 }
 
 /* One work-group per tile: the tile's table, row sums, units and energy. */

@@ -54,6 +54,12 @@ add_test(NAME package_consumer COMMAND ${CMAKE_COMMAND}
 set_tests_properties(package_headers package_symbols package_consumer PROPERTIES
   LABELS package TIMEOUT 300)
 
+# The math shared by host and device is defined once (shared_math.h): no
+# second definition, constant or scalar formula in lib/, opencl/ or include/.
+add_test(NAME shared_math_single_source COMMAND ${CMAKE_COMMAND}
+  -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_single_source.cmake)
+set_tests_properties(shared_math_single_source PROPERTIES LABELS package)
+
 # ---- EXR loading (adaptenv_exr); C++ so that the reference files can be
 # written with the OpenEXR C++ library, an encoder independent of the
 # OpenEXRCore decoder under test. Scratch files go under the build tree.

@@ -1,6 +1,6 @@
 # Header self-containment test, run by ctest as `cmake -P`.
 #
-# Every public header include/adaptenv/*.h (minus EXCLUDE) is included ALONE,
+# Every public header include/adaptenv/*.h and opencl/*.h (minus EXCLUDE) is included ALONE,
 # first, in its own translation unit, and compiled
 #   as C99:    -std=c99 -pedantic -Wall -Wextra -Werror
 #   as C++11:  -std=c++11 -Wall -Wextra -Werror
@@ -17,7 +17,10 @@ endforeach()
 
 string(REPLACE "|" ";" EXCLUDE "${EXCLUDE}")
 
-file(GLOB headers RELATIVE "${SOURCE_DIR}/include/adaptenv" "${SOURCE_DIR}/include/adaptenv/*.h")
+# adaptenv/opencl/: the device headers, written for C, C++ and OpenCL C alike
+# (no OpenCL needed to compile them as C).
+file(GLOB headers RELATIVE "${SOURCE_DIR}/include/adaptenv" "${SOURCE_DIR}/include/adaptenv/*.h"
+  "${SOURCE_DIR}/include/adaptenv/opencl/*.h")
 list(SORT headers)
 if(DEFINED EXCLUDE AND EXCLUDE)
   list(REMOVE_ITEM headers ${EXCLUDE})

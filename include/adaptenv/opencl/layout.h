@@ -62,8 +62,9 @@ typedef int64_t ae_i64;
 #define AE_PI 3.14159265358979323846
 #define AE_TWO_POW_32 4294967296.0
 #define AE_INV_TWO_POW_32 (1.0 / 4294967296.0)
-/* u = 1 is treated as the largest float below 1. */
-#define AE_ONE_MINUS_ULP 0x1.fffffep-1f
+/* u = 1 is treated as the largest float below 1 (1 - 2^-24, exactly; in
+   decimal, which C++ before 17 also reads). */
+#define AE_ONE_MINUS_ULP 0.999999940395355224609375f
 #define AE_INV_4PI (1.0 / (4.0 * AE_PI))
 
 /* ---- quantization (lib/tables/quantize.h) ---- */

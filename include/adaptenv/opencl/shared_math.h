@@ -69,7 +69,7 @@ AE_SHARED_FN double AE_SHARED(fixed_scale)(double max_weight, ae_u32 bits) {
 AE_SHARED_FN ae_u64 AE_SHARED(to_fixed)(double w, double scale) {
   if (!(w > 0.0))
     return 0;
-  const double big = 0x1p52; /* not folded: compilers keep IEEE semantics by default */
+  const double big = 4503599627370496.0; /* 2^52; not folded: IEEE semantics by default */
   double r = (w * scale + big) - big;
   ae_u64 f = (ae_u64)(ae_i64)r; /* r < 2^52: the signed conversion is one instruction */
   return f ? f : (ae_u64)1;
