@@ -112,25 +112,11 @@ AE_CL_INLINE uint ae_cl_tile_of(const ae_cl_sampler *s, uint x, uint y) {
 }
 
 AE_CL_INLINE void ae_cl_world_to_map(const ae_cl_sampler *s, const float w[3], double d[3]) {
-  __global const ae_cl_map *m = s->map;
-  if (!m->rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-    return;
-  }
-  for (int i = 0; i < 3; ++i)
-    d[i] = (double)m->world_to_map[3 * i] * w[0] + (double)m->world_to_map[3 * i + 1] * w[1] +
-           (double)m->world_to_map[3 * i + 2] * w[2];
+  ae_cl_rotate_to_map(s->map->world_to_map, s->map->rotated, w, d);
 }
 
 AE_CL_INLINE void ae_cl_map_to_world(const ae_cl_sampler *s, const double d[3], float w[3]) {
-  __global const ae_cl_map *m = s->map;
-  if (!m->rotated) {
-    w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
-    return;
-  }
-  for (int i = 0; i < 3; ++i)
-    w[i] = (float)((double)m->world_to_map[i] * d[0] + (double)m->world_to_map[3 + i] * d[1] +
-                   (double)m->world_to_map[6 + i] * d[2]);
+  ae_cl_rotate_to_world(s->map->world_to_map, s->map->rotated, d, w);
 }
 
 /* Pixel of a map-space direction (any length > 0); the seam belongs to column 0. */
@@ -168,8 +154,8 @@ AE_CL_INLINE void ae_cl_pixel_direction(const ae_cl_sampler *s, uint x, uint y, 
 
 AE_CL_INLINE double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
   __global const ae_cl_tile *t = &s->tiles[tile];
-  return (s->cos_edge[t->y0] - s->cos_edge[t->y0 + t->h]) *
-         (2.0 * AE_PI * t->w / s->map->width);
+  return ae_cl_band_solid_angle(s->cos_edge[t->y0], s->cos_edge[t->y0 + t->h], t->w,
+                                s->map->width);
 }
 
 /* ---- tables ------------------------------------------------------------- */
@@ -291,25 +277,9 @@ AE_CL_INLINE void ae_cl_pick_pixel(const ae_cl_sampler *s, __global const ae_cl_
 /* Uniform direction over rows [y0, y1) x columns [x0, x1) of a constant map. */
 AE_CL_INLINE void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, uint x1, uint y1,
                                     uint U0, uint U1, ae_cl_result *out) {
-  __global const double *ce = s->cos_edge;
-  double c0 = ce[y0], c1 = ce[y1];
-  double z = c0 - ae_cl_unit(U0) * (c0 - c1);
-  uint lo = y0, hi = y1 - 1;
-  while (lo < hi) {
-    uint mid = lo + (hi - lo) / 2;
-    if (ce[mid + 1] < z)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  double col = (double)x0 + ae_cl_unit(U1) * (double)(x1 - x0);
-  uint x = (uint)col;
-  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
-  uint y = lo;
-  double a = (c0 == c1) ? 0.5 : (ce[y] - z) / (ce[y] - ce[y + 1]);
-  a = a > 0.0 && a < 1.0 ? a : 0.5;
-  double b = col - (double)x;
-  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  uint x, y;
+  double a, b;
+  ae_cl_band_point(s->cos_edge, x0, y0, x1, y1, U0, U1, &x, &y, &a, &b);
   ae_cl_pixel_point_dir(s, x, y, a, b, out->dir);
   uint px, py;
   ae_cl_world_dir_to_pixel(s, out->dir, &px, &py);
@@ -322,8 +292,8 @@ AE_CL_INLINE void ae_cl_band_sample(const ae_cl_sampler *s, uint x0, uint y0, ui
 
 AE_CL_INLINE double ae_cl_pixel_probability(const ae_cl_sampler *s, uint tile, uint q) {
   __global const uint *cdf = s->tile_cdf;
-  double tile_p = (double)(cdf[tile + 1] - cdf[tile]) / (double)cdf[s->map->num_tiles];
-  return tile_p * ((double)q / (double)s->tiles[tile].units);
+  return ae_cl_pixel_prob(cdf[tile + 1] - cdf[tile], cdf[s->map->num_tiles], (double)q,
+                          (double)s->tiles[tile].units);
 }
 
 /* ---- the classical sampler: what ae_sampler_sample / _pdf compute -------- */
@@ -419,50 +389,21 @@ AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3
   double w[3], d[3];
   for (int i = 0; i < 3; ++i)
     w[i] = (double)p[i] - G->camera_position[i];
-  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
-    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
-  } else if (!G->rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-  } else {
-    for (int i = 0; i < 3; ++i)
-      d[i] = G->world_to_camera[3 * i] * w[0] + G->world_to_camera[3 * i + 1] * w[1] +
-             G->world_to_camera[3 * i + 2] * w[2];
-  }
+  ae_cl_camera_dir(G->world_to_camera, G->rotated, w, d);
   return ae_cl_cell_of_direction(g, d);
 }
 
 /* ae_cl_lg_nblocks, ae_cl_lg_pos (the cell CDF layout): shared_math.h. */
-AE_CL_INLINE uint ae_cl_lg_cum(__global const uint *L, uint n, uint t) {
-  return L[ae_cl_lg_pos(n, t)];
-}
-
 AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
   const uint nb = ae_cl_lg_nblocks(n);
-  ulong X = (ulong)U * L[nb - 1];
-  uint target = (uint)(X >> 32);
-  uint lo = 0, hi = nb - 1;
-  while (lo < hi) {
-    uint mid = lo + (hi - lo) / 2;
-    if (L[mid] > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  const uint b = lo;
-  const uint len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  __global const uint *inner = L + nb + b * (AE_LG_BLOCK - 1);
-  uint j = 0;
-  while (j < len - 1 && inner[j] <= target)
-    ++j;
-  uint at = j < len - 1 ? inner[j] : L[b];
-  uint below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
-  *rest = ae_cl_remap(X, below, at - below);
-  return b * AE_LG_BLOCK + j;
+  const ulong X = (ulong)U * L[nb - 1];
+  const uint b = ae_cl_lg_pick_block(L, nb, (uint)(X >> 32));
+  uint width;
+  return ae_cl_lg_pick_in_block(L, n, nb, b, X, rest, &width);
 }
 
 AE_CL_INLINE double ae_cl_lg_tile_prob(__global const uint *L, uint n, uint t) {
-  uint below = t ? ae_cl_lg_cum(L, n, t - 1) : 0u;
-  return (double)(ae_cl_lg_cum(L, n, t) - below) / (double)L[ae_cl_lg_nblocks(n) - 1];
+  return ae_cl_lg_tile_prob_t(L, n, t, L[ae_cl_lg_nblocks(n) - 1]);
 }
 
 /* The cell's CDF, or 0 (NULL) for a cell that samples the classical distribution. */
@@ -496,7 +437,7 @@ AE_CL_INLINE void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U
 AE_CL_INLINE double ae_cl_in_tile_density(const ae_cl_sampler *s, uint tile, uint q, uint y) {
   if (s->map->is_constant)
     return 1.0 / ae_cl_tile_solid_angle(s, tile);
-  return ((double)q / (double)s->tiles[tile].units) / s->row_omega[y];
+  return ae_cl_in_tile_density((double)q, (double)s->tiles[tile].units, s->row_omega[y]);
 }
 
 /* What ae_light_grid_sample computes, from 32-bit uniforms. */

@@ -60,6 +60,11 @@ set(formulas
   "\\+ big\\) - big"                                  # fixed-point conversion
   "\\* AE_LG_FIXED_SCALE"                             # report units
   "fmax\\(0\\.0, \\(1\\.0 - z\\)"                           # pixel-to-direction
+  "\\(c0 == c1\\) \\? 0\\.5"                                # band point
+  "inner\\[j\\] <= target"                                  # cell CDF search
+  "(world_to_map|R|r)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"               # map rotation
+  "(w2c|world_to_camera)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"        # camera rotation
+  "2\\.0 \\* AE_PI \\* [A-Za-z_>.-]*w /"                      # band solid angle
 )
 
 set(failures "")

@@ -254,15 +254,6 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
 /* ---- lookup ------------------------------------------------------------ */
 
 
-static void ae_lg_to_camera(const ae_light_grid *g, const double w[3], double d[3]) {
-  if (!g->rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-    return;
-  }
-  for (int i = 0; i < 3; ++i)
-    d[i] = g->w2c[3 * i] * w[0] + g->w2c[3 * i + 1] * w[1] + g->w2c[3 * i + 2] * w[2];
-}
-
 ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float point[3],
                                       uint32_t *out_cell) {
   if (!grid || !point || !out_cell)
@@ -271,15 +262,7 @@ ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float poi
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_light_grid_cell_of_point: point (%g, %g, %g) is not finite",
                            (double)point[0], (double)point[1], (double)point[2]);
-  double w[3], d[3];
-  for (int i = 0; i < 3; ++i)
-    w[i] = (double)point[i] - (double)grid->cfg.camera_position[i];
-  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
-    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0; /* at the camera: the cell straight ahead */
-  } else {
-    ae_lg_to_camera(grid, w, d);
-  }
-  *out_cell = ae__lg_cell_of_camera_dir(grid, d);
+  *out_cell = ae__lg_cell_of_world_point(grid, point);
   return AE_SUCCESS;
 }
 

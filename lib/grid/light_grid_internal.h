@@ -15,8 +15,9 @@
 
 #define AE_LG_NO_SLOT UINT32_MAX
 /* The accumulators' fixed point (AE_LG_FIXED_SCALE: 32 fractional bits) and
-   the largest ray weight (AE_LG_MAX_WEIGHT) are in cl_layout.h: a ray adds at
-   most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per (cell, tile) fit. */
+   the largest ray weight (AE_LG_MAX_WEIGHT) are in adaptenv/opencl/layout.h:
+   a ray adds at most AE_LG_MAX_WEIGHT * 2^32 < 2^37, so 2^26 rays per
+   (cell, tile) fit. */
 #define AE_LG_GUIDE_BINS 32u
 /* The width of one guide bin in U: bin k holds U in [k, k + 1) * SPAN. */
 #define AE_LG_GUIDE_SPAN ((uint32_t)((1ull << 32) / AE_LG_GUIDE_BINS))
@@ -162,9 +163,6 @@ static inline void ae__lg_clear_spare_lines(uint32_t *cdf, uint32_t n, uint32_t 
            sizeof(uint32_t) * AE_LG_SKEW_ENTRIES);
 }
 
-static inline uint32_t ae__lg_cum(const uint32_t *L, uint32_t n, uint32_t t) {
-  return L[ae__lg_pos(n, t)];
-}
 
 /* The layout's total units: the last block's top. */
 static inline uint32_t ae__lg_layout_total(const uint32_t *L, uint32_t n) {
@@ -214,30 +212,9 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
   const uint32_t nb = ae__lg_nblocks(n);
   ae__lg_prefetch_pick(L, nb, guide, U);
   uint64_t X = (uint64_t)U * tot;
-  uint32_t target = (uint32_t)(X >> 32);
-  /* A bisection, not a branch-free count: counts measured slower here (they
-     wait for every entry, while the predicted branches run ahead). */
-  uint32_t lo = 0, hi = nb - 1; /* smallest block b with top[b] > target */
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    if (L[mid] > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  const uint32_t b = lo;
-  const uint32_t len =
-      n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  const uint32_t *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  const uint32_t b = ae__lg_pick_block(L, nb, (uint32_t)(X >> 32));
   ae__lg_prefetch_block(L, nb, b);
-  uint32_t j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
-  while (j < len - 1 && inner[j] <= target)
-    ++j;
-  uint32_t at = j < len - 1 ? inner[j] : L[b];
-  uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
-  *rest = ae__remap(X, below, at - below);
-  *width = at - below;
-  return b * AE_LG_BLOCK + j;
+  return ae__lg_pick_in_block(L, n, nb, b, X, rest, width);
 }
 
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
@@ -278,7 +255,7 @@ static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, 
   const ae_tile *t = &s->tiles[tile];
   if (s->constant)
     return 1.0 / ae__tile_solid_angle(s->map, t);
-  return (ae__units_d(q) / ae__units_d(t->units)) / s->map->row_omega[y];
+  return ae__in_tile_density(ae__units_d(q), ae__units_d(t->units), s->map->row_omega[y]);
 }
 
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
@@ -307,14 +284,8 @@ AE_LG_PREFETCH_FN ae__lg_prefetch_sample(const ae_light_grid *g, uint32_t cell, 
     ae__lg_prefetch_pick(L, ae__lg_nblocks(g->num_tiles), ae__lg_cell_guide(g, cell), U0);
 }
 
-/* P_c(t) of a layout whose total units are `total`, exactly as the
-   samples' pdfs are computed (shared by every path). */
-static inline double ae__lg_tile_prob_t(const uint32_t *L, uint32_t n, uint32_t t,
-                                        uint32_t total) {
-  uint32_t below = t ? ae__lg_cum(L, n, t - 1) : 0u;
-  return (double)(ae__lg_cum(L, n, t) - below) / (double)total;
-}
-
+/* ae__lg_cum and ae__lg_tile_prob_t (P_c(t) of a layout with `total`
+   units): adaptenv/opencl/shared_math.h. */
 static inline double ae__lg_tile_prob(const uint32_t *L, uint32_t n, uint32_t t) {
   return ae__lg_tile_prob_t(L, n, t, ae__lg_layout_total(L, n));
 }
@@ -338,14 +309,7 @@ static inline uint32_t ae__lg_cell_of_world_point(const ae_light_grid *g, const 
   double w[3], d[3];
   for (int i = 0; i < 3; ++i)
     w[i] = (double)p[i] - (double)g->cfg.camera_position[i];
-  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
-    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
-  } else if (!g->rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-  } else {
-    for (int i = 0; i < 3; ++i)
-      d[i] = g->w2c[3 * i] * w[0] + g->w2c[3 * i + 1] * w[1] + g->w2c[3 * i + 2] * w[2];
-  }
+  ae__camera_dir(g->w2c, g->rotated, w, d);
   return ae__lg_cell_of_camera_dir(g, d);
 }
 

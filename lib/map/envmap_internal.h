@@ -54,23 +54,11 @@ static inline int ae__direction_ok(const float d[3]) {
 }
 
 static inline void ae__world_to_map(const ae_envmap *m, const float w[3], double d[3]) {
-  if (!m->rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-    return;
-  }
-  const float *r = m->world_to_map;
-  for (int i = 0; i < 3; ++i)
-    d[i] = (double)r[3 * i] * w[0] + (double)r[3 * i + 1] * w[1] + (double)r[3 * i + 2] * w[2];
+  ae__rotate_to_map(m->world_to_map, m->rotated, w, d);
 }
 
 static inline void ae__map_to_world(const ae_envmap *m, const double d[3], float w[3]) {
-  if (!m->rotated) {
-    w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
-    return;
-  }
-  const float *r = m->world_to_map; /* the inverse of a rotation is its transpose */
-  for (int i = 0; i < 3; ++i)
-    w[i] = (float)((double)r[i] * d[0] + (double)r[3 + i] * d[1] + (double)r[6 + i] * d[2]);
+  ae__rotate_to_world(m->world_to_map, m->rotated, d, w);
 }
 
 /* Pixel of a map-space direction (any length > 0), by the documented cell

@@ -174,8 +174,8 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
       } else {
         /* Same expression as the core's constant-map tile energy. */
         double value = ae__importance(m, m->pixels);
-        energy[r * cols + c] = value * (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) *
-                               (2.0 * AE_PI * t->w / m->width);
+        energy[r * cols + c] =
+            ae__band_energy(value, m->cos_edge[t->y0], m->cos_edge[t->y0 + t->h], t->w, m->width);
       }
     }
   }

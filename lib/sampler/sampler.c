@@ -229,7 +229,8 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
   ae_pick_pixel(sampler, t, 0, 0, t->w, t->h, t->units, U[0], U[1], &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
   ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
-  out_sample->pdf = (float)((ae__units_d(p.q) / ae__units_d(t->units)) / m->row_omega[y]);
+  out_sample->pdf =
+      (float)ae__in_tile_density(ae__units_d(p.q), ae__units_d(t->units), m->row_omega[y]);
   out_sample->tile = tile;
   out_sample->pixel_x = x;
   out_sample->pixel_y = y;
@@ -282,7 +283,7 @@ static void ae_rect_tiles(const ae_sampler *s, const ae_rect *r, uint32_t *t0, u
 }
 
 static double ae_rect_solid_angle(const ae_envmap *m, const ae_rect *r) {
-  return (m->cos_edge[r->y0] - m->cos_edge[r->y1]) * (2.0 * AE_PI * (r->x1 - r->x0) / m->width);
+  return ae__band_solid_angle(m->cos_edge[r->y0], m->cos_edge[r->y1], r->x1 - r->x0, m->width);
 }
 
 ae_status ae_sampler_rect_weight(const ae_sampler *sampler, const ae_rect *rect,

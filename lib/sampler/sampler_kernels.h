@@ -25,7 +25,7 @@ static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *
 }
 
 static inline double ae__tile_solid_angle(const ae_envmap *m, const ae_tile *t) {
-  return (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) * (2.0 * AE_PI * t->w / m->width);
+  return ae__band_solid_angle(m->cos_edge[t->y0], m->cos_edge[t->y0 + t->h], t->w, m->width);
 }
 
 static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
@@ -138,7 +138,7 @@ static inline uint64_t ae_mul_hi64(uint32_t U, uint64_t n, uint32_t *lo) {
   return b + (a >> 32);
 }
 
-/* ae_remap for 64-bit intervals: X = hi * 2^32 + lo fell in
+/* ae__remap for 64-bit intervals: X = hi * 2^32 + lo fell in
    [lower, lower + width) * 2^32 (so hi - lower < width < 2^63); returns
    (X - lower * 2^32) / width, exactly, < 2^32. */
 static inline uint32_t ae_remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint64_t width) {
@@ -277,8 +277,8 @@ static inline double ae__units_d(uint64_t q) { return (double)(int64_t)q; }
 
 static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint64_t q) {
   const ae_tile *t = &s->tiles[tile];
-  double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
-  return tile_p * (ae__units_d(q) / ae__units_d(t->units));
+  return ae__pixel_prob(s->tile_cdf[tile + 1] - s->tile_cdf[tile], s->tile_total,
+                        ae__units_d(q), ae__units_d(t->units));
 }
 
 /* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
@@ -289,24 +289,9 @@ static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile,
 static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
                            uint32_t y1, const uint32_t U[2], ae_sample *out) {
   const ae_envmap *m = s->map;
-  double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
-  double z = c0 - ae__unit(U[0]) * (c0 - c1);
-  uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    if (m->cos_edge[mid + 1] < z)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  double col = (double)x0 + ae__unit(U[1]) * (double)(x1 - x0);
-  uint32_t x = (uint32_t)col;
-  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
-  uint32_t y = lo;
-  double a = (c0 == c1) ? 0.5 : (m->cos_edge[y] - z) / (m->cos_edge[y] - m->cos_edge[y + 1]);
-  a = a > 0.0 && a < 1.0 ? a : 0.5;
-  double b = col - (double)x;
-  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  uint32_t x, y;
+  double a, b;
+  ae__band_point(m->cos_edge, x0, y0, x1, y1, U[0], U[1], &x, &y, &a, &b);
   ae__pixel_point_dir(m, x, y, a, b, out->direction);
   uint32_t px, py;
   ae__world_dir_to_pixel(m, out->direction, &px, &py);

@@ -220,8 +220,8 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
     for (uint32_t i = 0; i < s->num_tiles; ++i) {
       ae_tile *t = &s->tiles[i];
       t->offset = AE_NO_TABLE;
-      t->energy = value * (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) *
-                  (2.0 * AE_PI * t->w / m->width);
+      t->energy =
+          ae__band_energy(value, m->cos_edge[t->y0], m->cos_edge[t->y0 + t->h], t->w, m->width);
     }
     s->table_entries = 0;
     s->row_entries = 0;

@@ -14,6 +14,70 @@
 
 #ifndef ADAPTENV_OPENCL_LAYOUT_H
 #include <adaptenv/opencl/layout.h>
+/* Tile t's inclusive cumulative units in layout L. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_cum)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t) {
+  return L[AE_SHARED(lg_pos)(n, t)];
+}
+
+/* P_c(t) of a layout whose total units are `total`, exactly as every path
+   computes the samples' pdfs. */
+AE_SHARED_FN double AE_SHARED(lg_tile_prob_t)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t,
+                                              ae_u32 total) {
+  ae_u32 below = t ? AE_SHARED(lg_cum)(L, n, t - 1) : 0u;
+  return (double)(AE_SHARED(lg_cum)(L, n, t) - below) / (double)total;
+}
+
+/* Camera-space direction of w = point - camera position (finite), by the
+   rotation w2c (row-major; `rotated` 0: the identity); a point at the
+   camera looks straight ahead, (0, 0, 1). */
+AE_SHARED_FN void AE_SHARED(camera_dir)(AE_GLOBAL const double *w2c, int rotated,
+                                        const double w[3], double d[3]) {
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
+  } else if (!rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+  } else {
+    for (int i = 0; i < 3; ++i)
+      d[i] = w2c[3 * i] * w[0] + w2c[3 * i + 1] * w[1] + w2c[3 * i + 2] * w[2];
+  }
+}
+
+/* The search of a cell CDF in that layout for target = X >> 32, in two
+   steps (the core prefetches the block's entries between them). First the
+   block: the smallest b with L[b] > target, by bisection (predicted
+   branches run ahead of the loads; a branch-free count waits for every
+   entry). */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_block)(AE_GLOBAL const ae_u32 *L, ae_u32 nb,
+                                             ae_u32 target) {
+  ae_u32 lo = 0, hi = nb - 1;
+  while (lo < hi) {
+    ae_u32 mid = lo + (hi - lo) / 2;
+    if (L[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  return lo;
+}
+
+/* Then the tile t of block b with cum(t - 1) <= target < cum(t); *rest the
+   rest of the uniform, *width the tile's units cum(t) - cum(t - 1). */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_in_block)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 nb,
+                                                ae_u32 b, ae_u64 X, ae_u32 *rest,
+                                                ae_u32 *width) {
+  const ae_u32 target = (ae_u32)(X >> 32);
+  const ae_u32 len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  AE_GLOBAL const ae_u32 *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  ae_u32 j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
+  while (j < len - 1 && inner[j] <= target)
+    ++j;
+  ae_u32 at = j < len - 1 ? inner[j] : L[b];
+  ae_u32 below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
+  *rest = AE_SHARED(remap)(X, below, at - below);
+  *width = at - below;
+  return b * AE_LG_BLOCK + j;
+}
+
 #endif
 #ifndef AE_OPENCL_C
 #include <math.h>
@@ -113,6 +177,56 @@ AE_SHARED_FN ae_u32 AE_SHARED(tile_index)(ae_u32 x, ae_u32 y, ae_u32 tile_rows,
   return tr * tile_cols + tc;
 }
 
+/* Map-space direction of world-space w, by the map's rotation R (row-major,
+   map = R world; `rotated` 0: the identity), in double. */
+AE_SHARED_FN void AE_SHARED(rotate_to_map)(AE_GLOBAL const float *R, int rotated,
+                                           const float w[3], double d[3]) {
+  if (!rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+    return;
+  }
+  for (int i = 0; i < 3; ++i)
+    d[i] = (double)R[3 * i] * w[0] + (double)R[3 * i + 1] * w[1] + (double)R[3 * i + 2] * w[2];
+}
+
+/* Its inverse (the transpose: R is a rotation), rounded to float. */
+AE_SHARED_FN void AE_SHARED(rotate_to_world)(AE_GLOBAL const float *R, int rotated,
+                                             const double d[3], float w[3]) {
+  if (!rotated) {
+    w[0] = (float)d[0]; w[1] = (float)d[1]; w[2] = (float)d[2];
+    return;
+  }
+  for (int i = 0; i < 3; ++i)
+    w[i] = (float)((double)R[i] * d[0] + (double)R[3 + i] * d[1] + (double)R[6 + i] * d[2]);
+}
+
+/* Solid angle of a band of rows with edge cosines c0 > c1, w of the map's
+   `width` columns wide. */
+AE_SHARED_FN double AE_SHARED(band_solid_angle)(double c0, double c1, ae_u32 w, ae_u32 width) {
+  return (c0 - c1) * (2.0 * AE_PI * w / width);
+}
+
+/* Energy of such a band of a constant map whose pixels' importance is
+   `value` (in this order of operations: the tables' and the device's). */
+AE_SHARED_FN double AE_SHARED(band_energy)(double value, double c0, double c1, ae_u32 w,
+                                           ae_u32 width) {
+  return value * (c0 - c1) * (2.0 * AE_PI * w / width);
+}
+
+/* The classical distribution's probability of a pixel with q of its tile's
+   `units`, the tile holding tile_units of all `total` units. */
+AE_SHARED_FN double AE_SHARED(pixel_prob)(ae_u32 tile_units, ae_u32 total, double q,
+                                          double units) {
+  double tile_p = (double)tile_units / (double)total;
+  return tile_p * (q / units);
+}
+
+/* Density (per steradian) within its tile of a pixel with q of the tile's
+   `units`, the pixel's solid angle omega. */
+AE_SHARED_FN double AE_SHARED(in_tile_density)(double q, double units, double omega) {
+  return (q / units) / omega;
+}
+
 /* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
    with the library's rule: column floor(W (0.5 - atan2(d.x, d.z) / 2 pi)),
    row floor(H theta / pi); the seam belongs to column 0, the poles to rows
@@ -128,6 +242,37 @@ AE_SHARED_FN void AE_SHARED(latlong_cell)(const double d[3], ae_u32 W, ae_u32 H,
   ae_u32 iy = fy <= 0.0 ? 0u : (ae_u32)fy;
   *x = ix >= W ? 0u : ix;
   *y = iy >= H ? H - 1 : iy;
+}
+
+/* Uniform point over the band of rows [y0, y1) and columns [x0, x1) of a
+   constant map, whose row edges have cosines ce[y] (uniform in solid
+   angle): its pixel (*ox, *oy) and the fractions *oa (down the row band) and
+   *ob (across) for the pixel direction. */
+AE_SHARED_FN void AE_SHARED(band_point)(AE_GLOBAL const double *ce, ae_u32 x0, ae_u32 y0,
+                                        ae_u32 x1, ae_u32 y1, ae_u32 U0, ae_u32 U1, ae_u32 *ox,
+                                        ae_u32 *oy, double *oa, double *ob) {
+  double c0 = ce[y0], c1 = ce[y1];
+  double z = c0 - AE_SHARED(unit)(U0) * (c0 - c1);
+  ae_u32 lo = y0, hi = y1 - 1; /* the row whose band holds z: ce[y + 1] < z */
+  while (lo < hi) {
+    ae_u32 mid = lo + (hi - lo) / 2;
+    if (ce[mid + 1] < z)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  double col = (double)x0 + AE_SHARED(unit)(U1) * (double)(x1 - x0);
+  ae_u32 x = (ae_u32)col;
+  x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
+  ae_u32 y = lo;
+  double a = (c0 == c1) ? 0.5 : (ce[y] - z) / (ce[y] - ce[y + 1]);
+  a = a > 0.0 && a < 1.0 ? a : 0.5;
+  double b = col - (double)x;
+  b = b > 0.0 && b < 1.0 ? b : 0.5;
+  *ox = x;
+  *oy = y;
+  *oa = a;
+  *ob = b;
 }
 
 /* ---- polynomial sin / cos / atan2 ---------------------------------------
