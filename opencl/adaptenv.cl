@@ -437,7 +437,7 @@ AE_CL_INLINE void ae_cl_sample_in_tile(const ae_cl_sampler *s, uint tile, uint U
 AE_CL_INLINE double ae_cl_in_tile_density(const ae_cl_sampler *s, uint tile, uint q, uint y) {
   if (s->map->is_constant)
     return 1.0 / ae_cl_tile_solid_angle(s, tile);
-  return ae_cl_in_tile_density((double)q, (double)s->tiles[tile].units, s->row_omega[y]);
+  return ae_cl_pixel_density((double)q, (double)s->tiles[tile].units, s->row_omega[y]);
 }
 
 /* What ae_light_grid_sample computes, from 32-bit uniforms. */

@@ -255,7 +255,7 @@ static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, 
   const ae_tile *t = &s->tiles[tile];
   if (s->constant)
     return 1.0 / ae__tile_solid_angle(s->map, t);
-  return ae__in_tile_density(ae__units_d(q), ae__units_d(t->units), s->map->row_omega[y]);
+  return ae__pixel_density(ae__units_d(q), ae__units_d(t->units), s->map->row_omega[y]);
 }
 
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {

@@ -230,7 +230,7 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
   ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
   out_sample->pdf =
-      (float)ae__in_tile_density(ae__units_d(p.q), ae__units_d(t->units), m->row_omega[y]);
+      (float)ae__pixel_density(ae__units_d(p.q), ae__units_d(t->units), m->row_omega[y]);
   out_sample->tile = tile;
   out_sample->pixel_x = x;
   out_sample->pixel_y = y;

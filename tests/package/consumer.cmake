@@ -51,7 +51,8 @@ if(EXCLUDE)
   list(REMOVE_ITEM src_headers ${EXCLUDE})
 endif()
 # The device headers (adaptenv/opencl/) come with adaptenv_opencl.
-if(NOT "opencl.h" IN_LIST EXCLUDE)
+list(FIND EXCLUDE "opencl.h" opencl_excluded) # script mode: no IN_LIST (policy CMP0057)
+if(opencl_excluded EQUAL -1)
   file(GLOB dev_headers RELATIVE "${SOURCE_DIR}/include/adaptenv"
     "${SOURCE_DIR}/include/adaptenv/opencl/*.h")
   list(APPEND src_headers ${dev_headers})

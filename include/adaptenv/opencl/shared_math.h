@@ -14,70 +14,6 @@
 
 #ifndef ADAPTENV_OPENCL_LAYOUT_H
 #include <adaptenv/opencl/layout.h>
-/* Tile t's inclusive cumulative units in layout L. */
-AE_SHARED_FN ae_u32 AE_SHARED(lg_cum)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t) {
-  return L[AE_SHARED(lg_pos)(n, t)];
-}
-
-/* P_c(t) of a layout whose total units are `total`, exactly as every path
-   computes the samples' pdfs. */
-AE_SHARED_FN double AE_SHARED(lg_tile_prob_t)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t,
-                                              ae_u32 total) {
-  ae_u32 below = t ? AE_SHARED(lg_cum)(L, n, t - 1) : 0u;
-  return (double)(AE_SHARED(lg_cum)(L, n, t) - below) / (double)total;
-}
-
-/* Camera-space direction of w = point - camera position (finite), by the
-   rotation w2c (row-major; `rotated` 0: the identity); a point at the
-   camera looks straight ahead, (0, 0, 1). */
-AE_SHARED_FN void AE_SHARED(camera_dir)(AE_GLOBAL const double *w2c, int rotated,
-                                        const double w[3], double d[3]) {
-  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
-    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
-  } else if (!rotated) {
-    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
-  } else {
-    for (int i = 0; i < 3; ++i)
-      d[i] = w2c[3 * i] * w[0] + w2c[3 * i + 1] * w[1] + w2c[3 * i + 2] * w[2];
-  }
-}
-
-/* The search of a cell CDF in that layout for target = X >> 32, in two
-   steps (the core prefetches the block's entries between them). First the
-   block: the smallest b with L[b] > target, by bisection (predicted
-   branches run ahead of the loads; a branch-free count waits for every
-   entry). */
-AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_block)(AE_GLOBAL const ae_u32 *L, ae_u32 nb,
-                                             ae_u32 target) {
-  ae_u32 lo = 0, hi = nb - 1;
-  while (lo < hi) {
-    ae_u32 mid = lo + (hi - lo) / 2;
-    if (L[mid] > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  return lo;
-}
-
-/* Then the tile t of block b with cum(t - 1) <= target < cum(t); *rest the
-   rest of the uniform, *width the tile's units cum(t) - cum(t - 1). */
-AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_in_block)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 nb,
-                                                ae_u32 b, ae_u64 X, ae_u32 *rest,
-                                                ae_u32 *width) {
-  const ae_u32 target = (ae_u32)(X >> 32);
-  const ae_u32 len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
-  AE_GLOBAL const ae_u32 *inner = L + nb + b * (AE_LG_BLOCK - 1);
-  ae_u32 j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
-  while (j < len - 1 && inner[j] <= target)
-    ++j;
-  ae_u32 at = j < len - 1 ? inner[j] : L[b];
-  ae_u32 below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
-  *rest = AE_SHARED(remap)(X, below, at - below);
-  *width = at - below;
-  return b * AE_LG_BLOCK + j;
-}
-
 #endif
 #ifndef AE_OPENCL_C
 #include <math.h>
@@ -223,7 +159,7 @@ AE_SHARED_FN double AE_SHARED(pixel_prob)(ae_u32 tile_units, ae_u32 total, doubl
 
 /* Density (per steradian) within its tile of a pixel with q of the tile's
    `units`, the pixel's solid angle omega. */
-AE_SHARED_FN double AE_SHARED(in_tile_density)(double q, double units, double omega) {
+AE_SHARED_FN double AE_SHARED(pixel_density)(double q, double units, double omega) {
   return (q / units) / omega;
 }
 
@@ -428,6 +364,70 @@ AE_SHARED_FN ae_u32 AE_SHARED(lg_pos)(ae_u32 n, ae_u32 t) {
   ae_u32 b = t / AE_LG_BLOCK, j = t % AE_LG_BLOCK;
   ae_u32 len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
   return j == len - 1 ? b : AE_SHARED(lg_nblocks)(n) + b * (AE_LG_BLOCK - 1) + j;
+}
+
+/* Tile t's inclusive cumulative units in layout L. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_cum)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t) {
+  return L[AE_SHARED(lg_pos)(n, t)];
+}
+
+/* P_c(t) of a layout whose total units are `total`, exactly as every path
+   computes the samples' pdfs. */
+AE_SHARED_FN double AE_SHARED(lg_tile_prob_t)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 t,
+                                              ae_u32 total) {
+  ae_u32 below = t ? AE_SHARED(lg_cum)(L, n, t - 1) : 0u;
+  return (double)(AE_SHARED(lg_cum)(L, n, t) - below) / (double)total;
+}
+
+/* Camera-space direction of w = point - camera position (finite), by the
+   rotation w2c (row-major; `rotated` 0: the identity); a point at the
+   camera looks straight ahead, (0, 0, 1). */
+AE_SHARED_FN void AE_SHARED(camera_dir)(AE_GLOBAL const double *w2c, int rotated,
+                                        const double w[3], double d[3]) {
+  if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
+    d[0] = 0.0; d[1] = 0.0; d[2] = 1.0;
+  } else if (!rotated) {
+    d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
+  } else {
+    for (int i = 0; i < 3; ++i)
+      d[i] = w2c[3 * i] * w[0] + w2c[3 * i + 1] * w[1] + w2c[3 * i + 2] * w[2];
+  }
+}
+
+/* The search of a cell CDF in that layout for target = X >> 32, in two
+   steps (the core prefetches the block's entries between them). First the
+   block: the smallest b with L[b] > target, by bisection (predicted
+   branches run ahead of the loads; a branch-free count waits for every
+   entry). */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_block)(AE_GLOBAL const ae_u32 *L, ae_u32 nb,
+                                             ae_u32 target) {
+  ae_u32 lo = 0, hi = nb - 1;
+  while (lo < hi) {
+    ae_u32 mid = lo + (hi - lo) / 2;
+    if (L[mid] > target)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  return lo;
+}
+
+/* Then the tile t of block b with cum(t - 1) <= target < cum(t); *rest the
+   rest of the uniform, *width the tile's units cum(t) - cum(t - 1). */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_in_block)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 nb,
+                                                ae_u32 b, ae_u64 X, ae_u32 *rest,
+                                                ae_u32 *width) {
+  const ae_u32 target = (ae_u32)(X >> 32);
+  const ae_u32 len = n - b * AE_LG_BLOCK < AE_LG_BLOCK ? n - b * AE_LG_BLOCK : AE_LG_BLOCK;
+  AE_GLOBAL const ae_u32 *inner = L + nb + b * (AE_LG_BLOCK - 1);
+  ae_u32 j = 0; /* smallest j < len - 1 with inner[j] > target, else len - 1 */
+  while (j < len - 1 && inner[j] <= target)
+    ++j;
+  ae_u32 at = j < len - 1 ? inner[j] : L[b];
+  ae_u32 below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
+  *rest = AE_SHARED(remap)(X, below, at - below);
+  *width = at - below;
+  return b * AE_LG_BLOCK + j;
 }
 
 #endif
