@@ -70,14 +70,13 @@ typedef struct ae_cl_result {
    ae_cl_u_ok, ae_cl_u_bits, ae_cl_remap, ae_cl_unit, the polynomial
    ae_cl_sincos_fast / ae_cl_atan2_fast and ae_cl_latlong_cell (the reference
    mapping, with the builtin atan2): shared_math.h. A direction -> pixel
-   mapping whose coordinate lies within AE_CL_PIXEL_MARGIN pixel of an edge
+   mapping whose coordinate lies within AE_PIXEL_MARGIN pixel of an edge
    (or whose components are tiny, huge or on the axis) is recomputed with
    the builtin atan2, so the pixel found is always the one the builtin
    mapping gives. */
-#define AE_CL_PIXEL_MARGIN 1e-7
-      
-      /* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
-   the coordinate lies within AE_CL_PIXEL_MARGIN of a cell edge, or the
+
+/* Fast part of the direction -> cell mapping: returns 0 (cell not set) when
+   the coordinate lies within AE_PIXEL_MARGIN of a cell edge, or the
    components are tiny, huge or on the Y axis. */
 AE_CL_INLINE int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint *x, uint *y) {
   const double m = fmax(fabs(d[0]), fmax(fabs(d[1]), fabs(d[2])));
@@ -88,8 +87,8 @@ AE_CL_INLINE int ae_cl_dir_to_cell_fast(const double d[3], uint W, uint H, uint 
   double v = ae_cl_atan2_fast(rxz, d[1]) / AE_PI;
   double fx = u * W, fy = v * H;
   double gx = fx - floor(fx), gy = fy - floor(fy);
-  if (!(gx > AE_CL_PIXEL_MARGIN && gx < 1.0 - AE_CL_PIXEL_MARGIN && gy > AE_CL_PIXEL_MARGIN &&
-        gy < 1.0 - AE_CL_PIXEL_MARGIN && fx > 0.0 && fy > 0.0))
+  if (!(gx > AE_PIXEL_MARGIN && gx < 1.0 - AE_PIXEL_MARGIN && gy > AE_PIXEL_MARGIN &&
+        gy < 1.0 - AE_PIXEL_MARGIN && fx > 0.0 && fy > 0.0))
     return 0;
   uint ix = (uint)fx, iy = (uint)fy;
   *x = ix >= W ? 0u : ix;

@@ -116,8 +116,8 @@ AE_CL_INLINE ae_vm ae_cl_dir_to_cell_fast8(ae_vd d0, ae_vd d1, ae_vd d2, uint W,
   const ae_vd v = ae_cl_atan2_fast8(rxz, d1) / AE_PI;
   ae_vd fx = u * (double)W, fy = v * (double)H;
   const ae_vd gx = fx - floor(fx), gy = fy - floor(fy);
-  ok &= (gx > AE_CL_PIXEL_MARGIN) & (gx < 1.0 - AE_CL_PIXEL_MARGIN) &
-        (gy > AE_CL_PIXEL_MARGIN) & (gy < 1.0 - AE_CL_PIXEL_MARGIN) & (fx > 0.0) & (fy > 0.0);
+  ok &= (gx > AE_PIXEL_MARGIN) & (gx < 1.0 - AE_PIXEL_MARGIN) &
+        (gy > AE_PIXEL_MARGIN) & (gy < 1.0 - AE_PIXEL_MARGIN) & (fx > 0.0) & (fy > 0.0);
   fx = select((ae_vd)0.0, fx, ok);
   fy = select((ae_vd)0.0, fy, ok);
   const uint8 ix = convert_uint8(fx), iy = convert_uint8(fy);

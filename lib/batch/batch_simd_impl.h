@@ -33,9 +33,7 @@ _Static_assert(AE_LG_BLOCK == 16 && AE_LG_SKEW_CELLS == 16,
 /* Margin (radians, and units of cos(theta)) that float rounding of a unit
    direction cannot cross: lanes closer to a pixel edge take the scalar path. */
 #define AE_EDGE_MARGIN 1e-6
-/* Margin in pixels for the pdf's direction -> pixel mapping (the vector atan2
-   is within ~1e-15 rad of libm's; this leaves 4 orders of magnitude). */
-#define AE_PIXEL_MARGIN 1e-7
+/* AE_PIXEL_MARGIN, the pdf's direction -> pixel margin: shared_math.h. */
 
 /* Per-lane state of a block between the stages: tile choice (tile, rest,
    tw = the tile's units in the distribution over tiles, whose total the

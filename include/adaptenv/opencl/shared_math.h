@@ -253,6 +253,11 @@ AE_SHARED_FN void AE_SHARED(band_point)(AE_GLOBAL const double *ce, ae_u32 x0, a
 #define AE_ATAN_PI_HI 3.14159265358979311600e+00
 #define AE_ATAN_PI_LO 1.22464679914735317723e-16
 
+/* Margin in pixels of a direction -> pixel mapping by atan2_fast (within
+   ~1e-15 rad of libm's atan2: this leaves 4 orders of magnitude): a
+   coordinate closer to a pixel edge is mapped again with the exact atan2. */
+#define AE_PIXEL_MARGIN 1e-7
+
 AE_SHARED_FN void AE_SHARED(sincos_fast)(double phi, double *out_sin, double *out_cos) {
   const double n = rint(phi * AE_SINCOS_2_OVER_PI);
   const double r = (phi - n * AE_SINCOS_PIO2_HI) - n * AE_SINCOS_PIO2_LO;
