@@ -396,7 +396,7 @@ AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3
 AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
   const uint nb = ae_cl_lg_nblocks(n);
   const ulong X = (ulong)U * L[nb - 1];
-  const uint b = ae_cl_lg_pick_block(L, nb, (uint)(X >> 32));
+  const uint b = ae_cl_upper_bound(L, nb, (uint)(X >> 32));
   uint width;
   return ae_cl_lg_pick_in_block(L, n, nb, b, X, rest, &width);
 }

@@ -112,15 +112,7 @@ struct ae_light_grid {
 static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t U,
                                        uint32_t *rest) {
   uint64_t X = (uint64_t)U * cdf[n - 1];
-  uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = 0, hi = n - 1; /* smallest t with cdf[t] > target */
-  while (lo < hi) {
-    uint32_t mid = lo + (hi - lo) / 2;
-    if (cdf[mid] > target)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
+  const uint32_t lo = ae__upper_bound(cdf, n, (uint32_t)(X >> 32));
   uint32_t below = lo ? cdf[lo - 1] : 0u;
   *rest = ae__remap(X, below, cdf[lo] - below);
   return lo;
@@ -212,7 +204,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
   const uint32_t nb = ae__lg_nblocks(n);
   ae__lg_prefetch_pick(L, nb, guide, U);
   uint64_t X = (uint64_t)U * tot;
-  const uint32_t b = ae__lg_pick_block(L, nb, (uint32_t)(X >> 32));
+  const uint32_t b = ae__upper_bound(L, nb, (uint32_t)(X >> 32));
   ae__lg_prefetch_block(L, nb, b);
   return ae__lg_pick_in_block(L, n, nb, b, X, rest, width);
 }

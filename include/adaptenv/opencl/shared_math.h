@@ -399,17 +399,15 @@ AE_SHARED_FN void AE_SHARED(camera_dir)(AE_GLOBAL const double *w2c, int rotated
   }
 }
 
-/* The search of a cell CDF in that layout for target = X >> 32, in two
-   steps (the core prefetches the block's entries between them). First the
-   block: the smallest b with L[b] > target, by bisection (predicted
-   branches run ahead of the loads; a branch-free count waits for every
-   entry). */
-AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_block)(AE_GLOBAL const ae_u32 *L, ae_u32 nb,
-                                             ae_u32 target) {
-  ae_u32 lo = 0, hi = nb - 1;
+/* The smallest i < n - 1 with cdf[i] > target, else n - 1, by bisection
+   (predicted branches run ahead of the loads; a branch-free count waits for
+   every entry). In an inclusive CDF whose last entry exceeds target: the
+   entry that target falls in. */
+AE_SHARED_FN ae_u32 AE_SHARED(upper_bound)(AE_GLOBAL const ae_u32 *cdf, ae_u32 n, ae_u32 target) {
+  ae_u32 lo = 0, hi = n - 1;
   while (lo < hi) {
     ae_u32 mid = lo + (hi - lo) / 2;
-    if (L[mid] > target)
+    if (cdf[mid] > target)
       hi = mid;
     else
       lo = mid + 1;
@@ -417,7 +415,10 @@ AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_block)(AE_GLOBAL const ae_u32 *L, ae_u32 n
   return lo;
 }
 
-/* Then the tile t of block b with cum(t - 1) <= target < cum(t); *rest the
+/* The search of a cell CDF in the layout for target = X >> 32 takes two
+   steps (the core prefetches the block's entries between them): the block
+   b = upper_bound(L, nblocks, target) over the first level, then the tile t
+   of block b with cum(t - 1) <= target < cum(t); *rest the
    rest of the uniform, *width the tile's units cum(t) - cum(t - 1). */
 AE_SHARED_FN ae_u32 AE_SHARED(lg_pick_in_block)(AE_GLOBAL const ae_u32 *L, ae_u32 n, ae_u32 nb,
                                                 ae_u32 b, ae_u64 X, ae_u32 *rest,
