@@ -162,15 +162,12 @@ AE_CL_INLINE double ae_cl_tile_solid_angle(const ae_cl_sampler *s, uint tile) {
 /* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile. */
 AE_CL_INLINE uint ae_cl_prefix(const ae_cl_sampler *s, __global const ae_cl_tile *t, long x,
                                long y) {
-  if (x < 0 || y < 0)
-    return 0;
-  return s->table[t->offset + (ulong)y * t->w + (ulong)x];
+  return ae_cl_sat_prefix(s->table, t->offset, t->w, x, y);
 }
 
 AE_CL_INLINE uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl_tile *t, uint lx,
                                     uint ly) {
-  return ae_cl_prefix(s, t, lx, ly) - ae_cl_prefix(s, t, (long)lx - 1, ly) -
-         ae_cl_prefix(s, t, lx, (long)ly - 1) + ae_cl_prefix(s, t, (long)lx - 1, (long)ly - 1);
+  return ae_cl_sat_rect(s->table, t->offset, t->w, lx, ly, lx + 1, ly + 1);
 }
 
 /* Tile by the classical integer tile CDF; *rest the fresh uniform left. */

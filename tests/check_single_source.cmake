@@ -52,6 +52,7 @@ if(nconst LESS 30)
 endif()
 
 # (3) scalar forms of the shared formulas
+# (no unbalanced square brackets here: they would join list items)
 set(formulas
   "atan2\\(sqrt\\("                                   # the lat-long cell map
   "\\) \\* [A-Za-z_>.-]*tile_rows - 1\\)"             # tile index
@@ -65,6 +66,7 @@ set(formulas
   "(world_to_map|R|r)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"               # map rotation
   "(w2c|world_to_camera)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"        # camera rotation
   "2\\.0 \\* AE_PI \\* [A-Za-z_>.-]*w /"                      # band solid angle
+  "table.[a-z_>.-]*offset \\+ \\((uint64_t|ulong|ae_u64)\\)y \\* [a-z_>.-]*w \\+ \\((uint64_t|ulong|ae_u64)\\)x" # 32-bit SAT entry
 )
 
 set(failures "")

@@ -72,9 +72,7 @@ static inline uint32_t ae__tile_of(const ae_sampler *s, uint32_t x, uint32_t y) 
 /* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile.
    32-bit tables. */
 static inline uint32_t ae__prefix(const ae_sampler *s, const ae_tile *t, int64_t x, int64_t y) {
-  if (x < 0 || y < 0)
-    return 0;
-  return s->table[t->offset + (uint64_t)y * t->w + (uint64_t)x];
+  return ae__sat_prefix(s->table, t->offset, t->w, x, y);
 }
 
 /* The same for 64-bit tables. */
@@ -88,10 +86,7 @@ static inline uint64_t ae__prefix64(const ae_sampler *s, const ae_tile *t, int64
    arithmetic is exact because the true value fits the entries' width). */
 static inline uint32_t ae__rect_units32(const ae_sampler *s, const ae_tile *t, uint32_t x0,
                                         uint32_t y0, uint32_t x1, uint32_t y1) {
-  return ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y1 - 1) -
-         ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y1 - 1) -
-         ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1) +
-         ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  return ae__sat_rect(s->table, t->offset, t->w, x0, y0, x1, y1);
 }
 
 static inline uint64_t ae__rect_units64(const ae_sampler *s, const ae_tile *t, uint32_t x0,

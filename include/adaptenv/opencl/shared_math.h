@@ -163,6 +163,25 @@ AE_SHARED_FN double AE_SHARED(pixel_density)(double q, double units, double omeg
   return (q / units) / omega;
 }
 
+/* Inclusive 2D prefix sum at tile-local (x, y) of a 32-bit table (the tile's
+   entries from `offset`, w a row); 0 left of or above the tile. */
+AE_SHARED_FN ae_u32 AE_SHARED(sat_prefix)(AE_GLOBAL const ae_u32 *table, ae_u64 offset, ae_u32 w,
+                                          ae_i64 x, ae_i64 y) {
+  if (x < 0 || y < 0)
+    return 0;
+  return table[offset + (ae_u64)y * w + (ae_u64)x];
+}
+
+/* Units of the tile-local rectangle [x0, x1) x [y0, y1) of such a table,
+   exact (wrapping arithmetic: the true value fits 32 bits). */
+AE_SHARED_FN ae_u32 AE_SHARED(sat_rect)(AE_GLOBAL const ae_u32 *table, ae_u64 offset, ae_u32 w,
+                                        ae_u32 x0, ae_u32 y0, ae_u32 x1, ae_u32 y1) {
+  return AE_SHARED(sat_prefix)(table, offset, w, (ae_i64)x1 - 1, (ae_i64)y1 - 1) -
+         AE_SHARED(sat_prefix)(table, offset, w, (ae_i64)x0 - 1, (ae_i64)y1 - 1) -
+         AE_SHARED(sat_prefix)(table, offset, w, (ae_i64)x1 - 1, (ae_i64)y0 - 1) +
+         AE_SHARED(sat_prefix)(table, offset, w, (ae_i64)x0 - 1, (ae_i64)y0 - 1);
+}
+
 /* Cell (x, y) of a W x H lat-long grid holding direction d (any length > 0),
    with the library's rule: column floor(W (0.5 - atan2(d.x, d.z) / 2 pi)),
    row floor(H theta / pi); the seam belongs to column 0, the poles to rows
