@@ -738,8 +738,8 @@ AE_CL_INLINE ulong ae_cl_qs_floors(__global ulong *f, __global uint *q, uint n, 
       continue;
     }
     ulong rem;
-    const uint qk = ae_cl_floor_step(f[k], budget, total, ratio, &rem);
-    q[k] = qk;
+    const ulong qk = ae_cl_floor_step(f[k], budget, total, ratio, &rem);
+    q[k] = (uint)qk;
     f[k] = rem;
     floors += qk;
   }

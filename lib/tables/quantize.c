@@ -131,8 +131,8 @@ static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, ui
       f[k] = ae__to_fixed(w, scale);
     }
     uint64_t rem;
-    const uint32_t qk = ae__floor_step(f[k], budget, total, ratio, &rem);
-    q[k] = qk;
+    const uint64_t qk = ae__floor_step(f[k], budget, total, ratio, &rem);
+    q[k] = (uint32_t)qk;
     f[k] = rem;
     ++hist[(rem >> shift) & (AE_DIGITS - 1)];
     floors += qk;

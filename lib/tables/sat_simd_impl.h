@@ -129,9 +129,10 @@ static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)
       f[k] = ae__to_fixed(w, scale);
     }
     uint64_t rem;
-    q[k] = ae__floor_step(f[k], budget, total, ratio, &rem);
+    const uint64_t qk = ae__floor_step(f[k], budget, total, ratio, &rem);
+    q[k] = (uint32_t)qk;
     f[k] = rem;
-    fl += q[k];
+    fl += qk;
   }
   /* the histogram of the remainders' top digit, in two halves so that runs
      of equal remainders do not serialize on one counter */

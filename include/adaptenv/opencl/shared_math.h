@@ -79,8 +79,9 @@ AE_SHARED_FN ae_u64 AE_SHARED(to_fixed)(double w, double scale) {
    ratio = budget / total in double, which is off by at most one; the
    remainder f * budget - q * total then lies in (-total, 2 total) and
    total <= 2^62, so wrapping 64-bit arithmetic gives it exactly. Returns the
-   floor, *rem the exact remainder in [0, total). */
-AE_SHARED_FN ae_u32 AE_SHARED(floor_step)(ae_u64 f, ae_u64 budget, ae_u64 total, double ratio,
+   floor (< 2^32; 64 bits wide, as the callers sum it), *rem the exact
+   remainder in [0, total). */
+AE_SHARED_FN ae_u64 AE_SHARED(floor_step)(ae_u64 f, ae_u64 budget, ae_u64 total, double ratio,
                                           ae_u64 *rem) {
   const ae_i64 big = (ae_i64)total;
   ae_i64 qk = (ae_i64)((double)(ae_i64)f * ratio);
@@ -93,7 +94,7 @@ AE_SHARED_FN ae_u32 AE_SHARED(floor_step)(ae_u64 f, ae_u64 budget, ae_u64 total,
     r -= big;
   }
   *rem = (ae_u64)r;
-  return (ae_u32)qk;
+  return (ae_u64)qk;
 }
 
 /* ---- map geometry ------------------------------------------------------- */
