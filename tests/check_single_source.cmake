@@ -59,7 +59,7 @@ set(formulas
   "<< 32\\)\\) /"                                     # remap of a uniform
   "\\(double\\)\\((int64_t|long|ae_i64)\\)[a-z_]+(\\[k\\])? \\* ratio\\)" # floor step
   "\\+ big\\) - big"                                  # fixed-point conversion
-  "\\* AE_LG_FIXED_SCALE"                             # report units
+  "weight \\* \\(double\\)v \\* AE_LG_FIXED_SCALE"            # report units
   "fmax\\(0\\.0, \\(1\\.0 - z\\)"                           # pixel-to-direction
   "\\(c0 == c1\\) \\? 0\\.5"                                # band point
   "inner\\[j\\] <= target"                                  # cell CDF search
