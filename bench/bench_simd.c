@@ -27,7 +27,7 @@
      ae_light_grid_cell_of_point_batch on random points), same figures and
      ratios as above; grid_*_single_1t_mps: the one-at-a-time calls;
    - build_<isa>_<1t|2t>_ms, build_<isa>_over_floor_<1t|2t>: the SAT build
-     (ae_sampler_create_isa) against the memory-bound floor of bench_core.c (a
+     (ae_sampler_create with ae_sampler_config.isa) against the memory-bound floor of bench_core.c (a
      pass reading the RGB image and writing 4 bytes per pixel into a fresh
      buffer, same threads), measured interleaved with each ISA's builds;
      "2t" means one thread per online core.
@@ -309,13 +309,14 @@ int main(int argc, char **argv) {
     ae_sampler_config cfg, cfg1;
     ae_sampler_config_init(&cfg);
     ae_sampler_config_init(&cfg1);
+    cfg.isa = cfg1.isa = (ae_isa)isa;
     cfg1.num_threads = 1;
     size_t npx = (size_t)w * h;
     for (int r = 0; r < repeat; ++r) {
       ae_sampler *s = NULL;
       double t0 = now_seconds();
-      if ((st = ae_sampler_create_isa(map, &cfg, (ae_isa)isa, &s)) != AE_SUCCESS)
-        die_status("ae_sampler_create_isa", st);
+      if ((st = ae_sampler_create(map, &cfg, &s)) != AE_SUCCESS)
+        die_status("ae_sampler_create", st);
       b[r] = now_seconds() - t0;
       ae_sampler_release(s);
       f[r] = floor_pass(rgb, npx, cores);
@@ -324,8 +325,8 @@ int main(int argc, char **argv) {
       f1c[r] = cpu_seconds() - c0;
       c0 = cpu_seconds();
       t0 = now_seconds();
-      if ((st = ae_sampler_create_isa(map, &cfg1, (ae_isa)isa, &s)) != AE_SUCCESS)
-        die_status("ae_sampler_create_isa", st);
+      if ((st = ae_sampler_create(map, &cfg1, &s)) != AE_SUCCESS)
+        die_status("ae_sampler_create", st);
       b1[r] = now_seconds() - t0;
       b1c[r] = cpu_seconds() - c0;
       ae_sampler_release(s);

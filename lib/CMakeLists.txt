@@ -6,17 +6,19 @@ set(AE_CORE_SOURCES
   common/config_struct.c
   common/parallel.c
   common/memory.c
+  common/cpu_features.c
   tables/quantize.c
   map/envmap.c
   tables/tile_table.c tables/tile_table_wide.c
   sampler/sampler.c
-  batch/batch.c batch/cpu_features.c
+  batch/batch.c
   grid/light_grid.c grid/light_grid_learn.c grid/light_grid_commit.c grid/light_grid_query.c
   grid/light_grid_blob.c grid/light_grid_mis.c
 )
 
-# Batch SIMD kernels: one file per ISA, compiled with that ISA's
-# flags into the same baseline binary; cpu_features.c picks one at run time.
+# SIMD kernels of the batch queries and the SAT build: one file per ISA,
+# compiled with that ISA's flags into the same baseline binary; a sampler
+# picks one set at create time (common/cpu_features.c knows what runs).
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
   list(APPEND AE_CORE_SOURCES
     batch/batch_avx2.c batch/batch_avx512.c tables/sat_avx2.c tables/sat_avx512.c)

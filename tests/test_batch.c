@@ -13,6 +13,7 @@
 #include <adaptenv/batch.h>
 
 #include <pthread.h>
+#include <stddef.h>
 
 #define N_RANDOM (1u << 20)
 
@@ -286,7 +287,8 @@ static void check_tables(const char *label, const ae_envmap *m, uint32_t rows, u
   cfg.tile_rows = rows;
   cfg.tile_cols = cols;
   ae_sampler *ref = NULL;
-  if (!TU_OK_IF(ae_sampler_create_isa(m, &cfg, AE_ISA_SCALAR, &ref)))
+  cfg.isa = AE_ISA_SCALAR;
+  if (!TU_OK_IF(ae_sampler_create(m, &cfg, &ref)))
     return;
   ae_envmap_info mi;
   ae_envmap_get_info(m, &mi);
@@ -296,7 +298,8 @@ static void check_tables(const char *label, const ae_envmap *m, uint32_t rows, u
     if (!ae_isa_supported((ae_isa)isa))
       continue;
     ae_sampler *s = NULL;
-    if (!TU_OK_IF(ae_sampler_create_isa(m, &cfg, (ae_isa)isa, &s)))
+    cfg.isa = (ae_isa)isa;
+    if (!TU_OK_IF(ae_sampler_create(m, &cfg, &s)))
       continue;
     uint64_t bad_tiles = 0, bad_px = 0, px = 0;
     for (uint32_t t = 0; t < si.tile_rows * si.tile_cols; ++t) {
@@ -422,7 +425,25 @@ static void check_errors(void) {
   D.x = zx + 1; D.y = zy + 1; D.z = zz + 1;
   TU_STATUS(ae_sampler_pdf_batch(s, 1, &D, pdf, 1, NULL), AE_ERROR_INVALID_ARGUMENT);
   ae_sampler *bad = NULL;
-  TU_STATUS(ae_sampler_create_isa(m, NULL, (ae_isa)42, &bad), AE_ERROR_INVALID_ARGUMENT);
+  ae_sampler_config bad_cfg;
+  ae_sampler_config_init(&bad_cfg);
+  bad_cfg.isa = (ae_isa)42;
+  TU_STATUS(ae_sampler_create(m, &bad_cfg, &bad), AE_ERROR_INVALID_ARGUMENT);
+  for (int isa = AE_ISA_AVX2; isa <= AE_ISA_AVX512; ++isa) {
+    bad_cfg.isa = (ae_isa)isa;
+    if (!ae_isa_supported((ae_isa)isa))
+      TU_STATUS(ae_sampler_create(m, &bad_cfg, &bad), AE_ERROR_UNSUPPORTED);
+  }
+  /* A caller built before the isa field passes the shorter struct: AUTO. */
+  {
+    unsigned char old[sizeof(ae_sampler_config)];
+    bad_cfg.isa = (ae_isa)42; /* beyond the old size: must not be read */
+    bad_cfg.struct_size = offsetof(ae_sampler_config, isa);
+    memcpy(old, &bad_cfg, sizeof old);
+    ae_sampler *s_old = NULL;
+    TU_OK(ae_sampler_create(m, (const ae_sampler_config *)(const void *)old, &s_old));
+    ae_sampler_release(s_old);
+  }
   TU_CHECK(bad == NULL, "no sampler on failure");
   ae_batch_options opt;
   ae_batch_options_init(&opt);

@@ -75,7 +75,8 @@ static void read_buf(cl_mem m, size_t bytes, void *p) {
 }
 
 /* Device-built tables against the CPU's, integer for integer. */
-static void compare_tables(const char *name, const ae_sampler *s, ae_opencl_sampler *d) {
+static void compare_tables(const char *name, const ae_sampler *sampler, ae_opencl_sampler *d) {
+  const ae__tables *s = &sampler->tables;
   ae_opencl_sampler_buffers b;
   CHECK(ae_opencl_sampler_buffers_get(d, &b) == AE_SUCCESS, "buffers");
   uint32_t nt = s->num_tiles;
@@ -95,7 +96,7 @@ static void compare_tables(const char *name, const ae_sampler *s, ae_opencl_samp
     read_buf(b.table, sizeof(uint32_t) * b.table_entries, table);
     read_buf(b.row_cdf, sizeof(uint32_t) * b.row_entries, rows);
     for (uint32_t i = 0; i < nt; ++i) {
-      const ae_tile *t = &s->tiles[i];
+      const ae__tile *t = &s->tiles[i];
       CHECK(tiles[i].x0 == t->x0 && tiles[i].y0 == t->y0 && tiles[i].w == t->w &&
                 tiles[i].h == t->h,
             "%s: tile %u geometry", name, i);
@@ -181,7 +182,7 @@ static void compare_sampling(const char *name, const ae_sampler *s, ae_opencl_sa
     float c;
     uint32_t x, y;
     ae_sampler_pdf(s, rnd + 3 * i, &c);
-    ae_envmap_direction_to_pixel(s->map, rnd + 3 * i, &x, &y);
+    ae_envmap_direction_to_pixel(s->tables.map, rnd + 3 * i, &x, &y);
     if (x != pix2[2 * i] || y != pix2[2 * i + 1])
       ++bad_px;
     else

@@ -87,9 +87,10 @@ static void test_config(void) {
     if (s && TU_OK_IF(ae_sampler_get_info(s, &si)))
       TU_CHECK(si.table_bits == 32, "table_bits 0: info says %u", si.table_bits);
     ae_sampler_release(s);
+    /* table_bits filled padding; isa, after it, made the config 32 bytes */
     TU_CHECK(sizeof(size_t) != 8 ||
-                 (sizeof(ae_sampler_config) == 24 && sizeof(ae_sampler_info) == 48),
-             "the new fields fill padding: config %zu bytes, info %zu bytes",
+                 (offsetof(ae_sampler_config, isa) == 24 && sizeof(ae_sampler_info) == 48),
+             "the fields' places: config %zu bytes, info %zu bytes",
              sizeof(ae_sampler_config), sizeof(ae_sampler_info));
   }
   /* A struct_size below the field (a shorter struct) gets 32 too. */

@@ -7,8 +7,9 @@
    ISA: a scalar path and, on x86-64, AVX2+FMA and AVX-512 (F, DQ, BW, VL)
    kernels in the same binary. The best one the CPU supports is chosen once
    per process, unless the environment variable AE_ISA is `scalar`, `avx2` or
-   `avx512` (a request the CPU cannot run falls back to the best below it);
-   ae_batch_options.isa forces one for a call.
+   `avx512` (a request the CPU cannot run falls back to the best below it).
+   A sampler takes that choice, or its ae_sampler_config.isa, when it is
+   created; ae_batch_options.isa forces one for a call.
 
    Same answers on every ISA: tiles, pixels, cells and pdfs are bit-identical
    to the single-sample calls; direction components are within 1 float ulp
@@ -28,13 +29,7 @@
 
 AE_EXTERN_C_BEGIN
 
-typedef enum ae_isa {
-  AE_ISA_AUTO = 0,   /* the process-wide choice (CPU features, AE_ISA) */
-  AE_ISA_SCALAR = 1, /* portable C */
-  AE_ISA_AVX2 = 2,   /* x86-64 AVX2 + FMA */
-  AE_ISA_AVX512 = 3  /* x86-64 AVX-512 F, DQ, BW, VL */
-} ae_isa;
-
+/* ae_isa: sampler.h. */
 /* The ISA the batch calls use by default in this process (never AUTO). */
 AE_API ae_isa ae_batch_isa(void);
 /* 1 if this build and CPU can run `isa` (AUTO and SCALAR: always 1). */
@@ -44,7 +39,7 @@ AE_API const char *ae_isa_name(ae_isa isa);
 
 typedef struct ae_batch_options {
   size_t struct_size; /* sizeof(ae_batch_options); set by ae_batch_options_init */
-  ae_isa isa;         /* default AE_ISA_AUTO */
+  ae_isa isa;         /* default AE_ISA_AUTO: the sampler's */
 } ae_batch_options;
 
 AE_API void ae_batch_options_init(ae_batch_options *options);
@@ -93,13 +88,6 @@ AE_API ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count
 AE_API ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
                                       const ae_batch_directions *dirs, float *pdf,
                                       size_t pdf_stride, const ae_batch_options *options);
-
-/* ae_sampler_create whose table build runs the loops of `isa` (AUTO: the
-   process-wide choice, which ae_sampler_create uses). The tables are
-   identical on every ISA; this exists to test and measure that.
-   AE_ERROR_UNSUPPORTED if this CPU or build lacks `isa`. */
-AE_API ae_status ae_sampler_create_isa(const ae_envmap *map, const ae_sampler_config *config,
-                                       ae_isa isa, ae_sampler **out_sampler);
 
 /* N samples of the light grid: element i is ae_light_grid_sample of
    (cells[i * cell_stride], u0[i], u1[i]); cell_stride 0 means 1. A cell or u

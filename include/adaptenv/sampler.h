@@ -31,6 +31,14 @@ AE_EXTERN_C_BEGIN
 
 typedef struct ae_sampler ae_sampler;
 
+/* Instruction sets of the table build and the batch kernels (batch.h). */
+typedef enum ae_isa {
+  AE_ISA_AUTO = 0,   /* the process-wide choice (CPU features, AE_ISA) */
+  AE_ISA_SCALAR = 1, /* portable C */
+  AE_ISA_AVX2 = 2,   /* x86-64 AVX2 + FMA */
+  AE_ISA_AVX512 = 3  /* x86-64 AVX-512 F, DQ, BW, VL */
+} ae_isa;
+
 #define AE_DEFAULT_TILE_ROWS 16u
 #define AE_DEFAULT_TILE_COLS 32u
 
@@ -46,6 +54,9 @@ typedef struct ae_sampler_config {
   /* Width of the table entries: 32 (default; 0 also means 32) or 64 (8 B per
      pixel, exact weights; scalar kernels only, no OpenCL upload). */
   uint32_t table_bits;
+  /* ISA of the table build and of the batch calls (default AE_ISA_AUTO:
+     ae_batch_isa()); one this CPU lacks: AE_ERROR_UNSUPPORTED. */
+  ae_isa isa;
 } ae_sampler_config;
 
 AE_API void ae_sampler_config_init(ae_sampler_config *config);

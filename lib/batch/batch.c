@@ -87,11 +87,12 @@ static ae_status ae_check_directions(const ae_batch_directions *dirs, size_t cou
   return AE_SUCCESS;
 }
 
-/* The ISA of a call (options, process-wide choice); s NULL: a query that
-   reads no table, otherwise samplers the SIMD kernels cannot index use the
-   scalar path. */
-static ae_status ae_batch_pick_isa(const ae_sampler *s, const ae_batch_options *options,
-                                   const char *function, ae_isa *out) {
+/* The kernels of a call: the sampler's (options NULL or isa AUTO) or those of
+   the ISA the options force. reads_tables: the call reads the sampler's
+   tables, which the SIMD kernels may not be able to index. */
+static ae_status pick_kernels(const ae_sampler *s, int reads_tables,
+                              const ae_batch_options *options, const char *function,
+                              const ae__batch_kernels **out) {
   ae_batch_options opt;
   ae_batch_options_init(&opt);
   if (options) {
@@ -100,24 +101,24 @@ static ae_status ae_batch_pick_isa(const ae_sampler *s, const ae_batch_options *
     if (st != AE_SUCCESS)
       return st;
   }
-  ae_isa isa = opt.isa;
-  if ((int)isa < (int)AE_ISA_AUTO || (int)isa > (int)AE_ISA_AVX512)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: unknown ISA %d", function, (int)isa);
-  if (isa == AE_ISA_AUTO)
-    isa = ae_batch_isa();
-  else if (!ae__cpu_has(isa))
-    return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: this CPU or build cannot run %s", function,
-                           ae_isa_name(isa));
-  /* The SIMD kernels index 32-bit tables with 32-bit gathers. */
-  if (s && (s->constant || s->wide || s->table_entries > AE_SIMD_MAX_ENTRIES ||
-      s->row_entries > AE_SIMD_MAX_ENTRIES))
-    isa = AE_ISA_SCALAR;
-  *out = isa;
+  const ae__batch_kernels *k = s->batch;
+  if (opt.isa != AE_ISA_AUTO) {
+    ae_isa isa = AE_ISA_SCALAR;
+    ae_status st = ae__resolve_isa(opt.isa, function, &isa);
+    if (st != AE_SUCCESS)
+      return st;
+    k = ae__batch_kernels_for(isa);
+  }
+  if (reads_tables && !s->batch_reads_tables)
+    k = &ae__batch_kernels_scalar;
+  *out = k;
   return AE_SUCCESS;
 }
 
-static void ae_sample_batch_scalar(const ae_sampler *s, size_t begin, size_t end,
-                                   const ae_batch_uniforms *u, const ae_batch_samples *out) {
+/* ---- the scalar kernels ---- */
+
+static void sample_batch_scalar(const ae_sampler *s, size_t begin, size_t end,
+                                const ae_batch_uniforms *u, const ae_batch_samples *out) {
   const size_t us = u->stride ? u->stride : 1;
   for (size_t i = begin; i < end; ++i) {
     ae_sample smp;
@@ -126,14 +127,70 @@ static void ae_sample_batch_scalar(const ae_sampler *s, size_t begin, size_t end
   }
 }
 
-static void ae_pdf_batch_scalar(const ae_sampler *s, size_t begin, size_t end,
-                                const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+static void pdf_batch_scalar(const ae_sampler *s, size_t begin, size_t end,
+                             const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   for (size_t i = begin; i < end; ++i) {
     const float dir[3] = {d->x[i * ds], d->y[i * ds], d->z[i * ds]};
     pdf[i * ps] = ae__pdf_of(s, dir);
   }
 }
+
+static void lg_sample_batch_scalar(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                   size_t begin, size_t end, const ae_batch_uniforms *u,
+                                   const ae_batch_samples *out) {
+  const size_t us = u->stride ? u->stride : 1;
+  for (size_t i = begin; i < end; ++i) {
+    const size_t a = i + AE_LG_SAMPLE_AHEAD;
+    if (a < end)
+      ae__lg_prefetch_sample(g, cells[a * cs], ae__u_bits(u->u0[a * us]));
+    ae_sample smp;
+    ae__lg_sample_bits(g, cells[i * cs], ae__u_bits(u->u0[i * us]), ae__u_bits(u->u1[i * us]),
+                       &smp);
+    ae__batch_store(out, i, smp.direction, smp.pdf, smp.tile, smp.pixel_x, smp.pixel_y);
+  }
+}
+
+static void lg_pdf_batch_scalar(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+                                size_t begin, size_t end, const ae_batch_directions *d,
+                                float *pdf, size_t pdf_stride) {
+  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
+  for (size_t i = begin; i < end; ++i) {
+    const float dir[3] = {d->x[i * ds], d->y[i * ds], d->z[i * ds]};
+    pdf[i * ps] = ae__lg_pdf_of(g, cells[i * cs], dir);
+  }
+}
+
+static void lg_cells_batch_scalar(const ae_light_grid *g, int points, size_t begin, size_t end,
+                                  const ae_batch_directions *p, uint32_t *cells, size_t cs) {
+  const size_t ps = p->stride ? p->stride : 1;
+  for (size_t i = begin; i < end; ++i) {
+    const float v[3] = {p->x[i * ps], p->y[i * ps], p->z[i * ps]};
+    if (points) {
+      cells[i * cs] = ae__lg_cell_of_world_point(g, v);
+    } else {
+      const double d[3] = {v[0], v[1], v[2]};
+      cells[i * cs] = ae__lg_cell_of_camera_dir(g, d);
+    }
+  }
+}
+
+const ae__batch_kernels ae__batch_kernels_scalar = {sample_batch_scalar, pdf_batch_scalar,
+                                                    lg_sample_batch_scalar, lg_pdf_batch_scalar,
+                                                    lg_cells_batch_scalar};
+
+const ae__batch_kernels *ae__batch_kernels_for(ae_isa isa) {
+#if AE_HAVE_X86_KERNELS
+  if (isa == AE_ISA_AVX2)
+    return &ae__batch_kernels_avx2;
+  if (isa == AE_ISA_AVX512)
+    return &ae__batch_kernels_avx512;
+#endif
+  (void)isa;
+  return &ae__batch_kernels_scalar;
+}
+
+/* ---- the entry points ---- */
 
 ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count,
                                   const ae_batch_uniforms *u, const ae_batch_samples *out,
@@ -146,26 +203,14 @@ ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count,
   ae_status arrays = ae_check_sample_arrays(u, out, fn);
   if (arrays != AE_SUCCESS)
     return arrays;
-  ae_isa isa = AE_ISA_SCALAR;
-  ae_status st = ae_batch_pick_isa(sampler, options, fn, &isa);
+  const ae__batch_kernels *k = NULL;
+  ae_status st = pick_kernels(sampler, 1, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
   st = ae_check_uniforms(u, count, fn);
   if (st != AE_SUCCESS)
     return st;
-  switch (isa) {
-#if AE_HAVE_X86_KERNELS
-  case AE_ISA_AVX2:
-    ae__sample_batch_avx2(sampler, 0, count, u, out);
-    break;
-  case AE_ISA_AVX512:
-    ae__sample_batch_avx512(sampler, 0, count, u, out);
-    break;
-#endif
-  default:
-    ae_sample_batch_scalar(sampler, 0, count, u, out);
-    break;
-  }
+  k->sample(sampler, 0, count, u, out);
   return AE_SUCCESS;
 }
 
@@ -179,39 +224,27 @@ ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
     return AE_SUCCESS;
   if (!dirs->x || !dirs->y || !dirs->z)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL direction array", fn);
-  ae_isa isa = AE_ISA_SCALAR;
-  ae_status st = ae_batch_pick_isa(sampler, options, fn, &isa);
+  const ae__batch_kernels *k = NULL;
+  ae_status st = pick_kernels(sampler, 1, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
   st = ae_check_directions(dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
-  switch (isa) {
-#if AE_HAVE_X86_KERNELS
-  case AE_ISA_AVX2:
-    ae__pdf_batch_avx2(sampler, 0, count, dirs, pdf, pdf_stride);
-    break;
-  case AE_ISA_AVX512:
-    ae__pdf_batch_avx512(sampler, 0, count, dirs, pdf, pdf_stride);
-    break;
-#endif
-  default:
-    ae_pdf_batch_scalar(sampler, 0, count, dirs, pdf, pdf_stride);
-    break;
-  }
+  k->pdf(sampler, 0, count, dirs, pdf, pdf_stride);
   return AE_SUCCESS;
 }
 
 /* ---- the light grid ---------------------------------------------------- */
 
-static ae_status ae_lg_pick_isa(const ae_light_grid *g, const ae_batch_options *options,
-                                const char *function, ae_isa *out) {
-  ae_status st = ae_batch_pick_isa(g->sampler, options, function, out);
+static ae_status lg_pick_kernels(const ae_light_grid *g, const ae_batch_options *options,
+                                const char *function, const ae__batch_kernels **out) {
+  ae_status st = pick_kernels(g->sampler, 1, options, function, out);
   if (st != AE_SUCCESS)
     return st;
   /* lanes index the cells' layouts with 32-bit gathers too */
   if (g->committed && ae__lg_layout_entries(g->num_tiles, g->num_active) > AE_SIMD_MAX_ENTRIES)
-    *out = AE_ISA_SCALAR;
+    *out = &ae__batch_kernels_scalar;
   return AE_SUCCESS;
 }
 
@@ -242,34 +275,14 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
   ae_status st = ae_lg_check_cells(grid, count, cells, cs, fn);
   if (st != AE_SUCCESS)
     return st;
-  ae_isa isa = AE_ISA_SCALAR;
-  st = ae_lg_pick_isa(grid, options, fn, &isa);
+  const ae__batch_kernels *k = NULL;
+  st = lg_pick_kernels(grid, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
   st = ae_check_uniforms(u, count, fn);
   if (st != AE_SUCCESS)
     return st;
-  switch (isa) {
-#if AE_HAVE_X86_KERNELS
-  case AE_ISA_AVX2:
-    ae__lg_sample_batch_avx2(grid, cells, cs, 0, count, u, out);
-    break;
-  case AE_ISA_AVX512:
-    ae__lg_sample_batch_avx512(grid, cells, cs, 0, count, u, out);
-    break;
-#endif
-  default:
-    for (size_t i = 0, us = u->stride ? u->stride : 1; i < count; ++i) {
-      const size_t a = i + AE_LG_SAMPLE_AHEAD;
-      if (a < count)
-        ae__lg_prefetch_sample(grid, cells[a * cs], ae__u_bits(u->u0[a * us]));
-      ae_sample smp;
-      ae__lg_sample_bits(grid, cells[i * cs], ae__u_bits(u->u0[i * us]),
-                         ae__u_bits(u->u1[i * us]), &smp);
-      ae__batch_store(out, i, smp.direction, smp.pdf, smp.tile, smp.pixel_x, smp.pixel_y);
-    }
-    break;
-  }
+  k->lg_sample(grid, cells, cs, 0, count, u, out);
   return AE_SUCCESS;
 }
 
@@ -287,30 +300,14 @@ ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count, const
   ae_status st = ae_lg_check_cells(grid, count, cells, cs, fn);
   if (st != AE_SUCCESS)
     return st;
-  ae_isa isa = AE_ISA_SCALAR;
-  st = ae_lg_pick_isa(grid, options, fn, &isa);
+  const ae__batch_kernels *k = NULL;
+  st = lg_pick_kernels(grid, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  const size_t ds = dirs->stride ? dirs->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   st = ae_check_directions(dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
-  switch (isa) {
-#if AE_HAVE_X86_KERNELS
-  case AE_ISA_AVX2:
-    ae__lg_pdf_batch_avx2(grid, cells, cs, 0, count, dirs, pdf, pdf_stride);
-    break;
-  case AE_ISA_AVX512:
-    ae__lg_pdf_batch_avx512(grid, cells, cs, 0, count, dirs, pdf, pdf_stride);
-    break;
-#endif
-  default:
-    for (size_t i = 0; i < count; ++i) {
-      const float d[3] = {dirs->x[i * ds], dirs->y[i * ds], dirs->z[i * ds]};
-      pdf[i * ps] = ae__lg_pdf_of(grid, cells[i * cs], d);
-    }
-    break;
-  }
+  k->lg_pdf(grid, cells, cs, 0, count, dirs, pdf, pdf_stride);
   return AE_SUCCESS;
 }
 
@@ -324,8 +321,8 @@ static ae_status ae_lg_cells_batch(const ae_light_grid *grid, int points, size_t
     return AE_SUCCESS;
   if (!p->x || !p->y || !p->z)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL coordinate array", fn);
-  ae_isa isa = AE_ISA_SCALAR;
-  ae_status st = ae_batch_pick_isa(NULL, options, fn, &isa); /* reads no table */
+  const ae__batch_kernels *k = NULL;
+  ae_status st = pick_kernels(grid->sampler, 0, options, fn, &k); /* reads no table */
   if (st != AE_SUCCESS)
     return st;
   const size_t ps = p->stride ? p->stride : 1, cs = cell_stride ? cell_stride : 1;
@@ -336,27 +333,7 @@ static ae_status ae_lg_cells_batch(const ae_light_grid *grid, int points, size_t
                              points ? "point" : "direction", i, (double)v[0], (double)v[1],
                              (double)v[2], points ? "not finite" : "zero or not finite");
   }
-  switch (isa) {
-#if AE_HAVE_X86_KERNELS
-  case AE_ISA_AVX2:
-    ae__lg_cells_batch_avx2(grid, points, 0, count, p, cells, cs);
-    break;
-  case AE_ISA_AVX512:
-    ae__lg_cells_batch_avx512(grid, points, 0, count, p, cells, cs);
-    break;
-#endif
-  default:
-    for (size_t i = 0; i < count; ++i) {
-      const float v[3] = {p->x[i * ps], p->y[i * ps], p->z[i * ps]};
-      if (points) {
-        cells[i * cs] = ae__lg_cell_of_world_point(grid, v);
-      } else {
-        const double d[3] = {v[0], v[1], v[2]};
-        cells[i * cs] = ae__lg_cell_of_camera_dir(grid, d);
-      }
-    }
-    break;
-  }
+  k->lg_cells(grid, points, 0, count, p, cells, cs);
   return AE_SUCCESS;
 }
 

@@ -145,8 +145,8 @@ static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
 static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
                                    AE_SIMD_FN(lanes) *L) {
   enum { V = AE_SIMD_VECTORS };
-  const uint32_t *cdf = s->tile_cdf;
-  const VI one = vi_set1(1), total = vi_set1(s->tile_total);
+  const uint32_t *cdf = s->tables.tile_cdf;
+  const VI one = vi_set1(1), total = vi_set1(s->tables.tile_total);
   VI tgt[V], xlo[V], lo[V], lower[V];
   for (int v = 0; v < V; ++v) {
     const VI U0 = vi_load(U0a + v * NLV);
@@ -156,7 +156,7 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
     lower[v] = vi_set1(0);
   }
   /* the largest k in [0, num_tiles) with cdf[k] <= target */
-  for (uint32_t len = s->num_tiles; len > 1;) {
+  for (uint32_t len = s->tables.num_tiles; len > 1;) {
     const uint32_t half = len >> 1;
     const VI h = vi_set1(half);
     for (int v = 0; v < V; ++v) {
@@ -261,24 +261,24 @@ static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *
 static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_steps,
                                     const uint32_t *U1a, AE_SIMD_FN(lanes) *L) {
   enum { V = AE_SIMD_VECTORS };
-  const uint32_t *rowc = s->row_cdf, *tab = s->table;
-  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
-  const uint32_t TS = (uint32_t)(sizeof(ae_tile) / 4);
+  const uint32_t *rowc = s->tables.row_cdf, *tab = s->tables.table;
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tables.tiles;
+  const uint32_t TS = (uint32_t)(sizeof(ae__tile) / 4);
   const VI zero = vi_set1(0), one = vi_set1(1);
   VI tgt[V], xlo[V], lo[V], n[V], off[V], w[V], ymask[V], U1[V], roff[V];
   for (int v = 0; v < V; ++v) {
     U1[v] = vi_load(U1a + v * NLV);
     const VI t = vi_load(L->tile + v * NLV), rest = vi_load(L->rest + v * NLV);
     const VI ti = vi_mullo(t, vi_set1(TS));
-    const VI units = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
+    const VI units = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, units) / 4))));
     vi_store(L->units + v * NLV, units);
-    vi_store(L->px + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4)))));
-    vi_store(L->py + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4)))));
-    w[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
-    n[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, h) / 4))));
+    vi_store(L->px + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, x0) / 4)))));
+    vi_store(L->py + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, y0) / 4)))));
+    w[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, w) / 4))));
+    n[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, h) / 4))));
     /* low halves of the 64-bit offsets (tables < 2^31 entries) */
-    off[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
-    roff[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, row_offset) / 4))));
+    off[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, offset) / 4))));
+    roff[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, row_offset) / 4))));
     tgt[v] = vi_mulhi(rest, units);
     xlo[v] = vi_mullo(rest, units);
     lo[v] = zero;
@@ -389,12 +389,12 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
 static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
                                     const uint32_t *cells, size_t cs, size_t begin, size_t end,
                                     const ae_batch_uniforms *u, const ae_batch_samples *out) {
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   const size_t us = u->stride ? u->stride : 1;
-  const int row_steps = AE_SIMD_FN(steps)((m->height + s->tile_rows - 1) / s->tile_rows);
-  const int col_steps = AE_SIMD_FN(steps)((m->width + s->tile_cols - 1) / s->tile_cols);
+  const int row_steps = AE_SIMD_FN(steps)((m->height + s->tables.tile_rows - 1) / s->tables.tile_rows);
+  const int col_steps = AE_SIMD_FN(steps)((m->width + s->tables.tile_cols - 1) / s->tables.tile_cols);
   const double W = (double)m->width;
-  const double total = (double)s->tile_total;
+  const double total = (double)s->tables.tile_total;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
   const int want_dir = out->dir_x != NULL;
@@ -427,7 +427,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
     if (any & 1)
       AE_SIMD_FN(pick_tiles)(s, U0, &L);
     for (size_t k = 0; k < AE_NL; ++k)
-      ttot[k] = s->tile_total;
+      ttot[k] = s->tables.tile_total;
     if (any & 2) {
       AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, gt, gr, gw, ttot);
       for (size_t k = 0; k < AE_NL; ++k)
@@ -436,7 +436,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
           L.rest[k] = gr[k];
           L.tw[k] = gw[k];
         } else {
-          ttot[k] = s->tile_total;
+          ttot[k] = s->tables.tile_total;
         }
     }
     AE_SIMD_FN(pick_pixels)(s, row_steps, col_steps, U1, &L);
@@ -499,12 +499,12 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
   }
 }
 
-void AE_SIMD_FN(ae__sample_batch)(const ae_sampler *s, size_t begin, size_t end,
+static void AE_SIMD_FN(sample_batch)(const ae_sampler *s, size_t begin, size_t end,
                                   const ae_batch_uniforms *u, const ae_batch_samples *out) {
   AE_SIMD_FN(sample_impl)(s, NULL, NULL, 0, begin, end, u, out);
 }
 
-void AE_SIMD_FN(ae__lg_sample_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+static void AE_SIMD_FN(lg_sample_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
                                      size_t begin, size_t end, const ae_batch_uniforms *u,
                                      const ae_batch_samples *out) {
   AE_SIMD_FN(sample_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, u, out);
@@ -541,9 +541,9 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
                                   const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
                                   const ae_batch_directions *d, size_t ds,
                                   AE_SIMD_FN(pdf_block) *B) {
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   const double W = (double)m->width, H = (double)m->height;
-  const double TR = (double)s->tile_rows, TC = (double)s->tile_cols;
+  const double TR = (double)s->tables.tile_rows, TC = (double)s->tables.tile_cols;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
   /* whole blocks of packed arrays are read by vector loads */
@@ -614,17 +614,17 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
   /* the pixel's entry in its tile's table and the one above it (lanes of a
      tile without a table, and those of rejected lanes, read valid entries
      and are zeroed or replaced later) */
-  const uint32_t *t32 = (const uint32_t *)(const void *)s->tiles;
-  const VI TS = vi_set1((uint32_t)(sizeof(ae_tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
+  const uint32_t *t32 = (const uint32_t *)(const void *)s->tables.tiles;
+  const VI TS = vi_set1((uint32_t)(sizeof(ae__tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
   for (int v = 0; v < AE_NL; v += NLV) {
     const VI t = vi_load(B->tile + v), x = vi_load(px + v), y = vi_load(B->py + v);
     const VI ti = vi_mullo(t, TS);
-    const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, units) / 4))));
-    const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, x0) / 4))));
-    const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, y0) / 4))));
-    const VI wv = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, w) / 4))));
+    const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, units) / 4))));
+    const VI x0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, x0) / 4))));
+    const VI y0 = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, y0) / 4))));
+    const VI wv = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, w) / 4))));
     /* low halves of the 64-bit offsets (tables < 2^31 entries) */
-    const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae_tile, offset) / 4))));
+    const VI off = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, offset) / 4))));
     const MI has = vi_gt(un, zero);
     const VI lx = vi_sub(x, x0), ly = vi_sub(y, y0);
     const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, wv), lx)), zero);
@@ -637,8 +637,8 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
   const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase, B->top) : 1;
   B->any = any;
   for (size_t k = 0; k < AE_NL; ++k) {
-    __builtin_prefetch(s->table + B->base[k]);
-    __builtin_prefetch(s->table + B->up[k]);
+    __builtin_prefetch(s->tables.table + B->base[k]);
+    __builtin_prefetch(s->tables.table + B->up[k]);
   }
   if (!(any & 2))
     return;
@@ -675,9 +675,9 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
                                  const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
                                  const ae_batch_directions *d, size_t ds, float *pdf, size_t ps,
                                  const AE_SIMD_FN(pdf_block) *B) {
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   const int any = B->any;
-  const uint32_t *tab = s->table;
+  const uint32_t *tab = s->tables.table;
   const VI zero = vi_set1(0), one = vi_set1(1);
   uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
   const uint32_t *tops = (any & 2) ? AE_SIMD_FN(grid_tops)(g) : NULL;
@@ -696,7 +696,7 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(upb, one), base)), zero);
     vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, Bv), C), D), zero));
     vi_store(units + v, vi_sel(has, un, one));
-    const VI cw = vi_sub(vi_gather(s->tile_cdf, vi_add(t, one)), vi_gather(s->tile_cdf, t));
+    const VI cw = vi_sub(vi_gather(s->tables.tile_cdf, vi_add(t, one)), vi_gather(s->tables.tile_cdf, t));
     if (!(any & 2)) {
       vi_store(tw + v, cw);
       continue;
@@ -705,12 +705,12 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const MI gm = vi_gt(vi_load(B->isg + v), zero);
     const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
     vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
-    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tile_total)));
+    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tables.tile_total)));
   }
   float pf[AE_NL], pg[AE_NL];
   for (int c = 0; c < AE_NL; c += DLV) {
     const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
-                                                        : vd_set1((double)s->tile_total));
+                                                        : vd_set1((double)s->tables.tile_total));
     const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
     const VD omega = vd_gather(m->row_omega, B->py + c);
     if (any & 1)
@@ -769,12 +769,12 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
   }
 }
 
-void AE_SIMD_FN(ae__pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
+static void AE_SIMD_FN(pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
                                const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   AE_SIMD_FN(pdf_impl)(s, NULL, NULL, 0, begin, end, d, pdf, pdf_stride);
 }
 
-void AE_SIMD_FN(ae__lg_pdf_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
+static void AE_SIMD_FN(lg_pdf_batch)(const ae_light_grid *g, const uint32_t *cells, size_t cs,
                                   size_t begin, size_t end, const ae_batch_directions *d,
                                   float *pdf, size_t pdf_stride) {
   AE_SIMD_FN(pdf_impl)(g->sampler, g, cells, cs ? cs : 1, begin, end, d, pdf, pdf_stride);
@@ -782,7 +782,7 @@ void AE_SIMD_FN(ae__lg_pdf_batch)(const ae_light_grid *g, const uint32_t *cells,
 
 /* ---- cell lookup ---- */
 
-void AE_SIMD_FN(ae__lg_cells_batch)(const ae_light_grid *g, int points, size_t begin, size_t end,
+static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_t begin, size_t end,
                                     const ae_batch_directions *p, uint32_t *cells, size_t cs) {
   const size_t ps = p->stride ? p->stride : 1;
   cs = cs ? cs : 1;
@@ -855,6 +855,10 @@ void AE_SIMD_FN(ae__lg_cells_batch)(const ae_light_grid *g, int points, size_t b
     }
   }
 }
+
+const ae__batch_kernels AE_SIMD_FN(ae__batch_kernels) = {
+    AE_SIMD_FN(sample_batch), AE_SIMD_FN(pdf_batch), AE_SIMD_FN(lg_sample_batch),
+    AE_SIMD_FN(lg_pdf_batch), AE_SIMD_FN(lg_cells_batch)};
 
 #undef AE_PDF_AHEAD
 #undef AE_NL

@@ -160,8 +160,8 @@ static uint32_t ae_lg_rays_per_point(const ae_light_grid *g) {
     return g->cfg.naive_rays_per_point;
   if (g->cfg.estimator == AE_LEARN_PER_TILE_ALL)
     return g->tiles_with_energy;
-  uint32_t br = (s->tile_rows + AE_LG_BLOCK_ROWS - 1) / AE_LG_BLOCK_ROWS;
-  uint32_t bc = (s->tile_cols + AE_LG_BLOCK_COLS - 1) / AE_LG_BLOCK_COLS;
+  uint32_t br = (s->tables.tile_rows + AE_LG_BLOCK_ROWS - 1) / AE_LG_BLOCK_ROWS;
+  uint32_t bc = (s->tables.tile_cols + AE_LG_BLOCK_COLS - 1) / AE_LG_BLOCK_COLS;
   return br * bc;
 }
 
@@ -210,7 +210,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->cells_x = cfg.cells_x;
   g->cells_y = cfg.cells_y;
   g->num_cells = cfg.cells_x * cfg.cells_y;
-  g->num_tiles = sampler->num_tiles;
+  g->num_tiles = sampler->tables.num_tiles;
   g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
   g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
   g->acc = (_Atomic(ae_lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
@@ -226,16 +226,16 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   }
   double total = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t)
-    total += sampler->tiles[t].energy;
+    total += sampler->tables.tiles[t].energy;
   g->total_energy = total;
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
-    uint32_t units = sampler->tile_cdf[t + 1] - sampler->tile_cdf[t];
-    g->energy_share[t] = sampler->tiles[t].energy / total;
+    uint32_t units = sampler->tables.tile_cdf[t + 1] - sampler->tables.tile_cdf[t];
+    g->energy_share[t] = sampler->tables.tiles[t].energy / total;
     /* A constant map is sampled uniformly over the sphere: P(t) = Omega_t / 4 pi. */
     g->base_prob[t] =
-        sampler->constant
-            ? ae__tile_solid_angle(sampler->map, &sampler->tiles[t]) * AE_INV_4PI
-            : (double)units / (double)sampler->tile_total;
+        sampler->tables.constant
+            ? ae__tile_solid_angle(sampler->tables.map, &sampler->tables.tiles[t]) * AE_INV_4PI
+            : (double)units / (double)sampler->tables.tile_total;
     g->tiles_with_energy += units > 0;
   }
   g->rays_per_point = ae_lg_rays_per_point(g);

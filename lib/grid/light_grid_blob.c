@@ -48,15 +48,15 @@ static uint64_t ae_fnv_float(uint64_t h, float f) {
 uint64_t ae__lg_fingerprint(const ae_light_grid *g) {
   const ae_sampler *s = g->sampler;
   uint64_t h = 0xCBF29CE484222325ull;
-  h = ae_fnv_u32(h, s->map->width);
-  h = ae_fnv_u32(h, s->map->height);
-  h = ae_fnv_u32(h, s->tile_rows);
-  h = ae_fnv_u32(h, s->tile_cols);
-  h = ae_fnv_u32(h, (uint32_t)s->constant);
-  for (uint32_t t = 0; t <= s->num_tiles; ++t)
-    h = ae_fnv_u32(h, s->tile_cdf[t]);
-  for (uint32_t t = 0; t < s->num_tiles; ++t)
-    h = ae_fnv_u32(h, s->tiles[t].units);
+  h = ae_fnv_u32(h, s->tables.map->width);
+  h = ae_fnv_u32(h, s->tables.map->height);
+  h = ae_fnv_u32(h, s->tables.tile_rows);
+  h = ae_fnv_u32(h, s->tables.tile_cols);
+  h = ae_fnv_u32(h, (uint32_t)s->tables.constant);
+  for (uint32_t t = 0; t <= s->tables.num_tiles; ++t)
+    h = ae_fnv_u32(h, s->tables.tile_cdf[t]);
+  for (uint32_t t = 0; t < s->tables.num_tiles; ++t)
+    h = ae_fnv_u32(h, s->tables.tiles[t].units);
   h = ae_fnv_u32(h, g->cells_x);
   h = ae_fnv_u32(h, g->cells_y);
   for (int i = 0; i < 3; ++i)
@@ -117,8 +117,8 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
   ae_put64(p + 16, ae__lg_fingerprint(grid));
   ae_put32(p + 24, grid->cells_x);
   ae_put32(p + 28, grid->cells_y);
-  ae_put32(p + 32, grid->sampler->tile_rows);
-  ae_put32(p + 36, grid->sampler->tile_cols);
+  ae_put32(p + 32, grid->sampler->tables.tile_rows);
+  ae_put32(p + 36, grid->sampler->tables.tile_cols);
   ae_put32(p + 40, grid->num_active);
   unsigned char *q = p + AE_LG_HEADER;
   memcpy(q, grid->state, nc);
@@ -168,13 +168,13 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
                            fn, size, expected);
   if (ae_get64(p + size - 8) != ae_fnv(0xCBF29CE484222325ull, p, size - 8))
     return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: checksum mismatch (corrupt blob)", fn);
-  if (cx != grid->cells_x || cy != grid->cells_y || tr != grid->sampler->tile_rows ||
-      tc != grid->sampler->tile_cols)
+  if (cx != grid->cells_x || cy != grid->cells_y || tr != grid->sampler->tables.tile_rows ||
+      tc != grid->sampler->tables.tile_cols)
     return ae_report_error(AE_ERROR_MISMATCH,
                            "%s: blob is for %ux%u cells and %ux%u tiles, the grid has %ux%u cells "
                            "and %ux%u tiles",
                            fn, cx, cy, tr, tc, grid->cells_x, grid->cells_y,
-                           grid->sampler->tile_rows, grid->sampler->tile_cols);
+                           grid->sampler->tables.tile_rows, grid->sampler->tables.tile_cols);
   if (ae_get64(p + 16) != ae__lg_fingerprint(grid))
     return ae_report_error(AE_ERROR_MISMATCH,
                            "%s: blob was learned for another map or camera (fingerprint differs)",

@@ -264,8 +264,8 @@ static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_
 static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uint32_t U0,
                                          uint32_t U1, float dir[3], uint32_t *px, uint32_t *py,
                                          uint64_t *pq) {
-  const ae_tile *t = &s->tiles[tile];
-  if (s->constant) {
+  const ae__tile *t = &s->tables.tiles[tile];
+  if (s->tables.constant) {
     const uint32_t U[2] = {U0, U1};
     ae_sample sample;
     ae_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
@@ -282,16 +282,16 @@ static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uin
   *px = t->x0 + p.x;
   *py = t->y0 + p.y;
   *pq = p.q;
-  ae_pixel_direction(s->map, *px, *py, p.ua, p.ub, dir);
+  ae_pixel_direction(s->tables.map, *px, *py, p.ua, p.ub, dir);
 }
 
 /* Density of a direction inside tile t given the tile (q: the pixel's units). */
 static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, uint64_t q,
                                             uint32_t y) {
-  const ae_tile *t = &s->tiles[tile];
-  if (s->constant)
-    return 1.0 / ae__tile_solid_angle(s->map, t);
-  return (ae__units_d(q) / ae__units_d(t->units)) / s->map->row_omega[y];
+  const ae__tile *t = &s->tables.tiles[tile];
+  if (s->tables.constant)
+    return 1.0 / ae__tile_solid_angle(s->tables.map, t);
+  return (ae__units_d(q) / ae__units_d(t->units)) / s->tables.map->row_omega[y];
 }
 
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
@@ -385,8 +385,8 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
-  if (s->constant) {
-    uint32_t in = ae__tile_of(s, x, y);
+  if (s->tables.constant) {
+    uint32_t in = ae__tile_of(&s->tables, x, y);
     out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, in) * ae__lg_in_tile_density(s, in, 0, y));
     tile = in;
   } else {
@@ -405,16 +405,16 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
   if (!cdf)
     return ae__pdf_of(s, dir);
   uint32_t x, y;
-  ae__world_dir_to_pixel(s->map, dir, &x, &y);
-  uint32_t tile = ae__tile_of(s, x, y);
+  ae__world_dir_to_pixel(s->tables.map, dir, &x, &y);
+  uint32_t tile = ae__tile_of(&s->tables, x, y);
   double p = ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
-  if (s->constant)
+  if (s->tables.constant)
     return (float)(p * ae__lg_in_tile_density(s, tile, 0, y));
-  const ae_tile *t = &s->tiles[tile];
+  const ae__tile *t = &s->tables.tiles[tile];
   if (t->units == 0 || !(p > 0.0))
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(&s->tables, t, lx, ly, lx + 1, ly + 1);
   return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
 }
 

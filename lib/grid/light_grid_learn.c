@@ -39,12 +39,12 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
     break;
   case AE_LEARN_PER_TILE_BLOCKS: {
     uint32_t block = 0;
-    for (uint32_t r0 = 0; r0 < s->tile_rows; r0 += AE_LG_BLOCK_ROWS)
-      for (uint32_t c0 = 0; c0 < s->tile_cols; c0 += AE_LG_BLOCK_COLS, ++block) {
+    for (uint32_t r0 = 0; r0 < s->tables.tile_rows; r0 += AE_LG_BLOCK_ROWS)
+      for (uint32_t c0 = 0; c0 < s->tables.tile_cols; c0 += AE_LG_BLOCK_COLS, ++block) {
         uint32_t members[AE_LG_BLOCK_ROWS * AE_LG_BLOCK_COLS], m = 0;
-        for (uint32_t r = r0; r < r0 + AE_LG_BLOCK_ROWS && r < s->tile_rows; ++r)
-          for (uint32_t c = c0; c < c0 + AE_LG_BLOCK_COLS && c < s->tile_cols; ++c) {
-            uint32_t t = r * s->tile_cols + c;
+        for (uint32_t r = r0; r < r0 + AE_LG_BLOCK_ROWS && r < s->tables.tile_rows; ++r)
+          for (uint32_t c = c0; c < c0 + AE_LG_BLOCK_COLS && c < s->tables.tile_cols; ++c) {
+            uint32_t t = r * s->tables.tile_cols + c;
             if (grid->base_prob[t] > 0.0)
               members[m++] = t;
           }
@@ -61,7 +61,7 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
     for (uint32_t k = 0; k < grid->rays_per_point; ++k) {
       uint64_t h = ae_lg_hash(seed, k);
       uint32_t rest;
-      uint32_t t = ae__lg_pick_cdf(s->tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
+      uint32_t t = ae__lg_pick_cdf(s->tables.tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
       /* Y(L) / pdf of the classical distribution, normalized by sum E:
          E_t / (P(t) sum E) inside tile t. */
       float w = (float)(grid->energy_share[t] / grid->base_prob[t]);
@@ -105,7 +105,7 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
       uint32_t below = t ? ae__lg_cum(cdf, nt, t - 1) : 0u;
       p = (double)(ae__lg_cum(cdf, nt, t) - below) / total;
     } else {
-      t = ae__lg_pick_cdf(s->tile_cdf + 1, nt, (uint32_t)(h >> 32), &rest);
+      t = ae__lg_pick_cdf(s->tables.tile_cdf + 1, nt, (uint32_t)(h >> 32), &rest);
       p = grid->base_prob[t];
     }
     double w = grid->energy_share[t] / (p * (double)n);

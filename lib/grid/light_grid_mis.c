@@ -11,7 +11,7 @@
 
 ae_status ae__lg_build_compensated(ae_light_grid *g) {
   const ae_sampler *s = g->user_sampler;
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   const uint32_t W = m->width, H = m->height;
   /* Mean importance per steradian, from the map's exact total weight. */
   const double mean = m->info.total_weight / (4.0 * AE_PI);
@@ -42,10 +42,11 @@ ae_status ae__lg_build_compensated(ae_light_grid *g) {
     return st;
   ae_sampler_config sc;
   ae_sampler_config_init(&sc);
-  sc.tile_rows = s->tile_rows;
-  sc.tile_cols = s->tile_cols;
+  sc.tile_rows = s->tables.tile_rows;
+  sc.tile_cols = s->tables.tile_cols;
   sc.num_threads = g->cfg.num_threads;
   sc.table_bits = s->info.table_bits; /* the caller chose the precision */
+  sc.isa = s->isa;
   st = ae_sampler_create(g->mis_map, &sc, &g->mis_sampler);
   if (st != AE_SUCCESS)
     return st;

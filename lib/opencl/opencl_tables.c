@@ -53,37 +53,37 @@ ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *s, ae_opencl
   ae_opencl_sampler *d = ae_sampler_new(cl);
   if (!d)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
-  const ae_envmap *m = s->map;
-  ae_fill_map(m, s->tile_rows, s->tile_cols, s->constant, &d->host_map);
-  d->num_tiles = s->num_tiles;
-  d->table_entries = s->table_entries;
-  d->row_entries = s->row_entries;
-  ae_cl_tile *tiles = (ae_cl_tile *)calloc(s->num_tiles, sizeof *tiles);
+  const ae_envmap *m = s->tables.map;
+  ae_fill_map(m, s->tables.tile_rows, s->tables.tile_cols, s->tables.constant, &d->host_map);
+  d->num_tiles = s->tables.num_tiles;
+  d->table_entries = s->tables.table_entries;
+  d->row_entries = s->tables.row_entries;
+  ae_cl_tile *tiles = (ae_cl_tile *)calloc(s->tables.num_tiles, sizeof *tiles);
   ae_status st = tiles ? AE_SUCCESS : ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
-  for (uint32_t i = 0; tiles && i < s->num_tiles; ++i) {
-    const ae_tile *t = &s->tiles[i];
+  for (uint32_t i = 0; tiles && i < s->tables.num_tiles; ++i) {
+    const ae__tile *t = &s->tables.tiles[i];
     tiles[i].x0 = t->x0;
     tiles[i].y0 = t->y0;
     tiles[i].w = t->w;
     tiles[i].h = t->h;
-    tiles[i].units = s->constant ? 0 : t->units;
+    tiles[i].units = s->tables.constant ? 0 : t->units;
     tiles[i].offset = t->offset == AE_NO_TABLE ? 0 : t->offset;
     tiles[i].row_offset = t->row_offset;
   }
   if (st == AE_SUCCESS)
     st = ae_sampler_common(d, m, fn);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof *tiles * s->num_tiles, tiles, &d->tiles,
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof *tiles * s->tables.num_tiles, tiles, &d->tiles,
                        &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * ((size_t)s->num_tiles + 1),
-                       s->tile_cdf, &d->tile_cdf, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * ((size_t)s->tables.num_tiles + 1),
+                       s->tables.tile_cdf, &d->tile_cdf, &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->table_entries,
-                       s->table_entries ? s->table : NULL, &d->table, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->tables.table_entries,
+                       s->tables.table_entries ? s->tables.table : NULL, &d->table, &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->row_entries,
-                       s->row_entries ? s->row_cdf : NULL, &d->row_cdf, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->tables.row_entries,
+                       s->tables.row_entries ? s->tables.row_cdf : NULL, &d->row_cdf, &d->bytes);
   free(tiles);
   if (st != AE_SUCCESS) {
     ae_opencl_sampler_release(d);

@@ -1,11 +1,12 @@
 /* The classical tiled sampler: creation and every query. All choices are
    integer searches on the tables' exact units, so sampling terminates, always
    returns a pixel with units > 0, and the pdf reads the very same integers. */
+#include "batch/batch_kernels.h"
 #include "common/config_struct.h"
-#include "tables/quantize.h"
+#include "common/cpu_features.h"
 #include "sampler/sampler_internal.h"
 #include "sampler/sampler_kernels.h"
-#include "tables/sat_kernels.h"
+#include "tables/quantize.h"
 
 #include <stddef.h>
 #include <stdlib.h>
@@ -23,12 +24,7 @@ void ae_sampler_config_init(ae_sampler_config *config) {
 void ae_sampler_release(ae_sampler *sampler) {
   if (!sampler)
     return;
-  free(sampler->tiles);
-  free(sampler->tile_cdf);
-  free(sampler->table);
-  free(sampler->row_cdf);
-  free(sampler->table64);
-  free(sampler->row_cdf64);
+  ae__tables_release(&sampler->tables);
   free(sampler);
 }
 
@@ -58,30 +54,8 @@ static ae_status ae_choose_tiles(const ae_envmap *m, const ae_sampler_config *c,
   return AE_SUCCESS;
 }
 
-static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_config *config,
-                                        ae_isa isa, ae_sampler **out_sampler);
-
 ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *config,
                             ae_sampler **out_sampler) {
-  return ae_sampler_create_impl(map, config, AE_ISA_AUTO, out_sampler);
-}
-
-ae_status ae_sampler_create_isa(const ae_envmap *map, const ae_sampler_config *config,
-                                ae_isa isa, ae_sampler **out_sampler) {
-  if (out_sampler)
-    *out_sampler = NULL;
-  if ((int)isa < (int)AE_ISA_AUTO || (int)isa > (int)AE_ISA_AVX512)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_create_isa: unknown ISA %d",
-                           (int)isa);
-  if (!ae_isa_supported(isa))
-    return ae_report_error(AE_ERROR_UNSUPPORTED,
-                           "ae_sampler_create_isa: this CPU or build cannot run %s",
-                           ae_isa_name(isa));
-  return ae_sampler_create_impl(map, config, isa, out_sampler);
-}
-
-static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_config *config,
-                                        ae_isa isa, ae_sampler **out_sampler) {
   if (!out_sampler)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_create: out_sampler is NULL");
   *out_sampler = NULL;
@@ -109,23 +83,19 @@ static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_c
                            "ae_sampler_create: the %ux%u map has no pixel with positive "
                            "importance; there is nothing to sample",
                            map->width, map->height);
+  ae_isa isa = AE_ISA_SCALAR;
+  ae_status st = ae__resolve_isa(cfg.isa, "ae_sampler_create", &isa);
+  if (st != AE_SUCCESS)
+    return st;
   uint32_t rows = 0, cols = 0;
-  ae_status st = ae_choose_tiles(map, &cfg, &rows, &cols);
+  st = ae_choose_tiles(map, &cfg, &rows, &cols);
   if (st != AE_SUCCESS)
     return st;
   ae_sampler *s = (ae_sampler *)calloc(1, sizeof *s);
   if (!s)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
-  s->map = map;
-  s->tile_rows = rows;
-  s->tile_cols = cols;
-  s->num_tiles = rows * cols;
   double start = ae_now();
-  /* A constant map has no table, whatever its width. */
-  if (cfg.table_bits == 64 && !map->info.is_constant)
-    st = ae__build_tables_wide(s, cfg.num_threads);
-  else
-    st = ae__build_tables_isa(s, cfg.num_threads, isa);
+  st = ae__tables_build(&s->tables, map, rows, cols, cfg.table_bits, cfg.num_threads, isa);
   if (st != AE_SUCCESS) {
     ae_sampler_release(s);
     return st;
@@ -134,17 +104,20 @@ static ae_status ae_sampler_create_impl(const ae_envmap *map, const ae_sampler_c
   info->build_seconds = ae_now() - start;
   info->tile_rows = rows;
   info->tile_cols = cols;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    int has = s->tile_cdf[i + 1] > s->tile_cdf[i];
+  for (uint32_t i = 0; i < s->tables.num_tiles; ++i) {
+    int has = s->tables.tile_cdf[i + 1] > s->tables.tile_cdf[i];
     info->tiles_with_energy += has;
     info->tiles_skipped += !has;
   }
-  info->table_skipped = s->constant;
+  info->table_skipped = s->tables.constant;
   info->table_bits = cfg.table_bits;
-  info->table_bytes = (s->wide ? sizeof(uint64_t) : sizeof(uint32_t)) *
-                      (s->table_entries + s->row_entries);
-  info->bytes = sizeof *s + sizeof(ae_tile) * s->num_tiles +
-                sizeof(uint32_t) * ((size_t)s->num_tiles + 1) + info->table_bytes;
+  info->table_bytes = (s->tables.wide ? sizeof(uint64_t) : sizeof(uint32_t)) *
+                      (s->tables.table_entries + s->tables.row_entries);
+  info->bytes = sizeof *s + sizeof(ae__tile) * s->tables.num_tiles +
+                sizeof(uint32_t) * ((size_t)s->tables.num_tiles + 1) + info->table_bytes;
+  s->isa = isa;
+  s->batch = ae__batch_kernels_for(isa);
+  s->batch_reads_tables = ae__batch_can_read(&s->tables);
   *out_sampler = s;
   return AE_SUCCESS;
 }
@@ -160,10 +133,10 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
                                    ae_tile_info *out_info) {
   if (!sampler || !out_info)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_get_tile_info: NULL argument");
-  if (tile >= sampler->num_tiles)
+  if (tile >= sampler->tables.num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_get_tile_info: tile %u >= %u",
-                           tile, sampler->num_tiles);
-  const ae_tile *t = &sampler->tiles[tile];
+                           tile, sampler->tables.num_tiles);
+  const ae__tile *t = &sampler->tables.tiles[tile];
   ae_tile_info info;
   info.rect.x0 = t->x0;
   info.rect.y0 = t->y0;
@@ -171,11 +144,11 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
   info.rect.y1 = t->y0 + t->h;
   info.energy = t->energy;
   info.units = t->units > UINT32_MAX ? UINT32_MAX : (uint32_t)t->units; /* see sampler.h */
-  info.solid_angle = ae__tile_solid_angle(sampler->map, t);
-  info.probability = sampler->constant
+  info.solid_angle = ae__tile_solid_angle(sampler->tables.map, t);
+  info.probability = sampler->tables.constant
                          ? info.solid_angle * AE_INV_4PI
-                         : (double)(sampler->tile_cdf[tile + 1] - sampler->tile_cdf[tile]) /
-                               (double)sampler->tile_total;
+                         : (double)(sampler->tables.tile_cdf[tile + 1] - sampler->tables.tile_cdf[tile]) /
+                               (double)sampler->tables.tile_total;
   *out_info = info;
   return AE_SUCCESS;
 }
@@ -208,16 +181,16 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
                                  ae_sample *out_sample) {
   if (!sampler || !u || !out_sample)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_sample_tile: NULL argument");
-  if (tile >= sampler->num_tiles)
+  if (tile >= sampler->tables.num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_sample_tile: tile %u >= %u", tile,
-                           sampler->num_tiles);
+                           sampler->tables.num_tiles);
   uint32_t U[2] = {0, 0};
   ae_status st = ae__read_u(u, U, "ae_sampler_sample_tile");
   if (st != AE_SUCCESS)
     return st;
-  const ae_envmap *m = sampler->map;
-  const ae_tile *t = &sampler->tiles[tile];
-  if (sampler->constant) {
+  const ae_envmap *m = sampler->tables.map;
+  const ae__tile *t = &sampler->tables.tiles[tile];
+  if (sampler->tables.constant) {
     ae_band_sample(sampler, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, out_sample);
     out_sample->pdf = (float)(1.0 / ae__tile_solid_angle(m, t));
     return AE_SUCCESS;
@@ -239,7 +212,7 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
 /* ---- rectangles -------------------------------------------------------- */
 
 static ae_status ae_check_rect(const ae_sampler *s, const ae_rect *r, const char *function) {
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   if (!(r->x0 <= r->x1 && r->y0 <= r->y1 && r->x1 <= m->width && r->y1 <= m->height))
     return ae_report_error(AE_ERROR_OUT_OF_RANGE,
                            "%s: rectangle [%u, %u) x [%u, %u) is inverted or outside the %ux%u map",
@@ -250,7 +223,7 @@ static ae_status ae_check_rect(const ae_sampler *s, const ae_rect *r, const char
 static int ae_rect_empty(const ae_rect *r) { return r->x0 == r->x1 || r->y0 == r->y1; }
 
 /* Part of rect inside tile t, tile-local; returns 0 if they do not overlap. */
-static int ae_clip_to_tile(const ae_tile *t, const ae_rect *r, uint32_t *x0, uint32_t *y0,
+static int ae_clip_to_tile(const ae__tile *t, const ae_rect *r, uint32_t *x0, uint32_t *y0,
                            uint32_t *x1, uint32_t *y1) {
   uint32_t a = r->x0 > t->x0 ? r->x0 : t->x0, b = r->y0 > t->y0 ? r->y0 : t->y0;
   uint32_t c = r->x1 < t->x0 + t->w ? r->x1 : t->x0 + t->w;
@@ -267,18 +240,18 @@ static int ae_clip_to_tile(const ae_tile *t, const ae_rect *r, uint32_t *x0, uin
 /* Weight of the part of rect inside tile `index` (units * E_t / Q_t). */
 static double ae_piece_weight(const ae_sampler *s, uint32_t index, const ae_rect *r,
                               uint64_t *units) {
-  const ae_tile *t = &s->tiles[index];
+  const ae__tile *t = &s->tables.tiles[index];
   uint32_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   *units = 0;
   if (t->units == 0 || !ae_clip_to_tile(t, r, &x0, &y0, &x1, &y1))
     return 0.0;
-  *units = ae__rect_units(s, t, x0, y0, x1, y1);
+  *units = ae__rect_units(&s->tables, t, x0, y0, x1, y1);
   return ae__units_d(*units) * (t->energy / ae__units_d(t->units));
 }
 
 static void ae_rect_tiles(const ae_sampler *s, const ae_rect *r, uint32_t *t0, uint32_t *t1) {
-  *t0 = ae__tile_of(s, r->x0, r->y0);
-  *t1 = ae__tile_of(s, r->x1 - 1, r->y1 - 1);
+  *t0 = ae__tile_of(&s->tables, r->x0, r->y0);
+  *t1 = ae__tile_of(&s->tables, r->x1 - 1, r->y1 - 1);
 }
 
 static double ae_rect_solid_angle(const ae_envmap *m, const ae_rect *r) {
@@ -296,18 +269,18 @@ ae_status ae_sampler_rect_weight(const ae_sampler *sampler, const ae_rect *rect,
     *out_weight = 0.0;
     return AE_SUCCESS;
   }
-  if (sampler->constant) {
-    *out_weight = ae__importance(sampler->map, sampler->map->pixels) *
-                  ae_rect_solid_angle(sampler->map, rect);
+  if (sampler->tables.constant) {
+    *out_weight = ae__importance(sampler->tables.map, sampler->tables.map->pixels) *
+                  ae_rect_solid_angle(sampler->tables.map, rect);
     return AE_SUCCESS;
   }
   uint32_t t0, t1;
   uint64_t units;
   ae_rect_tiles(sampler, rect, &t0, &t1);
   double total = 0.0;
-  for (uint32_t r = t0 / sampler->tile_cols; r <= t1 / sampler->tile_cols; ++r)
-    for (uint32_t c = t0 % sampler->tile_cols; c <= t1 % sampler->tile_cols; ++c)
-      total += ae_piece_weight(sampler, r * sampler->tile_cols + c, rect, &units);
+  for (uint32_t r = t0 / sampler->tables.tile_cols; r <= t1 / sampler->tables.tile_cols; ++r)
+    for (uint32_t c = t0 % sampler->tables.tile_cols; c <= t1 % sampler->tables.tile_cols; ++c)
+      total += ae_piece_weight(sampler, r * sampler->tables.tile_cols + c, rect, &units);
   *out_weight = total;
   return AE_SUCCESS;
 }
@@ -323,12 +296,12 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   st = ae__read_u(u, U, "ae_sampler_sample_rect");
   if (st != AE_SUCCESS)
     return st;
-  const ae_envmap *m = sampler->map;
+  const ae_envmap *m = sampler->tables.map;
   if (ae_rect_empty(rect))
     return ae_report_error(AE_ERROR_ZERO_ENERGY,
                            "ae_sampler_sample_rect: rectangle [%u, %u) x [%u, %u) is empty",
                            rect->x0, rect->x1, rect->y0, rect->y1);
-  if (sampler->constant) {
+  if (sampler->tables.constant) {
     ae_band_sample(sampler, rect->x0, rect->y0, rect->x1, rect->y1, U, out_sample);
     out_sample->pdf = (float)(1.0 / ae_rect_solid_angle(m, rect));
     return AE_SUCCESS;
@@ -348,9 +321,9 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   const double target = ae_unit(U[0]) * total;
   double before = 0.0, chosen_w = 0.0, chosen_before = 0.0;
   int done = 0;
-  for (uint32_t r = t0 / sampler->tile_cols; !done && r <= t1 / sampler->tile_cols; ++r)
-    for (uint32_t c = t0 % sampler->tile_cols; !done && c <= t1 % sampler->tile_cols; ++c) {
-      uint32_t i = r * sampler->tile_cols + c;
+  for (uint32_t r = t0 / sampler->tables.tile_cols; !done && r <= t1 / sampler->tables.tile_cols; ++r)
+    for (uint32_t c = t0 % sampler->tables.tile_cols; !done && c <= t1 % sampler->tables.tile_cols; ++c) {
+      uint32_t i = r * sampler->tables.tile_cols + c;
       double w = ae_piece_weight(sampler, i, rect, &units);
       if (!(w > 0.0))
         continue;
@@ -364,7 +337,7 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   double rest = (target - chosen_before) / chosen_w;
   rest = rest < 0.0 ? 0.0 : rest;
   uint32_t U0 = rest >= 1.0 ? UINT32_MAX : (uint32_t)(rest * AE_TWO_POW_32);
-  const ae_tile *t = &sampler->tiles[chosen];
+  const ae__tile *t = &sampler->tables.tiles[chosen];
   uint32_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   ae_clip_to_tile(t, rect, &x0, &y0, &x1, &y1);
   ae_pick p;
@@ -384,24 +357,24 @@ ae_status ae_sampler_pixel_probability(const ae_sampler *sampler, uint32_t x, ui
   if (!sampler || !out_probability)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_sampler_pixel_probability: NULL argument");
-  const ae_envmap *m = sampler->map;
+  const ae_envmap *m = sampler->tables.map;
   if (x >= m->width || y >= m->height)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE,
                            "ae_sampler_pixel_probability: pixel (%u, %u) outside %ux%u", x, y,
                            m->width, m->height);
-  if (sampler->constant) {
+  if (sampler->tables.constant) {
     *out_probability = m->row_omega[y] * AE_INV_4PI;
     return AE_SUCCESS;
   }
-  uint32_t tile = ae__tile_of(sampler, x, y);
-  const ae_tile *t = &sampler->tiles[tile];
+  uint32_t tile = ae__tile_of(&sampler->tables, x, y);
+  const ae__tile *t = &sampler->tables.tiles[tile];
   if (t->units == 0) {
     *out_probability = 0.0;
     return AE_SUCCESS;
   }
   uint32_t lx = x - t->x0, ly = y - t->y0;
   *out_probability =
-      ae_pixel_probability_of(sampler, tile, ae__rect_units(sampler, t, lx, ly, lx + 1, ly + 1));
+      ae_pixel_probability_of(sampler, tile, ae__rect_units(&sampler->tables, t, lx, ly, lx + 1, ly + 1));
   return AE_SUCCESS;
 }
 
@@ -409,13 +382,13 @@ ae_status ae_sampler_tile_rect_units(const ae_sampler *sampler, uint32_t tile, c
                                      uint64_t *out_units) {
   if (!sampler || !rect || !out_units)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_tile_rect_units: NULL argument");
-  if (tile >= sampler->num_tiles)
+  if (tile >= sampler->tables.num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_tile_rect_units: tile %u >= %u",
-                           tile, sampler->num_tiles);
+                           tile, sampler->tables.num_tiles);
   ae_status st = ae_check_rect(sampler, rect, "ae_sampler_tile_rect_units");
   if (st != AE_SUCCESS)
     return st;
-  if (sampler->constant)
+  if (sampler->tables.constant)
     return ae_report_error(AE_ERROR_UNSUPPORTED,
                            "ae_sampler_tile_rect_units: a constant map has no table");
   uint64_t units = 0;

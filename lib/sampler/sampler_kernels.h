@@ -33,7 +33,7 @@ static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *
   return AE_SUCCESS;
 }
 
-static inline double ae__tile_solid_angle(const ae_envmap *m, const ae_tile *t) {
+static inline double ae__tile_solid_angle(const ae_envmap *m, const ae__tile *t) {
   return (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) * (2.0 * AE_PI * t->w / m->width);
 }
 
@@ -46,10 +46,10 @@ static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
 static inline double ae_unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
 
 static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
-  const uint32_t *cdf = s->tile_cdf;
-  uint64_t X = (uint64_t)U * s->tile_total;
+  const uint32_t *cdf = s->tables.tile_cdf;
+  uint64_t X = (uint64_t)U * s->tables.tile_total;
   uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = 0, hi = s->num_tiles; /* cdf[lo] <= target < cdf[hi] */
+  uint32_t lo = 0, hi = s->tables.num_tiles; /* cdf[lo] <= target < cdf[hi] */
   while (hi - lo > 1) {
     uint32_t mid = lo + (hi - lo) / 2;
     if (cdf[mid] <= target)
@@ -70,13 +70,13 @@ typedef struct {
 /* Picks a pixel inside the tile-local rectangle [x0,x1) x [y0,y1) whose units
    `units` are > 0: a row by its cumulative sums, then a column of that row.
    32-bit tables. */
-static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
+static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint32_t x0, uint32_t y0,
                           uint32_t x1, uint32_t y1, uint32_t units, uint32_t U0, uint32_t U1,
                           ae_pick *out) {
   const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
-  const uint32_t *rows = s->row_cdf + t->row_offset;
-  const uint32_t corner_a = ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
-  const uint32_t corner_b = ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  const uint32_t *rows = s->tables.row_cdf + t->row_offset;
+  const uint32_t corner_a = ae__prefix(&s->tables, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint32_t corner_b = ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
 
   uint64_t X = (uint64_t)U0 * units;
   uint32_t target = (uint32_t)(X >> 32);
@@ -84,8 +84,8 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
     uint32_t r = whole ? rows[mid]
-                       : ae__prefix(s, t, (int64_t)x1 - 1, mid) -
-                             ae__prefix(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+                       : ae__prefix(&s->tables, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix(&s->tables, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
     if (r > target)
       hi = mid;
     else
@@ -95,10 +95,10 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
   uint32_t below = 0;
   if (y > y0)
     below = whole ? rows[y - 1]
-                  : ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
-                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
+                  : ae__prefix(&s->tables, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
   uint32_t at = whole ? rows[y]
-                      : ae__prefix(s, t, (int64_t)x1 - 1, y) - ae__prefix(s, t, (int64_t)x0 - 1, y) -
+                      : ae__prefix(&s->tables, t, (int64_t)x1 - 1, y) - ae__prefix(&s->tables, t, (int64_t)x0 - 1, y) -
                             corner_a + corner_b;
   const uint32_t row_units = at - below;
   out->ua = ae_remap(X, below, row_units);
@@ -108,7 +108,7 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
      ask for the lines of its first three levels at once (every line of a
      row of up to 128 entries) so that the misses overlap. */
   {
-    const uint32_t *row = s->table + t->offset + (uint64_t)y * t->w + x0;
+    const uint32_t *row = s->tables.table + t->offset + (uint64_t)y * t->w + x0;
     const uint64_t span = x1 - x0;
     for (uint32_t j = 0; j < 8; ++j) {
       __builtin_prefetch(row + (span * j >> 3));
@@ -117,15 +117,15 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
     }
   }
   /* Cumulative units of row y from column x0: C(x). */
-  const uint32_t left = ae__prefix(s, t, (int64_t)x0 - 1, y) -
-                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  const uint32_t left = ae__prefix(&s->tables, t, (int64_t)x0 - 1, y) -
+                        ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1);
   X = (uint64_t)U1 * row_units;
   target = (uint32_t)(X >> 32);
   lo = x0;
   hi = x1 - 1;
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
-    uint32_t c = ae__prefix(s, t, mid, y) - ae__prefix(s, t, mid, (int64_t)y - 1) - left;
+    uint32_t c = ae__prefix(&s->tables, t, mid, y) - ae__prefix(&s->tables, t, mid, (int64_t)y - 1) - left;
     if (c > target)
       hi = mid;
     else
@@ -134,9 +134,9 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae_tile *t, uint32
   const uint32_t x = lo;
   uint32_t cbelow = 0;
   if (x > x0)
-    cbelow = ae__prefix(s, t, (int64_t)x - 1, y) - ae__prefix(s, t, (int64_t)x - 1, (int64_t)y - 1) -
+    cbelow = ae__prefix(&s->tables, t, (int64_t)x - 1, y) - ae__prefix(&s->tables, t, (int64_t)x - 1, (int64_t)y - 1) -
              left;
-  uint32_t cat = ae__prefix(s, t, x, y) - ae__prefix(s, t, x, (int64_t)y - 1) - left;
+  uint32_t cat = ae__prefix(&s->tables, t, x, y) - ae__prefix(&s->tables, t, x, (int64_t)y - 1) - left;
   out->x = x;
   out->y = y;
   out->q = cat - cbelow;
@@ -183,13 +183,13 @@ static inline uint32_t ae_remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint
    choices still come from 32-bit uniforms, as on a 32-bit table: each step
    resolves 2^-32 of the interval it splits (a tile, a row), which the
    tables' integers do not depend on. */
-static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32_t x0,
+static inline void ae_pick_pixel64(const ae_sampler *s, const ae__tile *t, uint32_t x0,
                                    uint32_t y0, uint32_t x1, uint32_t y1, uint64_t units,
                                    uint32_t U0, uint32_t U1, ae_pick *out) {
   const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
-  const uint64_t *rows = s->row_cdf64 + t->row_offset;
-  const uint64_t corner_a = ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
-  const uint64_t corner_b = ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  const uint64_t *rows = s->tables.row_cdf64 + t->row_offset;
+  const uint64_t corner_a = ae__prefix64(&s->tables, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint64_t corner_b = ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
 
   uint32_t xlo;
   uint64_t target = ae_mul_hi64(U0, units, &xlo); /* < units */
@@ -197,8 +197,8 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
     uint64_t r = whole ? rows[mid]
-                       : ae__prefix64(s, t, (int64_t)x1 - 1, mid) -
-                             ae__prefix64(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+                       : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix64(&s->tables, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
     if (r > target)
       hi = mid;
     else
@@ -208,24 +208,24 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32
   uint64_t below = 0;
   if (y > y0)
     below = whole ? rows[y - 1]
-                  : ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
-                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a +
+                  : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a +
                         corner_b;
   uint64_t at = whole ? rows[y]
-                      : ae__prefix64(s, t, (int64_t)x1 - 1, y) -
-                            ae__prefix64(s, t, (int64_t)x0 - 1, y) - corner_a + corner_b;
+                      : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, y) -
+                            ae__prefix64(&s->tables, t, (int64_t)x0 - 1, y) - corner_a + corner_b;
   const uint64_t row_units = at - below;
   out->ua = ae_remap64(target, xlo, below, row_units);
 
   /* Cumulative units of row y from column x0: C(x). */
-  const uint64_t left = ae__prefix64(s, t, (int64_t)x0 - 1, y) -
-                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  const uint64_t left = ae__prefix64(&s->tables, t, (int64_t)x0 - 1, y) -
+                        ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1);
   target = ae_mul_hi64(U1, row_units, &xlo);
   lo = x0;
   hi = x1 - 1;
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
-    uint64_t c = ae__prefix64(s, t, mid, y) - ae__prefix64(s, t, mid, (int64_t)y - 1) - left;
+    uint64_t c = ae__prefix64(&s->tables, t, mid, y) - ae__prefix64(&s->tables, t, mid, (int64_t)y - 1) - left;
     if (c > target)
       hi = mid;
     else
@@ -234,9 +234,9 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32
   const uint32_t x = lo;
   uint64_t cbelow = 0;
   if (x > x0)
-    cbelow = ae__prefix64(s, t, (int64_t)x - 1, y) -
-             ae__prefix64(s, t, (int64_t)x - 1, (int64_t)y - 1) - left;
-  uint64_t cat = ae__prefix64(s, t, x, y) - ae__prefix64(s, t, x, (int64_t)y - 1) - left;
+    cbelow = ae__prefix64(&s->tables, t, (int64_t)x - 1, y) -
+             ae__prefix64(&s->tables, t, (int64_t)x - 1, (int64_t)y - 1) - left;
+  uint64_t cat = ae__prefix64(&s->tables, t, x, y) - ae__prefix64(&s->tables, t, x, (int64_t)y - 1) - left;
   out->x = x;
   out->y = y;
   out->q = cat - cbelow;
@@ -244,10 +244,10 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae_tile *t, uint32
 }
 
 /* Either width (units: of the rectangle, > 0). */
-static inline void ae_pick_pixel(const ae_sampler *s, const ae_tile *t, uint32_t x0, uint32_t y0,
+static inline void ae_pick_pixel(const ae_sampler *s, const ae__tile *t, uint32_t x0, uint32_t y0,
                                  uint32_t x1, uint32_t y1, uint64_t units, uint32_t U0,
                                  uint32_t U1, ae_pick *out) {
-  if (s->wide)
+  if (s->tables.wide)
     ae_pick_pixel64(s, t, x0, y0, x1, y1, units, U0, U1, out);
   else
     ae_pick_pixel32(s, t, x0, y0, x1, y1, (uint32_t)units, U0, U1, out);
@@ -293,8 +293,8 @@ static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y
 static inline double ae__units_d(uint64_t q) { return (double)(int64_t)q; }
 
 static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint64_t q) {
-  const ae_tile *t = &s->tiles[tile];
-  double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
+  const ae__tile *t = &s->tables.tiles[tile];
+  double tile_p = (double)(s->tables.tile_cdf[tile + 1] - s->tables.tile_cdf[tile]) / (double)s->tables.tile_total;
   return tile_p * (ae__units_d(q) / ae__units_d(t->units));
 }
 
@@ -305,7 +305,7 @@ static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile,
    and tile always contain the returned direction. */
 static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
                            uint32_t y1, const uint32_t U[2], ae_sample *out) {
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
   double z = c0 - ae_unit(U[0]) * (c0 - c1);
   uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
@@ -331,15 +331,15 @@ static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0,
     ae__pixel_point_dir(m, x, y, 0.5, 0.5, out->direction);
   out->pixel_x = x;
   out->pixel_y = y;
-  out->tile = ae__tile_of(s, x, y);
+  out->tile = ae__tile_of(&s->tables, x, y);
 }
 
 
 /* The whole of ae_sampler_sample after its argument checks. */
 static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1,
                                    ae_sample *out) {
-  const ae_envmap *m = s->map;
-  if (s->constant) {
+  const ae_envmap *m = s->tables.map;
+  if (s->tables.constant) {
     const uint32_t U[2] = {U0, U1};
     ae_band_sample(s, 0, 0, m->width, m->height, U, out);
     out->pdf = (float)AE_INV_4PI;
@@ -347,7 +347,7 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
   }
   uint32_t rest;
   uint32_t tile = ae_pick_tile(s, U0, &rest);
-  const ae_tile *t = &s->tiles[tile];
+  const ae__tile *t = &s->tables.tiles[tile];
   ae_pick p;
   ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
@@ -360,17 +360,17 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
 
 /* The whole of ae_sampler_pdf after its argument checks (dir finite, non-zero). */
 static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
-  if (s->constant)
+  if (s->tables.constant)
     return (float)AE_INV_4PI;
-  const ae_envmap *m = s->map;
+  const ae_envmap *m = s->tables.map;
   uint32_t x, y;
   ae__world_dir_to_pixel(m, dir, &x, &y);
-  uint32_t tile = ae__tile_of(s, x, y);
-  const ae_tile *t = &s->tiles[tile];
+  uint32_t tile = ae__tile_of(&s->tables, x, y);
+  const ae__tile *t = &s->tables.tiles[tile];
   if (t->units == 0)
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(&s->tables, t, lx, ly, lx + 1, ly + 1);
   return (float)(ae_pixel_probability_of(s, tile, q) / m->row_omega[y]);
 }
 

@@ -1,11 +1,12 @@
 /* AVX2 loops of the SAT build (compiled with -mavx2 -mfma; no FMA is used:
    the weights must be the scalar path's IEEE operations). The loops are
    sat_simd_impl.h; this file supplies 64-bit-lane primitives, 4 lanes. */
+#include "common/cpu_features.h"
 #include "tables/sat_kernels.h"
 
 #include <string.h>
 
-#if defined(__x86_64__) || defined(_M_X64)
+#if AE_HAVE_X86_KERNELS
 #include <immintrin.h>
 
 #define AE_SAT_FN(name) name##_avx2

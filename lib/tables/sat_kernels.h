@@ -1,15 +1,14 @@
-/* The per-pixel loops of the SAT build (tile_table.c), one set per ISA. Every
-   set computes the same integers as the scalar one, bit for bit: the same
-   IEEE operations (no fused multiply-add) and exact integer arithmetic. */
+/* The per-pixel loops of the SAT build (tile_table.c), one set per ISA, and
+   the build steps the 32-bit and 64-bit builds share. Every set computes the
+   same integers as the scalar one, bit for bit: the same IEEE operations (no
+   fused multiply-add) and exact integer arithmetic. */
 #ifndef AE_SAT_KERNELS_H
 #define AE_SAT_KERNELS_H
 
-#include <adaptenv/batch.h>
-
 #include "tables/quantize.h"
-#include "sampler/sampler_internal.h"
+#include "tables/tables.h"
 
-typedef struct ae_sat_kernels {
+typedef struct ae__sat_kernels {
   /* out[x] = bits of the importance weight of pixel x of a row of w pixels
      (channels 1 or 3) times omega; returns the largest of max_in and them. */
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
@@ -25,13 +24,29 @@ typedef struct ae_sat_kernels {
      + above[x] (above NULL: the first row). Returns the row's sum. */
   uint32_t (*adjust_scan_row)(uint32_t *q, const uint64_t *rem, const uint32_t *above,
                               uint32_t w, ae_quant_adjust *a);
-} ae_sat_kernels;
+} ae__sat_kernels;
 
-extern const ae_sat_kernels ae__sat_kernels_avx2;
-extern const ae_sat_kernels ae__sat_kernels_avx512;
+extern const ae__sat_kernels ae__sat_kernels_avx2;
+extern const ae__sat_kernels ae__sat_kernels_avx512;
 
-/* ae__build_tables with the kernels of `isa` (AE_ISA_AUTO: ae_batch_isa();
-   the caller has checked that the CPU runs it). */
-ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa);
+/* The 32-bit build with the given loops, and the 64-bit one
+   (tile_table_wide.c; scalar, sets t->wide); map, tile counts and tiles'
+   storage are set. A constant map has no table: the 32-bit build handles it. */
+ae_status ae__build_tables(ae__tables *t, uint32_t num_threads, const ae__sat_kernels *k);
+ae_status ae__build_tables_wide(ae__tables *t, uint32_t num_threads);
+
+/* Steps both builds share (tile_table.c). Tiles' rectangles and table
+   offsets, and the table sizes, from the map and tile counts: */
+void ae__layout_tiles(ae__tables *t);
+/* Drops the storage of tiles without energy (never sampled) from *table,
+   whose entries are entry_bytes wide, and shrinks it: */
+void ae__compact_tables(ae__tables *t, void **table, size_t entry_bytes);
+/* The tile CDF from the tiles' energies: */
+ae_status ae__build_tile_cdf(ae__tables *t);
+/* One row of importance weights (their double bits in out) times omega;
+   returns the largest of max_in and them (the scalar weights_row): */
+double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
+                              const double coeff[3], double omega, uint64_t *out,
+                              double max_in);
 
 #endif

@@ -279,7 +279,7 @@ static void AE_SAT_FN(hist)(const uint64_t *r, uint32_t n, uint64_t mask, uint64
       ++hist[(r[k] >> shift) & 4095u];
 }
 
-const ae_sat_kernels AE_SAT_FN(ae__sat_kernels) = {
+const ae__sat_kernels AE_SAT_FN(ae__sat_kernels) = {
     AE_SAT_FN(weights_row), AE_SAT_FN(fixed_sum),
     {AE_SAT_FN(floor_loop), AE_SAT_FN(match), AE_SAT_FN(range), AE_SAT_FN(hist)},
     AE_SAT_FN(adjust_scan_row)};

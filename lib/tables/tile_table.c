@@ -3,16 +3,16 @@
 #include "common/memory.h"
 #include "common/parallel.h"
 #include "tables/quantize.h"
-#include "sampler/sampler_internal.h"
+#include "common/cpu_features.h"
 #include "tables/sat_kernels.h"
 
 #include <stdlib.h>
 #include <string.h>
 
 typedef struct {
-  ae_sampler *s;
+  ae__tables *tb;
   uint64_t **scratch; /* per worker: one tile of fixed-point weights */
-  const ae_sat_kernels *k;
+  const ae__sat_kernels *k;
 } ae_build_job;
 
 /* ---- the scalar kernels (the reference; see sat_kernels.h) ---- */
@@ -69,26 +69,26 @@ static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
   return run;
 }
 
-static const ae_sat_kernels ae_sat_kernels_scalar = {ae__weights_row_scalar, ae_fixed_sum_scalar,
+static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, ae_fixed_sum_scalar,
                                                      {NULL, NULL, NULL, NULL},
                                                      ae_adjust_scan_row_scalar};
 
 static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   ae_build_job *job = (ae_build_job *)context;
-  ae_sampler *s = job->s;
-  const ae_envmap *m = s->map;
-  ae_tile *t = &s->tiles[index];
+  ae__tables *tb = job->tb;
+  const ae_envmap *m = tb->map;
+  ae__tile *t = &tb->tiles[index];
   uint64_t *f = job->scratch[worker];
   const uint32_t n = t->w * t->h;
 
-  const ae_sat_kernels *K = job->k;
+  const ae__sat_kernels *K = job->k;
   /* Weights (their double bits parked in the buffer) and their maximum. */
   double max = 0.0;
   for (uint32_t y = 0; y < t->h; ++y)
     max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), t->w, m->channels, m->coeff,
                          m->row_omega[t->y0 + y], f + (size_t)y * t->w, max);
-  uint32_t *q = s->table + t->offset;
-  uint32_t *rows = s->row_cdf + t->row_offset;
+  uint32_t *q = tb->table + t->offset;
+  uint32_t *rows = tb->row_cdf + t->row_offset;
   if (!(max > 0.0)) {
     t->units = 0;
     t->energy = 0.0;
@@ -115,16 +115,16 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   t->units = units;
 }
 
-void ae__layout_tiles(ae_sampler *s) {
-  const ae_envmap *m = s->map;
+void ae__layout_tiles(ae__tables *tb) {
+  const ae_envmap *m = tb->map;
   uint64_t offset = 0, row_offset = 0;
-  for (uint32_t r = 0; r < s->tile_rows; ++r) {
-    uint32_t y0 = (uint32_t)((uint64_t)r * m->height / s->tile_rows);
-    uint32_t y1 = (uint32_t)((uint64_t)(r + 1) * m->height / s->tile_rows);
-    for (uint32_t c = 0; c < s->tile_cols; ++c) {
-      uint32_t x0 = (uint32_t)((uint64_t)c * m->width / s->tile_cols);
-      uint32_t x1 = (uint32_t)((uint64_t)(c + 1) * m->width / s->tile_cols);
-      ae_tile *t = &s->tiles[r * s->tile_cols + c];
+  for (uint32_t r = 0; r < tb->tile_rows; ++r) {
+    uint32_t y0 = (uint32_t)((uint64_t)r * m->height / tb->tile_rows);
+    uint32_t y1 = (uint32_t)((uint64_t)(r + 1) * m->height / tb->tile_rows);
+    for (uint32_t c = 0; c < tb->tile_cols; ++c) {
+      uint32_t x0 = (uint32_t)((uint64_t)c * m->width / tb->tile_cols);
+      uint32_t x1 = (uint32_t)((uint64_t)(c + 1) * m->width / tb->tile_cols);
+      ae__tile *t = &tb->tiles[r * tb->tile_cols + c];
       t->x0 = x0;
       t->y0 = y0;
       t->w = x1 - x0;
@@ -135,15 +135,15 @@ void ae__layout_tiles(ae_sampler *s) {
       row_offset += t->h;
     }
   }
-  s->table_entries = (size_t)offset;
-  s->row_entries = (size_t)row_offset;
+  tb->table_entries = (size_t)offset;
+  tb->row_entries = (size_t)row_offset;
 }
 
-void ae__compact_tables(ae_sampler *s, void **table, size_t entry_bytes) {
+void ae__compact_tables(ae__tables *tb, void **table, size_t entry_bytes) {
   uint8_t *base = (uint8_t *)*table;
   uint64_t dst = 0;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    ae_tile *t = &s->tiles[i];
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    ae__tile *t = &tb->tiles[i];
     if (t->units == 0) {
       t->offset = AE_NO_TABLE;
       continue;
@@ -154,56 +154,46 @@ void ae__compact_tables(ae_sampler *s, void **table, size_t entry_bytes) {
     t->offset = dst;
     dst += n;
   }
-  if (dst != s->table_entries) {
+  if (dst != tb->table_entries) {
     void *shrunk = realloc(base, entry_bytes * (dst ? dst : 1));
     if (shrunk)
       *table = shrunk;
-    s->table_entries = (size_t)dst;
+    tb->table_entries = (size_t)dst;
   }
 }
 
-ae_status ae__build_tile_cdf(ae_sampler *s) {
-  double *energy = (double *)malloc(sizeof(double) * s->num_tiles);
-  uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * s->num_tiles);
+ae_status ae__build_tile_cdf(ae__tables *tb) {
+  double *energy = (double *)malloc(sizeof(double) * tb->num_tiles);
+  uint32_t *units = (uint32_t *)malloc(sizeof(uint32_t) * tb->num_tiles);
   if (!energy || !units) {
     free(energy);
     free(units);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
   }
   double total = 0.0;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    energy[i] = s->tiles[i].energy;
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    energy[i] = tb->tiles[i].energy;
     total += energy[i];
   }
   uint32_t sum = 0;
-  ae_status st = ae__quantize_weights(energy, s->num_tiles, units, &sum);
+  ae_status st = ae__quantize_weights(energy, tb->num_tiles, units, &sum);
   if (st == AE_SUCCESS) {
-    s->tile_cdf[0] = 0;
-    for (uint32_t i = 0; i < s->num_tiles; ++i)
-      s->tile_cdf[i + 1] = s->tile_cdf[i] + units[i];
-    s->tile_total = sum;
-    s->total_energy = total;
+    tb->tile_cdf[0] = 0;
+    for (uint32_t i = 0; i < tb->num_tiles; ++i)
+      tb->tile_cdf[i + 1] = tb->tile_cdf[i] + units[i];
+    tb->tile_total = sum;
+    tb->total_energy = total;
   }
   free(energy);
   free(units);
   return st;
 }
 
-ae_status ae__build_tables(ae_sampler *s, uint32_t num_threads) {
-  return ae__build_tables_isa(s, num_threads, AE_ISA_AUTO);
-}
-
-ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) {
-  const ae_envmap *m = s->map;
-  s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
-  s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
-  if (!s->tiles || !s->tile_cdf)
-    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
-  ae__layout_tiles(s);
-
+ae_status ae__build_tables(ae__tables *tb, uint32_t num_threads, const ae__sat_kernels *k) {
+  const ae_envmap *m = tb->map;
   uint64_t largest = 0;
-  for (uint32_t i = 0; i < s->num_tiles; ++i) {
-    uint64_t n = (uint64_t)s->tiles[i].w * s->tiles[i].h;
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    uint64_t n = (uint64_t)tb->tiles[i].w * tb->tiles[i].h;
     if (n > largest)
       largest = n;
   }
@@ -215,38 +205,29 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
 
   if (m->info.is_constant) {
     /* Uniform over the sphere: no table at all. */
-    s->constant = 1;
+    tb->constant = 1;
     double value = ae__importance(m, m->pixels);
-    for (uint32_t i = 0; i < s->num_tiles; ++i) {
-      ae_tile *t = &s->tiles[i];
+    for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+      ae__tile *t = &tb->tiles[i];
       t->offset = AE_NO_TABLE;
       t->energy = value * (m->cos_edge[t->y0] - m->cos_edge[t->y0 + t->h]) *
                   (2.0 * AE_PI * t->w / m->width);
     }
-    s->table_entries = 0;
-    s->row_entries = 0;
-    return ae__build_tile_cdf(s);
+    tb->table_entries = 0;
+    tb->row_entries = 0;
+    return ae__build_tile_cdf(tb);
   }
 
-  s->table = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * s->table_entries);
-  s->row_cdf = (uint32_t *)malloc(sizeof(uint32_t) * s->row_entries);
-  uint32_t workers = ae__parallel_workers(num_threads, s->num_tiles);
+  tb->table = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * tb->table_entries);
+  tb->row_cdf = (uint32_t *)malloc(sizeof(uint32_t) * tb->row_entries);
+  uint32_t workers = ae__parallel_workers(num_threads, tb->num_tiles);
   uint64_t **scratch = (uint64_t **)calloc(workers, sizeof(uint64_t *));
-  int ok = s->table && s->row_cdf && scratch;
+  int ok = tb->table && tb->row_cdf && scratch;
   for (uint32_t w = 0; ok && w < workers; ++w)
     ok = (scratch[w] = (uint64_t *)malloc(sizeof(uint64_t) * largest)) != NULL;
   if (ok) {
-    if (isa == AE_ISA_AUTO)
-      isa = ae_batch_isa();
-    const ae_sat_kernels *k = &ae_sat_kernels_scalar;
-#if defined(__x86_64__) || defined(_M_X64)
-    if (isa == AE_ISA_AVX2)
-      k = &ae__sat_kernels_avx2;
-    else if (isa == AE_ISA_AVX512)
-      k = &ae__sat_kernels_avx512;
-#endif
-    ae_build_job job = {s, scratch, k};
-    ae__parallel_for(workers, s->num_tiles, ae_build_tile, &job);
+    ae_build_job job = {tb, scratch, k};
+    ae__parallel_for(workers, tb->num_tiles, ae_build_tile, &job);
   }
   for (uint32_t w = 0; scratch && w < workers; ++w)
     free(scratch[w]);
@@ -254,9 +235,47 @@ ae_status ae__build_tables_isa(ae_sampler *s, uint32_t num_threads, ae_isa isa) 
   if (!ok)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_sampler_create: out of memory for a %zu-entry table",
-                           s->table_entries);
-  void *table = s->table;
-  ae__compact_tables(s, &table, sizeof(uint32_t));
-  s->table = (uint32_t *)table;
-  return ae__build_tile_cdf(s);
+                           tb->table_entries);
+  void *table = tb->table;
+  ae__compact_tables(tb, &table, sizeof(uint32_t));
+  tb->table = (uint32_t *)table;
+  return ae__build_tile_cdf(tb);
+}
+
+void ae__tables_release(ae__tables *tb) {
+  free(tb->tiles);
+  free(tb->tile_cdf);
+  free(tb->table);
+  free(tb->row_cdf);
+  free(tb->table64);
+  free(tb->row_cdf64);
+  memset(tb, 0, sizeof *tb);
+}
+
+static const ae__sat_kernels *sat_kernels_for(ae_isa isa) {
+#if AE_HAVE_X86_KERNELS
+  if (isa == AE_ISA_AVX2)
+    return &ae__sat_kernels_avx2;
+  if (isa == AE_ISA_AVX512)
+    return &ae__sat_kernels_avx512;
+#endif
+  (void)isa;
+  return &sat_kernels_scalar;
+}
+
+ae_status ae__tables_build(ae__tables *tb, const ae_envmap *map, uint32_t rows, uint32_t cols,
+                           uint32_t table_bits, uint32_t num_threads, ae_isa isa) {
+  tb->map = map;
+  tb->tile_rows = rows;
+  tb->tile_cols = cols;
+  tb->num_tiles = rows * cols;
+  tb->tiles = (ae__tile *)calloc(tb->num_tiles, sizeof(ae__tile));
+  tb->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)tb->num_tiles + 1));
+  if (!tb->tiles || !tb->tile_cdf)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
+  ae__layout_tiles(tb);
+  /* A constant map has no table, whatever its width. */
+  if (table_bits == 64 && !map->info.is_constant)
+    return ae__build_tables_wide(tb, num_threads);
+  return ae__build_tables(tb, num_threads, sat_kernels_for(isa));
 }

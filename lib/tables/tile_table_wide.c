@@ -28,8 +28,7 @@
    steps. */
 #include "common/memory.h"
 #include "common/parallel.h"
-#include "tables/quantize.h"
-#include "sampler/sampler_internal.h"
+#include "tables/sat_kernels.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -45,11 +44,11 @@ static uint32_t ae_wide_bits(uint64_t n) {
 
 static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
   (void)worker;
-  ae_sampler *s = (ae_sampler *)context;
-  const ae_envmap *m = s->map;
-  ae_tile *t = &s->tiles[index];
-  uint64_t *f = s->table64 + t->offset; /* the weights' double bits first, then f, then sums */
-  uint64_t *rows = s->row_cdf64 + t->row_offset;
+  ae__tables *tb = (ae__tables *)context;
+  const ae_envmap *m = tb->map;
+  ae__tile *t = &tb->tiles[index];
+  uint64_t *f = tb->table64 + t->offset; /* the weights' double bits first, then f, then sums */
+  uint64_t *rows = tb->row_cdf64 + t->row_offset;
   const uint32_t w = t->w, n = t->w * t->h;
 
   /* Weights exactly as tile_table.c computes them, parked as their bits in
@@ -85,33 +84,28 @@ static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
   t->energy = (double)total / scale;
 }
 
-ae_status ae__build_tables_wide(ae_sampler *s, uint32_t num_threads) {
-  s->tiles = (ae_tile *)calloc(s->num_tiles, sizeof(ae_tile));
-  s->tile_cdf = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)s->num_tiles + 1));
-  if (!s->tiles || !s->tile_cdf)
-    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory for tiles");
-  ae__layout_tiles(s);
-  for (uint32_t i = 0; i < s->num_tiles; ++i)
-    if ((uint64_t)s->tiles[i].w * s->tiles[i].h > AE_MAX_QUANTIZE_COUNT)
+ae_status ae__build_tables_wide(ae__tables *tb, uint32_t num_threads) {
+  for (uint32_t i = 0; i < tb->num_tiles; ++i)
+    if ((uint64_t)tb->tiles[i].w * tb->tiles[i].h > AE_MAX_QUANTIZE_COUNT)
       return ae_report_error(AE_ERROR_TOO_LARGE,
                              "ae_sampler_create: a tile of %llu pixels exceeds 2^31 pixels; use "
                              "more tiles",
-                             (unsigned long long)s->tiles[i].w * s->tiles[i].h);
-  s->wide = 1;
-  if (s->table_entries > SIZE_MAX / sizeof(uint64_t))
+                             (unsigned long long)tb->tiles[i].w * tb->tiles[i].h);
+  tb->wide = 1;
+  if (tb->table_entries > SIZE_MAX / sizeof(uint64_t))
     return ae_report_error(AE_ERROR_TOO_LARGE, "ae_sampler_create: a %zu-entry table is too large",
-                           s->table_entries);
-  s->table64 = (uint64_t *)ae__alloc_large(sizeof(uint64_t) * s->table_entries);
-  s->row_cdf64 = (uint64_t *)malloc(sizeof(uint64_t) * s->row_entries);
-  if (!s->table64 || !s->row_cdf64)
+                           tb->table_entries);
+  tb->table64 = (uint64_t *)ae__alloc_large(sizeof(uint64_t) * tb->table_entries);
+  tb->row_cdf64 = (uint64_t *)malloc(sizeof(uint64_t) * tb->row_entries);
+  if (!tb->table64 || !tb->row_cdf64)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_sampler_create: out of memory for a %zu-entry 64-bit table "
                            "(%zu bytes)",
-                           s->table_entries, sizeof(uint64_t) * s->table_entries);
-  ae__parallel_for(ae__parallel_workers(num_threads, s->num_tiles), s->num_tiles, ae_wide_tile,
-                   s);
-  void *table = s->table64;
-  ae__compact_tables(s, &table, sizeof(uint64_t));
-  s->table64 = (uint64_t *)table;
-  return ae__build_tile_cdf(s);
+                           tb->table_entries, sizeof(uint64_t) * tb->table_entries);
+  ae__parallel_for(ae__parallel_workers(num_threads, tb->num_tiles), tb->num_tiles, ae_wide_tile,
+                   tb);
+  void *table = tb->table64;
+  ae__compact_tables(tb, &table, sizeof(uint64_t));
+  tb->table64 = (uint64_t *)table;
+  return ae__build_tile_cdf(tb);
 }

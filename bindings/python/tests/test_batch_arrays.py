@@ -1,7 +1,7 @@
 """numpy arrays in and out of every batch call without copies where the
 layout allows (inputs read in place, results written by C into the returned
 array or a caller's ``out=``), the ``isa=`` option of the light grid's batch
-calls, Sampler(build_isa=...), and the small API pieces (isa_name,
+calls, Sampler(isa=...), and the small API pieces (isa_name,
 report_error)."""
 from __future__ import annotations
 
@@ -159,7 +159,7 @@ def test_build_isa_gives_identical_tables():
     ref_s = ae_sampler.sample_loop(ae.lib.ae_sampler_sample, (ref._h(),), u)
     for bits in (32, 64):
         for isa in isas():
-            s = ae.Sampler(m, tile_rows=4, tile_cols=8, table_bits=bits, build_isa=isa)
+            s = ae.Sampler(m, tile_rows=4, tile_cols=8, table_bits=bits, isa=isa)
             if bits == 32:
                 assert s.info.table_bytes == ref.info.table_bytes
                 np.testing.assert_array_equal(s.pixel_probabilities(), ref.pixel_probabilities())
@@ -167,13 +167,13 @@ def test_build_isa_gives_identical_tables():
                 np.testing.assert_array_equal(single, ref_s)
             assert s.info.table_bits == bits
     with pytest.raises(ae.InvalidArgumentError):
-        ae.Sampler(m, build_isa=99)
+        ae.Sampler(m, isa=99)
     with pytest.raises(ae.InvalidArgumentError):
-        ae.Sampler(m, build_isa="sse2")
+        ae.Sampler(m, isa="sse2")
     for isa in ae.Isa:
         if not ae.isa_supported(isa):
             with pytest.raises(ae.UnsupportedError):
-                ae.Sampler(m, build_isa=isa)
+                ae.Sampler(m, isa=isa)
 
 
 def test_isa_names_and_report_error():

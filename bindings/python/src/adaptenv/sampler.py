@@ -225,10 +225,10 @@ class Sampler(c.Owned):
             (8 bytes per pixel: each tile's exact fixed-point weights, for
             tiles that hold a very bright source next to dim pixels, e.g. a
             1e8 sun; sampled by the scalar kernels only, no OpenCL upload).
-        build_isa: run the table build's loops of this :class:`Isa`
-            (``ae_sampler_create_isa``; the tables are identical on every
-            ISA, this exists to test and measure that). None (the default):
-            ``ae_sampler_create``, the process-wide choice.
+        isa: the :class:`Isa` (or its name) of the table build and of the
+            batch calls that do not force one (``ae_sampler_config.isa``;
+            tables and answers are identical on every ISA). The default,
+            AUTO: the process-wide choice.
 
     Every default is the C library's (``ae_sampler_config_init``).
 
@@ -236,7 +236,7 @@ class Sampler(c.Owned):
         ZeroEnergyError: the map has no pixel with positive importance.
         InvalidArgumentError: a tiling larger than the map, or table_bits
             other than 32 and 64.
-        UnsupportedError: a `build_isa` this CPU or build lacks.
+        UnsupportedError: an `isa` this CPU or build lacks.
     """
 
     def __init__(self, envmap: EnvMap, *,
@@ -244,21 +244,15 @@ class Sampler(c.Owned):
                  tile_cols: int = _D["tile_cols"],
                  num_threads: int = _D["num_threads"],
                  table_bits: int = _D["table_bits"],
-                 build_isa: Optional[Union["Isa", str]] = None) -> None:
+                 isa: Union["Isa", str, int] = _D["isa"]) -> None:
         if not isinstance(envmap, EnvMap):
             raise TypeError(f"envmap: expected an adaptenv.EnvMap, got {type(envmap).__name__}")
         cfg = c.new_config("ae_sampler_config", lib.ae_sampler_config_init, {
             "tile_rows": tile_rows, "tile_cols": tile_cols, "num_threads": num_threads,
-            "table_bits": table_bits})
+            "table_bits": table_bits, "isa": _isa_value(isa)})
         map_h = envmap._h()
         out = ffi.new("ae_sampler **")
-        if build_isa is None:
-            c.check(lib.ae_sampler_create(map_h, cfg, out))
-        else:
-            if not HAS_BATCH:
-                raise c.UnsupportedError(lib.AE_ERROR_UNSUPPORTED,
-                                         "this library has no ae_sampler_create_isa")
-            c.check(lib.ae_sampler_create_isa(map_h, cfg, _isa_value(build_isa), out))
+        c.check(lib.ae_sampler_create(map_h, cfg, out))
         self._cdata = c.gc_handle(out[0], lib.ae_sampler_release, map_h)
         self._envmap = envmap
         self._num_tiles = None

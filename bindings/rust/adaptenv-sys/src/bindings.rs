@@ -240,6 +240,15 @@ unsafe extern "C" {
 pub struct ae_sampler {
     _unused: [u8; 0],
 }
+impl ae_isa {
+    pub const AE_ISA_AUTO: ae_isa = ae_isa(0);
+    pub const AE_ISA_SCALAR: ae_isa = ae_isa(1);
+    pub const AE_ISA_AVX2: ae_isa = ae_isa(2);
+    pub const AE_ISA_AVX512: ae_isa = ae_isa(3);
+}
+#[repr(transparent)]
+#[derive(Debug, Copy, Clone, Hash, PartialEq, Eq)]
+pub struct ae_isa(pub ::core::ffi::c_uint);
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
 pub struct ae_sampler_config {
@@ -248,10 +257,11 @@ pub struct ae_sampler_config {
     pub tile_cols: u32,
     pub num_threads: u32,
     pub table_bits: u32,
+    pub isa: ae_isa,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
-    ["Size of ae_sampler_config"][::core::mem::size_of::<ae_sampler_config>() - 24usize];
+    ["Size of ae_sampler_config"][::core::mem::size_of::<ae_sampler_config>() - 32usize];
     [
         "Alignment of ae_sampler_config",
     ][::core::mem::align_of::<ae_sampler_config>() - 8usize];
@@ -270,6 +280,9 @@ const _: () = {
     [
         "Offset of field: ae_sampler_config::table_bits",
     ][::core::mem::offset_of!(ae_sampler_config, table_bits) - 20usize];
+    [
+        "Offset of field: ae_sampler_config::isa",
+    ][::core::mem::offset_of!(ae_sampler_config, isa) - 24usize];
 };
 unsafe extern "C" {
     pub fn ae_sampler_config_init(config: *mut ae_sampler_config);
@@ -938,15 +951,6 @@ unsafe extern "C" {
         size: usize,
     ) -> ae_status;
 }
-impl ae_isa {
-    pub const AE_ISA_AUTO: ae_isa = ae_isa(0);
-    pub const AE_ISA_SCALAR: ae_isa = ae_isa(1);
-    pub const AE_ISA_AVX2: ae_isa = ae_isa(2);
-    pub const AE_ISA_AVX512: ae_isa = ae_isa(3);
-}
-#[repr(transparent)]
-#[derive(Debug, Copy, Clone, Hash, PartialEq, Eq)]
-pub struct ae_isa(pub ::core::ffi::c_uint);
 unsafe extern "C" {
     pub fn ae_batch_isa() -> ae_isa;
 }
@@ -1094,14 +1098,6 @@ unsafe extern "C" {
         pdf: *mut f32,
         pdf_stride: usize,
         options: *const ae_batch_options,
-    ) -> ae_status;
-}
-unsafe extern "C" {
-    pub fn ae_sampler_create_isa(
-        map: *const ae_envmap,
-        config: *const ae_sampler_config,
-        isa: ae_isa,
-        out_sampler: *mut *mut ae_sampler,
     ) -> ae_status;
 }
 unsafe extern "C" {

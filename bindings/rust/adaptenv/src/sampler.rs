@@ -67,6 +67,18 @@ impl SamplerConfig {
     pub fn get_table_bits(&self) -> u32 {
         self.raw.table_bits
     }
+    /// The ISA of the table build and of the batch calls that do not force
+    /// one (default [`Isa::Auto`]: the process-wide choice). Tables and
+    /// answers are identical on every ISA; one this CPU or build lacks makes
+    /// [`Sampler::with_config`] fail with
+    /// [`Status::Unsupported`](crate::Status::Unsupported).
+    pub fn isa(mut self, isa: Isa) -> Self {
+        self.raw.isa = isa.to_raw();
+        self
+    }
+    pub fn get_isa(&self) -> Isa {
+        Isa::from_raw(self.raw.isa)
+    }
     /// The C struct.
     pub fn as_raw(&self) -> &sys::ae_sampler_config {
         &self.raw
@@ -301,32 +313,14 @@ impl<'m> Sampler<'m> {
         Self::create(MapRef::Borrowed(map), config)
     }
 
-    /// Like [`Sampler::with_config`], with the table build running the loops
-    /// of `isa` (`ae_sampler_create_isa`; [`Isa::Auto`]: the process-wide
-    /// choice). The tables are identical on every ISA: this exists to test
-    /// and measure that. [`Status::Unsupported`](crate::Status::Unsupported)
-    /// if this CPU or build lacks `isa`.
-    pub fn with_config_isa(map: &'m EnvMap, config: &SamplerConfig, isa: Isa) -> Result<Sampler<'m>> {
-        Self::create_isa(MapRef::Borrowed(map), config, Some(isa))
-    }
-
     fn create(map: MapRef<'m>, config: &SamplerConfig) -> Result<Sampler<'m>> {
-        Self::create_isa(map, config, None)
-    }
-
-    fn create_isa(map: MapRef<'m>, config: &SamplerConfig, isa: Option<Isa>) -> Result<Sampler<'m>> {
         let map_ptr = match &map {
             MapRef::Borrowed(m) => m.as_raw(),
             MapRef::Shared(m) => m.as_raw(),
         };
         let mut out = ptr::null_mut();
         // SAFETY: valid map (kept alive by `map` for the sampler's life), config, out.
-        check(unsafe {
-            match isa {
-                None => sys::ae_sampler_create(map_ptr, &config.raw, &mut out),
-                Some(isa) => sys::ae_sampler_create_isa(map_ptr, &config.raw, isa.to_raw(), &mut out),
-            }
-        })?;
+        check(unsafe { sys::ae_sampler_create(map_ptr, &config.raw, &mut out) })?;
         let raw = NonNull::new(out).expect("ae_sampler_create succeeded with a NULL sampler");
         Ok(Sampler { raw, map })
     }

@@ -1,6 +1,6 @@
 //! The light grid's cell-lookup batch calls and batch options, progressive
 //! learning passes, MIS compensation, the ISA-forced table build
-//! (`Sampler::with_config_isa`), and `report_error`.
+//! (`SamplerConfig::isa`), and `report_error`.
 
 mod common;
 
@@ -175,7 +175,7 @@ fn forced_isa_table_builds_are_identical() {
         let cfg = SamplerConfig::new().tile_rows(4).tile_cols(8).table_bits(bits);
         let reference = Sampler::with_config(&map, &cfg).unwrap();
         for isa in isas() {
-            let s = Sampler::with_config_isa(&map, &cfg, isa).unwrap();
+            let s = Sampler::with_config(&map, &cfg.isa(isa)).unwrap();
             assert_eq!(s.info().unwrap().table_bytes, reference.info().unwrap().table_bytes);
             assert_eq!(s.info().unwrap().table_bits, bits);
             for t in 0..32 {
@@ -196,7 +196,7 @@ fn forced_isa_table_builds_are_identical() {
     }
     let cfg = SamplerConfig::new();
     for isa in [Isa::Avx2, Isa::Avx512].into_iter().filter(|i| !i.is_supported()) {
-        assert_eq!(Sampler::with_config_isa(&map, &cfg, isa).unwrap_err().status(), Status::Unsupported);
+        assert_eq!(Sampler::with_config(&map, &cfg.isa(isa)).unwrap_err().status(), Status::Unsupported);
     }
     assert_eq!(Isa::Avx2.name(), "avx2");
 }

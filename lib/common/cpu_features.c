@@ -1,6 +1,8 @@
 /* Which batch kernels this CPU can run, and the process-wide choice (made
    once: CPU features, overridden by the AE_ISA environment variable). */
-#include "batch/batch_internal.h"
+#include "common/cpu_features.h"
+
+#include <adaptenv/batch.h>
 
 #include <stdatomic.h>
 #include <stdlib.h>
@@ -38,7 +40,7 @@ const char *ae_isa_name(ae_isa isa) {
   }
 }
 
-static ae_isa ae_best_at_most(ae_isa want) {
+static ae_isa best_at_most(ae_isa want) {
   for (int i = (int)want; i > (int)AE_ISA_SCALAR; --i)
     if (ae__cpu_has((ae_isa)i))
       return (ae_isa)i;
@@ -47,10 +49,10 @@ static ae_isa ae_best_at_most(ae_isa want) {
 
 /* 0 = not chosen yet; otherwise the ae_isa value. Idempotent: threads that
    race compute the same answer. */
-static atomic_int ae_chosen_isa;
+static atomic_int chosen_isa;
 
 ae_isa ae_batch_isa(void) {
-  int isa = atomic_load_explicit(&ae_chosen_isa, memory_order_relaxed);
+  int isa = atomic_load_explicit(&chosen_isa, memory_order_relaxed);
   if (isa)
     return (ae_isa)isa;
   ae_isa want = AE_ISA_AVX512;
@@ -63,7 +65,19 @@ ae_isa ae_batch_isa(void) {
     else if (!strcmp(env, "avx512"))
       want = AE_ISA_AVX512;
   }
-  ae_isa got = ae_best_at_most(want);
-  atomic_store_explicit(&ae_chosen_isa, (int)got, memory_order_relaxed);
+  ae_isa got = best_at_most(want);
+  atomic_store_explicit(&chosen_isa, (int)got, memory_order_relaxed);
   return got;
+}
+
+ae_status ae__resolve_isa(ae_isa want, const char *function, ae_isa *out) {
+  if ((int)want < (int)AE_ISA_AUTO || (int)want > (int)AE_ISA_AVX512)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: unknown ISA %d", function, (int)want);
+  if (want == AE_ISA_AUTO)
+    want = ae_batch_isa();
+  else if (!ae__cpu_has(want))
+    return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: this CPU or build cannot run %s", function,
+                           ae_isa_name(want));
+  *out = want;
+  return AE_SUCCESS;
 }
