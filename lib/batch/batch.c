@@ -16,7 +16,7 @@ void ae_batch_options_init(ae_batch_options *options) {
    the batch checks every element before writing anything, so the check runs
    as one pass that only accumulates, and the failing index is searched for
    only when there is one. */
-static inline uint32_t ae_dir_bad(const float *x, const float *y, const float *z, size_t i) {
+static inline uint32_t dir_bad(const float *x, const float *y, const float *z, size_t i) {
   uint32_t a, b, c;
   memcpy(&a, x + i, 4);
   memcpy(&b, y + i, 4);
@@ -26,15 +26,15 @@ static inline uint32_t ae_dir_bad(const float *x, const float *y, const float *z
          (uint32_t)(((a | b | c) & 0x7FFFFFFFu) == 0);
 }
 
-static int ae_dirs_all_ok(const ae_batch_directions *d, size_t count) {
+static int dirs_all_ok(const ae_batch_directions *d, size_t count) {
   const size_t ds = d->stride ? d->stride : 1;
   uint32_t bad = 0;
   for (size_t i = 0; i < count; ++i)
-    bad |= ae_dir_bad(d->x, d->y, d->z, i * ds);
+    bad |= dir_bad(d->x, d->y, d->z, i * ds);
   return !bad;
 }
 
-static int ae_us_all_ok(const ae_batch_uniforms *u, size_t count) {
+static int us_all_ok(const ae_batch_uniforms *u, size_t count) {
   const size_t us = u->stride ? u->stride : 1;
   int ok = 1;
   for (size_t i = 0; i < count; ++i) {
@@ -46,8 +46,8 @@ static int ae_us_all_ok(const ae_batch_uniforms *u, size_t count) {
 
 /* The arguments' checks: the branch-free pass first, then, only when it
    fails, a scan for the first culprit to name it. */
-static ae_status ae_check_uniforms(const ae_batch_uniforms *u, size_t count, const char *fn) {
-  if (ae_us_all_ok(u, count))
+static ae_status check_uniforms(const ae_batch_uniforms *u, size_t count, const char *fn) {
+  if (us_all_ok(u, count))
     return AE_SUCCESS;
   const size_t us = u->stride ? u->stride : 1;
   for (size_t i = 0; i < count; ++i) {
@@ -62,8 +62,8 @@ static ae_status ae_check_uniforms(const ae_batch_uniforms *u, size_t count, con
 
 /* The arrays of a sample batch: both uniform arrays, and all three output
    direction arrays or none. */
-static ae_status ae_check_sample_arrays(const ae_batch_uniforms *u, const ae_batch_samples *out,
-                                        const char *fn) {
+static ae_status check_sample_arrays(const ae_batch_uniforms *u, const ae_batch_samples *out,
+                                     const char *fn) {
   if (!u->u0 || !u->u1)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL uniform array", fn);
   if ((out->dir_x != NULL) != (out->dir_y != NULL) || (out->dir_x != NULL) != (out->dir_z != NULL))
@@ -72,9 +72,9 @@ static ae_status ae_check_sample_arrays(const ae_batch_uniforms *u, const ae_bat
   return AE_SUCCESS;
 }
 
-static ae_status ae_check_directions(const ae_batch_directions *dirs, size_t count,
-                                     const char *fn) {
-  if (ae_dirs_all_ok(dirs, count))
+static ae_status check_directions(const ae_batch_directions *dirs, size_t count,
+                                  const char *fn) {
+  if (dirs_all_ok(dirs, count))
     return AE_SUCCESS;
   const size_t ds = dirs->stride ? dirs->stride : 1;
   for (size_t i = 0; i < count; ++i) {
@@ -200,14 +200,14 @@ ae_status ae_sampler_sample_batch(const ae_sampler *sampler, size_t count,
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (count == 0)
     return AE_SUCCESS;
-  ae_status arrays = ae_check_sample_arrays(u, out, fn);
+  ae_status arrays = check_sample_arrays(u, out, fn);
   if (arrays != AE_SUCCESS)
     return arrays;
   const ae__batch_kernels *k = NULL;
   ae_status st = pick_kernels(sampler, 1, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = ae_check_uniforms(u, count, fn);
+  st = check_uniforms(u, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->sample(sampler, 0, count, u, out);
@@ -228,7 +228,7 @@ ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
   ae_status st = pick_kernels(sampler, 1, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = ae_check_directions(dirs, count, fn);
+  st = check_directions(dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->pdf(sampler, 0, count, dirs, pdf, pdf_stride);
@@ -248,8 +248,8 @@ static ae_status lg_pick_kernels(const ae_light_grid *g, const ae_batch_options 
   return AE_SUCCESS;
 }
 
-static ae_status ae_lg_check_cells(const ae_light_grid *g, size_t count, const uint32_t *cells,
-                                   size_t cs, const char *function) {
+static ae_status lg_check_cells(const ae_light_grid *g, size_t count, const uint32_t *cells,
+                                size_t cs, const char *function) {
   if (!cells)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL cell array", function);
   for (size_t i = 0; i < count; ++i)
@@ -268,18 +268,18 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (count == 0)
     return AE_SUCCESS;
-  ae_status arrays = ae_check_sample_arrays(u, out, fn);
+  ae_status arrays = check_sample_arrays(u, out, fn);
   if (arrays != AE_SUCCESS)
     return arrays;
   const size_t cs = cell_stride ? cell_stride : 1;
-  ae_status st = ae_lg_check_cells(grid, count, cells, cs, fn);
+  ae_status st = lg_check_cells(grid, count, cells, cs, fn);
   if (st != AE_SUCCESS)
     return st;
   const ae__batch_kernels *k = NULL;
   st = lg_pick_kernels(grid, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = ae_check_uniforms(u, count, fn);
+  st = check_uniforms(u, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->lg_sample(grid, cells, cs, 0, count, u, out);
@@ -297,24 +297,24 @@ ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count, const
   if (!dirs->x || !dirs->y || !dirs->z)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL direction array", fn);
   const size_t cs = cell_stride ? cell_stride : 1;
-  ae_status st = ae_lg_check_cells(grid, count, cells, cs, fn);
+  ae_status st = lg_check_cells(grid, count, cells, cs, fn);
   if (st != AE_SUCCESS)
     return st;
   const ae__batch_kernels *k = NULL;
   st = lg_pick_kernels(grid, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = ae_check_directions(dirs, count, fn);
+  st = check_directions(dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->lg_pdf(grid, cells, cs, 0, count, dirs, pdf, pdf_stride);
   return AE_SUCCESS;
 }
 
-static ae_status ae_lg_cells_batch(const ae_light_grid *grid, int points, size_t count,
-                                   const ae_batch_directions *p, uint32_t *cells,
-                                   size_t cell_stride, const ae_batch_options *options,
-                                   const char *fn) {
+static ae_status lg_cells_batch(const ae_light_grid *grid, int points, size_t count,
+                                const ae_batch_directions *p, uint32_t *cells,
+                                size_t cell_stride, const ae_batch_options *options,
+                                const char *fn) {
   if (!grid || !p || !cells)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (count == 0)
@@ -340,14 +340,14 @@ static ae_status ae_lg_cells_batch(const ae_light_grid *grid, int points, size_t
 ae_status ae_light_grid_cell_of_point_batch(const ae_light_grid *grid, size_t count,
                                             const ae_batch_directions *points, uint32_t *cells,
                                             size_t cell_stride, const ae_batch_options *options) {
-  return ae_lg_cells_batch(grid, 1, count, points, cells, cell_stride, options,
-                           "ae_light_grid_cell_of_point_batch");
+  return lg_cells_batch(grid, 1, count, points, cells, cell_stride, options,
+                        "ae_light_grid_cell_of_point_batch");
 }
 
 ae_status ae_light_grid_cell_of_direction_batch(const ae_light_grid *grid, size_t count,
                                                 const ae_batch_directions *dirs, uint32_t *cells,
                                                 size_t cell_stride,
                                                 const ae_batch_options *options) {
-  return ae_lg_cells_batch(grid, 0, count, dirs, cells, cell_stride, options,
-                           "ae_light_grid_cell_of_direction_batch");
+  return lg_cells_batch(grid, 0, count, dirs, cells, cell_stride, options,
+                        "ae_light_grid_cell_of_direction_batch");
 }

@@ -10,7 +10,7 @@
 #define AE_SIMD_VECTORS 4
 
 /* ---- 32-bit unsigned integers, 8 lanes ---- */
-#define NLV 8
+#define AE_NLV 8
 typedef __m256i VI;
 typedef __m256i MI;
 
@@ -37,12 +37,12 @@ static inline VI vi_gather(const uint32_t *base, VI idx) {
   return _mm256_i32gather_epi32((const int *)(const void *)base, idx, 4);
 }
 
-static inline __m256d ae_u2d(__m128i x) {
+static inline __m256d u2d(__m128i x) {
   return _mm256_add_pd(_mm256_cvtepi32_pd(_mm_xor_si128(x, _mm_set1_epi32(INT32_MIN))),
                        _mm256_set1_pd(2147483648.0));
 }
 /* floor'd, clamped double in [0, 2^32) -> u32 */
-static inline __m128i ae_d2u(__m256d d) {
+static inline __m128i d2u(__m256d d) {
   return _mm_xor_si128(_mm256_cvttpd_epi32(_mm256_sub_pd(d, _mm256_set1_pd(2147483648.0))),
                        _mm_set1_epi32(INT32_MIN));
 }
@@ -54,10 +54,10 @@ static inline VI vi_div_hilo(VI hi, VI lo, VI d) {
     __m128i H = h ? _mm256_extracti128_si256(hi, 1) : _mm256_castsi256_si128(hi);
     __m128i L = h ? _mm256_extracti128_si256(lo, 1) : _mm256_castsi256_si128(lo);
     __m128i D = h ? _mm256_extracti128_si256(d, 1) : _mm256_castsi256_si128(d);
-    __m256d num = _mm256_add_pd(_mm256_mul_pd(ae_u2d(H), _mm256_set1_pd(4294967296.0)), ae_u2d(L));
-    __m256d q = _mm256_floor_pd(_mm256_div_pd(num, ae_u2d(D)));
+    __m256d num = _mm256_add_pd(_mm256_mul_pd(u2d(H), _mm256_set1_pd(4294967296.0)), u2d(L));
+    __m256d q = _mm256_floor_pd(_mm256_div_pd(num, u2d(D)));
     q = _mm256_min_pd(q, _mm256_set1_pd(4294967295.0));
-    qh[h] = ae_d2u(q);
+    qh[h] = d2u(q);
   }
   VI q = _mm256_set_m128i(qh[1], qh[0]);
   const VI ph = vi_mulhi(q, d), pl = vi_mullo(q, d);
@@ -72,7 +72,7 @@ static inline VI vi_div_hilo(VI hi, VI lo, VI d) {
 }
 
 /* ---- doubles, 4 lanes ---- */
-#define DLV 4
+#define AE_DLV 4
 typedef __m256d VD;
 typedef __m256d MD;
 
@@ -80,7 +80,7 @@ static inline VD vd_set1(double x) { return _mm256_set1_pd(x); }
 static inline VD vd_load(const double *p) { return _mm256_loadu_pd(p); }
 static inline VD vd_load_f(const float *p) { return _mm256_cvtps_pd(_mm_loadu_ps(p)); }
 static inline VD vd_from_u32(const uint32_t *p) {
-  return ae_u2d(_mm_loadu_si128((const __m128i *)(const void *)p));
+  return u2d(_mm_loadu_si128((const __m128i *)(const void *)p));
 }
 static inline VD vd_gather(const double *base, const uint32_t *idx) {
   return _mm256_i32gather_pd(base, _mm_loadu_si128((const __m128i *)(const void *)idx), 8);

@@ -11,7 +11,7 @@
 #define AE_SIMD_VECTORS 2
 
 /* ---- 32-bit unsigned integers, 16 lanes ---- */
-#define NLV 16
+#define AE_NLV 16
 typedef __m512i VI;
 typedef __mmask16 MI;
 
@@ -68,7 +68,7 @@ static inline VI vi_div_hilo(VI hi, VI lo, VI d) {
 }
 
 /* ---- doubles, 8 lanes ---- */
-#define DLV 8
+#define AE_DLV 8
 typedef __m512d VD;
 typedef __mmask8 MD;
 

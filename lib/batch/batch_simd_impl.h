@@ -4,11 +4,11 @@
 
    Required from the includer:
      AE_SIMD_FN(name)   the ISA's name for a kernel function
-     NLV, VI, MI        32-bit integer vector of NLV lanes and its mask, with
+     AE_NLV, VI, MI     32-bit integer vector of AE_NLV lanes and its mask, with
                         vi_set1 vi_load vi_store vi_add vi_sub vi_mullo vi_mulhi
                         vi_le vi_gt (unsigned) vi_sel vi_and_m vi_gather
                         vi_max vi_div_hilo
-     DLV, VD, MD        double vector of DLV lanes and its mask, with
+     AE_DLV, VD, MD     double vector of AE_DLV lanes and its mask, with
                         vd_set1 vd_load vd_load_f vd_from_u32 vd_gather vd_add
                         vd_sub vd_mul vd_div vd_sqrt vd_fma vd_floor vd_nearest
                         vd_min vd_max vd_abs vd_neg vd_gt vd_lt vd_sel
@@ -26,7 +26,7 @@
 #include <stddef.h>
 #include <string.h>
 
-#define AE_NL (NLV * AE_SIMD_VECTORS) /* lanes per block */
+#define AE_NL (AE_NLV * AE_SIMD_VECTORS) /* lanes per block */
 _Static_assert(AE_LG_BLOCK == 16 && AE_LG_SKEW_CELLS == 16,
                "vi_srl4 divides by the light grid's block size and skew period");
 
@@ -144,19 +144,20 @@ static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
    that keeps the last probe it moved past: cdf[k] itself. */
 static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
                                    AE_SIMD_FN(lanes) *L) {
+  const ae__tables *tb = &s->tables;
   enum { V = AE_SIMD_VECTORS };
-  const uint32_t *cdf = s->tables.tile_cdf;
-  const VI one = vi_set1(1), total = vi_set1(s->tables.tile_total);
+  const uint32_t *cdf = tb->tile_cdf;
+  const VI one = vi_set1(1), total = vi_set1(tb->tile_total);
   VI tgt[V], xlo[V], lo[V], lower[V];
   for (int v = 0; v < V; ++v) {
-    const VI U0 = vi_load(U0a + v * NLV);
+    const VI U0 = vi_load(U0a + v * AE_NLV);
     tgt[v] = vi_mulhi(U0, total);
     xlo[v] = vi_mullo(U0, total);
     lo[v] = vi_set1(0);
     lower[v] = vi_set1(0);
   }
   /* the largest k in [0, num_tiles) with cdf[k] <= target */
-  for (uint32_t len = s->tables.num_tiles; len > 1;) {
+  for (uint32_t len = tb->num_tiles; len > 1;) {
     const uint32_t half = len >> 1;
     const VI h = vi_set1(half);
     for (int v = 0; v < V; ++v) {
@@ -170,9 +171,9 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
   for (int v = 0; v < V; ++v) {
     const VI upper = vi_gather(cdf, vi_add(lo[v], one));
     const VI width = vi_sub(upper, lower[v]);
-    vi_store(L->tile + v * NLV, lo[v]);
-    vi_store(L->tw + v * NLV, width);
-    vi_store(L->rest + v * NLV, vi_div_hilo(vi_sub(tgt[v], lower[v]), xlo[v], width));
+    vi_store(L->tile + v * AE_NLV, lo[v]);
+    vi_store(L->tw + v * AE_NLV, width);
+    vi_store(L->rest + v * AE_NLV, vi_div_hilo(vi_sub(tgt[v], lower[v]), xlo[v], width));
   }
 }
 
@@ -195,13 +196,13 @@ static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *
   const VI zero = vi_set1(0), one = vi_set1(1), BL = vi_set1(AE_LG_BLOCK);
   VI base[V], tgt[V], xlo[V], lo[V], below[V];
   for (int v = 0; v < V; ++v) {
-    base[v] = vi_load(basea + v * NLV);
-    const VI U0 = vi_load(U0a + v * NLV);
+    base[v] = vi_load(basea + v * AE_NLV);
+    const VI U0 = vi_load(U0a + v * AE_NLV);
     /* ae__lg_cell_total: from the hints where they exist (a line that
        stays in cache), not from the layout's last top */
-    const VI tot = g->cell_total ? vi_gather(g->cell_total, vi_load(slota + v * NLV))
+    const VI tot = g->cell_total ? vi_gather(g->cell_total, vi_load(slota + v * AE_NLV))
                                  : vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
-    vi_store(tot_o + v * NLV, tot);
+    vi_store(tot_o + v * AE_NLV, tot);
     tgt[v] = vi_mulhi(U0, tot);
     xlo[v] = vi_mullo(U0, tot);
     lo[v] = zero;
@@ -248,9 +249,9 @@ static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *
     const MI last = vi_le(vi_sub(blen[v], one), j[v]);
     const VI at = vi_gather(cdf, vi_sel(last, vi_add(base[v], b[v]), vi_add(ib[v], j[v])));
     const VI width = vi_sub(at, below[v]);
-    vi_store(tile_o + v * NLV, vi_add(vi_mullo(b[v], BL), j[v]));
-    vi_store(tw_o + v * NLV, width);
-    vi_store(rest_o + v * NLV, vi_div_hilo(vi_sub(tgt[v], below[v]), xlo[v], width));
+    vi_store(tile_o + v * AE_NLV, vi_add(vi_mullo(b[v], BL), j[v]));
+    vi_store(tw_o + v * AE_NLV, width);
+    vi_store(rest_o + v * AE_NLV, vi_div_hilo(vi_sub(tgt[v], below[v]), xlo[v], width));
   }
 }
 
@@ -260,20 +261,21 @@ static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *
    cache misses overlap). */
 static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_steps,
                                     const uint32_t *U1a, AE_SIMD_FN(lanes) *L) {
+  const ae__tables *tb = &s->tables;
   enum { V = AE_SIMD_VECTORS };
-  const uint32_t *rowc = s->tables.row_cdf, *tab = s->tables.table;
-  const uint32_t *t32 = (const uint32_t *)(const void *)s->tables.tiles;
+  const uint32_t *rowc = tb->row_cdf, *tab = tb->table;
+  const uint32_t *t32 = (const uint32_t *)(const void *)tb->tiles;
   const uint32_t TS = (uint32_t)(sizeof(ae__tile) / 4);
   const VI zero = vi_set1(0), one = vi_set1(1);
   VI tgt[V], xlo[V], lo[V], n[V], off[V], w[V], ymask[V], U1[V], roff[V];
   for (int v = 0; v < V; ++v) {
-    U1[v] = vi_load(U1a + v * NLV);
-    const VI t = vi_load(L->tile + v * NLV), rest = vi_load(L->rest + v * NLV);
+    U1[v] = vi_load(U1a + v * AE_NLV);
+    const VI t = vi_load(L->tile + v * AE_NLV), rest = vi_load(L->rest + v * AE_NLV);
     const VI ti = vi_mullo(t, vi_set1(TS));
     const VI units = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, units) / 4))));
-    vi_store(L->units + v * NLV, units);
-    vi_store(L->px + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, x0) / 4)))));
-    vi_store(L->py + v * NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, y0) / 4)))));
+    vi_store(L->units + v * AE_NLV, units);
+    vi_store(L->px + v * AE_NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, x0) / 4)))));
+    vi_store(L->py + v * AE_NLV, vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, y0) / 4)))));
     w[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, w) / 4))));
     n[v] = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, h) / 4))));
     /* low halves of the 64-bit offsets (tables < 2^31 entries) */
@@ -302,8 +304,8 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
         vi_sel(ypos, vi_gather(rowc, vi_sub(vi_add(roff[v], vi_max(y, one)), one)), zero);
     const VI at = vi_gather(rowc, vi_add(roff[v], y));
     const VI ru = vi_sub(at, below);
-    vi_store(L->ua + v * NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], ru));
-    vi_store(L->py + v * NLV, vi_add(vi_load(L->py + v * NLV), y));
+    vi_store(L->ua + v * AE_NLV, vi_div_hilo(vi_sub(tgt[v], below), xlo[v], ru));
+    vi_store(L->py + v * AE_NLV, vi_add(vi_load(L->py + v * AE_NLV), y));
     tgt[v] = vi_mulhi(U1[v], ru);
     xlo[v] = vi_mullo(U1[v], ru);
     rb[v] = vi_add(off[v], vi_mullo(y, w[v]));
@@ -335,9 +337,9 @@ static void AE_SIMD_FN(pick_pixels)(const ae_sampler *s, int row_steps, int col_
     const VI ca = vi_sub(vi_gather(tab, vi_add(rb[v], x)),
                          vi_andv(vi_gather(tab, vi_add(rbu[v], x)), ymask[v]));
     const VI q = vi_sub(ca, cb);
-    vi_store(L->q + v * NLV, q);
-    vi_store(L->ub + v * NLV, vi_div_hilo(vi_sub(tgt[v], cb), xlo[v], q));
-    vi_store(L->px + v * NLV, vi_add(vi_load(L->px + v * NLV), x));
+    vi_store(L->q + v * AE_NLV, q);
+    vi_store(L->ub + v * AE_NLV, vi_div_hilo(vi_sub(tgt[v], cb), xlo[v], q));
+    vi_store(L->px + v * AE_NLV, vi_add(vi_load(L->px + v * AE_NLV), x));
   }
 }
 
@@ -358,7 +360,7 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
   if (cs == 1 && cnt == AE_NL) {
     const VI none = vi_set1(AE_LG_NO_SLOT), zero = vi_set1(0), one = vi_set1(1);
     const VI n = vi_set1(g->num_tiles);
-    for (int v = 0; v < AE_NL; v += NLV) {
+    for (int v = 0; v < AE_NL; v += AE_NLV) {
       const VI slot = vi_gather(g->slot, vi_load(cells + i0 + v));
       const MI own = vi_gt(none, slot);
       /* ae__lg_layout_offset (AE_LG_SKEW_CELLS = AE_LG_BLOCK = 16) */
@@ -389,19 +391,20 @@ static int AE_SIMD_FN(grid_lanes)(const ae_light_grid *g, const uint32_t *cells,
 static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
                                     const uint32_t *cells, size_t cs, size_t begin, size_t end,
                                     const ae_batch_uniforms *u, const ae_batch_samples *out) {
-  const ae_envmap *m = s->tables.map;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
   const size_t us = u->stride ? u->stride : 1;
-  const int row_steps = AE_SIMD_FN(steps)((m->height + s->tables.tile_rows - 1) / s->tables.tile_rows);
-  const int col_steps = AE_SIMD_FN(steps)((m->width + s->tables.tile_cols - 1) / s->tables.tile_cols);
+  const int row_steps = AE_SIMD_FN(steps)((m->height + tb->tile_rows - 1) / tb->tile_rows);
+  const int col_steps = AE_SIMD_FN(steps)((m->width + tb->tile_cols - 1) / tb->tile_cols);
   const double W = (double)m->width;
-  const double total = (double)s->tables.tile_total;
+  const double total = (double)tb->tile_total;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
   const int want_dir = out->dir_x != NULL;
   uint32_t U0[AE_NL], U1[AE_NL];
   AE_SIMD_FN(lanes) L;
   float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
-  unsigned safe[AE_NL / DLV];
+  unsigned safe[AE_NL / AE_DLV];
   uint32_t isg[AE_NL], gbase[AE_NL], gslot[AE_NL], ttot[AE_NL], gt[AE_NL], gr[AE_NL], gw[AE_NL];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
@@ -427,7 +430,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
     if (any & 1)
       AE_SIMD_FN(pick_tiles)(s, U0, &L);
     for (size_t k = 0; k < AE_NL; ++k)
-      ttot[k] = s->tables.tile_total;
+      ttot[k] = tb->tile_total;
     if (any & 2) {
       AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, gt, gr, gw, ttot);
       for (size_t k = 0; k < AE_NL; ++k)
@@ -436,11 +439,11 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
           L.rest[k] = gr[k];
           L.tw[k] = gw[k];
         } else {
-          ttot[k] = s->tables.tile_total;
+          ttot[k] = tb->tile_total;
         }
     }
     AE_SIMD_FN(pick_pixels)(s, row_steps, col_steps, U1, &L);
-    for (int c = 0; c < AE_NL; c += DLV) {
+    for (int c = 0; c < AE_NL; c += AE_DLV) {
       const VD omega = vd_gather(m->row_omega, L.py + c);
       const VD tp = vd_div(vd_from_u32(L.tw + c), (any & 2) ? vd_from_u32(ttot + c) : vd_set1(total));
       const VD pq = vd_div(vd_from_u32(L.q + c), vd_from_u32(L.units + c));
@@ -480,17 +483,17 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
                             vd_mul(vd_set1(2.0 * AE_PI / W), st));
       const MD ok = md_and(md_and(vd_gt(vd_sub(c0, z), M), vd_gt(vd_sub(z, c1), M)),
                            vd_gt(arc, M));
-      safe[c / DLV] = md_bits(ok);
+      safe[c / AE_DLV] = md_bits(ok);
     }
     for (size_t k = 0; k < cnt; ++k) {
       float dir[3] = {0.0f, 0.0f, 0.0f};
       if (want_dir) {
-        if ((safe[k / DLV] >> (k % DLV)) & 1u) {
+        if ((safe[k / AE_DLV] >> (k % AE_DLV)) & 1u) {
           dir[0] = dx[k];
           dir[1] = dy[k];
           dir[2] = dz[k];
         } else {
-          ae_pixel_direction(m, L.px[k], L.py[k], L.ua[k], L.ub[k], dir);
+          ae__pixel_direction(m, L.px[k], L.py[k], L.ua[k], L.ub[k], dir);
         }
       }
       ae__batch_store(out, i0 + k, dir, (any & 2) && isg[k] ? pdfg[k] : pdf[k], L.tile[k],
@@ -541,9 +544,10 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
                                   const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
                                   const ae_batch_directions *d, size_t ds,
                                   AE_SIMD_FN(pdf_block) *B) {
-  const ae_envmap *m = s->tables.map;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
   const double W = (double)m->width, H = (double)m->height;
-  const double TR = (double)s->tables.tile_rows, TC = (double)s->tables.tile_cols;
+  const double TR = (double)tb->tile_rows, TC = (double)tb->tile_cols;
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
   /* whole blocks of packed arrays are read by vector loads */
@@ -558,7 +562,7 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
     }
   uint32_t px[AE_NL];
   uint64_t okm = 0;
-  for (int c = 0; c < AE_NL; c += DLV) {
+  for (int c = 0; c < AE_NL; c += AE_DLV) {
     VD a0, a1, a2;
     if (packed) {
       a0 = vd_load_f(d->x + i0 + c);
@@ -614,9 +618,9 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
   /* the pixel's entry in its tile's table and the one above it (lanes of a
      tile without a table, and those of rejected lanes, read valid entries
      and are zeroed or replaced later) */
-  const uint32_t *t32 = (const uint32_t *)(const void *)s->tables.tiles;
+  const uint32_t *t32 = (const uint32_t *)(const void *)tb->tiles;
   const VI TS = vi_set1((uint32_t)(sizeof(ae__tile) / 4)), zero = vi_set1(0), one = vi_set1(1);
-  for (int v = 0; v < AE_NL; v += NLV) {
+  for (int v = 0; v < AE_NL; v += AE_NLV) {
     const VI t = vi_load(B->tile + v), x = vi_load(px + v), y = vi_load(B->py + v);
     const VI ti = vi_mullo(t, TS);
     const VI un = vi_gather(t32, vi_add(ti, vi_set1((uint32_t)(offsetof(ae__tile, units) / 4))));
@@ -637,8 +641,8 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
   const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, B->isg, B->gbase, B->top) : 1;
   B->any = any;
   for (size_t k = 0; k < AE_NL; ++k) {
-    __builtin_prefetch(s->tables.table + B->base[k]);
-    __builtin_prefetch(s->tables.table + B->up[k]);
+    __builtin_prefetch(tb->table + B->base[k]);
+    __builtin_prefetch(tb->table + B->up[k]);
   }
   if (!(any & 2))
     return;
@@ -646,7 +650,7 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
      (classical lanes: in slot 0's, valid and unused) */
   const uint32_t n = g->num_tiles, nb = ae__lg_nblocks(n);
   const VI BL = vi_set1(AE_LG_BLOCK);
-  for (int v = 0; v < AE_NL; v += NLV) {
+  for (int v = 0; v < AE_NL; v += AE_NLV) {
     const VI t = vi_load(B->tile + v), gb = vi_load(B->gbase + v);
     for (int h = 0; h < 2; ++h) {
       const VI tt = h ? vi_sub(vi_max(t, one), one) : t;
@@ -675,15 +679,16 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
                                  const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
                                  const ae_batch_directions *d, size_t ds, float *pdf, size_t ps,
                                  const AE_SIMD_FN(pdf_block) *B) {
-  const ae_envmap *m = s->tables.map;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
   const int any = B->any;
-  const uint32_t *tab = s->tables.table;
+  const uint32_t *tab = tb->table;
   const VI zero = vi_set1(0), one = vi_set1(1);
   uint32_t q[AE_NL], units[AE_NL], tw[AE_NL], ttot[AE_NL];
   const uint32_t *tops = (any & 2) ? AE_SIMD_FN(grid_tops)(g) : NULL;
   /* units of each pixel from the four corners of its tile's table, by
      gathers (lanes without a table read entry 0 and are zeroed) */
-  for (int v = 0; v < AE_NL; v += NLV) {
+  for (int v = 0; v < AE_NL; v += AE_NLV) {
     const VI t = vi_load(B->tile + v), un = vi_load(B->units + v);
     const VI base = vi_load(B->base + v), upb = vi_load(B->up + v);
     const MI has = vi_gt(un, zero);
@@ -696,7 +701,7 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const VI D = vi_sel(diag, vi_gather(tab, vi_sel(diag, vi_sub(upb, one), base)), zero);
     vi_store(q + v, vi_sel(has, vi_add(vi_sub(vi_sub(A, Bv), C), D), zero));
     vi_store(units + v, vi_sel(has, un, one));
-    const VI cw = vi_sub(vi_gather(s->tables.tile_cdf, vi_add(t, one)), vi_gather(s->tables.tile_cdf, t));
+    const VI cw = vi_sub(vi_gather(tb->tile_cdf, vi_add(t, one)), vi_gather(tb->tile_cdf, t));
     if (!(any & 2)) {
       vi_store(tw + v, cw);
       continue;
@@ -705,12 +710,12 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     const MI gm = vi_gt(vi_load(B->isg + v), zero);
     const VI below = vi_sel(vi_gt(t, zero), vi_gather(g->cdf, vi_load(B->pos1 + v)), zero);
     vi_store(tw + v, vi_sel(gm, vi_sub(vi_gather(g->cdf, vi_load(B->pos0 + v)), below), cw));
-    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(s->tables.tile_total)));
+    vi_store(ttot + v, vi_sel(gm, vi_gather(tops, vi_load(B->top + v)), vi_set1(tb->tile_total)));
   }
   float pf[AE_NL], pg[AE_NL];
-  for (int c = 0; c < AE_NL; c += DLV) {
+  for (int c = 0; c < AE_NL; c += AE_DLV) {
     const VD tp = vd_div(vd_from_u32(tw + c), (any & 2) ? vd_from_u32(ttot + c)
-                                                        : vd_set1((double)s->tables.tile_total));
+                                                        : vd_set1((double)tb->tile_total));
     const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(units + c));
     const VD omega = vd_gather(m->row_omega, B->py + c);
     if (any & 1)
@@ -725,7 +730,7 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
     } else if (!(any & 1)) {
       memcpy(o, pg, sizeof pg);
     } else {
-      for (int v = 0; v < AE_NL; v += NLV)
+      for (int v = 0; v < AE_NL; v += AE_NLV)
         vi_store((uint32_t *)(void *)(o + v),
                  vi_sel(vi_gt(vi_load(B->isg + v), zero),
                         vi_load((const uint32_t *)(const void *)(pg + v)),
@@ -792,7 +797,7 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
   const int rotated = points && g->rotated;
   double w0[AE_NL], w1[AE_NL], w2[AE_NL];
   uint32_t cx[AE_NL], cy[AE_NL];
-  unsigned okb[AE_NL / DLV];
+  unsigned okb[AE_NL / AE_DLV];
   for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
@@ -801,7 +806,7 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
       w1[k] = (double)p->y[i];
       w2[k] = (double)p->z[i];
     }
-    for (int c = 0; c < AE_NL; c += DLV) {
+    for (int c = 0; c < AE_NL; c += AE_DLV) {
       VD a0 = vd_load(w0 + c), a1 = vd_load(w1 + c), a2 = vd_load(w2 + c);
       if (points) {
         a0 = vd_sub(a0, vd_set1(cam[0]));
@@ -832,7 +837,7 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
       const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
                                   md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
                            md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
-      okb[c / DLV] = md_bits(ok);
+      okb[c / AE_DLV] = md_bits(ok);
       VD x = vd_max(fx, vd_set1(0.0));
       x = vd_sel(vd_lt(x, vd_set1(CX)), x, vd_set1(0.0));
       VD y = vd_max(fy, vd_set1(0.0));
@@ -842,7 +847,7 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
     }
     for (size_t k = 0; k < cnt; ++k) {
       uint32_t cell;
-      if ((okb[k / DLV] >> (k % DLV)) & 1u) {
+      if ((okb[k / AE_DLV] >> (k % AE_DLV)) & 1u) {
         cell = cy[k] * g->cells_x + cx[k];
       } else if (points) {
         const float pt[3] = {(float)w0[k], (float)w1[k], (float)w2[k]};

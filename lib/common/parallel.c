@@ -6,18 +6,18 @@
 #include <unistd.h>
 
 typedef struct {
-  ae_task_fn task;
+  ae__task_fn task;
   void *context;
   uint32_t count;
   atomic_uint next;
-} ae_parallel_job;
+} parallel_job;
 
 typedef struct {
-  ae_parallel_job *job;
+  parallel_job *job;
   uint32_t worker;
-} ae_parallel_worker;
+} parallel_worker;
 
-static void ae_parallel_drain(ae_parallel_job *job, uint32_t worker) {
+static void parallel_drain(parallel_job *job, uint32_t worker) {
   for (;;) {
     uint32_t i = atomic_fetch_add_explicit(&job->next, 1u, memory_order_relaxed);
     if (i >= job->count)
@@ -26,9 +26,9 @@ static void ae_parallel_drain(ae_parallel_job *job, uint32_t worker) {
   }
 }
 
-static void *ae_parallel_main(void *arg) {
-  ae_parallel_worker *w = (ae_parallel_worker *)arg;
-  ae_parallel_drain(w->job, w->worker);
+static void *parallel_main(void *arg) {
+  parallel_worker *w = (parallel_worker *)arg;
+  parallel_drain(w->job, w->worker);
   return NULL;
 }
 
@@ -45,29 +45,29 @@ uint32_t ae__parallel_workers(uint32_t num_threads, uint32_t count) {
   return n ? n : 1u;
 }
 
-void ae__parallel_for(uint32_t workers, uint32_t count, ae_task_fn task, void *context) {
-  ae_parallel_job job;
+void ae__parallel_for(uint32_t workers, uint32_t count, ae__task_fn task, void *context) {
+  parallel_job job;
   job.task = task;
   job.context = context;
   job.count = count;
   atomic_init(&job.next, 0u);
   if (workers <= 1 || count <= 1) {
-    ae_parallel_drain(&job, 0);
+    parallel_drain(&job, 0);
     return;
   }
   pthread_t *threads = (pthread_t *)malloc(sizeof(pthread_t) * workers);
-  ae_parallel_worker *args = (ae_parallel_worker *)malloc(sizeof(ae_parallel_worker) * workers);
+  parallel_worker *args = (parallel_worker *)malloc(sizeof(parallel_worker) * workers);
   uint32_t started = 0;
   if (threads && args) {
     for (uint32_t w = 1; w < workers; ++w) {
       args[w].job = &job;
       args[w].worker = w;
-      if (pthread_create(&threads[w], NULL, ae_parallel_main, &args[w]) != 0)
+      if (pthread_create(&threads[w], NULL, parallel_main, &args[w]) != 0)
         break;
       started = w;
     }
   }
-  ae_parallel_drain(&job, 0);
+  parallel_drain(&job, 0);
   for (uint32_t w = 1; w <= started; ++w)
     pthread_join(threads[w], NULL);
   free(threads);

@@ -7,7 +7,7 @@
 
 /* Thread-local so that concurrent callers never see each other's messages;
    this is the library's only static storage and it is not shared. */
-static _Thread_local char ae_message[512];
+static _Thread_local char last_message[512];
 
 const char *ae_status_string(ae_status status) {
   switch (status) {
@@ -26,12 +26,12 @@ const char *ae_status_string(ae_status status) {
   return "AE_ERROR_UNKNOWN_STATUS";
 }
 
-const char *ae_last_error_message(void) { return ae_message; }
+const char *ae_last_error_message(void) { return last_message; }
 
 ae_status ae_report_error(ae_status status, const char *format, ...) {
   /* Formatted into a local buffer first: callers may pass
      ae_last_error_message() itself as an argument. */
-  char buffer[sizeof ae_message];
+  char buffer[sizeof last_message];
   va_list args;
   va_start(args, format);
   if (format)
@@ -39,6 +39,6 @@ ae_status ae_report_error(ae_status status, const char *format, ...) {
   else
     snprintf(buffer, sizeof buffer, "%s", ae_status_string(status));
   va_end(args);
-  memcpy(ae_message, buffer, sizeof buffer);
+  memcpy(last_message, buffer, sizeof buffer);
   return status;
 }

@@ -48,17 +48,17 @@
 #include <string.h>
 
 #if defined(_WIN32)
-#  define ae_fseek _fseeki64
-#  define ae_ftell _ftelli64
-typedef __int64 ae_off_t;
+#  define AE_FSEEK _fseeki64
+#  define AE_FTELL _ftelli64
+typedef __int64 ae__off_t;
 #else
 #  include <sys/types.h>
-#  define ae_fseek fseeko
-#  define ae_ftell ftello
-typedef off_t ae_off_t;
+#  define AE_FSEEK fseeko
+#  define AE_FTELL ftello
+typedef off_t ae__off_t;
 #endif
 
-#define FN "ae_envmap_load_exr"
+#define AE_FN "ae_envmap_load_exr"
 
 /* The stream behind an OpenEXR context. We read the file ourselves rather
    than let OpenEXR open it, so that "the OS could not read it" (AE_ERROR_IO)
@@ -113,7 +113,7 @@ static int64_t read_source(exr_const_context_t ctxt, void *userdata, void *buffe
   avail = (uint64_t)src->size - offset;
   if (sz > avail) sz = avail;
   want = sz > (uint64_t)SIZE_MAX ? SIZE_MAX : (size_t)sz;
-  if (ae_fseek(src->file, (ae_off_t)offset, SEEK_SET) != 0) {
+  if (AE_FSEEK(src->file, (ae__off_t)offset, SEEK_SET) != 0) {
     src->read_failed = 1;
     src->read_errno = errno;
     if (error_cb) error_cb(ctxt, EXR_ERR_READ_IO, "cannot seek to offset %llu: %s",
@@ -255,7 +255,7 @@ typedef struct exr_job {
   size_t sink_bytes;
   exr_result_t (*decompress)(exr_decode_pipeline_t *); /* the chosen routine */
   /* Only check each chunk's table entry and place; the C++ library decodes
-     the part afterwards (ae_exr_decode_part_cxx). */
+     the part afterwards (ae__exr_decode_part_cxx). */
   int validate_only;
   int core_lacks_codec; /* the Core reported EXR_ERR_FEATURE_NOT_IMPLEMENTED */
 } exr_job;
@@ -272,7 +272,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
   if (ci->width != width || ci->height != height || x0 < 0 || y0 < 0 ||
       x0 + width > job->width || y0 + height > job->height)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': chunk %d is %dx%d pixels, expected %lldx%lld at "
+                           AE_FN ": '%s': chunk %d is %dx%d pixels, expected %lldx%lld at "
                            "(%lld, %lld) of the data window",
                            job->path, chunk_number, (int)ci->width, (int)ci->height,
                            (long long)width, (long long)height, (long long)x0, (long long)y0);
@@ -281,7 +281,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
   if (ci->data_offset > (uint64_t)job->src->size ||
       ci->packed_size > (uint64_t)job->src->size - ci->data_offset)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': chunk %d is truncated (%llu bytes at offset %llu, "
+                           AE_FN ": '%s': chunk %d is truncated (%llu bytes at offset %llu, "
                            "file size %lld)",
                            job->path, chunk_number, (unsigned long long)ci->packed_size,
                            (unsigned long long)ci->data_offset, (long long)job->src->size);
@@ -291,7 +291,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
                     : exr_decoding_initialize(job->ctxt, job->part, ci, dec);
   if (rv == EXR_ERR_FEATURE_NOT_IMPLEMENTED) job->core_lacks_codec = 1;
   if (rv != EXR_ERR_SUCCESS)
-    return ae_report_error(status_from_exr(job->src, rv), FN ": '%s': chunk %d: %s", job->path,
+    return ae_report_error(status_from_exr(job->src, rv), AE_FN ": '%s': chunk %d: %s", job->path,
                            chunk_number, exr_reason(job->src, rv));
 
   for (c = 0; c < dec->channel_count; ++c) {
@@ -303,7 +303,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
       uint8_t *grown = (uint8_t *)realloc(job->sink, sink_need);
       if (!grown)
         return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
-                               FN ": '%s': chunk %d: cannot allocate %zu bytes", job->path,
+                               AE_FN ": '%s': chunk %d: cannot allocate %zu bytes", job->path,
                                chunk_number, sink_need);
       job->sink = grown;
       job->sink_bytes = sink_need;
@@ -323,7 +323,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
          would write outside its rows. */
       if (ch->width != width || ch->height != height)
         return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                               FN ": '%s': chunk %d: channel %s has %dx%d samples, "
+                               AE_FN ": '%s': chunk %d: channel %s has %dx%d samples, "
                                "expected %lldx%lld",
                                job->path, chunk_number, ch->channel_name, (int)ch->width,
                                (int)ch->height, (long long)width, (long long)height);
@@ -345,7 +345,7 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
     rv = exr_decoding_choose_default_routines(job->ctxt, job->part, dec);
     if (rv == EXR_ERR_FEATURE_NOT_IMPLEMENTED) job->core_lacks_codec = 1;
     if (rv != EXR_ERR_SUCCESS)
-      return ae_report_error(status_from_exr(job->src, rv), FN ": '%s': chunk %d: %s", job->path,
+      return ae_report_error(status_from_exr(job->src, rv), AE_FN ": '%s': chunk %d: %s", job->path,
                              chunk_number, exr_reason(job->src, rv));
     job->decompress = dec->decompress_fn;
     *initialized = 1;
@@ -372,15 +372,15 @@ static ae_status decode_chunk(exr_job *job, exr_decode_pipeline_t *dec, int *ini
       exr_get_library_version(&major, &minor, &patch, &extra);
       /* OpenEXRCore decodes DWAA/DWAB only from 3.1.10 on. */
       return ae_report_error(st,
-                             FN ": '%s': chunk %d: this OpenEXRCore (%d.%d.%d%s) cannot "
+                             AE_FN ": '%s': chunk %d: this OpenEXRCore (%d.%d.%d%s) cannot "
                              "decode the file's %s compression: %s",
                              job->path, chunk_number, major, minor, patch, extra ? extra : "",
                              compression_name(job->compression), exr_reason(job->src, rv));
     }
     if (st == AE_ERROR_CORRUPT_DATA)
-      return ae_report_error(st, FN ": '%s': chunk %d is corrupt: %s", job->path, chunk_number,
+      return ae_report_error(st, AE_FN ": '%s': chunk %d is corrupt: %s", job->path, chunk_number,
                              exr_reason(job->src, rv));
-    return ae_report_error(st, FN ": '%s': chunk %d: %s", job->path, chunk_number,
+    return ae_report_error(st, AE_FN ": '%s': chunk %d: %s", job->path, chunk_number,
                            exr_reason(job->src, rv));
   }
   return AE_SUCCESS;
@@ -399,7 +399,7 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
     int64_t y;
     rv = exr_get_scanlines_per_chunk(job->ctxt, job->part, &lines);
     if (rv != EXR_ERR_SUCCESS || lines <= 0)
-      return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': no scanlines per chunk: %s",
+      return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': no scanlines per chunk: %s",
                              job->path, exr_reason(job->src, rv));
     for (y = 0; y < job->height && st == AE_SUCCESS; y += lines, ++chunk_number) {
       exr_chunk_info_t ci;
@@ -408,7 +408,7 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
       rv = exr_read_scanline_chunk_info(job->ctxt, job->part, (int)(job->window.min.y + y), &ci);
       if (rv != EXR_ERR_SUCCESS) {
         st = status_from_exr(job->src, rv);
-        st = ae_report_error(st, FN ": '%s': chunk %d (scanline %lld)%s: %s", job->path,
+        st = ae_report_error(st, AE_FN ": '%s': chunk %d (scanline %lld)%s: %s", job->path,
                              chunk_number, (long long)(job->window.min.y + y),
                              st == AE_ERROR_CORRUPT_DATA ? " is truncated or corrupt" : "",
                              exr_reason(job->src, rv));
@@ -416,7 +416,7 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
       }
       if ((int64_t)ci.start_y != job->window.min.y + y)
         st = ae_report_error(AE_ERROR_CORRUPT_DATA,
-                             FN ": '%s': chunk %d starts at scanline %d, expected %lld",
+                             AE_FN ": '%s': chunk %d starts at scanline %d, expected %lld",
                              job->path, chunk_number, (int)ci.start_y,
                              (long long)(job->window.min.y + y));
       else
@@ -430,7 +430,7 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
       rv = exr_get_level_sizes(job->ctxt, job->part, 0, 0, &level_w, &level_h);
     if (rv != EXR_ERR_SUCCESS || tile_w <= 0 || tile_h <= 0 || level_w != job->width ||
         level_h != job->height)
-      return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': bad tile description: %s",
+      return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': bad tile description: %s",
                              job->path, rv != EXR_ERR_SUCCESS ? exr_reason(job->src, rv)
                                                               : "tile or level size mismatch");
     tiles_x = (job->width + tile_w - 1) / tile_w;
@@ -445,7 +445,7 @@ static ae_status decode_part(exr_job *job, exr_storage_t storage) {
         rv = exr_read_tile_chunk_info(job->ctxt, job->part, (int)tx, (int)ty, 0, 0, &ci);
         if (rv != EXR_ERR_SUCCESS) {
           st = status_from_exr(job->src, rv);
-          st = ae_report_error(st, FN ": '%s': chunk %d (tile %lld, %lld)%s: %s", job->path,
+          st = ae_report_error(st, AE_FN ": '%s': chunk %d (tile %lld, %lld)%s: %s", job->path,
                                chunk_number, (long long)tx, (long long)ty,
                                st == AE_ERROR_CORRUPT_DATA ? " is truncated or corrupt" : "",
                                exr_reason(job->src, rv));
@@ -473,7 +473,7 @@ static int core_decodes(exr_compression_t c) {
 /* The part, checked and walked by decode_part in validate_only mode, decoded
    by the OpenEXR C++ library into job->pixels. */
 static ae_status decode_with_cxx(const exr_job *job, exr_storage_t storage) {
-  ae_exr_cxx_request req;
+  ae__exr_cxx_request req;
   int k;
   memset(&req, 0, sizeof req);
   req.path = job->path;
@@ -492,7 +492,7 @@ static ae_status decode_with_cxx(const exr_job *job, exr_storage_t storage) {
   req.width = job->width;
   req.height = job->height;
   req.pixels = job->pixels;
-  return ae_exr_decode_part_cxx(&req);
+  return ae__exr_decode_part_cxx(&req);
 }
 
 /* Finds the part to read; reports the failure itself. */
@@ -501,7 +501,7 @@ static ae_status choose_part(exr_job *job, exr_storage_t *out_storage) {
   char names[160];
   exr_result_t rv = exr_get_count(job->ctxt, &parts);
   if (rv != EXR_ERR_SUCCESS || parts <= 0)
-    return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': no parts: %s", job->path,
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': no parts: %s", job->path,
                            exr_reason(job->src, rv));
   for (p = 0; p < parts; ++p) {
     exr_storage_t storage;
@@ -527,11 +527,11 @@ static ae_status choose_part(exr_job *job, exr_storage_t *out_storage) {
     return AE_SUCCESS;
   }
   if (saw_deep)
-    return ae_report_error(AE_ERROR_UNSUPPORTED, FN ": '%s': deep data is not supported",
+    return ae_report_error(AE_ERROR_UNSUPPORTED, AE_FN ": '%s': deep data is not supported",
                            job->path);
   if (saw_chroma)
     return ae_report_error(AE_ERROR_UNSUPPORTED,
-                           FN ": '%s': luminance/chroma (Y, RY, BY) images are not supported",
+                           AE_FN ": '%s': luminance/chroma (Y, RY, BY) images are not supported",
                            job->path);
   {
     const exr_attr_chlist_t *list = NULL;
@@ -539,7 +539,7 @@ static ae_status choose_part(exr_job *job, exr_storage_t *out_storage) {
     describe_channels(list, names, sizeof names);
   }
   return ae_report_error(AE_ERROR_UNSUPPORTED,
-                         FN ": '%s': no R, G, B or Y channels (part 0 has: %s)", job->path,
+                         AE_FN ": '%s': no R, G, B or Y channels (part 0 has: %s)", job->path,
                          names);
 }
 
@@ -552,29 +552,29 @@ static ae_status check_part(exr_job *job) {
     const exr_attr_chlist_entry_t *e = &job->list->entries[job->set.index[k]];
     if (e->pixel_type != EXR_PIXEL_HALF && e->pixel_type != EXR_PIXEL_FLOAT)
       return ae_report_error(AE_ERROR_UNSUPPORTED,
-                             FN ": '%s': channel %.*s is %s; only half and float are supported",
+                             AE_FN ": '%s': channel %.*s is %s; only half and float are supported",
                              job->path, e->name.length, e->name.str,
                              (unsigned)e->pixel_type < 3 ? kinds[e->pixel_type]
                                                          : "of unknown type");
     if (e->x_sampling != 1 || e->y_sampling != 1)
       return ae_report_error(AE_ERROR_UNSUPPORTED,
-                             FN ": '%s': channel %.*s is sub-sampled (%d x %d); not supported",
+                             AE_FN ": '%s': channel %.*s is sub-sampled (%d x %d); not supported",
                              job->path, e->name.length, e->name.str, (int)e->x_sampling,
                              (int)e->y_sampling);
   }
   rv = exr_get_compression(job->ctxt, job->part, &job->compression);
   if (rv != EXR_ERR_SUCCESS)
-    return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': no compression: %s", job->path,
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': no compression: %s", job->path,
                            exr_reason(job->src, rv));
   rv = exr_get_data_window(job->ctxt, job->part, &job->window);
   if (rv != EXR_ERR_SUCCESS)
-    return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': no data window: %s", job->path,
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': no data window: %s", job->path,
                            exr_reason(job->src, rv));
   job->width = (int64_t)job->window.max.x - (int64_t)job->window.min.x + 1;
   job->height = (int64_t)job->window.max.y - (int64_t)job->window.min.y + 1;
   if (job->width <= 0 || job->height <= 0)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': empty data window (%d, %d) - (%d, %d)", job->path,
+                           AE_FN ": '%s': empty data window (%d, %d) - (%d, %d)", job->path,
                            (int)job->window.min.x, (int)job->window.min.y,
                            (int)job->window.max.x, (int)job->window.max.y);
   if (job->width > (int64_t)AE_MAX_MAP_DIMENSION || job->height > (int64_t)AE_MAX_MAP_DIMENSION ||
@@ -582,7 +582,7 @@ static ae_status check_part(exr_job *job) {
       (uint64_t)job->width * (uint64_t)job->height >
           (uint64_t)SIZE_MAX / ((uint64_t)job->set.count * sizeof(float)))
     return ae_report_error(AE_ERROR_TOO_LARGE,
-                           FN ": '%s': data window %lld x %lld exceeds the limits "
+                           AE_FN ": '%s': data window %lld x %lld exceeds the limits "
                            "(%u per side, %llu pixels)",
                            job->path, (long long)job->width, (long long)job->height,
                            (unsigned)AE_MAX_MAP_DIMENSION,
@@ -601,13 +601,13 @@ static ae_status check_plausible_size(const exr_job *job) {
   int32_t chunks = 0;
   exr_result_t rv = exr_get_chunk_count(job->ctxt, job->part, &chunks);
   if (rv != EXR_ERR_SUCCESS || chunks <= 0)
-    return ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': cannot count the chunks: %s",
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': cannot count the chunks: %s",
                            job->path, exr_reason(job->src, rv));
   uint64_t size = (uint64_t)job->src->size;
   uint64_t bytes = (uint64_t)job->width * (uint64_t)job->height * (uint64_t)job->set.count * 2u;
   if ((uint64_t)chunks * 16u > size || bytes / AE_EXR_MAX_EXPANSION > size)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': a %lld x %lld image in %d chunks cannot fit in a file of "
+                           AE_FN ": '%s': a %lld x %lld image in %d chunks cannot fit in a file of "
                            "%llu bytes",
                            job->path, (long long)job->width, (long long)job->height, (int)chunks,
                            (unsigned long long)size);
@@ -627,7 +627,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
 
   if (out_map) *out_map = NULL;
   if (!path || !out_map)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, FN ": %s is NULL",
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, AE_FN ": %s is NULL",
                            !path ? "path" : "out_map");
 
   memset(&src, 0, sizeof src);
@@ -637,10 +637,10 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
 
   src.file = fopen(path, "rb");
   if (!src.file)
-    return ae_report_error(AE_ERROR_IO, FN ": '%s': cannot open: %s", path,
+    return ae_report_error(AE_ERROR_IO, AE_FN ": '%s': cannot open: %s", path,
                            errno_text(errno, why, sizeof why));
-  if (ae_fseek(src.file, 0, SEEK_END) != 0 || (end = (int64_t)ae_ftell(src.file)) < 0) {
-    st = ae_report_error(AE_ERROR_IO, FN ": '%s': cannot determine the size: %s", path,
+  if (AE_FSEEK(src.file, 0, SEEK_END) != 0 || (end = (int64_t)AE_FTELL(src.file)) < 0) {
+    st = ae_report_error(AE_ERROR_IO, AE_FN ": '%s': cannot determine the size: %s", path,
                          errno_text(errno, why, sizeof why));
     fclose(src.file);
     return st;
@@ -654,7 +654,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
   rv = exr_start_read(&job.ctxt, path, &init);
   if (rv != EXR_ERR_SUCCESS) {
     st = status_from_exr(&src, rv);
-    st = ae_report_error(st, FN ": '%s': %s: %s", path,
+    st = ae_report_error(st, AE_FN ": '%s': %s: %s", path,
                          st == AE_ERROR_IO ? "cannot read" : "not a valid OpenEXR file",
                          exr_reason(&src, rv));
     goto done;
@@ -663,7 +663,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
      wrong type) through the error handler yet still opens them, and then
      crashes in the decoder: an error raised while opening is fatal here. */
   if (src.message[0] != '\0') {
-    st = ae_report_error(AE_ERROR_CORRUPT_DATA, FN ": '%s': not a valid OpenEXR file: %s", path,
+    st = ae_report_error(AE_ERROR_CORRUPT_DATA, AE_FN ": '%s': not a valid OpenEXR file: %s", path,
                          src.message);
     goto done;
   }
@@ -677,7 +677,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
                                (size_t)job.set.count * sizeof(float));
   if (!job.pixels) {
     st = ae_report_error(AE_ERROR_OUT_OF_MEMORY,
-                         FN ": '%s': cannot allocate %lld x %lld x %d floats", path,
+                         AE_FN ": '%s': cannot allocate %lld x %lld x %d floats", path,
                          (long long)job.width, (long long)job.height, job.set.count);
     goto done;
   }
@@ -704,7 +704,7 @@ AE_API ae_status ae_envmap_load_exr(const char *path, const ae_envmap_options *o
          ae_report_error overwrites the buffer it lives in. */
       char core[384];
       snprintf(core, sizeof core, "%s", ae_last_error_message());
-      st = ae_report_error(st, FN ": '%s': %s", path, core);
+      st = ae_report_error(st, AE_FN ": '%s': %s", path, core);
       *out_map = NULL;
     }
   }

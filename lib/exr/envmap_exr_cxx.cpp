@@ -35,14 +35,14 @@
 #include <string>
 
 #if defined(_WIN32)
-#define ae_fseek _fseeki64
-typedef __int64 ae_off_t;
+#define AE_FSEEK _fseeki64
+typedef __int64 ae__off_t;
 #else
-#define ae_fseek fseeko
-typedef off_t ae_off_t;
+#define AE_FSEEK fseeko
+typedef off_t ae__off_t;
 #endif
 
-#define FN "ae_envmap_load_exr"
+#define AE_FN "ae_envmap_load_exr"
 
 namespace {
 
@@ -75,7 +75,7 @@ class FileStream : public Imf::IStream {
     if (pos_ > size_ || (uint64_t)n > size_ - pos_)
       throw Iex::InputExc("unexpected end of file");
     if (n > 0) {
-      if (ae_fseek(file_, (ae_off_t)pos_, SEEK_SET) != 0) fail("cannot seek");
+      if (AE_FSEEK(file_, (ae__off_t)pos_, SEEK_SET) != 0) fail("cannot seek");
       size_t got = std::fread(c, 1, (size_t)n, file_);
       if (got != (size_t)n) {
         if (std::ferror(file_)) {
@@ -124,7 +124,7 @@ Mismatch mismatch(const char *format, const char *arg = "") {
   return m;
 }
 
-void check_header(const Imf::Header &h, const ae_exr_cxx_request *req,
+void check_header(const Imf::Header &h, const ae__exr_cxx_request *req,
                   const std::string *names) {
   if (h.hasType() && h.type() != (req->tiled ? Imf::TILEDIMAGE : Imf::SCANLINEIMAGE))
     throw mismatch("part type is %s", h.type().c_str());
@@ -146,10 +146,10 @@ void check_header(const Imf::Header &h, const ae_exr_cxx_request *req,
 
 }  // namespace
 
-extern "C" ae_status ae_exr_decode_part_cxx(const ae_exr_cxx_request *req) {
+extern "C" ae_status ae__exr_decode_part_cxx(const ae__exr_cxx_request *req) {
   if (!req || !req->file || !req->pixels || (req->channel_count != 1 && req->channel_count != 3) ||
       req->width <= 0 || req->height <= 0)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, FN ": internal: bad C++ decode request");
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, AE_FN ": internal: bad C++ decode request");
   const char *path = req->path ? req->path : "";
   bool stream_failed = false;
   try {
@@ -190,12 +190,12 @@ extern "C" ae_status ae_exr_decode_part_cxx(const ae_exr_cxx_request *req) {
     return AE_SUCCESS;
   } catch (const Mismatch &m) {
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': part %d: the header as the OpenEXR C++ library reads "
+                           AE_FN ": '%s': part %d: the header as the OpenEXR C++ library reads "
                            "it differs (%s)",
                            path, req->part, m.what);
   } catch (const std::bad_alloc &) {
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
-                           FN ": '%s': part %d: out of memory while decoding", path, req->part);
+                           AE_FN ": '%s': part %d: out of memory while decoding", path, req->part);
   } catch (const std::exception &e) {
     // OpenEXR rethrows what its decoding tasks threw as its own exceptions
     // with the original text; a std::bad_alloc shows only there.
@@ -204,14 +204,14 @@ extern "C" ae_status ae_exr_decode_part_cxx(const ae_exr_cxx_request *req) {
                    : dynamic_cast<const Iex::ErrnoExc *>(&e) ? AE_ERROR_IO
                    : std::strstr(what, "bad_alloc")          ? AE_ERROR_OUT_OF_MEMORY
                                                               : AE_ERROR_CORRUPT_DATA;
-    return ae_report_error(st, FN ": '%s': part %d%s: %s", path, req->part,
+    return ae_report_error(st, AE_FN ": '%s': part %d%s: %s", path, req->part,
                            st == AE_ERROR_CORRUPT_DATA ? " is truncated or corrupt"
                            : st == AE_ERROR_IO         ? " cannot be read"
                                                        : "",
                            what);
   } catch (...) {
     return ae_report_error(stream_failed ? AE_ERROR_IO : AE_ERROR_CORRUPT_DATA,
-                           FN ": '%s': part %d: decoding failed (unknown exception)", path,
+                           AE_FN ": '%s': part %d: decoding failed (unknown exception)", path,
                            req->part);
   }
 }

@@ -18,7 +18,7 @@
 extern "C" {
 #endif
 
-typedef struct ae_exr_cxx_request {
+typedef struct ae__exr_cxx_request {
   const char *path; /* for messages */
   /* The open file (binary), read with seek + read from this one thread only
      (OpenEXR's worker threads, if the application configured any, do not
@@ -38,13 +38,13 @@ typedef struct ae_exr_cxx_request {
   /* width * height * channel_count floats, interleaved, row min_y first,
      rows of width * channel_count floats. */
   float *pixels;
-} ae_exr_cxx_request;
+} ae__exr_cxx_request;
 
 /* Decodes the part into req->pixels. Never throws; failures are reported with
    ae_report_error: AE_ERROR_IO (the OS could not read the file),
    AE_ERROR_OUT_OF_MEMORY, AE_ERROR_CORRUPT_DATA (everything else: truncated,
    corrupt, or a header that disagrees with the request). */
-ae_status ae_exr_decode_part_cxx(const ae_exr_cxx_request *req);
+ae_status ae__exr_decode_part_cxx(const ae__exr_cxx_request *req);
 
 #ifdef __cplusplus
 }

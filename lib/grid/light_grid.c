@@ -92,7 +92,7 @@ void ae_light_grid_release(ae_light_grid *grid) {
   free(grid);
 }
 
-static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9], int *rotated) {
+static ae_status lg_check_config(const ae_light_grid_config *c, double w2c[9], int *rotated) {
   const char *fn = "ae_light_grid_create";
   for (int i = 0; i < 3; ++i)
     if (!isfinite(c->camera_position[i]))
@@ -154,7 +154,7 @@ static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9]
   return AE_SUCCESS;
 }
 
-static uint32_t ae_lg_rays_per_point(const ae_light_grid *g) {
+static uint32_t lg_rays_per_point(const ae_light_grid *g) {
   const ae_sampler *s = g->sampler;
   if (g->cfg.estimator == AE_LEARN_NAIVE)
     return g->cfg.naive_rays_per_point;
@@ -182,7 +182,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   }
   double w2c[9];
   int rotated = 0;
-  ae_status st = ae_lg_check_config(&cfg, w2c, &rotated);
+  ae_status st = lg_check_config(&cfg, w2c, &rotated);
   if (st != AE_SUCCESS)
     return st;
   ae_light_grid *g = (ae_light_grid *)calloc(1, sizeof *g);
@@ -213,7 +213,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->num_tiles = sampler->tables.num_tiles;
   g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
   g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
-  g->acc = (_Atomic(ae_lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
+  g->acc = (_Atomic(ae__lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
   g->dirty = (_Atomic uint8_t *)calloc(g->num_cells, sizeof(*g->dirty));
   g->force_full = 1;
   if (!g->energy_share || !g->base_prob || !g->acc || !g->dirty) {
@@ -238,7 +238,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
             : (double)units / (double)sampler->tables.tile_total;
     g->tiles_with_energy += units > 0;
   }
-  g->rays_per_point = ae_lg_rays_per_point(g);
+  g->rays_per_point = lg_rays_per_point(g);
   /* A report is one ray, a learning point rays_per_point of them (every
      tile's, stratified): weighted as one learning point, thousands of
      reports drown the points' precise estimates and the pooling (its
@@ -253,7 +253,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
 
 /* ---- lookup ------------------------------------------------------------ */
 
-static uint32_t ae_lg_cell_of(const ae_light_grid *g, const double d[3]) {
+static uint32_t lg_cell_of(const ae_light_grid *g, const double d[3]) {
   double phi = atan2(d[0], d[2]);
   double theta = atan2(sqrt(d[0] * d[0] + d[2] * d[2]), d[1]);
   double u = 0.5 - phi / (2.0 * AE_PI);
@@ -266,7 +266,7 @@ static uint32_t ae_lg_cell_of(const ae_light_grid *g, const double d[3]) {
   return iy * g->cells_x + ix;
 }
 
-static void ae_lg_to_camera(const ae_light_grid *g, const double w[3], double d[3]) {
+static void lg_to_camera(const ae_light_grid *g, const double w[3], double d[3]) {
   if (!g->rotated) {
     d[0] = w[0]; d[1] = w[1]; d[2] = w[2];
     return;
@@ -289,9 +289,9 @@ ae_status ae_light_grid_cell_of_point(const ae_light_grid *grid, const float poi
   if (w[0] == 0.0 && w[1] == 0.0 && w[2] == 0.0) {
     d[0] = 0.0; d[1] = 0.0; d[2] = 1.0; /* at the camera: the cell straight ahead */
   } else {
-    ae_lg_to_camera(grid, w, d);
+    lg_to_camera(grid, w, d);
   }
-  *out_cell = ae_lg_cell_of(grid, d);
+  *out_cell = lg_cell_of(grid, d);
   return AE_SUCCESS;
 }
 
@@ -306,18 +306,18 @@ ae_status ae_light_grid_cell_of_direction(const ae_light_grid *grid, const float
                            "not finite",
                            (double)dir[0], (double)dir[1], (double)dir[2]);
   double d[3] = {dir[0], dir[1], dir[2]};
-  *out_cell = ae_lg_cell_of(grid, d);
+  *out_cell = lg_cell_of(grid, d);
   return AE_SUCCESS;
 }
 
 /* ---- statistics -------------------------------------------------------- */
 
-static size_t ae_lg_acc_bytes(const ae_light_grid *g) {
-  return sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
+static size_t lg_acc_bytes(const ae_light_grid *g) {
+  return sizeof(ae__lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
 }
 
-static size_t ae_lg_ext_bytes(const ae_light_grid *g) {
-  return sizeof(ae_lg_ext) + 4 * sizeof(uint64_t) * (size_t)g->num_tiles;
+static size_t lg_ext_bytes(const ae_light_grid *g) {
+  return sizeof(ae__lg_ext) + 4 * sizeof(uint64_t) * (size_t)g->num_tiles;
 }
 
 ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *out_info) {
@@ -339,12 +339,12 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   info.tiles_skipped = grid->num_tiles - grid->tiles_with_energy;
   size_t visited = 0, reported = 0;
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
-    ae_lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
+    ae__lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
     if (a) {
       ++visited;
       info.learning_points += atomic_load_explicit(&a->points, memory_order_relaxed);
       info.learning_rays += atomic_load_explicit(&a->rays, memory_order_relaxed);
-      ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+      ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
       if (e) {
         ++reported;
         info.reports += atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
@@ -376,7 +376,7 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
                            (grid->guide ? (size_t)grid->num_active *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
                                         : 0);
-  info.learning_bytes = visited * ae_lg_acc_bytes(grid) + reported * ae_lg_ext_bytes(grid);
+  info.learning_bytes = visited * lg_acc_bytes(grid) + reported * lg_ext_bytes(grid);
   info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
                (sizeof(*grid->acc) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
                info.committed_bytes + info.learning_bytes;
@@ -408,11 +408,11 @@ ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
                            cell, grid->num_cells);
   ae_light_grid_cell_info info;
   memset(&info, 0, sizeof info);
-  ae_lg_acc *a = atomic_load_explicit(&grid->acc[cell], memory_order_acquire);
+  ae__lg_acc *a = atomic_load_explicit(&grid->acc[cell], memory_order_acquire);
   if (a) {
     info.points = atomic_load_explicit(&a->points, memory_order_relaxed);
     info.rays = atomic_load_explicit(&a->rays, memory_order_relaxed);
-    ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+    ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
     if (e) {
       info.reports = atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
                      atomic_load_explicit(&e->reports[1], memory_order_relaxed);

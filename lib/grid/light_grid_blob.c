@@ -24,7 +24,7 @@
 #define AE_LG_VERSION 1u
 #define AE_LG_HEADER 48u
 
-static uint64_t ae_fnv(uint64_t h, const void *data, size_t n) {
+static uint64_t fnv(uint64_t h, const void *data, size_t n) {
   const unsigned char *p = (const unsigned char *)data;
   for (size_t i = 0; i < n; ++i) {
     h ^= p[i];
@@ -33,56 +33,57 @@ static uint64_t ae_fnv(uint64_t h, const void *data, size_t n) {
   return h;
 }
 
-static uint64_t ae_fnv_u32(uint64_t h, uint32_t v) {
+static uint64_t fnv_u32(uint64_t h, uint32_t v) {
   unsigned char b[4] = {(unsigned char)v, (unsigned char)(v >> 8), (unsigned char)(v >> 16),
                         (unsigned char)(v >> 24)};
-  return ae_fnv(h, b, 4);
+  return fnv(h, b, 4);
 }
 
-static uint64_t ae_fnv_float(uint64_t h, float f) {
+static uint64_t fnv_float(uint64_t h, float f) {
   uint32_t v;
   memcpy(&v, &f, 4);
-  return ae_fnv_u32(h, v);
+  return fnv_u32(h, v);
 }
 
 uint64_t ae__lg_fingerprint(const ae_light_grid *g) {
   const ae_sampler *s = g->sampler;
+  const ae__tables *tb = &s->tables;
   uint64_t h = 0xCBF29CE484222325ull;
-  h = ae_fnv_u32(h, s->tables.map->width);
-  h = ae_fnv_u32(h, s->tables.map->height);
-  h = ae_fnv_u32(h, s->tables.tile_rows);
-  h = ae_fnv_u32(h, s->tables.tile_cols);
-  h = ae_fnv_u32(h, (uint32_t)s->tables.constant);
-  for (uint32_t t = 0; t <= s->tables.num_tiles; ++t)
-    h = ae_fnv_u32(h, s->tables.tile_cdf[t]);
-  for (uint32_t t = 0; t < s->tables.num_tiles; ++t)
-    h = ae_fnv_u32(h, s->tables.tiles[t].units);
-  h = ae_fnv_u32(h, g->cells_x);
-  h = ae_fnv_u32(h, g->cells_y);
+  h = fnv_u32(h, tb->map->width);
+  h = fnv_u32(h, tb->map->height);
+  h = fnv_u32(h, tb->tile_rows);
+  h = fnv_u32(h, tb->tile_cols);
+  h = fnv_u32(h, (uint32_t)tb->constant);
+  for (uint32_t t = 0; t <= tb->num_tiles; ++t)
+    h = fnv_u32(h, tb->tile_cdf[t]);
+  for (uint32_t t = 0; t < tb->num_tiles; ++t)
+    h = fnv_u32(h, tb->tiles[t].units);
+  h = fnv_u32(h, g->cells_x);
+  h = fnv_u32(h, g->cells_y);
   for (int i = 0; i < 3; ++i)
-    h = ae_fnv_float(h, g->cfg.camera_position[i]);
+    h = fnv_float(h, g->cfg.camera_position[i]);
   for (int i = 0; i < 9; ++i)
-    h = ae_fnv_float(h, g->cfg.world_to_camera[i]);
+    h = fnv_float(h, g->cfg.world_to_camera[i]);
   return h;
 }
 
-static void ae_put32(unsigned char *p, uint32_t v) {
+static void put32(unsigned char *p, uint32_t v) {
   for (int i = 0; i < 4; ++i)
     p[i] = (unsigned char)(v >> (8 * i));
 }
-static void ae_put64(unsigned char *p, uint64_t v) {
+static void put64(unsigned char *p, uint64_t v) {
   for (int i = 0; i < 8; ++i)
     p[i] = (unsigned char)(v >> (8 * i));
 }
-static uint32_t ae_get32(const unsigned char *p) {
+static uint32_t get32(const unsigned char *p) {
   return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
 }
-static uint64_t ae_get64(const unsigned char *p) {
-  return (uint64_t)ae_get32(p) | (uint64_t)ae_get32(p + 4) << 32;
+static uint64_t get64(const unsigned char *p) {
+  return (uint64_t)get32(p) | (uint64_t)get32(p + 4) << 32;
 }
 
 /* Bytes of a blob, or 0 if the sizes overflow. */
-static size_t ae_lg_blob_size(uint64_t cells, uint64_t tiles, uint64_t active) {
+static size_t lg_blob_size(uint64_t cells, uint64_t tiles, uint64_t active) {
   if (cells > AE_MAX_GRID_CELLS || tiles > AE_MAX_QUANTIZE_COUNT || active > cells)
     return 0;
   uint64_t per = 4u + 4u * tiles;
@@ -102,7 +103,7 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_light_grid_save: nothing committed (call ae_light_grid_commit)");
   const uint32_t nc = grid->num_cells, nt = grid->num_tiles;
-  size_t size = ae_lg_blob_size(nc, nt, grid->num_active);
+  size_t size = lg_blob_size(nc, nt, grid->num_active);
   *out_size = size;
   if (!buffer)
     return AE_SUCCESS;
@@ -112,32 +113,32 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
   unsigned char *p = (unsigned char *)buffer;
   memset(p, 0, AE_LG_HEADER);
   memcpy(p, AE_LG_MAGIC, 8);
-  ae_put32(p + 8, AE_LG_VERSION);
-  ae_put32(p + 12, AE_LG_HEADER);
-  ae_put64(p + 16, ae__lg_fingerprint(grid));
-  ae_put32(p + 24, grid->cells_x);
-  ae_put32(p + 28, grid->cells_y);
-  ae_put32(p + 32, grid->sampler->tables.tile_rows);
-  ae_put32(p + 36, grid->sampler->tables.tile_cols);
-  ae_put32(p + 40, grid->num_active);
+  put32(p + 8, AE_LG_VERSION);
+  put32(p + 12, AE_LG_HEADER);
+  put64(p + 16, ae__lg_fingerprint(grid));
+  put32(p + 24, grid->cells_x);
+  put32(p + 28, grid->cells_y);
+  put32(p + 32, grid->sampler->tables.tile_rows);
+  put32(p + 36, grid->sampler->tables.tile_cols);
+  put32(p + 40, grid->num_active);
   unsigned char *q = p + AE_LG_HEADER;
   memcpy(q, grid->state, nc);
   q += nc;
   for (uint32_t c = 0; c < nc; ++c, q += 4) {
     uint32_t v;
     memcpy(&v, &grid->gain[c], 4);
-    ae_put32(q, v);
+    put32(q, v);
   }
   for (uint32_t c = 0; c < nc; ++c) {
     if (grid->slot[c] == AE_LG_NO_SLOT)
       continue;
-    ae_put32(q, c);
+    put32(q, c);
     q += 4;
     const uint32_t *cdf = grid->cdf + ae__lg_layout_offset(nt, grid->slot[c]);
     for (uint32_t t = 0; t < nt; ++t, q += 4)
-      ae_put32(q, ae__lg_cum(cdf, nt, t)); /* the plain CDF: independent of the layout */
+      put32(q, ae__lg_cum(cdf, nt, t)); /* the plain CDF: independent of the layout */
   }
-  ae_put64(q, ae_fnv(0xCBF29CE484222325ull, p, (size_t)(q - p)));
+  put64(q, fnv(0xCBF29CE484222325ull, p, (size_t)(q - p)));
   return AE_SUCCESS;
 }
 
@@ -151,22 +152,22 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
                            fn, size);
   if (memcmp(p, AE_LG_MAGIC, 8) != 0)
     return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: not a light grid blob (bad magic)", fn);
-  uint32_t version = ae_get32(p + 8);
+  uint32_t version = get32(p + 8);
   if (version != AE_LG_VERSION)
     return ae_report_error(AE_ERROR_MISMATCH,
                            "%s: blob format version %u, this library reads version %u", fn,
                            version, AE_LG_VERSION);
-  if (ae_get32(p + 12) != AE_LG_HEADER)
-    return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: bad header size %u", fn, ae_get32(p + 12));
-  uint32_t cx = ae_get32(p + 24), cy = ae_get32(p + 28), tr = ae_get32(p + 32),
-           tc = ae_get32(p + 36), active = ae_get32(p + 40);
+  if (get32(p + 12) != AE_LG_HEADER)
+    return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: bad header size %u", fn, get32(p + 12));
+  uint32_t cx = get32(p + 24), cy = get32(p + 28), tr = get32(p + 32),
+           tc = get32(p + 36), active = get32(p + 40);
   uint64_t cells = (uint64_t)cx * cy, tiles = (uint64_t)tr * tc;
-  size_t expected = ae_lg_blob_size(cells, tiles, active);
+  size_t expected = lg_blob_size(cells, tiles, active);
   if (expected == 0 || size != expected)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
                            "%s: blob is %zu bytes, its header implies %zu (truncated or broken)",
                            fn, size, expected);
-  if (ae_get64(p + size - 8) != ae_fnv(0xCBF29CE484222325ull, p, size - 8))
+  if (get64(p + size - 8) != fnv(0xCBF29CE484222325ull, p, size - 8))
     return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: checksum mismatch (corrupt blob)", fn);
   if (cx != grid->cells_x || cy != grid->cells_y || tr != grid->sampler->tables.tile_rows ||
       tc != grid->sampler->tables.tile_cols)
@@ -175,7 +176,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
                            "and %ux%u tiles",
                            fn, cx, cy, tr, tc, grid->cells_x, grid->cells_y,
                            grid->sampler->tables.tile_rows, grid->sampler->tables.tile_cols);
-  if (ae_get64(p + 16) != ae__lg_fingerprint(grid))
+  if (get64(p + 16) != ae__lg_fingerprint(grid))
     return ae_report_error(AE_ERROR_MISMATCH,
                            "%s: blob was learned for another map or camera (fingerprint differs)",
                            fn);
@@ -205,7 +206,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   }
   q += nc;
   for (uint32_t c = 0; c < nc; ++c, q += 4) {
-    uint32_t v = ae_get32(q);
+    uint32_t v = get32(q);
     memcpy(&gain[c], &v, 4);
   }
   if (st == AE_SUCCESS && adaptive != active)
@@ -213,7 +214,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
                          adaptive, active);
   int64_t last = -1;
   for (uint32_t i = 0; i < active && st == AE_SUCCESS; ++i) {
-    uint32_t c = ae_get32(q);
+    uint32_t c = get32(q);
     q += 4;
     if ((int64_t)c <= last || c >= nc || state[c] != AE_CELL_ADAPTIVE) {
       st = ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: bad adaptive cell index %u", fn, c);
@@ -223,7 +224,7 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
     slot[c] = i;
     uint32_t *out = cdf + ae__lg_layout_offset(nt, i), prev = 0;
     for (uint32_t t = 0; t < nt; ++t, q += 4) {
-      uint32_t cum = ae_get32(q);
+      uint32_t cum = get32(q);
       out[ae__lg_pos(nt, t)] = cum;
       uint32_t u = cum - prev;
       /* Unbiasedness: exactly the tiles with energy have units. */

@@ -21,30 +21,30 @@ typedef struct {
   double **scratch;      /* per worker: 5 * num_tiles doubles */
   ae_status *status;     /* per candidate */
   uint8_t *by_reports;   /* per candidate: decided by its next-event reports */
-} ae_lg_commit_job;
+} lg_commit_job;
 
 
-static uint64_t ae_lg_reports(const ae_lg_acc *a) {
-  const ae_lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
+static uint64_t lg_reports(const ae__lg_acc *a) {
+  const ae__lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
   return e ? atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
                  atomic_load_explicit(&e->reports[1], memory_order_relaxed)
            : 0;
 }
 
 /* What a cell's tile sums are worth in learning points. */
-static double ae_lg_estimates(const ae_lg_acc *a, double rw) {
+static double lg_estimates(const ae__lg_acc *a, double rw) {
   return (double)atomic_load_explicit(&a->points, memory_order_relaxed) +
-         rw * (double)ae_lg_reports(a);
+         rw * (double)lg_reports(a);
 }
 
-static double ae_lg_now(void) {
+static double lg_now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 /* Distinct neighbour columns of column cx (wrapping), at most 3. */
-static uint32_t ae_lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
+static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
   uint32_t k = 0;
   cols[k++] = cx;
   if (n >= 2)
@@ -56,8 +56,8 @@ static uint32_t ae_lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) 
 
 /* Held-out second moment of the mixture (1 - alpha) own_h / sum_h + alpha
    share, built from one half and judged on the other half's reports. */
-static double ae_lg_heldout_moment(const ae_light_grid *g, const double *own_h, double sum_h,
-                                   const _Atomic uint64_t *s_other, double n_other, double alpha) {
+static double lg_heldout_moment(const ae_light_grid *g, const double *own_h, double sum_h,
+                                const _Atomic uint64_t *s_other, double n_other, double alpha) {
   double m = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
     const double s2 =
@@ -71,8 +71,8 @@ static double ae_lg_heldout_moment(const ae_light_grid *g, const double *own_h, 
   return m / (n_other * AE_LG_FIXED_SCALE);
 }
 
-static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
-  ae_lg_commit_job *job = (ae_lg_commit_job *)context;
+static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
+  lg_commit_job *job = (lg_commit_job *)context;
   ae_light_grid *g = job->g;
   const uint32_t nt = g->num_tiles;
   const uint32_t cell = job->cells[index];
@@ -80,8 +80,8 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   double *own = job->scratch[worker], *pool = own + nt, *w = pool + nt;
   double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
-  const ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
-  const ae_lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
+  const ae__lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+  const ae__lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
 
   for (uint32_t t = 0; t < nt; ++t) {
     own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
@@ -91,19 +91,19 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   double scale = 0.0;
   if (k > 0.0) {
     uint32_t cols[3];
-    uint32_t ncols = ae_lg_neighbour_cols(cx, g->cells_x, cols);
+    uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
     double pool_points = 0.0;
     for (int dy = -1; dy <= 1; ++dy) {
       int64_t y = (int64_t)cy + dy;
       if (y < 0 || y >= (int64_t)g->cells_y)
         continue;
       for (uint32_t j = 0; j < ncols; ++j) {
-        const ae_lg_acc *n =
+        const ae__lg_acc *n =
             atomic_load_explicit(&g->acc[(uint32_t)y * g->cells_x + cols[j]], memory_order_acquire);
         if (!n)
           continue;
-        pool_points += ae_lg_estimates(n, g->report_weight);
-        const ae_lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
+        pool_points += lg_estimates(n, g->report_weight);
+        const ae__lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
         for (uint32_t t = 0; t < nt; ++t)
           pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
       }
@@ -128,7 +128,7 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     /* Held-out estimates of the next-event estimator's second moment under
        candidate mixtures, from the reports (drawn where the renderer shades,
        weighted as it uses them); the classical one's from every report. */
-    const ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+    const ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
     const _Atomic uint64_t *s0 = e->v + 2, *s1 = e->v + 3;
     const double n0 = (double)atomic_load_explicit(&e->reports[0], memory_order_relaxed);
     const double n1 = (double)atomic_load_explicit(&e->reports[1], memory_order_relaxed);
@@ -154,8 +154,8 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     double best = 0.0;
     for (uint32_t i = 0; i <= AE_LG_NUM_ALPHAS; ++i) {
       const double al = ae__lg_alpha_of(g, i);
-      const double m = 0.5 * (ae_lg_heldout_moment(g, own0, sum0, s1, n1, al) +
-                              ae_lg_heldout_moment(g, own1, sum1, s0, n0, al));
+      const double m = 0.5 * (lg_heldout_moment(g, own0, sum0, s1, n1, al) +
+                              lg_heldout_moment(g, own1, sum1, s0, n0, al));
       if (i == 0 || m < best) {
         best = m;
         alpha = al;
@@ -255,14 +255,14 @@ static void ae_lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
 
 /* Whether cell c must be recomputed: its data changed, or (pooling) a
    neighbour's did. */
-static int ae_lg_needs_rebuild(const ae_light_grid *g, uint32_t c) {
+static int lg_needs_rebuild(const ae_light_grid *g, uint32_t c) {
   if (atomic_load_explicit(&g->dirty[c], memory_order_relaxed))
     return 1;
   if (!(g->cfg.pool_points > 0.0f))
     return 0;
   const uint32_t cx = c % g->cells_x, cy = c / g->cells_x;
   uint32_t cols[3];
-  const uint32_t ncols = ae_lg_neighbour_cols(cx, g->cells_x, cols);
+  const uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
   for (int dy = -1; dy <= 1; ++dy) {
     const int64_t y = (int64_t)cy + dy;
     if (y < 0 || y >= (int64_t)g->cells_y)
@@ -278,7 +278,7 @@ static int ae_lg_needs_rebuild(const ae_light_grid *g, uint32_t c) {
 ae_status ae_light_grid_commit(ae_light_grid *grid) {
   if (!grid)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_commit: grid is NULL");
-  double start = ae_lg_now();
+  double start = lg_now();
   ae_light_grid *g = grid;
   const uint32_t nc = g->num_cells, nt = g->num_tiles;
   const int full = g->force_full || !g->committed || !g->state || !g->alpha;
@@ -296,7 +296,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   uint32_t ncand = 0, rebuilt = 0;
   for (uint32_t c = 0; c < nc; ++c) {
     slot[c] = AE_LG_NO_SLOT;
-    kept[c] = !full && !ae_lg_needs_rebuild(g, c);
+    kept[c] = !full && !lg_needs_rebuild(g, c);
     if (kept[c]) {
       state[c] = g->state[c];
       gain[c] = g->gain[c];
@@ -304,8 +304,8 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
       continue;
     }
     ++rebuilt;
-    const ae_lg_acc *a = atomic_load_explicit(&g->acc[c], memory_order_acquire);
-    const ae_lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
+    const ae__lg_acc *a = atomic_load_explicit(&g->acc[c], memory_order_acquire);
+    const ae__lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
     gain[c] = 1.0f;
     uint64_t points = a ? atomic_load_explicit(&a->points, memory_order_relaxed) : 0;
     uint64_t n0 = e ? atomic_load_explicit(&e->reports[0], memory_order_relaxed) : 0;
@@ -347,8 +347,8 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     g->state = state;
     g->gain = gain;
     g->alpha = alpha;
-    ae_lg_commit_job job = {g, cells, units, scratch, status, by_reports};
-    ae__parallel_for(workers, ncand, ae_lg_commit_cell, &job);
+    lg_commit_job job = {g, cells, units, scratch, status, by_reports};
+    ae__parallel_for(workers, ncand, lg_commit_cell, &job);
     g->state = old_state;
     g->gain = old_gain;
     g->alpha = old_alpha;
@@ -412,6 +412,6 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   for (uint32_t c = 0; c < nc; ++c)
     atomic_store_explicit(&g->dirty[c], 0, memory_order_relaxed);
   ae__lg_build_search_hints(g);
-  g->commit_seconds = ae_lg_now() - start;
+  g->commit_seconds = lg_now() - start;
   return AE_SUCCESS;
 }

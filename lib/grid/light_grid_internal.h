@@ -27,7 +27,7 @@
    allocated on its first report. Reports fall in two halves by a hash of
    their content, so that a distribution built from one half can be judged on
    the other (held-out second moments, no optimism from reusing the data). */
-typedef struct ae_lg_ext {
+typedef struct ae__lg_ext {
   _Atomic uint64_t reports[2]; /* per half */
   _Atomic uint64_t occluded;   /* reports with V < 1 or cos <= 0 */
   _Atomic uint64_t adaptive;   /* reports drawn while the cell had a learned distribution */
@@ -39,16 +39,16 @@ typedef struct ae_lg_ext {
      estimates the second moment under tile distribution Q). A report
      touches one line. */
   _Atomic uint64_t v[];
-} ae_lg_ext;
+} ae__lg_ext;
 #define AE_LG_EXT_STRIDE 4u
 
 /* Learning accumulators of one visited cell. */
-typedef struct ae_lg_acc {
+typedef struct ae__lg_acc {
   _Atomic uint64_t points;
   _Atomic uint64_t rays;
-  _Atomic(ae_lg_ext *) ext; /* NULL until the cell's first next-event report */
+  _Atomic(ae__lg_ext *) ext; /* NULL until the cell's first next-event report */
   _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points; reports: ext) */
-} ae_lg_acc;
+} ae__lg_acc;
 
 struct ae_light_grid {
   const ae_sampler *sampler; /* the one sampled: the caller's, or mis_sampler */
@@ -72,7 +72,7 @@ struct ae_light_grid {
   double total_energy;   /* sum of E_t */
   double *energy_share;  /* E_t / sum E */
   double *base_prob;     /* classical P(t), exactly as sampled */
-  _Atomic(ae_lg_acc *) *acc; /* num_cells; NULL = unvisited */
+  _Atomic(ae__lg_acc *) *acc; /* num_cells; NULL = unvisited */
   /* num_cells: set by a report that changed the cell's data since the last
      commit, which rebuilds only those (and their pooling neighbours) */
   _Atomic uint8_t *dirty;
@@ -128,7 +128,7 @@ static inline uint32_t ae__lg_pick_cdf(const uint32_t *cdf, uint32_t n, uint32_t
       lo = mid + 1;
   }
   uint32_t below = lo ? cdf[lo - 1] : 0u;
-  *rest = ae_remap(X, below, cdf[lo] - below);
+  *rest = ae__remap(X, below, cdf[lo] - below);
   return lo;
 }
 
@@ -248,7 +248,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
     ++j;
   uint32_t at = j < len - 1 ? inner[j] : L[b];
   uint32_t below = j ? inner[j - 1] : (b ? L[b - 1] : 0u);
-  *rest = ae_remap(X, below, at - below);
+  *rest = ae__remap(X, below, at - below);
   *width = at - below;
   return b * AE_LG_BLOCK + j;
 }
@@ -268,7 +268,7 @@ static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uin
   if (s->tables.constant) {
     const uint32_t U[2] = {U0, U1};
     ae_sample sample;
-    ae_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
+    ae__band_sample(&s->tables, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
     dir[0] = sample.direction[0];
     dir[1] = sample.direction[1];
     dir[2] = sample.direction[2];
@@ -277,12 +277,12 @@ static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uin
     *pq = 0;
     return;
   }
-  ae_pick p;
-  ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, U0, U1, &p);
+  ae__pick p;
+  ae__pick_pixel(&s->tables, t, 0, 0, t->w, t->h, t->units, U0, U1, &p);
   *px = t->x0 + p.x;
   *py = t->y0 + p.y;
   *pq = p.q;
-  ae_pixel_direction(s->tables.map, *px, *py, p.ua, p.ub, dir);
+  ae__pixel_direction(s->tables.map, *px, *py, p.ua, p.ub, dir);
 }
 
 /* Density of a direction inside tile t given the tile (q: the pixel's units). */
@@ -420,12 +420,12 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
 
 /* A visited cell's accumulators, allocated on its first report: lock-free,
    the first thread to publish wins and the others free theirs. */
-static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
-  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+static inline ae__lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
+  ae__lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
   if (a)
     return a;
-  ae_lg_acc *fresh =
-      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
+  ae__lg_acc *fresh =
+      (ae__lg_acc *)calloc(1, sizeof(ae__lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
   if (!fresh)
     return NULL;
   atomic_init(&fresh->points, 0);
@@ -433,7 +433,7 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
   atomic_init(&fresh->ext, NULL);
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     atomic_init(&fresh->a[t], 0);
-  ae_lg_acc *expected = NULL;
+  ae__lg_acc *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
                                               memory_order_acq_rel, memory_order_acquire))
     return fresh;
@@ -442,13 +442,13 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
 }
 
 /* A cell's report accumulators, allocated like ae__lg_cell_acc's. */
-static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
-  ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+static inline ae__lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae__lg_acc *a) {
+  ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
   if (e)
     return e;
   const size_t n = AE_LG_EXT_STRIDE * (size_t)g->num_tiles;
-  const size_t bytes = (sizeof(ae_lg_ext) + sizeof(uint64_t) * n + 63) / 64 * 64;
-  ae_lg_ext *fresh = (ae_lg_ext *)aligned_alloc(64, bytes);
+  const size_t bytes = (sizeof(ae__lg_ext) + sizeof(uint64_t) * n + 63) / 64 * 64;
+  ae__lg_ext *fresh = (ae__lg_ext *)aligned_alloc(64, bytes);
   if (!fresh)
     return NULL;
   memset(fresh, 0, bytes);
@@ -461,7 +461,7 @@ static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
     atomic_init(&fresh->pad[i], 0);
   for (size_t i = 0; i < n; ++i)
     atomic_init(&fresh->v[i], 0);
-  ae_lg_ext *expected = NULL;
+  ae__lg_ext *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&a->ext, &expected, fresh, memory_order_acq_rel,
                                               memory_order_acquire))
     return fresh;
@@ -469,7 +469,7 @@ static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
   return expected;
 }
 
-static inline void ae__lg_free_acc(ae_lg_acc *a) {
+static inline void ae__lg_free_acc(ae__lg_acc *a) {
   if (a)
     free(atomic_load_explicit(&a->ext, memory_order_acquire));
   free(a);
@@ -477,7 +477,7 @@ static inline void ae__lg_free_acc(ae_lg_acc *a) {
 
 /* A cell's tile sum: its learning points' and its reports', each report
    weighted `rw` (g->report_weight) against a learning point. */
-static inline double ae__lg_tile_sum(const ae_lg_acc *a, const ae_lg_ext *e, uint32_t t, double rw) {
+static inline double ae__lg_tile_sum(const ae__lg_acc *a, const ae__lg_ext *e, uint32_t t, double rw) {
   double v = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
   if (e) {
     const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;

@@ -5,12 +5,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-static inline uint64_t ae_lg_hash(uint64_t seed, uint64_t k) {
+static inline uint64_t lg_hash(uint64_t seed, uint64_t k) {
   return ae__lg_mix(seed ^ ae__lg_mix(k * 0xD1B54A32D192ED03ull + 0x632BE59BD9B4E019ull));
 }
 
-static void ae_lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, float weight,
-                              ae_learning_ray *ray) {
+static void lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, float weight,
+                           ae_learning_ray *ray) {
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(g->sampler, tile, (uint32_t)(h >> 32), (uint32_t)h, ray->direction, &x,
@@ -29,39 +29,40 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
                            "ae_light_grid_learning_rays: capacity %u < rays_per_point %u",
                            capacity, grid->rays_per_point);
   const ae_sampler *s = grid->sampler;
+  const ae__tables *tb = &s->tables;
   uint32_t n = 0;
   switch (grid->cfg.estimator) {
   case AE_LEARN_PER_TILE_ALL:
     for (uint32_t t = 0; t < grid->num_tiles; ++t)
       if (grid->base_prob[t] > 0.0)
-        ae_lg_ray_in_tile(grid, t, ae_lg_hash(seed, t), (float)grid->energy_share[t],
-                          &out_rays[n++]);
+        lg_ray_in_tile(grid, t, lg_hash(seed, t), (float)grid->energy_share[t],
+                       &out_rays[n++]);
     break;
   case AE_LEARN_PER_TILE_BLOCKS: {
     uint32_t block = 0;
-    for (uint32_t r0 = 0; r0 < s->tables.tile_rows; r0 += AE_LG_BLOCK_ROWS)
-      for (uint32_t c0 = 0; c0 < s->tables.tile_cols; c0 += AE_LG_BLOCK_COLS, ++block) {
+    for (uint32_t r0 = 0; r0 < tb->tile_rows; r0 += AE_LG_BLOCK_ROWS)
+      for (uint32_t c0 = 0; c0 < tb->tile_cols; c0 += AE_LG_BLOCK_COLS, ++block) {
         uint32_t members[AE_LG_BLOCK_ROWS * AE_LG_BLOCK_COLS], m = 0;
-        for (uint32_t r = r0; r < r0 + AE_LG_BLOCK_ROWS && r < s->tables.tile_rows; ++r)
-          for (uint32_t c = c0; c < c0 + AE_LG_BLOCK_COLS && c < s->tables.tile_cols; ++c) {
-            uint32_t t = r * s->tables.tile_cols + c;
+        for (uint32_t r = r0; r < r0 + AE_LG_BLOCK_ROWS && r < tb->tile_rows; ++r)
+          for (uint32_t c = c0; c < c0 + AE_LG_BLOCK_COLS && c < tb->tile_cols; ++c) {
+            uint32_t t = r * tb->tile_cols + c;
             if (grid->base_prob[t] > 0.0)
               members[m++] = t;
           }
         if (m == 0)
           continue;
-        uint64_t h = ae_lg_hash(seed, block);
+        uint64_t h = lg_hash(seed, block);
         uint32_t pick = (uint32_t)(((ae__lg_mix(h) >> 32) * m) >> 32);
         uint32_t t = members[pick];
-        ae_lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n++]);
+        lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n++]);
       }
     break;
   }
   case AE_LEARN_NAIVE:
     for (uint32_t k = 0; k < grid->rays_per_point; ++k) {
-      uint64_t h = ae_lg_hash(seed, k);
+      uint64_t h = lg_hash(seed, k);
       uint32_t rest;
-      uint32_t t = ae__lg_pick_cdf(s->tables.tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
+      uint32_t t = ae__lg_pick_cdf(tb->tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
       /* Y(L) / pdf of the classical distribution, normalized by sum E:
          E_t / (P(t) sum E) inside tile t. */
       float w = (float)(grid->energy_share[t] / grid->base_prob[t]);
@@ -97,7 +98,7 @@ ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_
   const uint32_t nt = grid->num_tiles, n = grid->rays_per_point;
   const double total = cdf ? (double)ae__lg_layout_total(cdf, nt) : 0.0;
   for (uint32_t k = 0; k < n; ++k) {
-    uint64_t h = ae_lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
+    uint64_t h = lg_hash(seed ^ 0x7F4A7C159E3779B9ull, k);
     uint32_t rest, t;
     double p;
     if (cdf) {
@@ -139,7 +140,7 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
       return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_report: value %u is NaN",
                              i);
   }
-  ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
+  ae__lg_acc *a = ae__lg_cell_acc(grid, cell);
   if (!a)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                            "ae_light_grid_report: out of memory for cell %u's accumulators", cell);
@@ -158,7 +159,7 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
   return AE_SUCCESS;
 }
 
-static inline uint32_t ae_lg_float_bits(float f) {
+static inline uint32_t lg_float_bits(float f) {
   uint32_t u;
   memcpy(&u, &f, sizeof u);
   return u;
@@ -166,15 +167,15 @@ static inline uint32_t ae_lg_float_bits(float f) {
 
 /* Which half a report falls in: a hash of what it says, so the same report
    lands in the same half on any thread, in any order. */
-static inline uint32_t ae_lg_report_half(const ae_light_report *r) {
-  uint64_t h = ae__lg_mix(((uint64_t)r->cell << 32) ^ ae_lg_float_bits(r->direction[0]));
-  h = ae__lg_mix(h ^ ((uint64_t)ae_lg_float_bits(r->direction[1]) << 32) ^
-                 ae_lg_float_bits(r->direction[2]));
-  h = ae__lg_mix(h ^ ae_lg_float_bits(r->pdf));
+static inline uint32_t lg_report_half(const ae_light_report *r) {
+  uint64_t h = ae__lg_mix(((uint64_t)r->cell << 32) ^ lg_float_bits(r->direction[0]));
+  h = ae__lg_mix(h ^ ((uint64_t)lg_float_bits(r->direction[1]) << 32) ^
+                 lg_float_bits(r->direction[2]));
+  h = ae__lg_mix(h ^ lg_float_bits(r->pdf));
   return (uint32_t)(h >> 63);
 }
 
-static ae_status ae_lg_check_report(const ae_light_grid *g, const ae_light_report *r, size_t i) {
+static ae_status lg_check_report(const ae_light_grid *g, const ae_light_report *r, size_t i) {
   const char *fn = "ae_light_grid_report_samples";
   if (r->cell >= g->num_cells)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: cell %u >= %u", fn, i, r->cell,
@@ -205,7 +206,7 @@ static ae_status ae_lg_check_report(const ae_light_grid *g, const ae_light_repor
   return AE_SUCCESS;
 }
 
-static inline uint64_t ae_lg_fixed(double x) {
+static inline uint64_t lg_fixed(double x) {
   x = x < (double)AE_LG_MAX_WEIGHT ? x : (double)AE_LG_MAX_WEIGHT;
   return (uint64_t)(x * AE_LG_FIXED_SCALE + 0.5);
 }
@@ -216,7 +217,7 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   if (!grid || (count && !reports))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   for (size_t i = 0; i < count; ++i) {
-    ae_status st = ae_lg_check_report(grid, &reports[i], i);
+    ae_status st = lg_check_report(grid, &reports[i], i);
     if (st != AE_SUCCESS)
       return st;
   }
@@ -225,7 +226,7 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   const double inv_total = 1.0 / grid->total_energy;
   /* Counters go out once per run of reports of the same cell (a renderer's
      batch is mostly coherent): fewer atomics on the cell's hot line. */
-  ae_lg_ext *e = NULL;
+  ae__lg_ext *e = NULL;
   uint32_t cell = UINT32_MAX;
   uint64_t n[2] = {0, 0}, occluded = 0, skipped = 0;
   int closed = 0;
@@ -245,7 +246,7 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
         break;
       cell = r->cell;
       n[0] = n[1] = occluded = skipped = 0;
-      ae_lg_acc *a = ae__lg_cell_acc(grid, cell);
+      ae__lg_acc *a = ae__lg_cell_acc(grid, cell);
       e = a ? ae__lg_cell_ext(grid, a) : NULL;
       if (!e)
         return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
@@ -262,19 +263,19 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
     uint32_t t = r->tile;
     if (t == AE_REPORT_TILE_UNKNOWN) {
       uint32_t x, y;
-      ae__world_dir_to_pixel(s->map, r->direction, &x, &y);
-      t = ae__tile_of(s, x, y);
+      ae__world_dir_to_pixel(s->tables.map, r->direction, &x, &y);
+      t = ae__tile_of(&s->tables, x, y);
     }
     const float cosine = r->cosine > 0.0f ? (r->cosine < 1.0f ? r->cosine : 1.0f) : 0.0f;
-    const uint32_t half = ae_lg_report_half(r);
+    const uint32_t half = lg_report_half(r);
     /* The tile probability it was drawn with: the cell's committed one. */
     const double p_used =
         L ? ae__lg_tile_prob_t(L, nt, t, ae__lg_cell_total(grid, cell, L)) : grid->base_prob[t];
     if (p_used > 0.0) {
       const double x = (double)r->visibility * (double)cosine * (double)r->contribution /
                        (double)r->pdf * inv_total;
-      const uint64_t f = ae_lg_fixed(x);
-      const uint64_t f2 = ae_lg_fixed(x * x * p_used);
+      const uint64_t f = lg_fixed(x);
+      const uint64_t f2 = lg_fixed(x * x * p_used);
       _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
       if (f)
         atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
@@ -287,7 +288,7 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   return AE_SUCCESS;
 }
 
-static void ae_lg_free_accumulators(ae_light_grid *grid) {
+static void lg_free_accumulators(ae_light_grid *grid) {
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
     ae__lg_free_acc(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
     atomic_store_explicit(&grid->acc[c], NULL, memory_order_release);
@@ -299,14 +300,14 @@ static void ae_lg_free_accumulators(ae_light_grid *grid) {
 ae_status ae_light_grid_drop_learning(ae_light_grid *grid) {
   if (!grid)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_drop_learning: grid is NULL");
-  ae_lg_free_accumulators(grid);
+  lg_free_accumulators(grid);
   return AE_SUCCESS;
 }
 
 ae_status ae_light_grid_reset(ae_light_grid *grid) {
   if (!grid)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_reset: grid is NULL");
-  ae_lg_free_accumulators(grid);
+  lg_free_accumulators(grid);
   ae__lg_free_committed(grid);
   grid->commit_seconds = 0.0;
   return AE_SUCCESS;

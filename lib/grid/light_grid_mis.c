@@ -11,7 +11,8 @@
 
 ae_status ae__lg_build_compensated(ae_light_grid *g) {
   const ae_sampler *s = g->user_sampler;
-  const ae_envmap *m = s->tables.map;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
   const uint32_t W = m->width, H = m->height;
   /* Mean importance per steradian, from the map's exact total weight. */
   const double mean = m->info.total_weight / (4.0 * AE_PI);
@@ -42,8 +43,8 @@ ae_status ae__lg_build_compensated(ae_light_grid *g) {
     return st;
   ae_sampler_config sc;
   ae_sampler_config_init(&sc);
-  sc.tile_rows = s->tables.tile_rows;
-  sc.tile_cols = s->tables.tile_cols;
+  sc.tile_rows = tb->tile_rows;
+  sc.tile_cols = tb->tile_cols;
   sc.num_threads = g->cfg.num_threads;
   sc.table_bits = s->info.table_bits; /* the caller chose the precision */
   sc.isa = s->isa;
@@ -66,33 +67,33 @@ ae_status ae__lg_build_compensated(ae_light_grid *g) {
 
 typedef struct {
   double y, omega;
-} ae_lg_px;
+} lg_px;
 
-static int ae_lg_px_desc(const void *a, const void *b) {
-  const double ya = ((const ae_lg_px *)a)->y, yb = ((const ae_lg_px *)b)->y;
+static int lg_px_desc(const void *a, const void *b) {
+  const double ya = ((const lg_px *)a)->y, yb = ((const lg_px *)b)->y;
   return ya < yb ? 1 : (ya > yb ? -1 : 0);
 }
 
 ae_status ae__lg_build_cell_mean(ae_light_grid *g) {
   const ae_sampler *s = g->user_sampler;
-  const ae_envmap *m = s->map;
-  const uint32_t nt = s->num_tiles;
+  const ae_envmap *m = s->tables.map;
+  const uint32_t nt = s->tables.num_tiles;
   if (m->info.is_constant) {
     g->mis_skipped = 1; /* nothing above any mean */
     return AE_SUCCESS;
   }
   size_t total = 0;
   for (uint32_t t = 0; t < nt; ++t)
-    total += (size_t)s->tiles[t].w * s->tiles[t].h;
+    total += (size_t)s->tables.tiles[t].w * s->tables.tiles[t].h;
   g->cm_first = (size_t *)malloc(sizeof(size_t) * (nt + 1));
   g->cm_y = (double *)malloc(sizeof(double) * (total ? total : 1));
   g->cm_omega = (double *)malloc(sizeof(double) * (total ? total : 1));
   g->cm_weight = (double *)malloc(sizeof(double) * (total ? total : 1));
   size_t widest = 1;
   for (uint32_t t = 0; t < nt; ++t)
-    widest = (size_t)s->tiles[t].w * s->tiles[t].h > widest ? (size_t)s->tiles[t].w * s->tiles[t].h
+    widest = (size_t)s->tables.tiles[t].w * s->tables.tiles[t].h > widest ? (size_t)s->tables.tiles[t].w * s->tables.tiles[t].h
                                                             : widest;
-  ae_lg_px *px = (ae_lg_px *)malloc(sizeof(ae_lg_px) * widest);
+  lg_px *px = (lg_px *)malloc(sizeof(lg_px) * widest);
   if (!g->cm_first || !g->cm_y || !g->cm_omega || !g->cm_weight || !px) {
     free(px);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
@@ -100,7 +101,7 @@ ae_status ae__lg_build_cell_mean(ae_light_grid *g) {
   }
   size_t at = 0;
   for (uint32_t t = 0; t < nt; ++t) {
-    const ae_tile *tl = &s->tiles[t];
+    const ae__tile *tl = &s->tables.tiles[t];
     size_t n = 0;
     for (uint32_t y = tl->y0; y < tl->y0 + tl->h; ++y)
       for (uint32_t x = tl->x0; x < tl->x0 + tl->w; ++x) {
@@ -108,7 +109,7 @@ ae_status ae__lg_build_cell_mean(ae_light_grid *g) {
         px[n].omega = m->row_omega[y];
         ++n;
       }
-    qsort(px, n, sizeof *px, ae_lg_px_desc);
+    qsort(px, n, sizeof *px, lg_px_desc);
     g->cm_first[t] = at;
     double so = 0.0, sw = 0.0;
     for (size_t i = 0; i < n; ++i, ++at) {
@@ -125,7 +126,7 @@ ae_status ae__lg_build_cell_mean(ae_light_grid *g) {
 }
 
 /* C_t(mean) = sum over the tile's pixels of max(0, Y - mean) * Omega. */
-static double ae_lg_above(const ae_light_grid *g, uint32_t t, double mean) {
+static double lg_above(const ae_light_grid *g, uint32_t t, double mean) {
   const size_t first = g->cm_first[t], end = g->cm_first[t + 1];
   size_t lo = first, hi = end; /* first pixel with Y <= mean */
   while (lo < hi) {
@@ -145,7 +146,7 @@ double ae__lg_cell_mean_compensate(const ae_light_grid *g, double *own, double s
   double seen_omega = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     if (own[t] > 0.0 && g->energy_share[t] > 0.0)
-      seen_omega += own[t] / g->energy_share[t] * ae__tile_solid_angle(s->map, &s->tiles[t]);
+      seen_omega += own[t] / g->energy_share[t] * ae__tile_solid_angle(s->tables.map, &s->tables.tiles[t]);
   if (!(seen_omega > 0.0))
     return 0.0;
   const double mean = sum / seen_omega * g->total_energy;
@@ -154,7 +155,7 @@ double ae__lg_cell_mean_compensate(const ae_light_grid *g, double *own, double s
     if (!(own[t] > 0.0))
       continue;
     const double all = g->cm_weight[g->cm_first[t + 1] - 1];
-    own[t] = all > 0.0 ? own[t] * (ae_lg_above(g, t, mean) / all) : 0.0;
+    own[t] = all > 0.0 ? own[t] * (lg_above(g, t, mean) / all) : 0.0;
     out += own[t];
   }
   return out;

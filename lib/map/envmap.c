@@ -19,7 +19,7 @@ void ae_envmap_options_init(ae_envmap_options *options) {
   options->world_to_map[0] = options->world_to_map[4] = options->world_to_map[8] = 1.0f;
 }
 
-static ae_status ae_check_rotation(const float r[9], int *rotated) {
+static ae_status check_rotation(const float r[9], int *rotated) {
   double worst = 0.0;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) {
@@ -43,7 +43,7 @@ static ae_status ae_check_rotation(const float r[9], int *rotated) {
   return AE_SUCCESS;
 }
 
-static ae_status ae_check_image(const ae_image_view *image, size_t *row_bytes) {
+static ae_status check_image(const ae_image_view *image, size_t *row_bytes) {
   if (image->width == 0 || image->height == 0)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_envmap_create: image is %ux%u",
                            image->width, image->height);
@@ -74,7 +74,7 @@ static ae_status ae_check_image(const ae_image_view *image, size_t *row_bytes) {
   return AE_SUCCESS;
 }
 
-static void ae_compute_rows(ae_envmap *m) {
+static void compute_rows(ae_envmap *m) {
   const double dphi = 2.0 * AE_PI / m->width;
   for (uint32_t y = 0; y <= m->height; ++y)
     m->cos_edge[y] = cos(AE_PI * y / m->height);
@@ -95,20 +95,20 @@ typedef struct {
   uint32_t bad_x;   /* first non-finite pixel refused, or UINT32_MAX */
   uint32_t bad_c;
   float bad_value;
-} ae_row_stats;
+} row_stats;
 
 typedef struct {
   ae_envmap *m;
   const ae_image_view *image;
   size_t stride;
   ae_nonfinite_policy policy;
-  ae_row_stats *rows;
-} ae_copy_job;
+  row_stats *rows;
+} copy_job;
 
-static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
-  ae_copy_job *job = (ae_copy_job *)context;
+static void copy_row(void *context, uint32_t y, uint32_t worker) {
+  copy_job *job = (copy_job *)context;
   ae_envmap *m = job->m;
-  ae_row_stats *st = &job->rows[y];
+  row_stats *st = &job->rows[y];
   const uint32_t in_ch = job->image->channels, out_ch = m->channels, w = m->width;
   const float *src = (const float *)((const char *)job->image->pixels + job->stride * y);
   float *dst = m->pixels + (size_t)y * w * out_ch;
@@ -180,18 +180,18 @@ static void ae_copy_row(void *context, uint32_t y, uint32_t worker) {
 
 /* Copies, clamps and validates the pixels (rows in parallel); fills the info
    counters, reduced in row order so they do not depend on threads. */
-static ae_status ae_copy_pixels(ae_envmap *m, const ae_image_view *image, size_t stride,
-                                ae_nonfinite_policy policy, uint32_t num_threads) {
-  ae_row_stats *rows = (ae_row_stats *)malloc(sizeof(ae_row_stats) * m->height);
+static ae_status copy_pixels(ae_envmap *m, const ae_image_view *image, size_t stride,
+                             ae_nonfinite_policy policy, uint32_t num_threads) {
+  row_stats *rows = (row_stats *)malloc(sizeof(row_stats) * m->height);
   if (!rows)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_envmap_create: out of memory");
-  ae_copy_job job = {m, image, stride, policy, rows};
-  ae__parallel_for(ae__parallel_workers(num_threads, m->height), m->height, ae_copy_row, &job);
+  copy_job job = {m, image, stride, policy, rows};
+  ae__parallel_for(ae__parallel_workers(num_threads, m->height), m->height, copy_row, &job);
   ae_envmap_info *info = &m->info;
   int constant = 1;
   double total = 0.0;
   for (uint32_t y = 0; y < m->height; ++y) {
-    const ae_row_stats *st = &rows[y];
+    const row_stats *st = &rows[y];
     if (st->bad_x != UINT32_MAX) {
       ae_status bad = ae_report_error(
           AE_ERROR_INVALID_PIXEL,
@@ -229,7 +229,7 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
       return s;
   }
   size_t stride = 0;
-  ae_status s = ae_check_image(image, &stride);
+  ae_status s = check_image(image, &stride);
   if (s != AE_SUCCESS)
     return s;
   if (opt.importance != AE_IMPORTANCE_LUMINANCE && opt.importance != AE_IMPORTANCE_CHANNEL)
@@ -245,7 +245,7 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
                            "channel(s) (alpha is ignored)",
                            opt.importance_channel, kept);
   int rotated = 0;
-  s = ae_check_rotation(opt.world_to_map, &rotated);
+  s = check_rotation(opt.world_to_map, &rotated);
   if (s != AE_SUCCESS)
     return s;
 
@@ -277,8 +277,8 @@ ae_status ae_envmap_create(const ae_image_view *image, const ae_envmap_options *
   }
   memcpy(m->world_to_map, opt.world_to_map, sizeof m->world_to_map);
   m->rotated = rotated;
-  ae_compute_rows(m);
-  s = ae_copy_pixels(m, image, stride, opt.nonfinite, opt.num_threads);
+  compute_rows(m);
+  s = copy_pixels(m, image, stride, opt.nonfinite, opt.num_threads);
   if (s != AE_SUCCESS) {
     ae_envmap_release(m);
     return s;

@@ -25,7 +25,7 @@ _Static_assert(AE_CL_CELL_ADAPTIVE == AE_CELL_ADAPTIVE &&
                    AE_CL_CELL_NO_GAIN == AE_CELL_NO_GAIN,
                "cell states");
 
-static const char *const ae_kernel_names[K_COUNT] = {
+static const char *const kernel_names[AE_K_COUNT] = {
     "ae_k_sample",        "ae_k_pdf",           "ae_k_grid_sample",
     "ae_k_grid_pdf",      "ae_k_cell_of_point", "ae_k_learning_rays",
     "ae_k_learn_report",  "ae_k_sat_build",     "ae_k_tile_cdf",
@@ -34,18 +34,21 @@ static const char *const ae_kernel_names[K_COUNT] = {
 
 /* ---- errors ------------------------------------------------------------- */
 
-static const char *ae_cl_error_name(cl_int e) {
+static const char *cl_error_name(cl_int e) {
   switch (e) {
-#define N(x) case x: return #x;
-    N(CL_DEVICE_NOT_FOUND) N(CL_DEVICE_NOT_AVAILABLE) N(CL_COMPILER_NOT_AVAILABLE)
-    N(CL_MEM_OBJECT_ALLOCATION_FAILURE) N(CL_OUT_OF_RESOURCES) N(CL_OUT_OF_HOST_MEMORY)
-    N(CL_BUILD_PROGRAM_FAILURE) N(CL_INVALID_VALUE) N(CL_INVALID_PLATFORM) N(CL_INVALID_DEVICE)
-    N(CL_INVALID_CONTEXT) N(CL_INVALID_COMMAND_QUEUE) N(CL_INVALID_MEM_OBJECT)
-    N(CL_INVALID_BUFFER_SIZE) N(CL_INVALID_PROGRAM) N(CL_INVALID_KERNEL_NAME)
-    N(CL_INVALID_KERNEL) N(CL_INVALID_ARG_INDEX) N(CL_INVALID_ARG_VALUE) N(CL_INVALID_ARG_SIZE)
-    N(CL_INVALID_KERNEL_ARGS) N(CL_INVALID_WORK_GROUP_SIZE) N(CL_INVALID_WORK_ITEM_SIZE)
-    N(CL_INVALID_GLOBAL_WORK_SIZE) N(CL_INVALID_OPERATION) N(CL_INVALID_BUILD_OPTIONS)
-#undef N
+#define AE_CL_ERR(x) case x: return #x;
+    AE_CL_ERR(CL_DEVICE_NOT_FOUND) AE_CL_ERR(CL_DEVICE_NOT_AVAILABLE)
+    AE_CL_ERR(CL_COMPILER_NOT_AVAILABLE) AE_CL_ERR(CL_MEM_OBJECT_ALLOCATION_FAILURE)
+    AE_CL_ERR(CL_OUT_OF_RESOURCES) AE_CL_ERR(CL_OUT_OF_HOST_MEMORY)
+    AE_CL_ERR(CL_BUILD_PROGRAM_FAILURE) AE_CL_ERR(CL_INVALID_VALUE) AE_CL_ERR(CL_INVALID_PLATFORM)
+    AE_CL_ERR(CL_INVALID_DEVICE) AE_CL_ERR(CL_INVALID_CONTEXT) AE_CL_ERR(CL_INVALID_COMMAND_QUEUE)
+    AE_CL_ERR(CL_INVALID_MEM_OBJECT) AE_CL_ERR(CL_INVALID_BUFFER_SIZE) AE_CL_ERR(CL_INVALID_PROGRAM)
+    AE_CL_ERR(CL_INVALID_KERNEL_NAME) AE_CL_ERR(CL_INVALID_KERNEL) AE_CL_ERR(CL_INVALID_ARG_INDEX)
+    AE_CL_ERR(CL_INVALID_ARG_VALUE) AE_CL_ERR(CL_INVALID_ARG_SIZE) AE_CL_ERR(CL_INVALID_KERNEL_ARGS)
+    AE_CL_ERR(CL_INVALID_WORK_GROUP_SIZE) AE_CL_ERR(CL_INVALID_WORK_ITEM_SIZE)
+    AE_CL_ERR(CL_INVALID_GLOBAL_WORK_SIZE) AE_CL_ERR(CL_INVALID_OPERATION)
+    AE_CL_ERR(CL_INVALID_BUILD_OPTIONS)
+#undef AE_CL_ERR
   case -1001: return "CL_PLATFORM_NOT_FOUND_KHR";
   default: return "CL error";
   }
@@ -56,7 +59,7 @@ ae_status ae__cl_fail(cl_int e, const char *fn, const char *what) {
                   e == CL_OUT_OF_HOST_MEMORY || e == CL_INVALID_BUFFER_SIZE)
                      ? AE_ERROR_OUT_OF_MEMORY
                      : AE_ERROR_UNSUPPORTED;
-  return ae_report_error(st, "%s: %s failed with %d (%s)%s", fn, what, (int)e, ae_cl_error_name(e),
+  return ae_report_error(st, "%s: %s failed with %d (%s)%s", fn, what, (int)e, cl_error_name(e),
                          st == AE_ERROR_OUT_OF_MEMORY ? ": out of device memory" : "");
 }
 
@@ -82,7 +85,7 @@ uint32_t ae_opencl_platform_count(void) {
   return n;
 }
 
-static int ae_has_ext(cl_device_id d, const char *ext) {
+static int has_ext(cl_device_id d, const char *ext) {
   size_t n = 0;
   if (clGetDeviceInfo(d, CL_DEVICE_EXTENSIONS, 0, NULL, &n) != CL_SUCCESS || !n)
     return 0;
@@ -101,7 +104,7 @@ static int ae_has_ext(cl_device_id d, const char *ext) {
 }
 
 /* Device `index` of platform `pi`, GPUs / accelerators before the others. */
-static ae_status ae_pick_device(uint32_t pi, uint32_t di, cl_platform_id *op, cl_device_id *od) {
+static ae_status pick_device(uint32_t pi, uint32_t di, cl_platform_id *op, cl_device_id *od) {
   const char *fn = "ae_opencl_create";
   cl_uint np = 0;
   cl_int e = clGetPlatformIDs(0, NULL, &np);
@@ -110,7 +113,7 @@ static ae_status ae_pick_device(uint32_t pi, uint32_t di, cl_platform_id *op, cl
                            "%s: no OpenCL platform (clGetPlatformIDs: %d %s); install an ICD "
                            "(e.g. pocl-opencl-icd); with PoCL, set POCL_CACHE_DIR to a writable "
                            "folder",
-                           fn, (int)e, e == CL_SUCCESS ? "0 platforms" : ae_cl_error_name(e));
+                           fn, (int)e, e == CL_SUCCESS ? "0 platforms" : cl_error_name(e));
   if (pi >= np)
     return ae_report_error(AE_ERROR_UNSUPPORTED, "%s: platform index %u >= %u platforms", fn, pi,
                            np);
@@ -146,7 +149,7 @@ static ae_status ae_pick_device(uint32_t pi, uint32_t di, cl_platform_id *op, cl
   return AE_SUCCESS;
 }
 
-static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
+static ae_status build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
   const char *fn = "ae_opencl_create";
   const char *srcs[3] = {ae__cl_device_source, ae__cl_kernels_source,
                          cfg->extra_source ? cfg->extra_source : ""};
@@ -211,16 +214,16 @@ static ae_status ae_build_program(ae_opencl *cl, const ae_opencl_config *cfg) {
       snprintf(cfg->build_log, cfg->build_log_capacity, "%s", log ? log : "");
     ae_status st = ae_report_error(AE_ERROR_UNSUPPORTED,
                                    "%s: clBuildProgram failed with %d (%s) on %s; build log: %.300s",
-                                   fn, (int)e, ae_cl_error_name(e), cl->name, log ? log : "");
+                                   fn, (int)e, cl_error_name(e), cl->name, log ? log : "");
     free(log);
     return st;
   }
-  for (int k = 0; k < K_COUNT; ++k) {
+  for (int k = 0; k < AE_K_COUNT; ++k) {
     if (!cl->has_int64_atomics && AE_K_LEARNING(k))
       continue;
-    cl->kernels[k] = clCreateKernel(cl->program, ae_kernel_names[k], &e);
+    cl->kernels[k] = clCreateKernel(cl->program, kernel_names[k], &e);
     if (e != CL_SUCCESS)
-      return ae__cl_fail(e, fn, ae_kernel_names[k]);
+      return ae__cl_fail(e, fn, kernel_names[k]);
   }
   return AE_SUCCESS;
 }
@@ -270,7 +273,7 @@ ae_status ae_opencl_create(const ae_opencl_config *config, ae_opencl **out_cl) {
     }
     clGetDeviceInfo(cl->device, CL_DEVICE_PLATFORM, sizeof cl->platform, &cl->platform, NULL);
   } else {
-    if ((st = ae_pick_device(cfg.platform_index, cfg.device_index, &cl->platform, &cl->device)) !=
+    if ((st = pick_device(cfg.platform_index, cfg.device_index, &cl->platform, &cl->device)) !=
         AE_SUCCESS)
       goto fail;
     cl->context = clCreateContext(NULL, 1, &cl->device, NULL, NULL, &e);
@@ -288,13 +291,13 @@ ae_status ae_opencl_create(const ae_opencl_config *config, ae_opencl **out_cl) {
     pname[sizeof pname - 1] = dname[sizeof dname - 1] = 0;
     snprintf(cl->name, sizeof cl->name, "%s: %s", pname, dname);
   }
-  if (!ae_has_ext(cl->device, "cl_khr_fp64")) {
+  if (!has_ext(cl->device, "cl_khr_fp64")) {
     st = ae_report_error(AE_ERROR_UNSUPPORTED,
                          "%s: device %s lacks cl_khr_fp64, which the device code needs", fn,
                          cl->name);
     goto fail;
   }
-  cl->has_int64_atomics = ae_has_ext(cl->device, "cl_khr_int64_base_atomics");
+  cl->has_int64_atomics = has_ext(cl->device, "cl_khr_int64_base_atomics");
   if (cfg.queue) {
     cl->queue = cfg.queue;
     clRetainCommandQueue(cl->queue);
@@ -317,7 +320,7 @@ ae_status ae_opencl_create(const ae_opencl_config *config, ae_opencl **out_cl) {
     if (cfg.max_device_bytes && (!cl->max_total || cfg.max_device_bytes < cl->max_total))
       cl->max_total = cfg.max_device_bytes;
   }
-  if ((st = ae_build_program(cl, &cfg)) != AE_SUCCESS)
+  if ((st = build_program(cl, &cfg)) != AE_SUCCESS)
     goto fail;
   {
     const char *env = getenv("AE_OPENCL_LOCAL");
@@ -334,7 +337,7 @@ fail:
 void ae_opencl_release(ae_opencl *cl) {
   if (!cl)
     return;
-  for (int k = 0; k < K_COUNT; ++k)
+  for (int k = 0; k < AE_K_COUNT; ++k)
     if (cl->kernels[k])
       clReleaseKernel(cl->kernels[k]);
   if (cl->program)

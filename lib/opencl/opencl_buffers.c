@@ -40,7 +40,7 @@ void ae__cl_release_mem(ae_opencl *cl, cl_mem *m) {
 }
 
 /* Scratch I/O buffer slot i of at least `bytes`. */
-ae_status ae__cl_io_get(ae_opencl *cl, ae_io *io, int i, size_t bytes, const char *fn) {
+ae_status ae__cl_io_get(ae_opencl *cl, ae__io *io, int i, size_t bytes, const char *fn) {
   if (io->mem[i] && io->size[i] >= bytes)
     return AE_SUCCESS;
   ae__cl_release_mem(cl, &io->mem[i]);
@@ -51,7 +51,7 @@ ae_status ae__cl_io_get(ae_opencl *cl, ae_io *io, int i, size_t bytes, const cha
   return st;
 }
 
-void ae__cl_io_free(ae_opencl *cl, ae_io *io) {
+void ae__cl_io_free(ae_opencl *cl, ae__io *io) {
   for (int i = 0; i < 5; ++i)
     ae__cl_release_mem(cl, &io->mem[i]);
 }

@@ -4,8 +4,8 @@
 
 /* ---- light grids ---------------------------------------------------------- */
 
-static ae_status ae_grid_upload_committed(ae_opencl_grid *dg, const ae_light_grid *g,
-                                          const char *fn) {
+static ae_status grid_upload_committed(ae_opencl_grid *dg, const ae_light_grid *g,
+                                       const char *fn) {
   ae_opencl *cl = dg->cl;
   ae_cl_grid hg;
   memset(&hg, 0, sizeof hg);
@@ -74,7 +74,7 @@ ae_status ae_opencl_grid_create(ae_opencl *cl, const ae_light_grid *g, ae_opencl
   dg->min_points = g->cfg.min_points;
   ae_status st = ae_opencl_sampler_upload(cl, g->sampler, &dg->sampler);
   if (st == AE_SUCCESS)
-    st = ae_grid_upload_committed(dg, g, fn);
+    st = grid_upload_committed(dg, g, fn);
   /* The per-tile learning rays: one into every tile with energy. */
   uint32_t *rt = (uint32_t *)malloc(sizeof(uint32_t) * (g->num_tiles ? g->num_tiles : 1));
   float *rw = (float *)malloc(sizeof(float) * (g->num_tiles ? g->num_tiles : 1));
@@ -129,7 +129,7 @@ ae_status ae_opencl_grid_update(ae_opencl_grid *dg, const ae_light_grid *g) {
   if (g->num_cells != dg->num_cells || g->num_tiles != dg->num_tiles)
     return ae_report_error(AE_ERROR_MISMATCH, "%s: the grid is not the one the device copy was made from",
                            fn);
-  return ae_grid_upload_committed(dg, g, fn);
+  return grid_upload_committed(dg, g, fn);
 }
 
 void ae_opencl_grid_release(ae_opencl_grid *dg) {
@@ -192,7 +192,7 @@ ae_status ae_opencl_grid_learning_rays_batch(ae_opencl_grid *dg, size_t points,
   st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 8 * points, seeds, &mseeds, NULL);
   if (st == AE_SUCCESS)
     st = ae__cl_buffer(cl, fn, CL_MEM_WRITE_ONLY, 12 * points * rpp, NULL, &mdir, NULL);
-  cl_kernel k = cl->kernels[K_LEARNING_RAYS];
+  cl_kernel k = cl->kernels[AE_K_LEARNING_RAYS];
   cl_uint np = (cl_uint)points, r = rpp;
   if (st == AE_SUCCESS) st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 7, sizeof np, &np, fn);
@@ -239,7 +239,7 @@ ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dg, size_t points, uint32_
   if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * nr, tiles, &m[1], NULL);
   if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * nr, weights, &m[2], NULL);
   if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * nr, values, &m[3], NULL);
-  cl_kernel k = cl->kernels[K_LEARN_REPORT];
+  cl_kernel k = cl->kernels[AE_K_LEARN_REPORT];
   cl_uint nt = dg->num_tiles, np = (cl_uint)points, r = rpp;
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 0, dg->acc, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 1, sizeof nt, &nt, fn);
@@ -273,7 +273,7 @@ ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
     const uint64_t *src = h + (size_t)c * stride;
     if (src[0] == 0 && src[1] == 0)
       continue; /* no learning point: nothing was reported */
-    ae_lg_acc *a = ae__lg_cell_acc(g, c);
+    ae__lg_acc *a = ae__lg_cell_acc(g, c);
     if (!a) {
       st = ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory for cell %u", fn, c);
       break;

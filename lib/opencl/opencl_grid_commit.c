@@ -33,7 +33,7 @@ ae_status ae_opencl_grid_commit(ae_opencl_grid *dg, uint32_t *out_active_cells) 
   /* 1. which cells have enough points; the host lists them (4 bytes a cell
      each way: the accumulators and CDFs stay on the device) */
   cl_uint unt = nt, unc = nc, minp = dg->min_points;
-  cl_kernel k = cl->kernels[K_COMMIT_CLASSIFY];
+  cl_kernel k = cl->kernels[AE_K_COMMIT_CLASSIFY];
   if (st == AE_SUCCESS)
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_WRITE, 4 * (size_t)nc, NULL, &mstate, NULL);
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 0, dg->acc, fn);
@@ -61,7 +61,7 @@ ae_status ae_opencl_grid_commit(ae_opencl_grid *dg, uint32_t *out_active_cells) 
     if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, rw, 8 * per_chunk, NULL, &mw, NULL);
     if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, rw, 8 * per_chunk, NULL, &mf, NULL);
     if (st == AE_SUCCESS) st = ae__cl_buffer(cl, fn, rw, 4 * (size_t)chunk, NULL, &mrows, NULL);
-    k = cl->kernels[K_COMMIT_CELL];
+    k = cl->kernels[AE_K_COMMIT_CELL];
     cl_uint cx = dg->host_grid.cells_x, cy = dg->host_grid.cells_y, one = 1;
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 0, dg->acc, fn);
     if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 1, sizeof unt, &unt, fn);
@@ -108,7 +108,7 @@ ae_status ae_opencl_grid_commit(ae_opencl_grid *dg, uint32_t *out_active_cells) 
   if (st == AE_SUCCESS && active) {
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * (size_t)ncand, state, &mcs, NULL);
     cl_ulong count = (cl_ulong)ncand * nt;
-    k = cl->kernels[K_COMMIT_LAYOUT];
+    k = cl->kernels[AE_K_COMMIT_LAYOUT];
     if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 0, sizeof unt, &unt, fn);
     if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 1, sizeof count, &count, fn);
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 2, mcs, fn);

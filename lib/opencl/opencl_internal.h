@@ -21,12 +21,12 @@ extern const char ae__cl_kernels_source[];
 
 /* The kernels, in the order of their names in opencl.c. */
 enum {
-  K_SAMPLE, K_PDF, K_GRID_SAMPLE, K_GRID_PDF, K_CELL_OF_POINT, K_LEARNING_RAYS, K_LEARN_REPORT,
-  K_SAT_BUILD, K_TILE_CDF, K_PDF_FIX, K_GRID_PDF_FIX, K_COMMIT_CLASSIFY, K_COMMIT_CELL,
-  K_COMMIT_LAYOUT, K_COUNT
+  AE_K_SAMPLE, AE_K_PDF, AE_K_GRID_SAMPLE, AE_K_GRID_PDF, AE_K_CELL_OF_POINT, AE_K_LEARNING_RAYS,
+  AE_K_LEARN_REPORT, AE_K_SAT_BUILD, AE_K_TILE_CDF, AE_K_PDF_FIX, AE_K_GRID_PDF_FIX,
+  AE_K_COMMIT_CLASSIFY, AE_K_COMMIT_CELL, AE_K_COMMIT_LAYOUT, AE_K_COUNT
 };
 /* The kernels that need cl_khr_int64_base_atomics (built without AE_CL_NO_LEARNING). */
-#define AE_K_LEARNING(k) ((k) == K_LEARN_REPORT || (k) >= K_COMMIT_CLASSIFY)
+#define AE_K_LEARNING(k) ((k) == AE_K_LEARN_REPORT || (k) >= AE_K_COMMIT_CLASSIFY)
 
 struct ae_opencl {
   cl_platform_id platform;
@@ -34,7 +34,7 @@ struct ae_opencl {
   cl_context context;
   cl_command_queue queue;
   cl_program program;
-  cl_kernel kernels[K_COUNT];
+  cl_kernel kernels[AE_K_COUNT];
   int has_int64_atomics;
   uint32_t lanes; /* queries a work-item of the sample / pdf kernels (AE_CL_LANES) */
   uint32_t build_wg; /* work-group size of the table build and commit kernels */
@@ -45,10 +45,10 @@ struct ae_opencl {
   char name[256];
 };
 
-typedef struct ae_io {
+typedef struct ae__io {
   cl_mem mem[5];
   size_t size[5];
-} ae_io;
+} ae__io;
 
 struct ae_opencl_sampler {
   ae_opencl *cl;
@@ -57,7 +57,7 @@ struct ae_opencl_sampler {
   uint32_t num_tiles;
   uint64_t table_entries, row_entries;
   size_t bytes;
-  ae_io io;
+  ae__io io;
   cl_mem fix;        /* ae_k_pdf's list of directions near a pixel edge */
   size_t fix_size;
 };
@@ -74,7 +74,7 @@ struct ae_opencl_grid {
   double pool_k, alpha, min_gain;
   int cell_mean; /* AE_MIS_CELL_MEAN: the device commit does not compensate */
   uint32_t min_points;
-  ae_io io;
+  ae__io io;
 };
 
 /* Reports a failed OpenCL call `what` of `fn`: AE_ERROR_OUT_OF_MEMORY for the
@@ -88,8 +88,8 @@ ae_status ae__cl_buffer(ae_opencl *cl, const char *fn, cl_mem_flags flags, size_
 /* Releases *m (if any), uncounts it and sets it to NULL. */
 void ae__cl_release_mem(ae_opencl *cl, cl_mem *m);
 /* Scratch I/O buffer slot i of at least `bytes`. */
-ae_status ae__cl_io_get(ae_opencl *cl, ae_io *io, int i, size_t bytes, const char *fn);
-void ae__cl_io_free(ae_opencl *cl, ae_io *io);
+ae_status ae__cl_io_get(ae_opencl *cl, ae__io *io, int i, size_t bytes, const char *fn);
+void ae__cl_io_free(ae_opencl *cl, ae__io *io);
 /* Blocking transfers between a buffer's start and host memory. */
 ae_status ae__cl_write(ae_opencl *cl, cl_mem m, size_t bytes, const void *p, const char *fn);
 ae_status ae__cl_read(ae_opencl *cl, cl_mem m, size_t bytes, void *p, const char *fn);

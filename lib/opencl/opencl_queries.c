@@ -10,7 +10,7 @@ ae_status ae__cl_check_count(size_t count, const char *fn) {
   return AE_SUCCESS;
 }
 
-static ae_status ae_check_u(size_t count, const float *u, const char *fn) {
+static ae_status check_u(size_t count, const float *u, const char *fn) {
   for (size_t i = 0; i < 2 * count; ++i)
     if (!(u[i] >= 0.0f && u[i] <= 1.0f))
       return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%zu] = %g is outside [0, 1]", fn, i,
@@ -18,7 +18,7 @@ static ae_status ae_check_u(size_t count, const float *u, const char *fn) {
   return AE_SUCCESS;
 }
 
-static ae_status ae_check_dirs(size_t count, const float *d, const char *fn) {
+static ae_status check_dirs(size_t count, const float *d, const char *fn) {
   for (size_t i = 0; i < count; ++i)
     if (!ae__direction_ok(d + 3 * i))
       return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
@@ -28,7 +28,7 @@ static ae_status ae_check_dirs(size_t count, const float *d, const char *fn) {
 
 /* The list of directions near a pixel edge that ae_k_pdf and ae_k_grid_pdf
    leave to their fix kernels: room for `count`, its length set to 0. */
-static ae_status ae_fix_prepare(ae_opencl_sampler *d, size_t count, const char *fn) {
+static ae_status fix_prepare(ae_opencl_sampler *d, size_t count, const char *fn) {
   ae_opencl *cl = d->cl;
   if (d->fix_size < 4 * (count + 1)) {
     ae__cl_release_mem(cl, &d->fix);
@@ -50,7 +50,7 @@ ae_status ae_opencl_sample_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem 
   if (!d || (count && !u))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   ae_status st = ae__cl_check_count(count, fn);
-  cl_kernel k = d->cl->kernels[K_SAMPLE];
+  cl_kernel k = d->cl->kernels[AE_K_SAMPLE];
   cl_uint n = (cl_uint)count;
   if (st == AE_SUCCESS) st = ae_opencl_sampler_set_args(d, k, 0);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 7, sizeof n, &n, fn);
@@ -73,10 +73,10 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = d->cl;
-  if ((st = ae_fix_prepare(d, count, fn)) != AE_SUCCESS)
+  if ((st = fix_prepare(d, count, fn)) != AE_SUCCESS)
     return st;
   cl_uint nfix = 0;
-  cl_kernel k = cl->kernels[K_PDF];
+  cl_kernel k = cl->kernels[AE_K_PDF];
   cl_uint n = (cl_uint)count;
   st = ae_opencl_sampler_set_args(d, k, 0);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 7, sizeof n, &n, fn);
@@ -87,7 +87,7 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st == AE_SUCCESS) st = ae__cl_run(cl, k, ae__cl_pdf_work_items(cl, count), 0, fn);
   if (st == AE_SUCCESS) st = ae__cl_read(cl, d->fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {
-    k = cl->kernels[K_PDF_FIX];
+    k = cl->kernels[AE_K_PDF_FIX];
     st = ae_opencl_sampler_set_args(d, k, 0);
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 7, dir, fn);
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 8, pdf, fn);
@@ -104,11 +104,11 @@ ae_status ae_opencl_sample_batch(ae_opencl_sampler *d, size_t count, const float
   if (!d || (count && !u))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   ae_status st = ae__cl_check_count(count, fn);
-  if (st == AE_SUCCESS) st = ae_check_u(count, u, fn);
+  if (st == AE_SUCCESS) st = check_u(count, u, fn);
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = d->cl;
-  ae_io *io = &d->io;
+  ae__io *io = &d->io;
   st = ae__cl_io_get(cl, io, 0, 8 * count, fn);
   if (st == AE_SUCCESS && dir) st = ae__cl_io_get(cl, io, 1, 12 * count, fn);
   if (st == AE_SUCCESS && pdf) st = ae__cl_io_get(cl, io, 2, 4 * count, fn);
@@ -132,11 +132,11 @@ ae_status ae_opencl_pdf_batch(ae_opencl_sampler *d, size_t count, const float *d
   if (!d || (count && (!dir || !pdf)))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   ae_status st = ae__cl_check_count(count, fn);
-  if (st == AE_SUCCESS) st = ae_check_dirs(count, dir, fn);
+  if (st == AE_SUCCESS) st = check_dirs(count, dir, fn);
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = d->cl;
-  ae_io *io = &d->io;
+  ae__io *io = &d->io;
   st = ae__cl_io_get(cl, io, 1, 12 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 2, 4 * count, fn);
   if (st == AE_SUCCESS && pixel) st = ae__cl_io_get(cl, io, 4, 8 * count, fn);
@@ -164,12 +164,12 @@ ae_status ae_opencl_grid_sample_batch(ae_opencl_grid *dg, size_t count, const ui
   if (!dg || (count && (!u || !cells)))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   ae_status st = ae__cl_check_count(count, fn);
-  if (st == AE_SUCCESS) st = ae_check_u(count, u, fn);
+  if (st == AE_SUCCESS) st = check_u(count, u, fn);
   if (st == AE_SUCCESS) st = ae__cl_check_cells(dg, count, cells, fn);
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = dg->cl;
-  ae_io *io = &dg->io;
+  ae__io *io = &dg->io;
   cl_mem mcells = NULL;
   st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * count, cells, &mcells, NULL);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 0, 8 * count, fn);
@@ -178,7 +178,7 @@ ae_status ae_opencl_grid_sample_batch(ae_opencl_grid *dg, size_t count, const ui
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 3, 4 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 4, 8 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_write(cl, io->mem[0], 8 * count, u, fn);
-  cl_kernel k = cl->kernels[K_GRID_SAMPLE];
+  cl_kernel k = cl->kernels[AE_K_GRID_SAMPLE];
   cl_uint n = (cl_uint)count;
   if (st == AE_SUCCESS) st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
   if (st == AE_SUCCESS) st = ae_opencl_grid_set_args(dg, k, 7);
@@ -202,19 +202,19 @@ ae_status ae_opencl_grid_pdf_batch(ae_opencl_grid *dg, size_t count, const uint3
   if (!dg || (count && (!dir || !cells || !pdf)))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   ae_status st = ae__cl_check_count(count, fn);
-  if (st == AE_SUCCESS) st = ae_check_dirs(count, dir, fn);
+  if (st == AE_SUCCESS) st = check_dirs(count, dir, fn);
   if (st == AE_SUCCESS) st = ae__cl_check_cells(dg, count, cells, fn);
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = dg->cl;
-  ae_io *io = &dg->io;
+  ae__io *io = &dg->io;
   cl_mem mcells = NULL;
   st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, 4 * count, cells, &mcells, NULL);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 1, 12 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 2, 4 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_write(cl, io->mem[1], 12 * count, dir, fn);
-  if (st == AE_SUCCESS) st = ae_fix_prepare(dg->sampler, count, fn);
-  cl_kernel k = cl->kernels[K_GRID_PDF];
+  if (st == AE_SUCCESS) st = fix_prepare(dg->sampler, count, fn);
+  cl_kernel k = cl->kernels[AE_K_GRID_PDF];
   cl_uint n = (cl_uint)count, nfix = 0;
   cl_mem fix = dg->sampler->fix;
   if (st == AE_SUCCESS) st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
@@ -227,7 +227,7 @@ ae_status ae_opencl_grid_pdf_batch(ae_opencl_grid *dg, size_t count, const uint3
   if (st == AE_SUCCESS) st = ae__cl_run(cl, k, ae__cl_pdf_work_items(cl, count), 0, fn);
   if (st == AE_SUCCESS) st = ae__cl_read(cl, fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {
-    k = cl->kernels[K_GRID_PDF_FIX];
+    k = cl->kernels[AE_K_GRID_PDF_FIX];
     st = ae_opencl_sampler_set_args(dg->sampler, k, 0);
     if (st == AE_SUCCESS) st = ae_opencl_grid_set_args(dg, k, 7);
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 10, mcells, fn);
@@ -253,11 +253,11 @@ ae_status ae_opencl_grid_cell_of_point_batch(ae_opencl_grid *dg, size_t count,
   if (st != AE_SUCCESS || count == 0)
     return st;
   ae_opencl *cl = dg->cl;
-  ae_io *io = &dg->io;
+  ae__io *io = &dg->io;
   st = ae__cl_io_get(cl, io, 1, 12 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_io_get(cl, io, 3, 4 * count, fn);
   if (st == AE_SUCCESS) st = ae__cl_write(cl, io->mem[1], 12 * count, points, fn);
-  cl_kernel k = cl->kernels[K_CELL_OF_POINT];
+  cl_kernel k = cl->kernels[AE_K_CELL_OF_POINT];
   cl_uint n = (cl_uint)count;
   if (st == AE_SUCCESS) st = ae_opencl_grid_set_args(dg, k, 0);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 3, sizeof n, &n, fn);

@@ -4,8 +4,8 @@
 
 /* ---- device samplers ------------------------------------------------------ */
 
-static void ae_fill_map(const ae_envmap *m, uint32_t rows, uint32_t cols, int constant,
-                        ae_cl_map *out) {
+static void fill_map(const ae_envmap *m, uint32_t rows, uint32_t cols, int constant,
+                     ae_cl_map *out) {
   memset(out, 0, sizeof *out);
   out->width = m->width;
   out->height = m->height;
@@ -18,7 +18,7 @@ static void ae_fill_map(const ae_envmap *m, uint32_t rows, uint32_t cols, int co
   memcpy(out->world_to_map, m->world_to_map, sizeof out->world_to_map);
 }
 
-static ae_opencl_sampler *ae_sampler_new(ae_opencl *cl) {
+static ae_opencl_sampler *sampler_new(ae_opencl *cl) {
   ae_opencl_sampler *s = (ae_opencl_sampler *)calloc(1, sizeof *s);
   if (s)
     s->cl = cl;
@@ -26,7 +26,7 @@ static ae_opencl_sampler *ae_sampler_new(ae_opencl *cl) {
 }
 
 /* Common buffers: map, cos_edge, row_omega. */
-static ae_status ae_sampler_common(ae_opencl_sampler *d, const ae_envmap *m, const char *fn) {
+static ae_status sampler_common(ae_opencl_sampler *d, const ae_envmap *m, const char *fn) {
   ae_status st = ae__cl_buffer(d->cl, fn, CL_MEM_READ_ONLY, sizeof d->host_map, &d->host_map,
                                &d->map, &d->bytes);
   if (st == AE_SUCCESS)
@@ -45,45 +45,46 @@ ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *s, ae_opencl
   *out = NULL;
   if (!cl || !s)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  const ae__tables *tb = &s->tables;
   if (s->info.table_bits != 32)
     return ae_report_error(AE_ERROR_UNSUPPORTED,
                            "%s: the sampler has %u-bit tables; the device code reads 32-bit "
                            "tables only (create the sampler with table_bits 32)",
                            fn, s->info.table_bits);
-  ae_opencl_sampler *d = ae_sampler_new(cl);
+  ae_opencl_sampler *d = sampler_new(cl);
   if (!d)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
-  const ae_envmap *m = s->tables.map;
-  ae_fill_map(m, s->tables.tile_rows, s->tables.tile_cols, s->tables.constant, &d->host_map);
-  d->num_tiles = s->tables.num_tiles;
-  d->table_entries = s->tables.table_entries;
-  d->row_entries = s->tables.row_entries;
-  ae_cl_tile *tiles = (ae_cl_tile *)calloc(s->tables.num_tiles, sizeof *tiles);
+  const ae_envmap *m = tb->map;
+  fill_map(m, tb->tile_rows, tb->tile_cols, tb->constant, &d->host_map);
+  d->num_tiles = tb->num_tiles;
+  d->table_entries = tb->table_entries;
+  d->row_entries = tb->row_entries;
+  ae_cl_tile *tiles = (ae_cl_tile *)calloc(tb->num_tiles, sizeof *tiles);
   ae_status st = tiles ? AE_SUCCESS : ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
-  for (uint32_t i = 0; tiles && i < s->tables.num_tiles; ++i) {
-    const ae__tile *t = &s->tables.tiles[i];
+  for (uint32_t i = 0; tiles && i < tb->num_tiles; ++i) {
+    const ae__tile *t = &tb->tiles[i];
     tiles[i].x0 = t->x0;
     tiles[i].y0 = t->y0;
     tiles[i].w = t->w;
     tiles[i].h = t->h;
-    tiles[i].units = s->tables.constant ? 0 : t->units;
+    tiles[i].units = tb->constant ? 0 : t->units;
     tiles[i].offset = t->offset == AE_NO_TABLE ? 0 : t->offset;
     tiles[i].row_offset = t->row_offset;
   }
   if (st == AE_SUCCESS)
-    st = ae_sampler_common(d, m, fn);
+    st = sampler_common(d, m, fn);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof *tiles * s->tables.num_tiles, tiles, &d->tiles,
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof *tiles * tb->num_tiles, tiles, &d->tiles,
                        &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * ((size_t)s->tables.num_tiles + 1),
-                       s->tables.tile_cdf, &d->tile_cdf, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * ((size_t)tb->num_tiles + 1),
+                       tb->tile_cdf, &d->tile_cdf, &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->tables.table_entries,
-                       s->tables.table_entries ? s->tables.table : NULL, &d->table, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * tb->table_entries,
+                       tb->table_entries ? tb->table : NULL, &d->table, &d->bytes);
   if (st == AE_SUCCESS)
-    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * s->tables.row_entries,
-                       s->tables.row_entries ? s->tables.row_cdf : NULL, &d->row_cdf, &d->bytes);
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * tb->row_entries,
+                       tb->row_entries ? tb->row_cdf : NULL, &d->row_cdf, &d->bytes);
   free(tiles);
   if (st != AE_SUCCESS) {
     ae_opencl_sampler_release(d);
@@ -94,10 +95,10 @@ ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *s, ae_opencl
 }
 
 /* The tile CDF from a device array of tile energies (one work-group). */
-static ae_status ae_run_tile_cdf(ae_opencl_sampler *d, cl_mem energy, cl_mem scratch,
-                                 const char *fn) {
+static ae_status run_tile_cdf(ae_opencl_sampler *d, cl_mem energy, cl_mem scratch,
+                              const char *fn) {
   ae_opencl *cl = d->cl;
-  cl_kernel k = cl->kernels[K_TILE_CDF];
+  cl_kernel k = cl->kernels[AE_K_TILE_CDF];
   cl_uint n = d->num_tiles, one = 1;
   ae_status st = ae__cl_set_mem(k, 0, energy, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_arg(k, 1, sizeof n, &n, fn);
@@ -111,9 +112,9 @@ static ae_status ae_run_tile_cdf(ae_opencl_sampler *d, cl_mem energy, cl_mem scr
 }
 
 /* dev_pixels: the map's pixels already on the device, or NULL to upload them. */
-static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
-                                       const ae_sampler_config *config, cl_mem dev_pixels,
-                                       const char *fn, ae_opencl_sampler **out) {
+static ae_status sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
+                                    const ae_sampler_config *config, cl_mem dev_pixels,
+                                    const char *fn, ae_opencl_sampler **out) {
   if (!out)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: out is NULL", fn);
   *out = NULL;
@@ -141,11 +142,11 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
   if ((uint64_t)rows * cols > AE_MAX_QUANTIZE_COUNT)
     return ae_report_error(AE_ERROR_TOO_LARGE, "%s: %ux%u tiles exceed 2^31", fn, rows, cols);
   const uint32_t nt = rows * cols;
-  ae_opencl_sampler *d = ae_sampler_new(cl);
+  ae_opencl_sampler *d = sampler_new(cl);
   if (!d)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
   const int constant = m->info.is_constant != 0;
-  ae_fill_map(m, rows, cols, constant, &d->host_map);
+  fill_map(m, rows, cols, constant, &d->host_map);
   d->num_tiles = nt;
   ae_cl_tile *tiles = (ae_cl_tile *)calloc(nt, sizeof *tiles);
   double *energy = (double *)calloc(nt, sizeof(double));
@@ -185,7 +186,7 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
   d->table_entries = offset;
   d->row_entries = row_offset;
   if (st == AE_SUCCESS)
-    st = ae_sampler_common(d, m, fn);
+    st = sampler_common(d, m, fn);
   if (st == AE_SUCCESS)
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_WRITE, sizeof *tiles * nt, tiles, &d->tiles, &d->bytes);
   if (st == AE_SUCCESS)
@@ -221,7 +222,7 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
     if (!dev_pixels)
       st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY | (cl->host_memory ? CL_MEM_USE_HOST_PTR : 0),
                          pixel_bytes, m->pixels, &pixels, NULL);
-    cl_kernel k = cl->kernels[K_SAT_BUILD];
+    cl_kernel k = cl->kernels[AE_K_SAT_BUILD];
     cl_uint width = m->width, channels = m->channels;
     double c0 = m->coeff[0], c1 = m->coeff[1], c2 = m->coeff[2];
     if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 0, dev_pixels ? dev_pixels : pixels, fn);
@@ -240,7 +241,7 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
     if (st == AE_SUCCESS) st = ae__cl_run(cl, k, (size_t)nt * L, L, fn);
   }
   if (st == AE_SUCCESS)
-    st = ae_run_tile_cdf(d, denergy, scratch, fn);
+    st = run_tile_cdf(d, denergy, scratch, fn);
   ae__cl_release_mem(cl, &pixels);
   ae__cl_release_mem(cl, &scratch);
   ae__cl_release_mem(cl, &denergy);
@@ -256,7 +257,7 @@ static ae_status ae_sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
 
 ae_status ae_opencl_sampler_build(ae_opencl *cl, const ae_envmap *m,
                                   const ae_sampler_config *config, ae_opencl_sampler **out) {
-  return ae_sampler_build_impl(cl, m, config, NULL, "ae_opencl_sampler_build", out);
+  return sampler_build_impl(cl, m, config, NULL, "ae_opencl_sampler_build", out);
 }
 
 ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *m,
@@ -268,7 +269,7 @@ ae_status ae_opencl_sampler_build_mem(ae_opencl *cl, const ae_envmap *m,
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_opencl_sampler_build_mem: pixels is NULL");
   }
-  return ae_sampler_build_impl(cl, m, config, pixels, "ae_opencl_sampler_build_mem", out);
+  return sampler_build_impl(cl, m, config, pixels, "ae_opencl_sampler_build_mem", out);
 }
 
 void ae_opencl_sampler_release(ae_opencl_sampler *d) {

@@ -28,14 +28,14 @@ void ae_sampler_release(ae_sampler *sampler) {
   free(sampler);
 }
 
-static double ae_now(void) {
+static double now(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static ae_status ae_choose_tiles(const ae_envmap *m, const ae_sampler_config *c, uint32_t *rows,
-                                 uint32_t *cols) {
+static ae_status choose_tiles(const ae_envmap *m, const ae_sampler_config *c, uint32_t *rows,
+                              uint32_t *cols) {
   uint32_t r = c->tile_rows, k = c->tile_cols;
   if (r == 0)
     r = m->height < AE_DEFAULT_TILE_ROWS ? m->height : AE_DEFAULT_TILE_ROWS;
@@ -88,36 +88,37 @@ ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *confi
   if (st != AE_SUCCESS)
     return st;
   uint32_t rows = 0, cols = 0;
-  st = ae_choose_tiles(map, &cfg, &rows, &cols);
+  st = choose_tiles(map, &cfg, &rows, &cols);
   if (st != AE_SUCCESS)
     return st;
   ae_sampler *s = (ae_sampler *)calloc(1, sizeof *s);
   if (!s)
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
-  double start = ae_now();
+  const ae__tables *tb = &s->tables;
+  double start = now();
   st = ae__tables_build(&s->tables, map, rows, cols, cfg.table_bits, cfg.num_threads, isa);
   if (st != AE_SUCCESS) {
     ae_sampler_release(s);
     return st;
   }
   ae_sampler_info *info = &s->info;
-  info->build_seconds = ae_now() - start;
+  info->build_seconds = now() - start;
   info->tile_rows = rows;
   info->tile_cols = cols;
-  for (uint32_t i = 0; i < s->tables.num_tiles; ++i) {
-    int has = s->tables.tile_cdf[i + 1] > s->tables.tile_cdf[i];
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    int has = tb->tile_cdf[i + 1] > tb->tile_cdf[i];
     info->tiles_with_energy += has;
     info->tiles_skipped += !has;
   }
-  info->table_skipped = s->tables.constant;
+  info->table_skipped = tb->constant;
   info->table_bits = cfg.table_bits;
-  info->table_bytes = (s->tables.wide ? sizeof(uint64_t) : sizeof(uint32_t)) *
-                      (s->tables.table_entries + s->tables.row_entries);
-  info->bytes = sizeof *s + sizeof(ae__tile) * s->tables.num_tiles +
-                sizeof(uint32_t) * ((size_t)s->tables.num_tiles + 1) + info->table_bytes;
+  info->table_bytes = (tb->wide ? sizeof(uint64_t) : sizeof(uint32_t)) *
+                      (tb->table_entries + tb->row_entries);
+  info->bytes = sizeof *s + sizeof(ae__tile) * tb->num_tiles +
+                sizeof(uint32_t) * ((size_t)tb->num_tiles + 1) + info->table_bytes;
   s->isa = isa;
   s->batch = ae__batch_kernels_for(isa);
-  s->batch_reads_tables = ae__batch_can_read(&s->tables);
+  s->batch_reads_tables = ae__batch_can_read(tb);
   *out_sampler = s;
   return AE_SUCCESS;
 }
@@ -133,10 +134,11 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
                                    ae_tile_info *out_info) {
   if (!sampler || !out_info)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_get_tile_info: NULL argument");
-  if (tile >= sampler->tables.num_tiles)
+  const ae__tables *tb = &sampler->tables;
+  if (tile >= tb->num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_get_tile_info: tile %u >= %u",
-                           tile, sampler->tables.num_tiles);
-  const ae__tile *t = &sampler->tables.tiles[tile];
+                           tile, tb->num_tiles);
+  const ae__tile *t = &tb->tiles[tile];
   ae_tile_info info;
   info.rect.x0 = t->x0;
   info.rect.y0 = t->y0;
@@ -144,11 +146,11 @@ ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
   info.rect.y1 = t->y0 + t->h;
   info.energy = t->energy;
   info.units = t->units > UINT32_MAX ? UINT32_MAX : (uint32_t)t->units; /* see sampler.h */
-  info.solid_angle = ae__tile_solid_angle(sampler->tables.map, t);
-  info.probability = sampler->tables.constant
+  info.solid_angle = ae__tile_solid_angle(tb->map, t);
+  info.probability = tb->constant
                          ? info.solid_angle * AE_INV_4PI
-                         : (double)(sampler->tables.tile_cdf[tile + 1] - sampler->tables.tile_cdf[tile]) /
-                               (double)sampler->tables.tile_total;
+                         : (double)(tb->tile_cdf[tile + 1] - tb->tile_cdf[tile]) /
+                               (double)tb->tile_total;
   *out_info = info;
   return AE_SUCCESS;
 }
@@ -181,27 +183,28 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
                                  ae_sample *out_sample) {
   if (!sampler || !u || !out_sample)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_sample_tile: NULL argument");
-  if (tile >= sampler->tables.num_tiles)
+  const ae__tables *tb = &sampler->tables;
+  if (tile >= tb->num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_sample_tile: tile %u >= %u", tile,
-                           sampler->tables.num_tiles);
+                           tb->num_tiles);
   uint32_t U[2] = {0, 0};
   ae_status st = ae__read_u(u, U, "ae_sampler_sample_tile");
   if (st != AE_SUCCESS)
     return st;
-  const ae_envmap *m = sampler->tables.map;
-  const ae__tile *t = &sampler->tables.tiles[tile];
-  if (sampler->tables.constant) {
-    ae_band_sample(sampler, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, out_sample);
+  const ae_envmap *m = tb->map;
+  const ae__tile *t = &tb->tiles[tile];
+  if (tb->constant) {
+    ae__band_sample(tb, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, out_sample);
     out_sample->pdf = (float)(1.0 / ae__tile_solid_angle(m, t));
     return AE_SUCCESS;
   }
   if (t->units == 0)
     return ae_report_error(AE_ERROR_ZERO_ENERGY, "ae_sampler_sample_tile: tile %u has no energy",
                            tile);
-  ae_pick p;
-  ae_pick_pixel(sampler, t, 0, 0, t->w, t->h, t->units, U[0], U[1], &p);
+  ae__pick p;
+  ae__pick_pixel(tb, t, 0, 0, t->w, t->h, t->units, U[0], U[1], &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
-  ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
+  ae__pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
   out_sample->pdf = (float)((ae__units_d(p.q) / ae__units_d(t->units)) / m->row_omega[y]);
   out_sample->tile = tile;
   out_sample->pixel_x = x;
@@ -211,7 +214,7 @@ ae_status ae_sampler_sample_tile(const ae_sampler *sampler, uint32_t tile, const
 
 /* ---- rectangles -------------------------------------------------------- */
 
-static ae_status ae_check_rect(const ae_sampler *s, const ae_rect *r, const char *function) {
+static ae_status check_rect(const ae_sampler *s, const ae_rect *r, const char *function) {
   const ae_envmap *m = s->tables.map;
   if (!(r->x0 <= r->x1 && r->y0 <= r->y1 && r->x1 <= m->width && r->y1 <= m->height))
     return ae_report_error(AE_ERROR_OUT_OF_RANGE,
@@ -220,11 +223,11 @@ static ae_status ae_check_rect(const ae_sampler *s, const ae_rect *r, const char
   return AE_SUCCESS;
 }
 
-static int ae_rect_empty(const ae_rect *r) { return r->x0 == r->x1 || r->y0 == r->y1; }
+static int rect_empty(const ae_rect *r) { return r->x0 == r->x1 || r->y0 == r->y1; }
 
 /* Part of rect inside tile t, tile-local; returns 0 if they do not overlap. */
-static int ae_clip_to_tile(const ae__tile *t, const ae_rect *r, uint32_t *x0, uint32_t *y0,
-                           uint32_t *x1, uint32_t *y1) {
+static int clip_to_tile(const ae__tile *t, const ae_rect *r, uint32_t *x0, uint32_t *y0,
+                        uint32_t *x1, uint32_t *y1) {
   uint32_t a = r->x0 > t->x0 ? r->x0 : t->x0, b = r->y0 > t->y0 ? r->y0 : t->y0;
   uint32_t c = r->x1 < t->x0 + t->w ? r->x1 : t->x0 + t->w;
   uint32_t d = r->y1 < t->y0 + t->h ? r->y1 : t->y0 + t->h;
@@ -238,23 +241,24 @@ static int ae_clip_to_tile(const ae__tile *t, const ae_rect *r, uint32_t *x0, ui
 }
 
 /* Weight of the part of rect inside tile `index` (units * E_t / Q_t). */
-static double ae_piece_weight(const ae_sampler *s, uint32_t index, const ae_rect *r,
-                              uint64_t *units) {
-  const ae__tile *t = &s->tables.tiles[index];
+static double piece_weight(const ae_sampler *s, uint32_t index, const ae_rect *r,
+                           uint64_t *units) {
+  const ae__tables *tb = &s->tables;
+  const ae__tile *t = &tb->tiles[index];
   uint32_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   *units = 0;
-  if (t->units == 0 || !ae_clip_to_tile(t, r, &x0, &y0, &x1, &y1))
+  if (t->units == 0 || !clip_to_tile(t, r, &x0, &y0, &x1, &y1))
     return 0.0;
-  *units = ae__rect_units(&s->tables, t, x0, y0, x1, y1);
+  *units = ae__rect_units(tb, t, x0, y0, x1, y1);
   return ae__units_d(*units) * (t->energy / ae__units_d(t->units));
 }
 
-static void ae_rect_tiles(const ae_sampler *s, const ae_rect *r, uint32_t *t0, uint32_t *t1) {
+static void rect_tiles(const ae_sampler *s, const ae_rect *r, uint32_t *t0, uint32_t *t1) {
   *t0 = ae__tile_of(&s->tables, r->x0, r->y0);
   *t1 = ae__tile_of(&s->tables, r->x1 - 1, r->y1 - 1);
 }
 
-static double ae_rect_solid_angle(const ae_envmap *m, const ae_rect *r) {
+static double rect_solid_angle(const ae_envmap *m, const ae_rect *r) {
   return (m->cos_edge[r->y0] - m->cos_edge[r->y1]) * (2.0 * AE_PI * (r->x1 - r->x0) / m->width);
 }
 
@@ -262,25 +266,26 @@ ae_status ae_sampler_rect_weight(const ae_sampler *sampler, const ae_rect *rect,
                                  double *out_weight) {
   if (!sampler || !rect || !out_weight)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_rect_weight: NULL argument");
-  ae_status st = ae_check_rect(sampler, rect, "ae_sampler_rect_weight");
+  const ae__tables *tb = &sampler->tables;
+  ae_status st = check_rect(sampler, rect, "ae_sampler_rect_weight");
   if (st != AE_SUCCESS)
     return st;
-  if (ae_rect_empty(rect)) {
+  if (rect_empty(rect)) {
     *out_weight = 0.0;
     return AE_SUCCESS;
   }
-  if (sampler->tables.constant) {
-    *out_weight = ae__importance(sampler->tables.map, sampler->tables.map->pixels) *
-                  ae_rect_solid_angle(sampler->tables.map, rect);
+  if (tb->constant) {
+    *out_weight = ae__importance(tb->map, tb->map->pixels) *
+                  rect_solid_angle(tb->map, rect);
     return AE_SUCCESS;
   }
   uint32_t t0, t1;
   uint64_t units;
-  ae_rect_tiles(sampler, rect, &t0, &t1);
+  rect_tiles(sampler, rect, &t0, &t1);
   double total = 0.0;
-  for (uint32_t r = t0 / sampler->tables.tile_cols; r <= t1 / sampler->tables.tile_cols; ++r)
-    for (uint32_t c = t0 % sampler->tables.tile_cols; c <= t1 % sampler->tables.tile_cols; ++c)
-      total += ae_piece_weight(sampler, r * sampler->tables.tile_cols + c, rect, &units);
+  for (uint32_t r = t0 / tb->tile_cols; r <= t1 / tb->tile_cols; ++r)
+    for (uint32_t c = t0 % tb->tile_cols; c <= t1 % tb->tile_cols; ++c)
+      total += piece_weight(sampler, r * tb->tile_cols + c, rect, &units);
   *out_weight = total;
   return AE_SUCCESS;
 }
@@ -289,21 +294,22 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
                                  ae_sample *out_sample) {
   if (!sampler || !rect || !u || !out_sample)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_sample_rect: NULL argument");
-  ae_status st = ae_check_rect(sampler, rect, "ae_sampler_sample_rect");
+  const ae__tables *tb = &sampler->tables;
+  ae_status st = check_rect(sampler, rect, "ae_sampler_sample_rect");
   if (st != AE_SUCCESS)
     return st;
   uint32_t U[2] = {0, 0};
   st = ae__read_u(u, U, "ae_sampler_sample_rect");
   if (st != AE_SUCCESS)
     return st;
-  const ae_envmap *m = sampler->tables.map;
-  if (ae_rect_empty(rect))
+  const ae_envmap *m = tb->map;
+  if (rect_empty(rect))
     return ae_report_error(AE_ERROR_ZERO_ENERGY,
                            "ae_sampler_sample_rect: rectangle [%u, %u) x [%u, %u) is empty",
                            rect->x0, rect->x1, rect->y0, rect->y1);
-  if (sampler->tables.constant) {
-    ae_band_sample(sampler, rect->x0, rect->y0, rect->x1, rect->y1, U, out_sample);
-    out_sample->pdf = (float)(1.0 / ae_rect_solid_angle(m, rect));
+  if (tb->constant) {
+    ae__band_sample(tb, rect->x0, rect->y0, rect->x1, rect->y1, U, out_sample);
+    out_sample->pdf = (float)(1.0 / rect_solid_angle(m, rect));
     return AE_SUCCESS;
   }
   double total = 0.0;
@@ -317,14 +323,14 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
      last piece with weight. */
   uint32_t t0, t1, chosen = UINT32_MAX;
   uint64_t units = 0, chosen_units = 0;
-  ae_rect_tiles(sampler, rect, &t0, &t1);
-  const double target = ae_unit(U[0]) * total;
+  rect_tiles(sampler, rect, &t0, &t1);
+  const double target = ae__unit(U[0]) * total;
   double before = 0.0, chosen_w = 0.0, chosen_before = 0.0;
   int done = 0;
-  for (uint32_t r = t0 / sampler->tables.tile_cols; !done && r <= t1 / sampler->tables.tile_cols; ++r)
-    for (uint32_t c = t0 % sampler->tables.tile_cols; !done && c <= t1 % sampler->tables.tile_cols; ++c) {
-      uint32_t i = r * sampler->tables.tile_cols + c;
-      double w = ae_piece_weight(sampler, i, rect, &units);
+  for (uint32_t r = t0 / tb->tile_cols; !done && r <= t1 / tb->tile_cols; ++r)
+    for (uint32_t c = t0 % tb->tile_cols; !done && c <= t1 % tb->tile_cols; ++c) {
+      uint32_t i = r * tb->tile_cols + c;
+      double w = piece_weight(sampler, i, rect, &units);
       if (!(w > 0.0))
         continue;
       chosen = i;
@@ -337,13 +343,13 @@ ae_status ae_sampler_sample_rect(const ae_sampler *sampler, const ae_rect *rect,
   double rest = (target - chosen_before) / chosen_w;
   rest = rest < 0.0 ? 0.0 : rest;
   uint32_t U0 = rest >= 1.0 ? UINT32_MAX : (uint32_t)(rest * AE_TWO_POW_32);
-  const ae__tile *t = &sampler->tables.tiles[chosen];
+  const ae__tile *t = &tb->tiles[chosen];
   uint32_t x0 = 0, y0 = 0, x1 = 0, y1 = 0;
-  ae_clip_to_tile(t, rect, &x0, &y0, &x1, &y1);
-  ae_pick p;
-  ae_pick_pixel(sampler, t, x0, y0, x1, y1, chosen_units, U0, U[1], &p);
+  clip_to_tile(t, rect, &x0, &y0, &x1, &y1);
+  ae__pick p;
+  ae__pick_pixel(tb, t, x0, y0, x1, y1, chosen_units, U0, U[1], &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
-  ae_pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
+  ae__pixel_direction(m, x, y, p.ua, p.ub, out_sample->direction);
   double pixel_w = ae__units_d(p.q) * (t->energy / ae__units_d(t->units));
   out_sample->pdf = (float)((pixel_w / total) / m->row_omega[y]);
   out_sample->tile = chosen;
@@ -357,24 +363,25 @@ ae_status ae_sampler_pixel_probability(const ae_sampler *sampler, uint32_t x, ui
   if (!sampler || !out_probability)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_sampler_pixel_probability: NULL argument");
-  const ae_envmap *m = sampler->tables.map;
+  const ae__tables *tb = &sampler->tables;
+  const ae_envmap *m = tb->map;
   if (x >= m->width || y >= m->height)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE,
                            "ae_sampler_pixel_probability: pixel (%u, %u) outside %ux%u", x, y,
                            m->width, m->height);
-  if (sampler->tables.constant) {
+  if (tb->constant) {
     *out_probability = m->row_omega[y] * AE_INV_4PI;
     return AE_SUCCESS;
   }
-  uint32_t tile = ae__tile_of(&sampler->tables, x, y);
-  const ae__tile *t = &sampler->tables.tiles[tile];
+  uint32_t tile = ae__tile_of(tb, x, y);
+  const ae__tile *t = &tb->tiles[tile];
   if (t->units == 0) {
     *out_probability = 0.0;
     return AE_SUCCESS;
   }
   uint32_t lx = x - t->x0, ly = y - t->y0;
   *out_probability =
-      ae_pixel_probability_of(sampler, tile, ae__rect_units(&sampler->tables, t, lx, ly, lx + 1, ly + 1));
+      ae__pixel_probability_of(tb, tile, ae__rect_units(tb, t, lx, ly, lx + 1, ly + 1));
   return AE_SUCCESS;
 }
 
@@ -382,21 +389,22 @@ ae_status ae_sampler_tile_rect_units(const ae_sampler *sampler, uint32_t tile, c
                                      uint64_t *out_units) {
   if (!sampler || !rect || !out_units)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_sampler_tile_rect_units: NULL argument");
-  if (tile >= sampler->tables.num_tiles)
+  const ae__tables *tb = &sampler->tables;
+  if (tile >= tb->num_tiles)
     return ae_report_error(AE_ERROR_OUT_OF_RANGE, "ae_sampler_tile_rect_units: tile %u >= %u",
-                           tile, sampler->tables.num_tiles);
-  ae_status st = ae_check_rect(sampler, rect, "ae_sampler_tile_rect_units");
+                           tile, tb->num_tiles);
+  ae_status st = check_rect(sampler, rect, "ae_sampler_tile_rect_units");
   if (st != AE_SUCCESS)
     return st;
-  if (sampler->tables.constant)
+  if (tb->constant)
     return ae_report_error(AE_ERROR_UNSUPPORTED,
                            "ae_sampler_tile_rect_units: a constant map has no table");
   uint64_t units = 0;
-  if (ae_rect_empty(rect)) {
+  if (rect_empty(rect)) {
     *out_units = 0;
     return AE_SUCCESS;
   }
-  ae_piece_weight(sampler, tile, rect, &units);
+  piece_weight(sampler, tile, rect, &units);
   *out_units = units;
   return AE_SUCCESS;
 }

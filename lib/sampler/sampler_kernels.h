@@ -39,17 +39,17 @@ static inline double ae__tile_solid_angle(const ae_envmap *m, const ae__tile *t)
 
 /* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
    that X / 2^32 fell in: a fresh uniform for the next choice. */
-static inline uint32_t ae_remap(uint64_t X, uint32_t lower, uint32_t width) {
+static inline uint32_t ae__remap(uint64_t X, uint32_t lower, uint32_t width) {
   return (uint32_t)((X - ((uint64_t)lower << 32)) / width);
 }
 
-static inline double ae_unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
+static inline double ae__unit(uint32_t U) { return ((double)U + 0.5) * AE_INV_TWO_POW_32; }
 
-static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *rest) {
-  const uint32_t *cdf = s->tables.tile_cdf;
-  uint64_t X = (uint64_t)U * s->tables.tile_total;
+static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t *rest) {
+  const uint32_t *cdf = s->tile_cdf;
+  uint64_t X = (uint64_t)U * s->tile_total;
   uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = 0, hi = s->tables.num_tiles; /* cdf[lo] <= target < cdf[hi] */
+  uint32_t lo = 0, hi = s->num_tiles; /* cdf[lo] <= target < cdf[hi] */
   while (hi - lo > 1) {
     uint32_t mid = lo + (hi - lo) / 2;
     if (cdf[mid] <= target)
@@ -57,7 +57,7 @@ static inline uint32_t ae_pick_tile(const ae_sampler *s, uint32_t U, uint32_t *r
     else
       hi = mid;
   }
-  *rest = ae_remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
+  *rest = ae__remap(X, cdf[lo], cdf[lo + 1] - cdf[lo]);
   return lo;
 }
 
@@ -65,18 +65,18 @@ typedef struct {
   uint32_t x, y; /* tile-local pixel */
   uint64_t q;    /* its units */
   uint32_t ua, ub;
-} ae_pick;
+} ae__pick;
 
 /* Picks a pixel inside the tile-local rectangle [x0,x1) x [y0,y1) whose units
    `units` are > 0: a row by its cumulative sums, then a column of that row.
    32-bit tables. */
-static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint32_t x0, uint32_t y0,
+static inline void ae__pick_pixel32(const ae__tables *s, const ae__tile *t, uint32_t x0, uint32_t y0,
                           uint32_t x1, uint32_t y1, uint32_t units, uint32_t U0, uint32_t U1,
-                          ae_pick *out) {
+                          ae__pick *out) {
   const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
-  const uint32_t *rows = s->tables.row_cdf + t->row_offset;
-  const uint32_t corner_a = ae__prefix(&s->tables, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
-  const uint32_t corner_b = ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  const uint32_t *rows = s->row_cdf + t->row_offset;
+  const uint32_t corner_a = ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint32_t corner_b = ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
 
   uint64_t X = (uint64_t)U0 * units;
   uint32_t target = (uint32_t)(X >> 32);
@@ -84,8 +84,8 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint3
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
     uint32_t r = whole ? rows[mid]
-                       : ae__prefix(&s->tables, t, (int64_t)x1 - 1, mid) -
-                             ae__prefix(&s->tables, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+                       : ae__prefix(s, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
     if (r > target)
       hi = mid;
     else
@@ -95,20 +95,20 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint3
   uint32_t below = 0;
   if (y > y0)
     below = whole ? rows[y - 1]
-                  : ae__prefix(&s->tables, t, (int64_t)x1 - 1, (int64_t)y - 1) -
-                        ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
+                  : ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a + corner_b;
   uint32_t at = whole ? rows[y]
-                      : ae__prefix(&s->tables, t, (int64_t)x1 - 1, y) - ae__prefix(&s->tables, t, (int64_t)x0 - 1, y) -
+                      : ae__prefix(s, t, (int64_t)x1 - 1, y) - ae__prefix(s, t, (int64_t)x0 - 1, y) -
                             corner_a + corner_b;
   const uint32_t row_units = at - below;
-  out->ua = ae_remap(X, below, row_units);
+  out->ua = ae__remap(X, below, row_units);
 
   /* The column search below walks rows y - 1 and y one dependent load at a
      time, and with random tiles each of its first steps misses the cache:
      ask for the lines of its first three levels at once (every line of a
      row of up to 128 entries) so that the misses overlap. */
   {
-    const uint32_t *row = s->tables.table + t->offset + (uint64_t)y * t->w + x0;
+    const uint32_t *row = s->table + t->offset + (uint64_t)y * t->w + x0;
     const uint64_t span = x1 - x0;
     for (uint32_t j = 0; j < 8; ++j) {
       __builtin_prefetch(row + (span * j >> 3));
@@ -117,15 +117,15 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint3
     }
   }
   /* Cumulative units of row y from column x0: C(x). */
-  const uint32_t left = ae__prefix(&s->tables, t, (int64_t)x0 - 1, y) -
-                        ae__prefix(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  const uint32_t left = ae__prefix(s, t, (int64_t)x0 - 1, y) -
+                        ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
   X = (uint64_t)U1 * row_units;
   target = (uint32_t)(X >> 32);
   lo = x0;
   hi = x1 - 1;
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
-    uint32_t c = ae__prefix(&s->tables, t, mid, y) - ae__prefix(&s->tables, t, mid, (int64_t)y - 1) - left;
+    uint32_t c = ae__prefix(s, t, mid, y) - ae__prefix(s, t, mid, (int64_t)y - 1) - left;
     if (c > target)
       hi = mid;
     else
@@ -134,13 +134,13 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint3
   const uint32_t x = lo;
   uint32_t cbelow = 0;
   if (x > x0)
-    cbelow = ae__prefix(&s->tables, t, (int64_t)x - 1, y) - ae__prefix(&s->tables, t, (int64_t)x - 1, (int64_t)y - 1) -
+    cbelow = ae__prefix(s, t, (int64_t)x - 1, y) - ae__prefix(s, t, (int64_t)x - 1, (int64_t)y - 1) -
              left;
-  uint32_t cat = ae__prefix(&s->tables, t, x, y) - ae__prefix(&s->tables, t, x, (int64_t)y - 1) - left;
+  uint32_t cat = ae__prefix(s, t, x, y) - ae__prefix(s, t, x, (int64_t)y - 1) - left;
   out->x = x;
   out->y = y;
   out->q = cat - cbelow;
-  out->ub = ae_remap(X, cbelow, out->q);
+  out->ub = ae__remap(X, cbelow, out->q);
 }
 
 
@@ -148,17 +148,17 @@ static inline void ae_pick_pixel32(const ae_sampler *s, const ae__tile *t, uint3
 
 /* X = U * n for n < 2^63 (a 96-bit product) as X >> 32 (< 2^63) and the low
    32 bits of X: the 64-bit counterpart of `X = (uint64_t)U * units`. */
-static inline uint64_t ae_mul_hi64(uint32_t U, uint64_t n, uint32_t *lo) {
+static inline uint64_t ae__mul_hi64(uint32_t U, uint64_t n, uint32_t *lo) {
   const uint64_t a = (uint64_t)U * (uint32_t)n;
   const uint64_t b = (uint64_t)U * (n >> 32);
   *lo = (uint32_t)a;
   return b + (a >> 32);
 }
 
-/* ae_remap for 64-bit intervals: X = hi * 2^32 + lo fell in
+/* ae__remap for 64-bit intervals: X = hi * 2^32 + lo fell in
    [lower, lower + width) * 2^32 (so hi - lower < width < 2^63); returns
    (X - lower * 2^32) / width, exactly, < 2^32. */
-static inline uint32_t ae_remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint64_t width) {
+static inline uint32_t ae__remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint64_t width) {
   const uint64_t d = hi - lower;
   if (d >> 32 == 0) /* the numerator fits 64 bits */
     return (uint32_t)(((d << 32) | lo) / width);
@@ -179,26 +179,26 @@ static inline uint32_t ae_remap64(uint64_t hi, uint32_t lo, uint64_t lower, uint
 #endif
 }
 
-/* ae_pick_pixel32 on a 64-bit table: the same searches on 64-bit sums. The
+/* ae__pick_pixel32 on a 64-bit table: the same searches on 64-bit sums. The
    choices still come from 32-bit uniforms, as on a 32-bit table: each step
    resolves 2^-32 of the interval it splits (a tile, a row), which the
    tables' integers do not depend on. */
-static inline void ae_pick_pixel64(const ae_sampler *s, const ae__tile *t, uint32_t x0,
-                                   uint32_t y0, uint32_t x1, uint32_t y1, uint64_t units,
-                                   uint32_t U0, uint32_t U1, ae_pick *out) {
+static inline void ae__pick_pixel64(const ae__tables *s, const ae__tile *t, uint32_t x0,
+                                    uint32_t y0, uint32_t x1, uint32_t y1, uint64_t units,
+                                    uint32_t U0, uint32_t U1, ae__pick *out) {
   const int whole = x0 == 0 && y0 == 0 && x1 == t->w && y1 == t->h;
-  const uint64_t *rows = s->tables.row_cdf64 + t->row_offset;
-  const uint64_t corner_a = ae__prefix64(&s->tables, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
-  const uint64_t corner_b = ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  const uint64_t *rows = s->row_cdf64 + t->row_offset;
+  const uint64_t corner_a = ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1);
+  const uint64_t corner_b = ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
 
   uint32_t xlo;
-  uint64_t target = ae_mul_hi64(U0, units, &xlo); /* < units */
+  uint64_t target = ae__mul_hi64(U0, units, &xlo); /* < units */
   uint32_t lo = y0, hi = y1 - 1; /* smallest y with R(y) > target */
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
     uint64_t r = whole ? rows[mid]
-                       : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, mid) -
-                             ae__prefix64(&s->tables, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
+                       : ae__prefix64(s, t, (int64_t)x1 - 1, mid) -
+                             ae__prefix64(s, t, (int64_t)x0 - 1, mid) - corner_a + corner_b;
     if (r > target)
       hi = mid;
     else
@@ -208,24 +208,24 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae__tile *t, uint3
   uint64_t below = 0;
   if (y > y0)
     below = whole ? rows[y - 1]
-                  : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, (int64_t)y - 1) -
-                        ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a +
+                  : ae__prefix64(s, t, (int64_t)x1 - 1, (int64_t)y - 1) -
+                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1) - corner_a +
                         corner_b;
   uint64_t at = whole ? rows[y]
-                      : ae__prefix64(&s->tables, t, (int64_t)x1 - 1, y) -
-                            ae__prefix64(&s->tables, t, (int64_t)x0 - 1, y) - corner_a + corner_b;
+                      : ae__prefix64(s, t, (int64_t)x1 - 1, y) -
+                            ae__prefix64(s, t, (int64_t)x0 - 1, y) - corner_a + corner_b;
   const uint64_t row_units = at - below;
-  out->ua = ae_remap64(target, xlo, below, row_units);
+  out->ua = ae__remap64(target, xlo, below, row_units);
 
   /* Cumulative units of row y from column x0: C(x). */
-  const uint64_t left = ae__prefix64(&s->tables, t, (int64_t)x0 - 1, y) -
-                        ae__prefix64(&s->tables, t, (int64_t)x0 - 1, (int64_t)y - 1);
-  target = ae_mul_hi64(U1, row_units, &xlo);
+  const uint64_t left = ae__prefix64(s, t, (int64_t)x0 - 1, y) -
+                        ae__prefix64(s, t, (int64_t)x0 - 1, (int64_t)y - 1);
+  target = ae__mul_hi64(U1, row_units, &xlo);
   lo = x0;
   hi = x1 - 1;
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
-    uint64_t c = ae__prefix64(&s->tables, t, mid, y) - ae__prefix64(&s->tables, t, mid, (int64_t)y - 1) - left;
+    uint64_t c = ae__prefix64(s, t, mid, y) - ae__prefix64(s, t, mid, (int64_t)y - 1) - left;
     if (c > target)
       hi = mid;
     else
@@ -234,23 +234,23 @@ static inline void ae_pick_pixel64(const ae_sampler *s, const ae__tile *t, uint3
   const uint32_t x = lo;
   uint64_t cbelow = 0;
   if (x > x0)
-    cbelow = ae__prefix64(&s->tables, t, (int64_t)x - 1, y) -
-             ae__prefix64(&s->tables, t, (int64_t)x - 1, (int64_t)y - 1) - left;
-  uint64_t cat = ae__prefix64(&s->tables, t, x, y) - ae__prefix64(&s->tables, t, x, (int64_t)y - 1) - left;
+    cbelow = ae__prefix64(s, t, (int64_t)x - 1, y) -
+             ae__prefix64(s, t, (int64_t)x - 1, (int64_t)y - 1) - left;
+  uint64_t cat = ae__prefix64(s, t, x, y) - ae__prefix64(s, t, x, (int64_t)y - 1) - left;
   out->x = x;
   out->y = y;
   out->q = cat - cbelow;
-  out->ub = ae_remap64(target, xlo, cbelow, out->q);
+  out->ub = ae__remap64(target, xlo, cbelow, out->q);
 }
 
 /* Either width (units: of the rectangle, > 0). */
-static inline void ae_pick_pixel(const ae_sampler *s, const ae__tile *t, uint32_t x0, uint32_t y0,
-                                 uint32_t x1, uint32_t y1, uint64_t units, uint32_t U0,
-                                 uint32_t U1, ae_pick *out) {
-  if (s->tables.wide)
-    ae_pick_pixel64(s, t, x0, y0, x1, y1, units, U0, U1, out);
+static inline void ae__pick_pixel(const ae__tables *s, const ae__tile *t, uint32_t x0, uint32_t y0,
+                                  uint32_t x1, uint32_t y1, uint64_t units, uint32_t U0,
+                                  uint32_t U1, ae__pick *out) {
+  if (s->wide)
+    ae__pick_pixel64(s, t, x0, y0, x1, y1, units, U0, U1, out);
   else
-    ae_pick_pixel32(s, t, x0, y0, x1, y1, (uint32_t)units, U0, U1, out);
+    ae__pick_pixel32(s, t, x0, y0, x1, y1, (uint32_t)units, U0, U1, out);
 }
 
 static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint32_t x,
@@ -267,9 +267,9 @@ static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint3
    of a rotated map wider than about 16k pixels: 4e-8 rad across); then the
    centre may round out too, and other points along the pixel are tried, in a
    fixed order, until one's float direction lies inside. */
-static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
-                                      uint32_t ub, float out[3]) {
-  ae__pixel_point_dir(m, x, y, ae_unit(ua), ae_unit(ub), out);
+static inline void ae__pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
+                                       uint32_t ub, float out[3]) {
+  ae__pixel_point_dir(m, x, y, ae__unit(ua), ae__unit(ub), out);
   if (ae__dir_in_pixel(m, out, x, y))
     return;
   for (int k = 0; k < 64; ++k) {
@@ -292,22 +292,22 @@ static inline void ae_pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y
    instruction, and exact below 2^53 (32-bit tables: the values of before). */
 static inline double ae__units_d(uint64_t q) { return (double)(int64_t)q; }
 
-static inline double ae_pixel_probability_of(const ae_sampler *s, uint32_t tile, uint64_t q) {
-  const ae__tile *t = &s->tables.tiles[tile];
-  double tile_p = (double)(s->tables.tile_cdf[tile + 1] - s->tables.tile_cdf[tile]) / (double)s->tables.tile_total;
+static inline double ae__pixel_probability_of(const ae__tables *s, uint32_t tile, uint64_t q) {
+  const ae__tile *t = &s->tiles[tile];
+  double tile_p = (double)(s->tile_cdf[tile + 1] - s->tile_cdf[tile]) / (double)s->tile_total;
   return tile_p * (ae__units_d(q) / ae__units_d(t->units));
 }
 
 /* Uniform direction over the band of rows [y0, y1) and columns [x0, x1) of a
    constant map (uniform in solid angle). The pixel is the one the continuous
-   position falls in; as in ae_pixel_direction, a direction that float
+   position falls in; as in ae__pixel_direction, a direction that float
    rounding moves out of it goes to the pixel centre, so the returned pixel
    and tile always contain the returned direction. */
-static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0, uint32_t x1,
+static inline void ae__band_sample(const ae__tables *s, uint32_t x0, uint32_t y0, uint32_t x1,
                            uint32_t y1, const uint32_t U[2], ae_sample *out) {
-  const ae_envmap *m = s->tables.map;
+  const ae_envmap *m = s->map;
   double c0 = m->cos_edge[y0], c1 = m->cos_edge[y1];
-  double z = c0 - ae_unit(U[0]) * (c0 - c1);
+  double z = c0 - ae__unit(U[0]) * (c0 - c1);
   uint32_t lo = y0, hi = y1 - 1; /* the row whose band holds z: cos_edge[y+1] < z */
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
@@ -316,7 +316,7 @@ static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0,
     else
       lo = mid + 1;
   }
-  double col = (double)x0 + ae_unit(U[1]) * (double)(x1 - x0);
+  double col = (double)x0 + ae__unit(U[1]) * (double)(x1 - x0);
   uint32_t x = (uint32_t)col;
   x = x < x0 ? x0 : (x >= x1 ? x1 - 1 : x);
   uint32_t y = lo;
@@ -331,28 +331,29 @@ static inline void ae_band_sample(const ae_sampler *s, uint32_t x0, uint32_t y0,
     ae__pixel_point_dir(m, x, y, 0.5, 0.5, out->direction);
   out->pixel_x = x;
   out->pixel_y = y;
-  out->tile = ae__tile_of(&s->tables, x, y);
+  out->tile = ae__tile_of(s, x, y);
 }
 
 
 /* The whole of ae_sampler_sample after its argument checks. */
 static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1,
                                    ae_sample *out) {
-  const ae_envmap *m = s->tables.map;
-  if (s->tables.constant) {
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  if (tb->constant) {
     const uint32_t U[2] = {U0, U1};
-    ae_band_sample(s, 0, 0, m->width, m->height, U, out);
+    ae__band_sample(tb, 0, 0, m->width, m->height, U, out);
     out->pdf = (float)AE_INV_4PI;
     return;
   }
   uint32_t rest;
-  uint32_t tile = ae_pick_tile(s, U0, &rest);
-  const ae__tile *t = &s->tables.tiles[tile];
-  ae_pick p;
-  ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);
+  uint32_t tile = ae__pick_tile(tb, U0, &rest);
+  const ae__tile *t = &tb->tiles[tile];
+  ae__pick p;
+  ae__pick_pixel(tb, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);
   uint32_t x = t->x0 + p.x, y = t->y0 + p.y;
-  ae_pixel_direction(m, x, y, p.ua, p.ub, out->direction);
-  out->pdf = (float)(ae_pixel_probability_of(s, tile, p.q) / m->row_omega[y]);
+  ae__pixel_direction(m, x, y, p.ua, p.ub, out->direction);
+  out->pdf = (float)(ae__pixel_probability_of(tb, tile, p.q) / m->row_omega[y]);
   out->tile = tile;
   out->pixel_x = x;
   out->pixel_y = y;
@@ -360,18 +361,19 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
 
 /* The whole of ae_sampler_pdf after its argument checks (dir finite, non-zero). */
 static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
-  if (s->tables.constant)
+  const ae__tables *tb = &s->tables;
+  if (tb->constant)
     return (float)AE_INV_4PI;
-  const ae_envmap *m = s->tables.map;
+  const ae_envmap *m = tb->map;
   uint32_t x, y;
   ae__world_dir_to_pixel(m, dir, &x, &y);
-  uint32_t tile = ae__tile_of(&s->tables, x, y);
-  const ae__tile *t = &s->tables.tiles[tile];
+  uint32_t tile = ae__tile_of(tb, x, y);
+  const ae__tile *t = &tb->tiles[tile];
   if (t->units == 0)
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint64_t q = ae__rect_units(&s->tables, t, lx, ly, lx + 1, ly + 1);
-  return (float)(ae_pixel_probability_of(s, tile, q) / m->row_omega[y]);
+  uint64_t q = ae__rect_units(tb, t, lx, ly, lx + 1, ly + 1);
+  return (float)(ae__pixel_probability_of(tb, tile, q) / m->row_omega[y]);
 }
 
 #endif

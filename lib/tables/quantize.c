@@ -10,22 +10,22 @@
 typedef struct {
   uint64_t value;
   uint32_t index;
-} ae_candidate;
+} candidate;
 
-static int ae_candidate_desc(const void *a, const void *b) {
-  const ae_candidate *x = (const ae_candidate *)a, *y = (const ae_candidate *)b;
+static int candidate_desc(const void *a, const void *b) {
+  const candidate *x = (const candidate *)a, *y = (const candidate *)b;
   if (x->value != y->value)
     return x->value > y->value ? -1 : 1;
   return x->index < y->index ? -1 : (x->index > y->index);
 }
 
-static int ae_top_digit_shift(uint64_t bound) {
+static int top_digit_shift(uint64_t bound) {
   int bits = 64 - __builtin_clzll(bound);
   return bits > AE_DIGIT_BITS ? bits - AE_DIGIT_BITS : 0;
 }
 
-static uint32_t ae_match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
-                                uint32_t *idx, uint32_t max) {
+static uint32_t match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                             uint32_t *idx, uint32_t max) {
   uint32_t c = 0;
   for (uint32_t k = 0; k < n; ++k)
     if ((r[k] & mask) == prefix) {
@@ -36,8 +36,8 @@ static uint32_t ae_match_scalar(const uint64_t *r, uint32_t n, uint64_t mask, ui
   return c;
 }
 
-static uint32_t ae_range_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
-                                uint64_t *lo, uint64_t *hi) {
+static uint32_t range_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                             uint64_t *lo, uint64_t *hi) {
   uint32_t c = 0;
   uint64_t a = UINT64_MAX, b = 0;
   for (uint32_t k = 0; k < n; ++k)
@@ -53,8 +53,8 @@ static uint32_t ae_range_scalar(const uint64_t *r, uint32_t n, uint64_t mask, ui
   return c;
 }
 
-static void ae_hist_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
-                           int shift, uint32_t *hist) {
+static void hist_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t prefix,
+                        int shift, uint32_t *hist) {
   for (uint32_t k = 0; k < n; ++k)
     if ((r[k] & mask) == prefix)
       ++hist[(r[k] >> shift) & (AE_DIGITS - 1)];
@@ -64,12 +64,12 @@ static void ae_hist_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_
    values equal to t (taken in index order) fall within the top `rank`. Radix
    selection on 12-bit digits from the top, starting from the caller's
    histogram of the top digit: usually one more pass over r. */
-static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
-                                uint32_t hist[AE_DIGITS], uint64_t *out_t,
-                                uint32_t *out_need_eq, const ae_quantize_kernels *k) {
-  ae_candidate few[AE_FEW_CANDIDATES];
+static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
+                             uint32_t hist[AE_DIGITS], uint64_t *out_t,
+                             uint32_t *out_need_eq, const ae__quantize_kernels *k) {
+  candidate few[AE_FEW_CANDIDATES];
   uint32_t idx[AE_FEW_CANDIDATES];
-  int shift = ae_top_digit_shift(bound);
+  int shift = top_digit_shift(bound);
   uint64_t prefix = 0, mask = 0;
   for (int first = 1;; first = 0) {
     if (!first) {
@@ -108,7 +108,7 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
         few[i].value = r[idx[i]];
         few[i].index = idx[i];
       }
-      qsort(few, c, sizeof few[0], ae_candidate_desc);
+      qsort(few, c, sizeof few[0], candidate_desc);
       uint64_t t = few[rank - 1].value;
       uint32_t greater = 0;
       while (few[greater].value > t)
@@ -120,9 +120,9 @@ static void ae_select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, ui
   }
 }
 
-static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
-                                     double ratio, double scale, int shift, uint32_t *q,
-                                     uint32_t *hist) {
+static uint64_t floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
+                                  double ratio, double scale, int shift, uint32_t *q,
+                                  uint32_t *hist) {
   const int64_t big = (int64_t)total;
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
@@ -152,10 +152,10 @@ static uint64_t ae_floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, ui
 }
 
 void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             double scale, uint32_t *q, ae_quant_adjust *adjust,
-                             const ae_quantize_kernels *k) {
-  ae_quantize_kernels use = {ae_floor_loop_scalar, ae_match_scalar, ae_range_scalar,
-                             ae_hist_scalar};
+                             double scale, uint32_t *q, ae__quant_adjust *adjust,
+                             const ae__quantize_kernels *k) {
+  ae__quantize_kernels use = {floor_loop_scalar, match_scalar, range_scalar,
+                             hist_scalar};
   if (k) {
     use.floor_loop = k->floor_loop ? k->floor_loop : use.floor_loop;
     use.match = k->match ? k->match : use.match;
@@ -171,20 +171,20 @@ void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t p
   }
   const uint64_t budget = 0xFFFFFFFFull - positive;
   const double ratio = (double)budget / (double)(int64_t)total;
-  const int shift = ae_top_digit_shift(total);
+  const int shift = top_digit_shift(total);
   uint32_t hist[AE_DIGITS];
   memset(hist, 0, sizeof hist);
   const uint64_t floors = use.floor_loop(f, n, total, budget, ratio, scale, shift, q, hist);
   uint64_t deficit = budget - floors; /* < number of non-zero remainders */
   if (deficit) {
     adjust->active = 1;
-    ae_select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
-                        &adjust->need_eq, &use);
+    select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
+                     &adjust->need_eq, &use);
   }
 }
 
 void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
-                        ae_quant_adjust *adjust) {
+                        ae__quant_adjust *adjust) {
   ae__quantize_floor_with(f, n, total, positive, 0.0, q, adjust, NULL);
 }
 
@@ -195,7 +195,7 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
     total += f[k];
     positive += f[k] != 0;
   }
-  ae_quant_adjust adjust;
+  ae__quant_adjust adjust;
   ae__quantize_floor(f, n, total, positive, q, &adjust);
   uint32_t sum = 0;
   for (uint32_t k = 0; k < n; ++k) {

@@ -10,7 +10,7 @@
 #include <immintrin.h>
 
 #define AE_SAT_FN(name) name##_avx2
-#define QLV 4u
+#define AE_QLV 4u
 typedef __m256i VQ;
 typedef __m256i MQ;
 typedef __m256d VD;

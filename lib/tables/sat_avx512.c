@@ -10,7 +10,7 @@
 #include <immintrin.h>
 
 #define AE_SAT_FN(name) name##_avx512
-#define QLV 8u
+#define AE_QLV 8u
 typedef __m512i VQ;
 typedef __mmask8 MQ;
 typedef __m512d VD;

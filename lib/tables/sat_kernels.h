@@ -18,12 +18,12 @@ typedef struct ae__sat_kernels {
      floor loop converts again: cheaper than storing the values here). */
   uint64_t (*fixed_sum)(const uint64_t *f, uint32_t n, double scale, uint32_t *positive);
   /* The loops of ae__quantize_floor (NULL members: the scalar ones). */
-  ae_quantize_kernels quant;
+  ae__quantize_kernels quant;
   /* One row of the table: q[x] = ae__quantize_adjust(a, q[x], rem[x]) for
      x = 0 .. w - 1 in order, then q[x] = (inclusive prefix sum of the row)
      + above[x] (above NULL: the first row). Returns the row's sum. */
   uint32_t (*adjust_scan_row)(uint32_t *q, const uint64_t *rem, const uint32_t *above,
-                              uint32_t w, ae_quant_adjust *a);
+                              uint32_t w, ae__quant_adjust *a);
 } ae__sat_kernels;
 
 extern const ae__sat_kernels ae__sat_kernels_avx2;

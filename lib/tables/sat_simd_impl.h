@@ -2,12 +2,12 @@
    64-bit-lane primitives that sat_avx2.c / sat_avx512.c define
    before including this file (no include guard: not a header of its own).
 
-   Required: AE_SAT_FN(name); QLV lanes; VQ (u64), MQ (its mask), VD (double)
+   Required: AE_SAT_FN(name); AE_QLV lanes; VQ (u64), MQ (its mask), VD (double)
    with vq_load vq_store vq_set1 vq_add vq_sub vq_and vq_or vq_srl vq_sll
    vq_mul32 vq_gt_s vq_eq vq_sel vq_add_masked mq_and mq_andnot mq_any
    mq_from_md vq_as_d vd_as_q vq_load_u32 vq_store_lo32 vq_hsum vd_set1
    vd_add vd_sub vd_mul vd_max vd_hmax vd_floor vd_gt vd_load_f32 vd_load_rgb;
-   VS (QLV lanes of u32) with vs_from_q vs_scan (inclusive prefix sum) vs_add
+   VS (AE_QLV lanes of u32) with vs_from_q vs_scan (inclusive prefix sum) vs_add
    vs_set1 vs_last vs_load vs_store.
 
    Same IEEE operations as the scalar loops (no FMA), exact integers. */
@@ -19,14 +19,14 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
   VD vmax = vd_set1(max);
   uint32_t x = 0;
   if (channels == 1) {
-    for (; x + QLV <= w; x += QLV) {
+    for (; x + AE_QLV <= w; x += AE_QLV) {
       const VD v = vd_mul(vd_load_f32(px + x), om);
       vq_store(row + x, vd_as_q(v));
       vmax = vd_max(vmax, v);
     }
   } else {
     const VD c0 = vd_set1(coeff[0]), c1 = vd_set1(coeff[1]), c2 = vd_set1(coeff[2]);
-    for (; x + QLV <= w; x += QLV) {
+    for (; x + AE_QLV <= w; x += AE_QLV) {
       VD R, G, B;
       vd_load_rgb(px + (size_t)x * 3, &R, &G, &B);
       const VD v = vd_mul(vd_add(vd_add(vd_mul(c0, R), vd_mul(c1, G)), vd_mul(c2, B)), om);
@@ -60,7 +60,7 @@ static uint64_t AE_SAT_FN(fixed_sum)(const uint64_t *f, uint32_t n, double scale
   const VQ one = vq_set1(1), zq = vq_set1(0);
   VQ tot = zq, pos = zq;
   uint32_t k = 0;
-  for (; k + QLV <= n; k += QLV) {
+  for (; k + AE_QLV <= n; k += AE_QLV) {
     const VQ r = AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S);
     tot = vq_add(tot, r);
     pos = vq_add_masked(pos, vq_gt_s(r, zq), one);
@@ -92,7 +92,7 @@ static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)
   VQ floors = zq;
   uint32_t k = 0;
   const VD S = vd_set1(scale);
-  for (; k + QLV <= n; k += QLV) {
+  for (; k + AE_QLV <= n; k += AE_QLV) {
     const VQ fk = convert ? AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S)
                           : vq_load(f + k); /* < 2^41 */
     const VD fd = vd_sub(vq_as_d(vq_or(fk, BIGBITS)), BIG);
@@ -111,9 +111,9 @@ static inline __attribute__((always_inline)) uint64_t AE_SAT_FN(floor_loop_conv)
 #ifdef AE_SAT_FUSED_HIST
     /* the histogram here, while the remainders are in registers (large
        tiles: one pass less over a scratch that does not fit the L2) */
-    uint64_t dg[QLV];
+    uint64_t dg[AE_QLV];
     vq_store(dg, vq_srl_var(rem, shift));
-    for (uint32_t j = 0; j < QLV; j += 2) {
+    for (uint32_t j = 0; j < AE_QLV; j += 2) {
       ++hist[dg[j] & 4095u];
       ++h2[dg[j + 1] & 4095u];
     }
@@ -172,17 +172,17 @@ static uint64_t AE_SAT_FN(floor_loop)(uint64_t *f, uint32_t n, uint64_t total, u
 
 static uint32_t AE_SAT_FN(adjust_scan_row)(uint32_t *q, const uint64_t *rem,
                                            const uint32_t *above, uint32_t w,
-                                           ae_quant_adjust *a) {
+                                           ae__quant_adjust *a) {
   const VQ zq = vq_set1(0), one = vq_set1(1);
   const VQ THR = vq_set1(a->active ? a->threshold : 0);
   uint32_t run = 0, x = 0;
-  for (; x + QLV <= w; x += QLV) {
+  for (; x + AE_QLV <= w; x += AE_QLV) {
     const VQ r = vq_load(rem + x);
     VQ qv = vq_load_u32(q + x);
     if (a->active) {
       /* remainders < total <= 2^62: signed compares are exact */
       if (a->need_eq && mq_any(vq_eq(r, THR))) {
-        for (uint32_t j = 0; j < QLV; ++j)
+        for (uint32_t j = 0; j < AE_QLV; ++j)
           q[x + j] = ae__quantize_adjust(a, q[x + j], rem[x + j]);
         qv = vq_load_u32(q + x);
       } else {
@@ -209,10 +209,10 @@ static uint32_t AE_SAT_FN(match)(const uint64_t *r, uint32_t n, uint64_t mask, u
                                  uint32_t *idx, uint32_t max) {
   const VQ M = vq_set1(mask), P = vq_set1(prefix);
   uint32_t c = 0, k = 0;
-  for (; k + QLV <= n; k += QLV) {
+  for (; k + AE_QLV <= n; k += AE_QLV) {
     if (!mq_any(vq_eq(vq_and(vq_load(r + k), M), P)))
       continue;
-    for (uint32_t j = 0; j < QLV; ++j)
+    for (uint32_t j = 0; j < AE_QLV; ++j)
       if ((r[k + j] & mask) == prefix) {
         if (c < max)
           idx[c] = k + j;
@@ -234,18 +234,18 @@ static uint32_t AE_SAT_FN(range)(const uint64_t *r, uint32_t n, uint64_t mask, u
   const VQ M = vq_set1(mask), P = vq_set1(prefix), one = vq_set1(1);
   VQ vlo = vq_set1((uint64_t)INT64_MAX), vhi = vq_set1(0), cnt = vq_set1(0);
   uint32_t k = 0;
-  for (; k + QLV <= n; k += QLV) {
+  for (; k + AE_QLV <= n; k += AE_QLV) {
     const VQ v = vq_load(r + k);
     const MQ m = vq_eq(vq_and(v, M), P);
     vlo = vq_sel(mq_and(m, vq_gt_s(vlo, v)), v, vlo);
     vhi = vq_sel(mq_and(m, vq_gt_s(v, vhi)), v, vhi);
     cnt = vq_add_masked(cnt, m, one);
   }
-  uint64_t a[QLV], b[QLV];
+  uint64_t a[AE_QLV], b[AE_QLV];
   vq_store(a, vlo);
   vq_store(b, vhi);
   uint64_t l = (uint64_t)INT64_MAX, h = 0;
-  for (uint32_t j = 0; j < QLV; ++j) {
+  for (uint32_t j = 0; j < AE_QLV; ++j) {
     l = a[j] < l ? a[j] : l;
     h = b[j] > h ? b[j] : h;
   }
@@ -267,10 +267,10 @@ static void AE_SAT_FN(hist)(const uint64_t *r, uint32_t n, uint64_t mask, uint64
                             int shift, uint32_t *hist) {
   const VQ M = vq_set1(mask), P = vq_set1(prefix);
   uint32_t k = 0;
-  for (; k + QLV <= n; k += QLV) {
+  for (; k + AE_QLV <= n; k += AE_QLV) {
     if (!mq_any(vq_eq(vq_and(vq_load(r + k), M), P)))
       continue;
-    for (uint32_t j = 0; j < QLV; ++j)
+    for (uint32_t j = 0; j < AE_QLV; ++j)
       if ((r[k + j] & mask) == prefix)
         ++hist[(r[k + j] >> shift) & 4095u];
   }

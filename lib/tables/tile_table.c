@@ -13,7 +13,7 @@ typedef struct {
   ae__tables *tb;
   uint64_t **scratch; /* per worker: one tile of fixed-point weights */
   const ae__sat_kernels *k;
-} ae_build_job;
+} build_job;
 
 /* ---- the scalar kernels (the reference; see sat_kernels.h) ---- */
 
@@ -36,8 +36,8 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t ae_fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
-                                    uint32_t *positive) {
+static uint64_t fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
+                                 uint32_t *positive) {
   uint64_t total = 0;
   uint32_t pos = 0;
   for (uint32_t k = 0; k < n; ++k) {
@@ -51,9 +51,9 @@ static uint64_t ae_fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
   return total;
 }
 
-static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
-                                          const uint32_t *above, uint32_t w,
-                                          ae_quant_adjust *a) {
+static uint32_t adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
+                                       const uint32_t *above, uint32_t w,
+                                       ae__quant_adjust *a) {
   uint32_t run = 0;
   if (!above) {
     for (uint32_t x = 0; x < w; ++x) {
@@ -69,12 +69,12 @@ static uint32_t ae_adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
   return run;
 }
 
-static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, ae_fixed_sum_scalar,
+static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_sum_scalar,
                                                      {NULL, NULL, NULL, NULL},
-                                                     ae_adjust_scan_row_scalar};
+                                                     adjust_scan_row_scalar};
 
-static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
-  ae_build_job *job = (ae_build_job *)context;
+static void build_tile(void *context, uint32_t index, uint32_t worker) {
+  build_job *job = (build_job *)context;
   ae__tables *tb = job->tb;
   const ae_envmap *m = tb->map;
   ae__tile *t = &tb->tiles[index];
@@ -100,7 +100,7 @@ static void ae_build_tile(void *context, uint32_t index, uint32_t worker) {
   const uint64_t total = K->fixed_sum(f, n, scale, &positive);
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
-  ae_quant_adjust adjust;
+  ae__quant_adjust adjust;
   ae__quantize_floor_with(f, n, total, positive, scale, q, &adjust, &K->quant);
 
   /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
@@ -226,8 +226,8 @@ ae_status ae__build_tables(ae__tables *tb, uint32_t num_threads, const ae__sat_k
   for (uint32_t w = 0; ok && w < workers; ++w)
     ok = (scratch[w] = (uint64_t *)malloc(sizeof(uint64_t) * largest)) != NULL;
   if (ok) {
-    ae_build_job job = {tb, scratch, k};
-    ae__parallel_for(workers, tb->num_tiles, ae_build_tile, &job);
+    build_job job = {tb, scratch, k};
+    ae__parallel_for(workers, tb->num_tiles, build_tile, &job);
   }
   for (uint32_t w = 0; scratch && w < workers; ++w)
     free(scratch[w]);

@@ -34,7 +34,7 @@
 #include <string.h>
 
 /* Fixed-point bits of an n-pixel tile: n * 2^bits <= 2^62, at most 51. */
-static uint32_t ae_wide_bits(uint64_t n) {
+static uint32_t wide_bits(uint64_t n) {
   uint32_t log2n = 0;
   while (log2n < 62 && (1ull << log2n) < n)
     ++log2n;
@@ -42,7 +42,7 @@ static uint32_t ae_wide_bits(uint64_t n) {
   return room < 51u ? room : 51u;
 }
 
-static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
+static void wide_tile(void *context, uint32_t index, uint32_t worker) {
   (void)worker;
   ae__tables *tb = (ae__tables *)context;
   const ae_envmap *m = tb->map;
@@ -63,7 +63,7 @@ static void ae_wide_tile(void *context, uint32_t index, uint32_t worker) {
     memset(rows, 0, sizeof(uint64_t) * t->h);
     return;
   }
-  const double scale = ae__fixed_scale(max, ae_wide_bits(n));
+  const double scale = ae__fixed_scale(max, wide_bits(n));
   /* q = f, then inclusive 2D prefix sums, row by row, in place. */
   uint64_t total = 0;
   for (uint32_t y = 0; y < t->h; ++y) {
@@ -102,7 +102,7 @@ ae_status ae__build_tables_wide(ae__tables *tb, uint32_t num_threads) {
                            "ae_sampler_create: out of memory for a %zu-entry 64-bit table "
                            "(%zu bytes)",
                            tb->table_entries, sizeof(uint64_t) * tb->table_entries);
-  ae__parallel_for(ae__parallel_workers(num_threads, tb->num_tiles), tb->num_tiles, ae_wide_tile,
+  ae__parallel_for(ae__parallel_workers(num_threads, tb->num_tiles), tb->num_tiles, wide_tile,
                    tb);
   void *table = tb->table64;
   ae__compact_tables(tb, &table, sizeof(uint64_t));
