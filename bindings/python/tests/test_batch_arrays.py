@@ -152,7 +152,7 @@ def test_light_grid_isa_option(grid):
                 grid.sample(cells, u, isa=isa)
 
 
-def test_build_isa_gives_identical_tables():
+def test_sampler_isa_gives_identical_tables():
     m = ae.EnvMap(sun_sky(64, 32))
     ref = ae.Sampler(m, tile_rows=4, tile_cols=8)
     u = uniforms(2000, 7)
