@@ -334,7 +334,7 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
           float uu[2] = {aet_rng_float(&rng), aet_rng_float(&rng)}, rgb[3];
           ae_sample sm;
           ae_light_grid_sample(b, c, uu, &sm);
-          ae_envmap_eval(s->map, sm.direction, rgb);
+          ae_envmap_eval(s->tables.map, sm.direction, rgb);
           memset(&rep[i], 0, sizeof rep[i]);
           memcpy(rep[i].direction, sm.direction, sizeof rep[i].direction);
           rep[i].pdf = sm.pdf;
