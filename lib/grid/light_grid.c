@@ -92,7 +92,7 @@ void ae_light_grid_release(ae_light_grid *grid) {
   free(grid);
 }
 
-static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9], int *rotated) {
+static ae_status lg_check_config(const ae_light_grid_config *c, double w2c[9], int *rotated) {
   const char *fn = "ae_light_grid_create";
   for (int i = 0; i < 3; ++i)
     if (!isfinite(c->camera_position[i]))
@@ -154,14 +154,14 @@ static ae_status ae_lg_check_config(const ae_light_grid_config *c, double w2c[9]
   return AE_SUCCESS;
 }
 
-static uint32_t ae_lg_rays_per_point(const ae_light_grid *g) {
+static uint32_t lg_rays_per_point(const ae_light_grid *g) {
   const ae_sampler *s = g->sampler;
   if (g->cfg.estimator == AE_LEARN_NAIVE)
     return g->cfg.naive_rays_per_point;
   if (g->cfg.estimator == AE_LEARN_PER_TILE_ALL)
     return g->tiles_with_energy;
-  uint32_t br = (s->tile_rows + AE_LG_BLOCK_ROWS - 1) / AE_LG_BLOCK_ROWS;
-  uint32_t bc = (s->tile_cols + AE_LG_BLOCK_COLS - 1) / AE_LG_BLOCK_COLS;
+  uint32_t br = (s->tables.tile_rows + AE_LG_BLOCK_ROWS - 1) / AE_LG_BLOCK_ROWS;
+  uint32_t bc = (s->tables.tile_cols + AE_LG_BLOCK_COLS - 1) / AE_LG_BLOCK_COLS;
   return br * bc;
 }
 
@@ -182,7 +182,7 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   }
   double w2c[9];
   int rotated = 0;
-  ae_status st = ae_lg_check_config(&cfg, w2c, &rotated);
+  ae_status st = lg_check_config(&cfg, w2c, &rotated);
   if (st != AE_SUCCESS)
     return st;
   ae_light_grid *g = (ae_light_grid *)calloc(1, sizeof *g);
@@ -210,10 +210,10 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->cells_x = cfg.cells_x;
   g->cells_y = cfg.cells_y;
   g->num_cells = cfg.cells_x * cfg.cells_y;
-  g->num_tiles = sampler->num_tiles;
+  g->num_tiles = sampler->tables.num_tiles;
   g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
   g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
-  g->acc = (_Atomic(ae_lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
+  g->acc = (_Atomic(ae__lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
   g->dirty = (_Atomic uint8_t *)calloc(g->num_cells, sizeof(*g->dirty));
   g->force_full = 1;
   if (!g->energy_share || !g->base_prob || !g->acc || !g->dirty) {
@@ -226,19 +226,19 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   }
   double total = 0.0;
   for (uint32_t t = 0; t < g->num_tiles; ++t)
-    total += sampler->tiles[t].energy;
+    total += sampler->tables.tiles[t].energy;
   g->total_energy = total;
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
-    uint32_t units = sampler->tile_cdf[t + 1] - sampler->tile_cdf[t];
-    g->energy_share[t] = sampler->tiles[t].energy / total;
+    uint32_t units = sampler->tables.tile_cdf[t + 1] - sampler->tables.tile_cdf[t];
+    g->energy_share[t] = sampler->tables.tiles[t].energy / total;
     /* A constant map is sampled uniformly over the sphere: P(t) = Omega_t / 4 pi. */
     g->base_prob[t] =
-        sampler->constant
-            ? ae__tile_solid_angle(sampler->map, &sampler->tiles[t]) * AE_INV_4PI
-            : (double)units / (double)sampler->tile_total;
+        sampler->tables.constant
+            ? ae__tile_solid_angle(sampler->tables.map, &sampler->tables.tiles[t]) * AE_INV_4PI
+            : (double)units / (double)sampler->tables.tile_total;
     g->tiles_with_energy += units > 0;
   }
-  g->rays_per_point = ae_lg_rays_per_point(g);
+  g->rays_per_point = lg_rays_per_point(g);
   /* A report is one ray, a learning point rays_per_point of them (every
      tile's, stratified): weighted as one learning point, thousands of
      reports drown the points' precise estimates and the pooling (its
@@ -283,12 +283,12 @@ ae_status ae_light_grid_cell_of_direction(const ae_light_grid *grid, const float
 
 /* ---- statistics -------------------------------------------------------- */
 
-static size_t ae_lg_acc_bytes(const ae_light_grid *g) {
-  return sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
+static size_t lg_acc_bytes(const ae_light_grid *g) {
+  return sizeof(ae__lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles;
 }
 
-static size_t ae_lg_ext_bytes(const ae_light_grid *g) {
-  return sizeof(ae_lg_ext) + 4 * sizeof(uint64_t) * (size_t)g->num_tiles;
+static size_t lg_ext_bytes(const ae_light_grid *g) {
+  return sizeof(ae__lg_ext) + 4 * sizeof(uint64_t) * (size_t)g->num_tiles;
 }
 
 ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *out_info) {
@@ -310,12 +310,12 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   info.tiles_skipped = grid->num_tiles - grid->tiles_with_energy;
   size_t visited = 0, reported = 0;
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
-    ae_lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
+    ae__lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
     if (a) {
       ++visited;
       info.learning_points += atomic_load_explicit(&a->points, memory_order_relaxed);
       info.learning_rays += atomic_load_explicit(&a->rays, memory_order_relaxed);
-      ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+      ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
       if (e) {
         ++reported;
         info.reports += atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
@@ -347,7 +347,7 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
                            (grid->guide ? (size_t)grid->num_active *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
                                         : 0);
-  info.learning_bytes = visited * ae_lg_acc_bytes(grid) + reported * ae_lg_ext_bytes(grid);
+  info.learning_bytes = visited * lg_acc_bytes(grid) + reported * lg_ext_bytes(grid);
   info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
                (sizeof(*grid->acc) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
                info.committed_bytes + info.learning_bytes;
@@ -379,11 +379,11 @@ ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
                            cell, grid->num_cells);
   ae_light_grid_cell_info info;
   memset(&info, 0, sizeof info);
-  ae_lg_acc *a = atomic_load_explicit(&grid->acc[cell], memory_order_acquire);
+  ae__lg_acc *a = atomic_load_explicit(&grid->acc[cell], memory_order_acquire);
   if (a) {
     info.points = atomic_load_explicit(&a->points, memory_order_relaxed);
     info.rays = atomic_load_explicit(&a->rays, memory_order_relaxed);
-    ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+    ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
     if (e) {
       info.reports = atomic_load_explicit(&e->reports[0], memory_order_relaxed) +
                      atomic_load_explicit(&e->reports[1], memory_order_relaxed);

@@ -28,7 +28,7 @@
    allocated on its first report. Reports fall in two halves by a hash of
    their content, so that a distribution built from one half can be judged on
    the other (held-out second moments, no optimism from reusing the data). */
-typedef struct ae_lg_ext {
+typedef struct ae__lg_ext {
   _Atomic uint64_t reports[2]; /* per half */
   _Atomic uint64_t occluded;   /* reports with V < 1 or cos <= 0 */
   _Atomic uint64_t adaptive;   /* reports drawn while the cell had a learned distribution */
@@ -40,16 +40,16 @@ typedef struct ae_lg_ext {
      estimates the second moment under tile distribution Q). A report
      touches one line. */
   _Atomic uint64_t v[];
-} ae_lg_ext;
+} ae__lg_ext;
 #define AE_LG_EXT_STRIDE 4u
 
 /* Learning accumulators of one visited cell. */
-typedef struct ae_lg_acc {
+typedef struct ae__lg_acc {
   _Atomic uint64_t points;
   _Atomic uint64_t rays;
-  _Atomic(ae_lg_ext *) ext; /* NULL until the cell's first next-event report */
+  _Atomic(ae__lg_ext *) ext; /* NULL until the cell's first next-event report */
   _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points; reports: ext) */
-} ae_lg_acc;
+} ae__lg_acc;
 
 struct ae_light_grid {
   const ae_sampler *sampler; /* the one sampled: the caller's, or mis_sampler */
@@ -73,7 +73,7 @@ struct ae_light_grid {
   double total_energy;   /* sum of E_t */
   double *energy_share;  /* E_t / sum E */
   double *base_prob;     /* classical P(t), exactly as sampled */
-  _Atomic(ae_lg_acc *) *acc; /* num_cells; NULL = unvisited */
+  _Atomic(ae__lg_acc *) *acc; /* num_cells; NULL = unvisited */
   /* num_cells: set by a report that changed the cell's data since the last
      commit, which rebuilds only those (and their pooling neighbours) */
   _Atomic uint8_t *dirty;
@@ -220,11 +220,11 @@ static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_
 static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uint32_t U0,
                                          uint32_t U1, float dir[3], uint32_t *px, uint32_t *py,
                                          uint64_t *pq) {
-  const ae_tile *t = &s->tiles[tile];
-  if (s->constant) {
+  const ae__tile *t = &s->tables.tiles[tile];
+  if (s->tables.constant) {
     const uint32_t U[2] = {U0, U1};
     ae_sample sample;
-    ae_band_sample(s, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
+    ae__band_sample(&s->tables, t->x0, t->y0, t->x0 + t->w, t->y0 + t->h, U, &sample);
     dir[0] = sample.direction[0];
     dir[1] = sample.direction[1];
     dir[2] = sample.direction[2];
@@ -233,21 +233,21 @@ static inline void ae__lg_sample_in_tile(const ae_sampler *s, uint32_t tile, uin
     *pq = 0;
     return;
   }
-  ae_pick p;
-  ae_pick_pixel(s, t, 0, 0, t->w, t->h, t->units, U0, U1, &p);
+  ae__pick p;
+  ae__pick_pixel(&s->tables, t, 0, 0, t->w, t->h, t->units, U0, U1, &p);
   *px = t->x0 + p.x;
   *py = t->y0 + p.y;
   *pq = p.q;
-  ae_pixel_direction(s->map, *px, *py, p.ua, p.ub, dir);
+  ae__pixel_direction(s->tables.map, *px, *py, p.ua, p.ub, dir);
 }
 
 /* Density of a direction inside tile t given the tile (q: the pixel's units). */
 static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, uint64_t q,
                                             uint32_t y) {
-  const ae_tile *t = &s->tiles[tile];
-  if (s->constant)
-    return 1.0 / ae__tile_solid_angle(s->map, t);
-  return ae__pixel_density(ae__units_d(q), ae__units_d(t->units), s->map->row_omega[y]);
+  const ae__tile *t = &s->tables.tiles[tile];
+  if (s->tables.constant)
+    return 1.0 / ae__tile_solid_angle(s->tables.map, t);
+  return ae__pixel_density(ae__units_d(q), ae__units_d(t->units), s->tables.map->row_omega[y]);
 }
 
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
@@ -321,8 +321,8 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
-  if (s->constant) {
-    uint32_t in = ae__tile_of(s, x, y);
+  if (s->tables.constant) {
+    uint32_t in = ae__tile_of(&s->tables, x, y);
     out->pdf = (float)(ae__lg_tile_prob(cdf, g->num_tiles, in) * ae__lg_in_tile_density(s, in, 0, y));
     tile = in;
   } else {
@@ -341,27 +341,27 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
   if (!cdf)
     return ae__pdf_of(s, dir);
   uint32_t x, y;
-  ae__world_dir_to_pixel(s->map, dir, &x, &y);
-  uint32_t tile = ae__tile_of(s, x, y);
+  ae__world_dir_to_pixel(s->tables.map, dir, &x, &y);
+  uint32_t tile = ae__tile_of(&s->tables, x, y);
   double p = ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
-  if (s->constant)
+  if (s->tables.constant)
     return (float)(p * ae__lg_in_tile_density(s, tile, 0, y));
-  const ae_tile *t = &s->tiles[tile];
+  const ae__tile *t = &s->tables.tiles[tile];
   if (t->units == 0 || !(p > 0.0))
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
-  uint64_t q = ae__rect_units(s, t, lx, ly, lx + 1, ly + 1);
+  uint64_t q = ae__rect_units(&s->tables, t, lx, ly, lx + 1, ly + 1);
   return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
 }
 
 /* A visited cell's accumulators, allocated on its first report: lock-free,
    the first thread to publish wins and the others free theirs. */
-static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
-  ae_lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
+static inline ae__lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
+  ae__lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
   if (a)
     return a;
-  ae_lg_acc *fresh =
-      (ae_lg_acc *)calloc(1, sizeof(ae_lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
+  ae__lg_acc *fresh =
+      (ae__lg_acc *)calloc(1, sizeof(ae__lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
   if (!fresh)
     return NULL;
   atomic_init(&fresh->points, 0);
@@ -369,7 +369,7 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
   atomic_init(&fresh->ext, NULL);
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     atomic_init(&fresh->a[t], 0);
-  ae_lg_acc *expected = NULL;
+  ae__lg_acc *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
                                               memory_order_acq_rel, memory_order_acquire))
     return fresh;
@@ -378,13 +378,13 @@ static inline ae_lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
 }
 
 /* A cell's report accumulators, allocated like ae__lg_cell_acc's. */
-static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
-  ae_lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+static inline ae__lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae__lg_acc *a) {
+  ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
   if (e)
     return e;
   const size_t n = AE_LG_EXT_STRIDE * (size_t)g->num_tiles;
-  const size_t bytes = (sizeof(ae_lg_ext) + sizeof(uint64_t) * n + 63) / 64 * 64;
-  ae_lg_ext *fresh = (ae_lg_ext *)aligned_alloc(64, bytes);
+  const size_t bytes = (sizeof(ae__lg_ext) + sizeof(uint64_t) * n + 63) / 64 * 64;
+  ae__lg_ext *fresh = (ae__lg_ext *)aligned_alloc(64, bytes);
   if (!fresh)
     return NULL;
   memset(fresh, 0, bytes);
@@ -397,7 +397,7 @@ static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
     atomic_init(&fresh->pad[i], 0);
   for (size_t i = 0; i < n; ++i)
     atomic_init(&fresh->v[i], 0);
-  ae_lg_ext *expected = NULL;
+  ae__lg_ext *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&a->ext, &expected, fresh, memory_order_acq_rel,
                                               memory_order_acquire))
     return fresh;
@@ -405,7 +405,7 @@ static inline ae_lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae_lg_acc *a) {
   return expected;
 }
 
-static inline void ae__lg_free_acc(ae_lg_acc *a) {
+static inline void ae__lg_free_acc(ae__lg_acc *a) {
   if (a)
     free(atomic_load_explicit(&a->ext, memory_order_acquire));
   free(a);
@@ -413,7 +413,7 @@ static inline void ae__lg_free_acc(ae_lg_acc *a) {
 
 /* A cell's tile sum: its learning points' and its reports', each report
    weighted `rw` (g->report_weight) against a learning point. */
-static inline double ae__lg_tile_sum(const ae_lg_acc *a, const ae_lg_ext *e, uint32_t t, double rw) {
+static inline double ae__lg_tile_sum(const ae__lg_acc *a, const ae__lg_ext *e, uint32_t t, double rw) {
   double v = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
   if (e) {
     const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;
