@@ -9,6 +9,7 @@
 #include <stdint.h>
 
 #include "map/envmap_internal.h"
+#include <adaptenv/opencl/shared_math.h>
 
 #define AE_NO_TABLE UINT64_MAX
 
@@ -54,18 +55,13 @@ void ae__tables_release(ae__tables *t);
 
 /* Tile index of a pixel. */
 static inline uint32_t ae__tile_of(const ae__tables *s, uint32_t x, uint32_t y) {
-  const ae_envmap *m = s->map;
-  uint32_t tr = (uint32_t)((((uint64_t)y + 1) * s->tile_rows - 1) / m->height);
-  uint32_t tc = (uint32_t)((((uint64_t)x + 1) * s->tile_cols - 1) / m->width);
-  return tr * s->tile_cols + tc;
+  return ae__tile_index(x, y, s->tile_rows, s->tile_cols, s->map->width, s->map->height);
 }
 
 /* Inclusive prefix sum at tile-local (x, y); 0 left of or above the tile.
    32-bit tables. */
 static inline uint32_t ae__prefix(const ae__tables *s, const ae__tile *t, int64_t x, int64_t y) {
-  if (x < 0 || y < 0)
-    return 0;
-  return s->table[t->offset + (uint64_t)y * t->w + (uint64_t)x];
+  return ae__sat_prefix(s->table, t->offset, t->w, x, y);
 }
 
 /* The same for 64-bit tables. */
@@ -80,10 +76,7 @@ static inline uint64_t ae__prefix64(const ae__tables *s, const ae__tile *t, int6
    arithmetic is exact because the true value fits the entries' width). */
 static inline uint32_t ae__rect_units32(const ae__tables *s, const ae__tile *t, uint32_t x0,
                                         uint32_t y0, uint32_t x1, uint32_t y1) {
-  return ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y1 - 1) -
-         ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y1 - 1) -
-         ae__prefix(s, t, (int64_t)x1 - 1, (int64_t)y0 - 1) +
-         ae__prefix(s, t, (int64_t)x0 - 1, (int64_t)y0 - 1);
+  return ae__sat_rect(s->table, t->offset, t->w, x0, y0, x1, y1);
 }
 
 static inline uint64_t ae__rect_units64(const ae__tables *s, const ae__tile *t, uint32_t x0,
