@@ -1,4 +1,4 @@
-/* Building the tile-local integer summed-area tables (DESIGN.md §2): one
+/* Building the tile-local integer summed-area tables (docs/design.md §2): one
    pass over the map's pixels, the rest inside a per-worker tile buffer. */
 #include "common/memory.h"
 #include "common/parallel.h"
