@@ -85,6 +85,7 @@ ae_add_test(NAME test_light_grid_reports SOURCES test_light_grid_reports.c)
 # ---- core tests: envmap, SAT, sampler statistics, bad input ----
 find_package(Threads REQUIRED)
 ae_add_test(NAME test_envmap SOURCES test_envmap.c LABELS core)
+ae_add_test(NAME test_pixel_map SOURCES test_pixel_map.c LABELS core)
 ae_add_test(NAME test_sat SOURCES test_sat.c LABELS core)
 ae_add_test(NAME test_sampler_stats SOURCES test_sampler_stats.c LIBS Threads::Threads LABELS core)
 ae_add_test(NAME test_bad_input SOURCES test_bad_input.c LIBS Threads::Threads LABELS core)

@@ -30,9 +30,8 @@
 _Static_assert(AE_LG_BLOCK == 16 && AE_LG_SKEW_CELLS == 16,
                "vi_srl4 divides by the light grid's block size and skew period");
 
-/* Margin (radians, and units of cos(theta)) that float rounding of a unit
-   direction cannot cross: lanes closer to a pixel edge take the scalar path. */
-#define AE_EDGE_MARGIN 1e-6
+/* AE_EDGE_MARGIN (shared_math.h): lanes closer to a pixel edge take the
+   scalar path. */
 /* AE_PIXEL_MARGIN, the pdf's direction -> pixel margin: shared_math.h. */
 
 /* Per-lane state of a block between the stages: tile choice (tile, rest,

@@ -68,11 +68,58 @@ static inline void ae__map_dir_to_pixel(const ae_envmap *m, const double d[3], u
   ae__latlong_cell(d, m->width, m->height, x, y);
 }
 
+/* atan2(y, x) for x, y not both 0: shared_math.h's atan2_fast (the Cephes
+   rational approximation, within a few ulp of libm's) with plain products,
+   which the host compiles without FMA calls. */
+static inline double ae__atan2_poly(double y, double x) {
+  const double ax = fabs(x), ay = fabs(y);
+  const int swap = ay > ax;
+  const double num = swap ? ax : ay, den = swap ? ay : ax;
+  const int big = num > AE_ATAN_SPLIT * den;
+  const double xr = (big ? num - den : num) / (big ? num + den : den);
+  const double z = xr * xr;
+  const double p = (((AE_ATAN_P4 * z + AE_ATAN_P3) * z + AE_ATAN_P2) * z + AE_ATAN_P1) * z +
+                   AE_ATAN_P0;
+  const double q =
+      ((((z + AE_ATAN_Q4) * z + AE_ATAN_Q3) * z + AE_ATAN_Q2) * z + AE_ATAN_Q1) * z + AE_ATAN_Q0;
+  double a = xr + xr * ((z * p) / q);
+  if (big)
+    a = AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO);
+  if (swap)
+    a = (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO;
+  if (signbit(x))
+    a = (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO;
+  return signbit(y) ? -a : a;
+}
+
+/* ae__map_dir_to_pixel with the polynomial atan2, libm's only where the
+   position lies within AE_PIXEL_MARGIN of a pixel edge (or at a pole):
+   the same pixel, at a fraction of the cost. */
+static inline void ae__map_dir_to_pixel_fast(const ae_envmap *m, const double d[3], uint32_t *x,
+                                             uint32_t *y) {
+  const double hyp = sqrt(d[0] * d[0] + d[2] * d[2]);
+  const double phi = ae__atan2_poly(d[0], d[2]); /* NaN at a pole: the libm path */
+  const double theta = ae__atan2_poly(hyp, d[1]);
+  const double fu = (0.5 - phi * (1.0 / (2.0 * AE_PI))) * m->width;
+  const double fv = theta * (1.0 / AE_PI) * m->height;
+  const double fx = floor(fu), fy = floor(fv);
+  const double ru = fu - fx, rv = fv - fy;
+  if (!(ru > AE_PIXEL_MARGIN && ru < 1.0 - AE_PIXEL_MARGIN &&
+        rv > AE_PIXEL_MARGIN && rv < 1.0 - AE_PIXEL_MARGIN && hyp > 1e-300)) {
+    ae__map_dir_to_pixel(m, d, x, y);
+    return;
+  }
+  uint32_t ix = fx <= 0.0 ? 0u : (uint32_t)fx;
+  uint32_t iy = fy <= 0.0 ? 0u : (uint32_t)fy;
+  *x = ix >= m->width ? 0u : ix;
+  *y = iy >= m->height ? m->height - 1 : iy;
+}
+
 static inline void ae__world_dir_to_pixel(const ae_envmap *m, const float w[3], uint32_t *x,
                                           uint32_t *y) {
   double d[3];
   ae__world_to_map(m, w, d);
-  ae__map_dir_to_pixel(m, d, x, y);
+  ae__map_dir_to_pixel_fast(m, d, x, y);
 }
 
 /* World-space unit direction inside pixel (x, y) at fractions a (down the

@@ -252,18 +252,21 @@ static inline int ae__dir_in_pixel(const ae_envmap *m, const float dir[3], uint3
    fixed order, until one's float direction lies inside. */
 static inline void ae__pixel_direction(const ae_envmap *m, uint32_t x, uint32_t y, uint32_t ua,
                                        uint32_t ub, float out[3]) {
-  ae__pixel_point_dir(m, x, y, ae__unit(ua), ae__unit(ub), out);
-  if (ae__dir_in_pixel(m, out, x, y))
+  const double a = ae__unit(ua), b = ae__unit(ub);
+  ae__pixel_point_dir(m, x, y, a, b, out);
+  /* the check's two atan2 only near an edge or a pole */
+  if (ae__point_clear_of_edges(m->cos_edge[y], m->cos_edge[y + 1], m->width, a, b) ||
+      ae__dir_in_pixel(m, out, x, y))
     return;
   for (int k = 0; k < 64; ++k) {
     /* a: 0.5, then outwards in steps of 1/64; b: centre, then quarters. */
     int step = (k + 1) / 2 * (k % 2 ? 1 : -1);
-    double a = 0.5 + step / 64.0;
+    double pa = 0.5 + step / 64.0;
     for (int j = 0; j < 3; ++j) {
-      double b = j == 0 ? 0.5 : (j == 1 ? 0.25 : 0.75);
-      if (a <= 0.0 || a >= 1.0)
+      double pb = j == 0 ? 0.5 : (j == 1 ? 0.25 : 0.75);
+      if (pa <= 0.0 || pa >= 1.0)
         continue;
-      ae__pixel_point_dir(m, x, y, a, b, out);
+      ae__pixel_point_dir(m, x, y, pa, pb, out);
       if (ae__dir_in_pixel(m, out, x, y))
         return;
     }

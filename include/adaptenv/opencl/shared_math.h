@@ -278,6 +278,22 @@ AE_SHARED_FN void AE_SHARED(band_point)(AE_GLOBAL const double *ce, ae_u32 x0, a
    coordinate closer to a pixel edge is mapped again with the exact atan2. */
 #define AE_PIXEL_MARGIN 1e-7
 
+/* Margin (radians, and units of cos theta) that float rounding of a unit
+   direction, and a rotation's float matrix, cannot cross: a sampled point
+   further than this from its pixel's edges needs no in-pixel check. */
+#define AE_EDGE_MARGIN 1e-6
+
+/* Whether the point at fractions (a, b) of a pixel of a map `width` pixels
+   wide, whose row band has cosines c0 > c1, lies further than AE_EDGE_MARGIN
+   from the pixel's edges (in cos theta, and in arc across). */
+AE_SHARED_FN int AE_SHARED(point_clear_of_edges)(double c0, double c1, ae_u32 width, double a,
+                                                 double b) {
+  const double z = c0 - a * (c0 - c1);
+  const double st = sqrt(fmax(0.0, (1.0 - z) * (1.0 + z)));
+  const double arc = (b < 1.0 - b ? b : 1.0 - b) * ((2.0 * AE_PI / width) * st);
+  return c0 - z > AE_EDGE_MARGIN && z - c1 > AE_EDGE_MARGIN && arc > AE_EDGE_MARGIN;
+}
+
 AE_SHARED_FN void AE_SHARED(sincos_fast)(double phi, double *out_sin, double *out_cos) {
   const double n = rint(phi * AE_SINCOS_2_OVER_PI);
   const double r = (phi - n * AE_SINCOS_PIO2_HI) - n * AE_SINCOS_PIO2_LO;
