@@ -32,7 +32,9 @@ static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t *
   const uint32_t *cdf = s->tile_cdf;
   uint64_t X = (uint64_t)U * s->tile_total;
   uint32_t target = (uint32_t)(X >> 32);
-  uint32_t lo = 0, hi = s->num_tiles; /* cdf[lo] <= target < cdf[hi] */
+  /* the guide narrows the search to its bucket's tiles: the same answer */
+  const uint32_t g = U >> (32 - AE_TILE_GUIDE_BITS);
+  uint32_t lo = s->tile_guide[g], hi = s->tile_guide[g + 1] + 1; /* cdf[lo] <= target < cdf[hi] */
   while (hi - lo > 1) {
     uint32_t mid = lo + (hi - lo) / 2;
     if (cdf[mid] <= target)

@@ -12,6 +12,7 @@
 #include <adaptenv/opencl/shared_math.h>
 
 #define AE_NO_TABLE UINT64_MAX
+#define AE_TILE_GUIDE_BITS 10
 
 typedef struct ae__tile {
   uint32_t x0, y0, w, h;
@@ -33,6 +34,11 @@ typedef struct ae__tables {
   ae__tile *tiles;
   uint32_t *tile_cdf;  /* num_tiles + 1 entries, tile_cdf[num_tiles] = tile_total */
   uint32_t tile_total;
+  /* Guide for the tile search: tile_guide[g] is the tile of the smallest
+     target of the uniforms whose top AE_TILE_GUIDE_BITS bits are g (g = 2^bits:
+     the largest uniform's), so that those uniforms' tile lies in
+     [tile_guide[g], tile_guide[g + 1]]. */
+  uint32_t tile_guide[(1u << AE_TILE_GUIDE_BITS) + 1];
   uint32_t *table;     /* tile-major, row-major inside a tile: inclusive 2D prefix sums */
   uint32_t *row_cdf;   /* per tile, inclusive cumulative row sums (the last column) */
   size_t table_entries, row_entries;

@@ -183,6 +183,22 @@ ae_status ae__build_tile_cdf(ae__tables *tb) {
       tb->tile_cdf[i + 1] = tb->tile_cdf[i] + units[i];
     tb->tile_total = sum;
     tb->total_energy = total;
+    /* the guide: each bucket's smallest uniform (and the largest uniform at
+       the end), its target's tile by the plain search */
+    const uint32_t n = 1u << AE_TILE_GUIDE_BITS;
+    for (uint32_t g = 0; g <= n; ++g) {
+      const uint32_t U = g < n ? g << (32 - AE_TILE_GUIDE_BITS) : UINT32_MAX;
+      const uint32_t target = (uint32_t)(((uint64_t)U * sum) >> 32);
+      uint32_t lo = 0, hi = tb->num_tiles; /* cdf[lo] <= target < cdf[hi] */
+      while (hi - lo > 1) {
+        uint32_t mid = lo + (hi - lo) / 2;
+        if (tb->tile_cdf[mid] <= target)
+          lo = mid;
+        else
+          hi = mid;
+      }
+      tb->tile_guide[g] = lo;
+    }
   }
   free(energy);
   free(units);
