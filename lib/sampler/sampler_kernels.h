@@ -66,6 +66,12 @@ static inline void ae__pick_pixel32(const ae__tables *s, const ae__tile *t, uint
   uint64_t X = (uint64_t)U0 * units;
   uint32_t target = (uint32_t)(X >> 32);
   uint32_t lo = y0, hi = y1 - 1; /* smallest y with R(y) > target */
+  if (whole && s->row_guide) { /* the guide's bucket holds the answer */
+    const uint32_t *gd =
+        s->row_guide + (size_t)(t - s->tiles) * (AE_ROW_GUIDE + 1) + (U0 >> (32 - AE_ROW_GUIDE_BITS));
+    lo = gd[0];
+    hi = gd[1];
+  }
   while (lo < hi) {
     uint32_t mid = lo + (hi - lo) / 2;
     uint32_t r = whole ? rows[mid]

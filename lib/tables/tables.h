@@ -13,6 +13,8 @@
 
 #define AE_NO_TABLE UINT64_MAX
 #define AE_TILE_GUIDE_BITS 10
+#define AE_ROW_GUIDE_BITS 5
+#define AE_ROW_GUIDE (1u << AE_ROW_GUIDE_BITS)
 
 typedef struct ae__tile {
   uint32_t x0, y0, w, h;
@@ -41,6 +43,10 @@ typedef struct ae__tables {
   uint32_t tile_guide[(1u << AE_TILE_GUIDE_BITS) + 1];
   uint32_t *table;     /* tile-major, row-major inside a tile: inclusive 2D prefix sums */
   uint32_t *row_cdf;   /* per tile, inclusive cumulative row sums (the last column) */
+  /* Guide for the row search of a whole tile (32-bit tables; NULL otherwise):
+     per tile AE_ROW_GUIDE + 1 rows, entry g the row of the smallest target of
+     the uniforms whose top bits are g (the last: the largest uniform's). */
+  uint32_t *row_guide;
   size_t table_entries, row_entries;
   int constant;        /* no table: uniform sphere */
   int wide;            /* 64-bit tables (table_bits 64, not constant): table and row_cdf

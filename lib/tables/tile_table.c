@@ -255,6 +255,31 @@ ae_status ae__build_tables(ae__tables *tb, uint32_t num_threads, const ae__sat_k
   void *table = tb->table;
   ae__compact_tables(tb, &table, sizeof(uint32_t));
   tb->table = (uint32_t *)table;
+  /* the row guide: each bucket's smallest uniform's row by the plain search
+     (smallest y with rows[y] > target); tiles without energy are never
+     searched */
+  tb->row_guide = (uint32_t *)calloc((size_t)tb->num_tiles * (AE_ROW_GUIDE + 1), sizeof(uint32_t));
+  if (!tb->row_guide)
+    return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    const ae__tile *t = &tb->tiles[i];
+    if (t->units == 0)
+      continue;
+    const uint32_t *rows = tb->row_cdf + t->row_offset;
+    for (uint32_t g = 0; g <= AE_ROW_GUIDE; ++g) {
+      const uint32_t U = g < AE_ROW_GUIDE ? g << (32 - AE_ROW_GUIDE_BITS) : UINT32_MAX;
+      const uint32_t target = (uint32_t)(((uint64_t)U * (uint32_t)t->units) >> 32);
+      uint32_t lo = 0, hi = t->h - 1;
+      while (lo < hi) {
+        uint32_t mid = lo + (hi - lo) / 2;
+        if (rows[mid] > target)
+          hi = mid;
+        else
+          lo = mid + 1;
+      }
+      tb->row_guide[(size_t)i * (AE_ROW_GUIDE + 1) + g] = lo;
+    }
+  }
   return ae__build_tile_cdf(tb);
 }
 
@@ -263,6 +288,7 @@ void ae__tables_release(ae__tables *tb) {
   free(tb->tile_cdf);
   free(tb->table);
   free(tb->row_cdf);
+  free(tb->row_guide);
   free(tb->table64);
   free(tb->row_cdf64);
   memset(tb, 0, sizeof *tb);
