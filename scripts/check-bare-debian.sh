@@ -123,7 +123,11 @@ fi
   echo "the host's CA bundle and pip configuration copied in), on a clone of the commit named."
   echo
   echo "- host: $(nproc) cores, $(awk '/MemTotal/ {printf "%.0f GiB", $2 / 1048576}' /proc/meminfo), $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')"
-  echo "- the minimal root: $T_BASE s to make (0 when reused)"
+  if [ "$T_BASE" -gt 0 ]; then
+    echo "- the minimal root: made in $T_BASE s"
+  else
+    echo "- the minimal root: kept from an earlier run of this script, copied afresh for each command"
+  fi
   echo
   echo "| command | result | time | commit, date |"
   echo "|---|---|---|---|"
