@@ -259,6 +259,17 @@ static ae_status lg_check_cells(const ae_light_grid *g, size_t count, const uint
   return AE_SUCCESS;
 }
 
+/* The checks and the kernel choice that every per-cell grid batch call makes. */
+static ae_status lg_prepare(const ae_light_grid *grid, size_t count, const uint32_t *cells,
+                            size_t cell_stride, const ae_batch_options *options, const char *fn,
+                            size_t *cs, const ae__batch_kernels **k) {
+  *cs = cell_stride ? cell_stride : 1;
+  ae_status st = lg_check_cells(grid, count, cells, *cs, fn);
+  if (st != AE_SUCCESS)
+    return st;
+  return lg_pick_kernels(grid, options, fn, k);
+}
+
 ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
                                      const uint32_t *cells, size_t cell_stride,
                                      const ae_batch_uniforms *u, const ae_batch_samples *out,
@@ -271,12 +282,9 @@ ae_status ae_light_grid_sample_batch(const ae_light_grid *grid, size_t count,
   ae_status arrays = check_sample_arrays(u, out, fn);
   if (arrays != AE_SUCCESS)
     return arrays;
-  const size_t cs = cell_stride ? cell_stride : 1;
-  ae_status st = lg_check_cells(grid, count, cells, cs, fn);
-  if (st != AE_SUCCESS)
-    return st;
+  size_t cs;
   const ae__batch_kernels *k = NULL;
-  st = lg_pick_kernels(grid, options, fn, &k);
+  ae_status st = lg_prepare(grid, count, cells, cell_stride, options, fn, &cs, &k);
   if (st != AE_SUCCESS)
     return st;
   st = check_uniforms(u, count, fn);
@@ -296,12 +304,9 @@ ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count, const
     return AE_SUCCESS;
   if (!dirs->x || !dirs->y || !dirs->z)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL direction array", fn);
-  const size_t cs = cell_stride ? cell_stride : 1;
-  ae_status st = lg_check_cells(grid, count, cells, cs, fn);
-  if (st != AE_SUCCESS)
-    return st;
+  size_t cs;
   const ae__batch_kernels *k = NULL;
-  st = lg_pick_kernels(grid, options, fn, &k);
+  ae_status st = lg_prepare(grid, count, cells, cell_stride, options, fn, &cs, &k);
   if (st != AE_SUCCESS)
     return st;
   st = check_directions(dirs, count, fn);
