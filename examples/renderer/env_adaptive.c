@@ -73,15 +73,7 @@ int env_adaptive_cell_batch(const env_adaptive *a, uint32_t n, const float *poin
 int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *u, float *dirs,
                               float *pdf, uint32_t *tiles) {
   ae_batch_uniforms bu = {u, u + 1, 2};
-  ae_batch_samples out;
-  memset(&out, 0, sizeof out);
-  out.dir_x = dirs;
-  out.dir_y = dirs + 1;
-  out.dir_z = dirs + 2;
-  out.dir_stride = 3;
-  out.pdf = pdf;
-  out.tile = tiles;
-  out.stride = 1;
+  ae_batch_samples out = env_batch_samples(dirs, pdf, tiles);
   return ae_light_grid_sample_batch(a->grid, n, cells, 1, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
 }
 

@@ -9,6 +9,19 @@
 #include <string.h>
 #include <time.h>
 
+ae_batch_samples env_batch_samples(float *dirs, float *pdf, uint32_t *tiles) {
+  ae_batch_samples out;
+  memset(&out, 0, sizeof out);
+  out.dir_x = dirs;
+  out.dir_y = dirs + 1;
+  out.dir_z = dirs + 2;
+  out.dir_stride = 3;
+  out.pdf = pdf;
+  out.tile = tiles;
+  out.stride = 1;
+  return out;
+}
+
 struct env_light {
   env_light_config cfg;
   const ae_envmap *map;       /* radiance */
@@ -170,15 +183,7 @@ void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cell
       ok = env_adaptive_sample_batch(e->adaptive, n, cells, u, dirs, pdf, tiles);
     } else {
       ae_batch_uniforms bu = {u, u + 1, 2};
-      ae_batch_samples out;
-      memset(&out, 0, sizeof out);
-      out.dir_x = dirs;
-      out.dir_y = dirs + 1;
-      out.dir_z = dirs + 2;
-      out.dir_stride = 3;
-      out.pdf = pdf;
-      out.tile = tiles;
-      out.stride = 1;
+      ae_batch_samples out = env_batch_samples(dirs, pdf, tiles);
       ok = ae_sampler_sample_batch(e->sampler, n, &bu, &out, NULL) == AE_SUCCESS ? 0 : -1;
     }
   }

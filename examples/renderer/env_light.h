@@ -106,6 +106,8 @@ void env_light_get_stats(const env_light *e, env_light_stats *out);
 
 /* ---- the adaptive module's entry points (env_adaptive.c) ---- */
 typedef struct env_adaptive env_adaptive;
+/* The batch output of n packed (x, y, z) directions, pdfs and tiles, for both lights. */
+ae_batch_samples env_batch_samples(float *dirs, float *pdf, uint32_t *tiles);
 env_adaptive *env_adaptive_create(const ae_sampler *sampler, const env_light_config *c, char *err, size_t err_size);
 void env_adaptive_release(env_adaptive *a);
 uint32_t env_adaptive_cell(const env_adaptive *a, vec3 point);
