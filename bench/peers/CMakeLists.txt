@@ -11,6 +11,13 @@ add_executable(ae_bench_peers ae_bench_peers.c)
 target_link_libraries(ae_bench_peers PRIVATE adaptenv ae_pwc2d ae_testmaps m)
 target_compile_options(ae_bench_peers PRIVATE ${AE_WARNINGS})
 
+# ae_reach: which cells a float u can reach, adaptenv beside pwc2d (exact
+# counts from the library's internals: lib/ as its include directory).
+add_executable(ae_reach ae_reach.c)
+target_link_libraries(ae_reach PRIVATE adaptenv_static ae_pwc2d ae_testmaps m)
+target_include_directories(ae_reach PRIVATE ${PROJECT_SOURCE_DIR}/lib)
+target_compile_options(ae_reach PRIVATE ${AE_WARNINGS})
+
 if(AE_BUILD_TESTS)
   add_executable(test_pwc2d test_pwc2d.c)
   target_link_libraries(test_pwc2d PRIVATE ae_pwc2d ae_testmaps m)

@@ -11,7 +11,8 @@
    and 15000x7500 (a size is skipped, with a line saying so, when
    MemAvailable is below what it needs). Maps: sun_low, sun_mid, sun_high
    (aet_make_sun_sky, contrast 1e5, sun elevation 0.05 / 0.5 / 1.3 rad),
-   noise (aet_make_noise, 0.1 to 10) and lights (many small lights, below).
+   noise (aet_make_noise, 0.1 to 10) and lights (aet_make_lights: many small
+   lights on a dim sky).
 
    Allocation: blocks of 1 MiB and more are mapped fresh for every build
    (mallopt M_MMAP_THRESHOLD), so every build and floor pass pays its page
@@ -209,38 +210,6 @@ static void *xmalloc(size_t n) {
 
 /* ----------------------------------------------------------------- maps */
 
-/* Many small lights: a dim sky (0.02 of aet_make_sky) and 400 discs of 1 to
-   4 pixels' radius (scaled with the width over 1024) anywhere on the
-   sphere, luminance log-uniform in [1e2, 1e5], tinted. */
-static float *make_lights(uint32_t w, uint32_t h) {
-  float *img = aet_make_sky(w, h);
-  if (!img) return NULL;
-  for (size_t i = 0; i < (size_t)w * h * 3; ++i) img[i] *= 0.02f;
-  aet_rng rng;
-  aet_rng_seed(&rng, 77);
-  const double scale = (double)w / 1024.0;
-  for (int k = 0; k < 400; ++k) {
-    double cx = aet_rng_double(&rng) * w, cy = aet_rng_double(&rng) * h;
-    double r = (1.0 + 3.0 * aet_rng_double(&rng)) * scale;
-    double lum = pow(10.0, 2.0 + 3.0 * aet_rng_double(&rng));
-    float rgb[3] = {(float)(lum * (0.8 + 0.4 * aet_rng_double(&rng))), (float)lum,
-                    (float)(lum * (0.6 + 0.6 * aet_rng_double(&rng)))};
-    long x0 = (long)floor(cx - r), x1 = (long)ceil(cx + r);
-    long y0 = (long)floor(cy - r), y1 = (long)ceil(cy + r);
-    for (long y = y0 < 0 ? 0 : y0; y <= y1 && y < (long)h; ++y)
-      for (long x = x0; x <= x1; ++x) {
-        double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
-        if (dx * dx + dy * dy > r * r && !(x == (long)cx && y == (long)cy)) continue;
-        long xx = ((x % (long)w) + (long)w) % (long)w; /* wraps around the seam */
-        float *p = img + ((size_t)y * w + (size_t)xx) * 3;
-        p[0] = rgb[0];
-        p[1] = rgb[1];
-        p[2] = rgb[2];
-      }
-  }
-  return img;
-}
-
 static const char *const k_maps[] = {"sun_low", "sun_mid", "sun_high", "noise", "lights"};
 #define NMAPS 5
 
@@ -249,7 +218,7 @@ static float *make_map(const char *name, uint32_t w, uint32_t h) {
   if (!strcmp(name, "sun_mid")) return aet_make_sun_sky(w, h, 1e5, 0.5, 1.0, 0.0);
   if (!strcmp(name, "sun_high")) return aet_make_sun_sky(w, h, 1e5, 1.3, 1.0, 0.0);
   if (!strcmp(name, "noise")) return aet_make_noise(w, h, 7, 0.1f, 10.0f);
-  if (!strcmp(name, "lights")) return make_lights(w, h);
+  if (!strcmp(name, "lights")) return aet_make_lights(w, h);
   return NULL;
 }
 

@@ -232,3 +232,32 @@ float aet_rng_float(aet_rng *rng) {
 double aet_rng_double(aet_rng *rng) {
   return (double)(aet_rng_next_u64(rng) >> 11) * (1.0 / 9007199254740992.0);
 }
+
+float *aet_make_lights(uint32_t w, uint32_t h) {
+  float *img = aet_make_sky(w, h);
+  if (!img) return NULL;
+  for (size_t i = 0; i < (size_t)w * h * 3; ++i) img[i] *= 0.02f;
+  aet_rng rng;
+  aet_rng_seed(&rng, 77);
+  const double scale = (double)w / 1024.0;
+  for (int k = 0; k < 400; ++k) {
+    double cx = aet_rng_double(&rng) * w, cy = aet_rng_double(&rng) * h;
+    double r = (1.0 + 3.0 * aet_rng_double(&rng)) * scale;
+    double lum = pow(10.0, 2.0 + 3.0 * aet_rng_double(&rng));
+    float rgb[3] = {(float)(lum * (0.8 + 0.4 * aet_rng_double(&rng))), (float)lum,
+                    (float)(lum * (0.6 + 0.6 * aet_rng_double(&rng)))};
+    long x0 = (long)floor(cx - r), x1 = (long)ceil(cx + r);
+    long y0 = (long)floor(cy - r), y1 = (long)ceil(cy + r);
+    for (long y = y0 < 0 ? 0 : y0; y <= y1 && y < (long)h; ++y)
+      for (long x = x0; x <= x1; ++x) {
+        double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
+        if (dx * dx + dy * dy > r * r && !(x == (long)cx && y == (long)cy)) continue;
+        long xx = ((x % (long)w) + (long)w) % (long)w; /* wraps around the seam */
+        float *p = img + ((size_t)y * w + (size_t)xx) * 3;
+        p[0] = rgb[0];
+        p[1] = rgb[1];
+        p[2] = rgb[2];
+      }
+  }
+  return img;
+}

@@ -33,6 +33,11 @@ float *aet_make_constant(uint32_t width, uint32_t height, float value);
 /* Deterministic pseudo-random positive pixels in [lo, hi) (seeded). */
 float *aet_make_noise(uint32_t width, uint32_t height, uint64_t seed, float lo, float hi);
 
+/* Many small lights: a dim sky (0.02 of aet_make_sky) and 400 discs of 1 to
+   4 pixels' radius (scaled with the width over 1024) anywhere on the sphere,
+   luminance log-uniform in [1e2, 1e5], tinted (the peer benchmark's map). */
+float *aet_make_lights(uint32_t width, uint32_t height);
+
 /* Small deterministic PRNG (splitmix64 / PCG-quality) for tests and benches. */
 typedef struct aet_rng { uint64_t state; } aet_rng;
 void aet_rng_seed(aet_rng *rng, uint64_t seed);
