@@ -317,7 +317,9 @@ AE_CL_INLINE void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae
 
 /* u[0] picks tile and row, u[1] column; both in [0, 1] (not checked). */
 AE_CL_INLINE void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl_result *out) {
-  ae_cl_sample_bits(s, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+  uint U[2];
+  ae_cl_u_pair(u0, u1, U);
+  ae_cl_sample_bits(s, U[0], U[1], out);
 }
 
 /* CPU devices (AE_CL_PREFETCH): requests the table lines that pixel
@@ -462,7 +464,9 @@ AE_CL_INLINE void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_lig
 
 AE_CL_INLINE void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
                                     float u0, float u1, ae_cl_result *out) {
-  ae_cl_grid_sample_bits(s, g, cell, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+  uint U[2];
+  ae_cl_u_pair(u0, u1, U);
+  ae_cl_grid_sample_bits(s, g, cell, U[0], U[1], out);
 }
 
 /* ae_cl_grid_pdf once the direction's pixel (x, y) and its tile are known. */

@@ -165,11 +165,14 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
      devices) load side by side rather than one lane after the other. The
      tiles apart from the rows: one lane's row search then overlaps the next
      lane's, not just its tile search (PoCL, paired runs: 1.09-1.11x). */
-  uint t[8], px[8], py[8], pq[8], ru[8], rest[8];
+  uint t[8], px[8], py[8], pq[8], ru[8], rest[8], U1[8];
   double pa[8], pb[8], c0[8], c1[8];
   for (uint l = 0; l < 8; ++l) {
     const ulong i = l < nl ? i0 + l : i0;
-    t[l] = ae_cl_pick_tile(&s, ae_cl_u_bits(u[2 * i]), &rest[l]);
+    uint U[2];
+    ae_cl_u_pair(u[2 * i], u[2 * i + 1], U);
+    U1[l] = U[1];
+    t[l] = ae_cl_pick_tile(&s, U[0], &rest[l]);
   }
   for (uint l = 0; l < 8; ++l) {
     uint ua;
@@ -177,10 +180,9 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
     pa[l] = ae_cl_unit(ua);
   }
   for (uint l = 0; l < 8; ++l) {
-    const ulong i = l < nl ? i0 + l : i0;
     __global const ae_cl_tile *tt = &tiles[t[l]];
     uint lx, ub;
-    ae_cl_pick_col(&s, tt, py[l], ru[l], ae_cl_u_bits(u[2 * i + 1]), &lx, &pq[l], &ub);
+    ae_cl_pick_col(&s, tt, py[l], ru[l], U1[l], &lx, &pq[l], &ub);
     px[l] = tt->x0 + lx;
     py[l] += tt->y0;
     pb[l] = ae_cl_unit(ub);

@@ -122,7 +122,9 @@ static void sample_batch_scalar(const ae_sampler *s, size_t begin, size_t end,
   const size_t us = u->stride ? u->stride : 1;
   for (size_t i = begin; i < end; ++i) {
     ae_sample smp;
-    ae__sample_bits(s, ae__u_bits(u->u0[i * us]), ae__u_bits(u->u1[i * us]), &smp);
+    uint32_t U[2];
+    ae__u_pair(u->u0[i * us], u->u1[i * us], U);
+    ae__sample_bits(s, U[0], U[1], &smp);
     ae__batch_store(out, i, smp.direction, smp.pdf, smp.tile, smp.pixel_x, smp.pixel_y);
   }
 }
@@ -142,11 +144,14 @@ static void lg_sample_batch_scalar(const ae_light_grid *g, const uint32_t *cells
   const size_t us = u->stride ? u->stride : 1;
   for (size_t i = begin; i < end; ++i) {
     const size_t a = i + AE_LG_SAMPLE_AHEAD;
-    if (a < end)
-      ae__lg_prefetch_sample(g, cells[a * cs], ae__u_bits(u->u0[a * us]));
+    uint32_t U[2];
+    if (a < end) {
+      ae__u_pair(u->u0[a * us], u->u1[a * us], U);
+      ae__lg_prefetch_sample(g, cells[a * cs], U[0]);
+    }
     ae_sample smp;
-    ae__lg_sample_bits(g, cells[i * cs], ae__u_bits(u->u0[i * us]), ae__u_bits(u->u1[i * us]),
-                       &smp);
+    ae__u_pair(u->u0[i * us], u->u1[i * us], U);
+    ae__lg_sample_bits(g, cells[i * cs], U[0], U[1], &smp);
     ae__batch_store(out, i, smp.direction, smp.pdf, smp.tile, smp.pixel_x, smp.pixel_y);
   }
 }

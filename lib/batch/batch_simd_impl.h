@@ -407,8 +407,10 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
     const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
     for (size_t k = 0; k < AE_NL; ++k) {
       size_t i = i0 + (k < cnt ? k : 0);
-      U0[k] = ae__u_bits(u->u0[i * us]);
-      U1[k] = ae__u_bits(u->u1[i * us]);
+      uint32_t U[2];
+      ae__u_pair(u->u0[i * us], u->u1[i * us], U);
+      U0[k] = U[0];
+      U1[k] = U[1];
     }
     const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
     if ((any & 2) && g->guide) {

@@ -19,8 +19,11 @@ ae_status ae_light_grid_sample(const ae_light_grid *grid, uint32_t cell, const f
 }
 
 void ae_light_grid_prefetch(const ae_light_grid *grid, uint32_t cell, const float u[2]) {
-  if (grid && u && cell < grid->num_cells && ae__u_ok(u[0]))
-    ae__lg_prefetch_sample(grid, cell, ae__u_bits(u[0]));
+  if (grid && u && cell < grid->num_cells && ae__u_ok(u[0]) && ae__u_ok(u[1])) {
+    uint32_t U[2];
+    ae__u_pair(u[0], u[1], U);
+    ae__lg_prefetch_sample(grid, cell, U[0]);
+  }
 }
 
 ae_status ae_light_grid_pdf(const ae_light_grid *grid, uint32_t cell, const float dir[3],

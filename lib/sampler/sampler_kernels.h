@@ -9,7 +9,7 @@
 
 #include "sampler/sampler_internal.h"
 
-/* ae__u_ok, ae__u_bits, ae__remap, ae__unit and the constants:
+/* ae__u_ok, ae__u_bits, ae__u_pair, ae__remap, ae__unit and the constants:
    adaptenv/opencl/shared_math.h (shared with the device code). */
 
 /* Checks and converts a caller's u pair (the single-sample entry points). */
@@ -19,8 +19,8 @@ static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *
     if (!ae__u_ok(v))
       return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%d] = %g is outside [0, 1]", function,
                              i, (double)v);
-    U[i] = ae__u_bits(v);
   }
+  ae__u_pair(u[0], u[1], U);
   return AE_SUCCESS;
 }
 

@@ -31,6 +31,18 @@ AE_SHARED_FN ae_u32 AE_SHARED(u_bits)(float v) {
   return (ae_u32)((double)v * AE_TWO_POW_32);
 }
 
+/* The uniform that picks the tile and the row, from the pair's two. */
+AE_SHARED_FN ae_u32 AE_SHARED(u_mix)(ae_u32 U0, ae_u32 U1) {
+  (void)U1;
+  return U0;
+}
+
+/* A u pair (both checked) -> U[0] (tile and row) and U[1] (column). */
+AE_SHARED_FN void AE_SHARED(u_pair)(float u0, float u1, ae_u32 U[2]) {
+  U[1] = AE_SHARED(u_bits)(u1);
+  U[0] = AE_SHARED(u_mix)(AE_SHARED(u_bits)(u0), U[1]);
+}
+
 /* Rest of a 32-bit uniform after choosing the interval [lower, lower + width)
    that X / 2^32 fell in: a fresh uniform for the next choice. */
 AE_SHARED_FN ae_u32 AE_SHARED(remap)(ae_u64 X, ae_u32 lower, ae_u32 width) {
