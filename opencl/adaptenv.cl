@@ -171,10 +171,10 @@ AE_CL_INLINE uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl
 }
 
 /* Tile by the classical integer tile CDF; *rest the fresh uniform left. */
-AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint E, uint *rest) {
   __global const uint *cdf = s->tile_cdf;
   const uint n = s->map->num_tiles;
-  ulong X = (ulong)U * cdf[n];
+  ulong X = ae_cl_u_scale(U, E, cdf[n]);
   uint target = (uint)(X >> 32);
   /* the one lo with cdf[lo] <= target < cdf[lo + 1], within [lo, lo + len).
      The searches here take the same number of steps for every target (the
@@ -303,7 +303,7 @@ AE_CL_INLINE void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae
     return;
   }
   uint rest;
-  uint tile = ae_cl_pick_tile(s, U0, &rest);
+  uint tile = ae_cl_pick_tile(s, U0, ae_cl_u_extra(U1), &rest);
   __global const ae_cl_tile *t = &s->tiles[tile];
   uint lx, ly, q, ua, ub;
   ae_cl_pick_pixel(s, t, rest, U1, &lx, &ly, &q, &ua, &ub);
@@ -392,9 +392,9 @@ AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3
 }
 
 /* ae_cl_lg_nblocks, ae_cl_lg_pos (the cell CDF layout): shared_math.h. */
-AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint E, uint *rest) {
   const uint nb = ae_cl_lg_nblocks(n);
-  const ulong X = (ulong)U * L[nb - 1];
+  const ulong X = ae_cl_u_scale(U, E, L[nb - 1]);
   const uint b = ae_cl_upper_bound(L, nb, (uint)(X >> 32));
   uint width;
   return ae_cl_lg_pick_in_block(L, n, nb, b, X, rest, &width);
@@ -448,7 +448,7 @@ AE_CL_INLINE void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_lig
   }
   const uint n = g->grid->num_tiles;
   uint rest, q;
-  uint tile = ae_cl_lg_pick(cdf, n, U0, &rest);
+  uint tile = ae_cl_lg_pick(cdf, n, U0, ae_cl_u_extra(U1), &rest);
   ae_cl_sample_in_tile(s, tile, rest, U1, out, &q);
   if (s->map->is_constant) {
     uint in = ae_cl_tile_of(s, out->pixel_x, out->pixel_y);

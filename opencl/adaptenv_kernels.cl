@@ -172,7 +172,7 @@ __kernel void ae_k_sample(AE_CL_SAMPLER_ARGS, uint count, __global const float *
     uint U[2];
     ae_cl_u_pair(u[2 * i], u[2 * i + 1], U);
     U1[l] = U[1];
-    t[l] = ae_cl_pick_tile(&s, U[0], &rest[l]);
+    t[l] = ae_cl_pick_tile(&s, U[0], ae_cl_u_extra(U[1]), &rest[l]);
   }
   for (uint l = 0; l < 8; ++l) {
     uint ua;

@@ -88,6 +88,7 @@ ae_add_test(NAME test_envmap SOURCES test_envmap.c LABELS core)
 ae_add_test(NAME test_pixel_map SOURCES test_pixel_map.c LABELS core)
 ae_add_test(NAME test_sat SOURCES test_sat.c LABELS core)
 ae_add_test(NAME test_sampler_stats SOURCES test_sampler_stats.c LIBS Threads::Threads LABELS core)
+ae_add_test(NAME test_u_reach SOURCES test_u_reach.c LABELS core)
 ae_add_test(NAME test_bad_input SOURCES test_bad_input.c LIBS Threads::Threads LABELS core)
 
 # ---- numerical robustness ----

@@ -11,12 +11,13 @@
    columns.
 
    adaptenv: the tile and the row come from the one 32-bit uniform of the
-   library's u conversion (ae__u_pair); for each tile and row the tool solves
-   the integer searches for the interval [L, H) of that uniform which picks
-   them, and counts the grid's pairs whose uniform falls in it. Two mappings
+   library's u conversion (ae__u_pair) and the eight bits of u[1]'s that
+   extend it to 40 bits in the tile step (ae__u_extra, ae__u_scale); for each
+   tile and row the tool solves the integer searches for the interval of that
+   40-bit uniform which picks them, and counts the grid's pairs whose uniform falls in it. Two mappings
    are counted: the library's (`adaptenv`) and u[0] alone picking the tile
    and the row (`adaptenv_u0`, the mapping before u[1]'s low bits were
-   spent). --check N (default 2^20) samples N random grid pairs through
+   spent, 32 bits). --check N (default 2^20) samples N random grid pairs through
    ae_sampler_sample and counts those whose tile and row are not the cell
    the solved intervals give (`check_mismatches`, 0 when the counting is the
    library's). pwc2d: u[1] picks the row by the marginal's float CDF, u[0]
@@ -73,51 +74,57 @@ static float *make_map(const char *name, uint32_t w, uint32_t h) {
 
 /* ---- the distribution of the grid's uniforms ---------------------------- */
 
-/* The mappings alter only the uniform's low 16 bits, from the low 24 bits of
-   both u's uniforms: the grid's pairs put each value of the high 16 bits
-   equally often, and the low 16 bits by hist. cum[v] = pairs whose low bits
-   are below v; total = cum[65536]. */
+/* The tile step's uniform is the 40-bit V = U0 2^8 + E (ae__u_scale), U0 and
+   E from the pair (ae__u_pair, ae__u_extra). The mapping alters only U0's
+   low 16 bits, from the low 16 bits of u[0]'s uniform and the low 25 of
+   u[1]'s (checked below only as far as the high bits go), so the grid's pairs put each value of V's high 16 bits equally
+   often and V's low 24 bits by a histogram: cum[v] = pairs whose low bits
+   are below v. */
+#define VLOW 24
 typedef struct {
-  uint64_t cum[65537];
+  uint32_t *cum; /* 2^VLOW + 1 entries */
 } u_dist;
+
+static uint64_t v_of(const uint32_t U[2], int library) {
+  return ((uint64_t)U[0] << AE_U_EXTRA_BITS) | (library ? ae__u_extra(U[1]) : 0u);
+}
 
 static void dist_build(u_dist *d, int g, int library) {
   const uint32_t shift = 32u - (uint32_t)g;
-  const uint32_t n = 1u << (24 - shift); /* k values with uniforms below 2^24 */
-  static uint64_t hist[65536];
-  memset(hist, 0, sizeof hist);
-  for (uint32_t k0 = 0; k0 < (1u << (16 - shift)); ++k0)
-    for (uint32_t k1 = 0; k1 < n; ++k1) {
+  const uint32_t n0 = 1u << (16 - shift), n1 = 1u << (25 - shift);
+  if (!d->cum) d->cum = (uint32_t *)xmalloc(((1u << VLOW) + 1) * sizeof *d->cum);
+  uint32_t *h = d->cum + 1;
+  memset(d->cum, 0, ((1u << VLOW) + 1) * sizeof *d->cum);
+  const float step = (float)ldexp(1.0, -g);
+  for (uint32_t k0 = 0; k0 < n0; ++k0)
+    for (uint32_t k1 = 0; k1 < n1; ++k1) {
       uint32_t U[2];
-      if (library) {
-        const float u[2] = {(float)k0 * (float)ldexp(1.0, -g), (float)k1 * (float)ldexp(1.0, -g)};
-        ae__u_pair(u[0], u[1], U);
-      } else {
-        U[0] = k0 << shift;
-      }
-      if (U[0] >> 16) {
+      ae__u_pair((float)k0 * step, (float)k1 * step, U);
+      if (!library) U[0] = ae__u_bits((float)k0 * step);
+      const uint64_t V = v_of(U, library);
+      if (V >> VLOW) {
         fprintf(stderr, "ae_reach: the mapping changes a uniform's high bits\n");
         exit(1);
       }
-      ++hist[U[0]];
+      ++h[V];
     }
-  d->cum[0] = 0;
-  for (uint32_t v = 0; v < 65536; ++v) d->cum[v + 1] = d->cum[v] + hist[v];
+  for (uint32_t v = 0; v < (1u << VLOW); ++v) d->cum[v + 1] += d->cum[v];
 }
 
-/* Pairs (per 2^16 high-bit patterns' worth) whose uniform is below X <= 2^32. */
+/* Pairs (per high-bit pattern's worth) whose V is below X <= 2^40. */
 static u128 dist_below(const u_dist *d, uint64_t X) {
-  return (u128)(X >> 16) * d->cum[65536] + d->cum[X & 0xFFFF];
+  return (u128)(X >> VLOW) * d->cum[1u << VLOW] + d->cum[X & ((1u << VLOW) - 1)];
 }
 
 static double dist_prob(const u_dist *d, uint64_t L, uint64_t H) {
-  return (double)(dist_below(d, H) - dist_below(d, L)) / ((double)d->cum[65536] * 65536.0);
+  return (double)(dist_below(d, H) - dist_below(d, L)) /
+         ((double)d->cum[1u << VLOW] * ldexp(1.0, 40 - VLOW));
 }
 
 /* ---- adaptenv's cells ----------------------------------------------------- */
 
 typedef struct {
-  uint64_t L, H; /* the uniforms [L, H) pick this tile and row */
+  uint64_t L, H; /* the tile step's uniforms V in [L, H) pick this tile and row */
   uint32_t tile, y, tcol;
   double p; /* stated probability */
 } cell;
@@ -144,8 +151,9 @@ static cell *adaptenv_cells(const ae_sampler *s, size_t *count) {
         /* row y: rest in [r0, r1); the tile: U T - c0 2^32 = rest w + (< w) */
         const u128 r0 = ceil_div((u128)below << 32, Q), r1 = ceil_div((u128)at << 32, Q);
         cell *e = &c[n++];
-        e->L = ceil_div((u128)c0 * two32 + r0 * w, T);
-        e->H = ceil_div((u128)c0 * two32 + r1 * w, T);
+        /* V: X = floor(V T / 2^8), rest = floor((X - c0 2^32) / w) */
+        e->L = ceil_div(((u128)c0 * two32 + r0 * w) << AE_U_EXTRA_BITS, T);
+        e->H = ceil_div(((u128)c0 * two32 + r1 * w) << AE_U_EXTRA_BITS, T);
         e->tile = t;
         e->y = tl->y0 + y;
         e->tcol = t % tb->tile_cols;
@@ -158,8 +166,8 @@ static cell *adaptenv_cells(const ae_sampler *s, size_t *count) {
   return c;
 }
 
-/* The cell whose interval holds U (cells in interval order, covering [0, 2^32)). */
-static const cell *cell_of(const cell *c, size_t n, uint32_t U) {
+/* The cell whose interval holds V (cells in interval order, covering [0, 2^40)). */
+static const cell *cell_of(const cell *c, size_t n, uint64_t U) {
   size_t lo = 0, hi = n;
   while (hi - lo > 1) {
     size_t mid = lo + (hi - lo) / 2;
@@ -260,7 +268,7 @@ static void run_map(const char *map_name, uint32_t w, uint32_t h, uint32_t check
       CHECK(ae_sampler_sample(s, u, &smp));
       uint32_t U[2];
       ae__u_pair(u[0], u[1], U);
-      const cell *e = cell_of(c, nc, U[0]);
+      const cell *e = cell_of(c, nc, v_of(U, 1));
       if (e->tile != smp.tile || e->y != smp.pixel_y) ++mism;
     }
 

@@ -139,7 +139,16 @@ static inline VD AE_SIMD_FN(idiv)(VD a_half, double inv_n) {
 /* Tile stage of a block: the classical distribution over tiles (the
    sampler's exclusive CDF, cdf[0] = 0), by a lockstep branch-free search
    that keeps the last probe it moved past: cdf[k] itself. */
-static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
+/* X = U0 total + floor(E total / 2^8) (ae__u_scale) as its high and low
+   words, from Eh = E << 24: floor(E total / 2^8) is mulhi(Eh, total). */
+static inline void AE_SIMD_FN(u_scale)(VI U0, VI Eh, VI total, VI *hi, VI *lo) {
+  const VI e = vi_mulhi(Eh, total), x = vi_add(vi_mullo(U0, total), e);
+  const VI h = vi_mulhi(U0, total);
+  *hi = vi_sel(vi_le(e, x), h, vi_add(h, vi_set1(1))); /* the carry of the low word */
+  *lo = x;
+}
+
+static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a, const uint32_t *Eha,
                                    AE_SIMD_FN(lanes) *L) {
   const ae__tables *tb = &s->tables;
   enum { V = AE_SIMD_VECTORS };
@@ -147,9 +156,8 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
   const VI one = vi_set1(1), total = vi_set1(tb->tile_total);
   VI tgt[V], xlo[V], lo[V], lower[V];
   for (int v = 0; v < V; ++v) {
-    const VI U0 = vi_load(U0a + v * AE_NLV);
-    tgt[v] = vi_mulhi(U0, total);
-    xlo[v] = vi_mullo(U0, total);
+    AE_SIMD_FN(u_scale)(vi_load(U0a + v * AE_NLV), vi_load(Eha + v * AE_NLV), total, &tgt[v],
+                        &xlo[v]);
     lo[v] = vi_set1(0);
     lower[v] = vi_set1(0);
   }
@@ -185,8 +193,8 @@ static void AE_SIMD_FN(pick_tiles)(const ae_sampler *s, const uint32_t *U0a,
    vector fewer than reading both ends again. */
 static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *basea,
                                         const uint32_t *slota, const uint32_t *U0a,
-                                        uint32_t *tile_o, uint32_t *rest_o, uint32_t *tw_o,
-                                        uint32_t *tot_o) {
+                                        const uint32_t *Eha, uint32_t *tile_o, uint32_t *rest_o,
+                                        uint32_t *tw_o, uint32_t *tot_o) {
   enum { V = AE_SIMD_VECTORS };
   const uint32_t *cdf = g->cdf, n = g->num_tiles;
   const uint32_t nb = ae__lg_nblocks(n);
@@ -200,8 +208,7 @@ static void AE_SIMD_FN(pick_tiles_grid)(const ae_light_grid *g, const uint32_t *
     const VI tot = g->cell_total ? vi_gather(g->cell_total, vi_load(slota + v * AE_NLV))
                                  : vi_gather(cdf, vi_add(base[v], vi_set1(nb - 1)));
     vi_store(tot_o + v * AE_NLV, tot);
-    tgt[v] = vi_mulhi(U0, tot);
-    xlo[v] = vi_mullo(U0, tot);
+    AE_SIMD_FN(u_scale)(U0, vi_load(Eha + v * AE_NLV), tot, &tgt[v], &xlo[v]);
     lo[v] = zero;
     below[v] = zero;
   }
@@ -398,7 +405,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
   const float *R = m->world_to_map;
   const int rotated = m->rotated;
   const int want_dir = out->dir_x != NULL;
-  uint32_t U0[AE_NL], U1[AE_NL];
+  uint32_t U0[AE_NL], U1[AE_NL], Eh[AE_NL];
   AE_SIMD_FN(lanes) L;
   float dx[AE_NL], dy[AE_NL], dz[AE_NL], pdf[AE_NL], pdfg[AE_NL];
   unsigned safe[AE_NL / AE_DLV];
@@ -411,6 +418,7 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
       ae__u_pair(u->u0[i * us], u->u1[i * us], U);
       U0[k] = U[0];
       U1[k] = U[1];
+      Eh[k] = ae__u_extra(U[1]) << (32u - AE_U_EXTRA_BITS);
     }
     const int any = g ? AE_SIMD_FN(grid_lanes)(g, cells, cs, i0, cnt, isg, gbase, gslot) : 1;
     if ((any & 2) && g->guide) {
@@ -427,11 +435,11 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
                                          U0[k] / AE_LG_GUIDE_SPAN]);
     }
     if (any & 1)
-      AE_SIMD_FN(pick_tiles)(s, U0, &L);
+      AE_SIMD_FN(pick_tiles)(s, U0, Eh, &L);
     for (size_t k = 0; k < AE_NL; ++k)
       ttot[k] = tb->tile_total;
     if (any & 2) {
-      AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, gt, gr, gw, ttot);
+      AE_SIMD_FN(pick_tiles_grid)(g, gbase, gslot, U0, Eh, gt, gr, gw, ttot);
       for (size_t k = 0; k < AE_NL; ++k)
         if (isg[k]) {
           L.tile[k] = gt[k];

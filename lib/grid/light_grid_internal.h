@@ -199,11 +199,11 @@ AE_LG_PREFETCH_FN ae__lg_prefetch_pick(const uint32_t *L, uint32_t nb, const uin
    cum(t) - cum(t-1), from which its probability follows without reading the
    layout again. */
 static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint32_t U,
-                                            const uint8_t *guide, uint32_t tot, uint32_t *rest,
-                                            uint32_t *width) {
+                                            uint32_t E, const uint8_t *guide, uint32_t tot,
+                                            uint32_t *rest, uint32_t *width) {
   const uint32_t nb = ae__lg_nblocks(n);
   ae__lg_prefetch_pick(L, nb, guide, U);
-  uint64_t X = (uint64_t)U * tot;
+  uint64_t X = ae__u_scale(U, E, tot); /* E: the sampler's tile step (ae__u_scale) */
   const uint32_t b = ae__upper_bound(L, nb, (uint32_t)(X >> 32));
   ae__lg_prefetch_block(L, nb, b);
   return ae__lg_pick_in_block(L, n, nb, b, X, rest, width);
@@ -212,7 +212,7 @@ static inline uint32_t ae__lg_pick_layout_w(const uint32_t *L, uint32_t n, uint3
 static inline uint32_t ae__lg_pick_layout(const uint32_t *L, uint32_t n, uint32_t U,
                                           uint32_t *rest) {
   uint32_t width;
-  return ae__lg_pick_layout_w(L, n, U, NULL, ae__lg_layout_total(L, n), rest, &width);
+  return ae__lg_pick_layout_w(L, n, U, 0, NULL, ae__lg_layout_total(L, n), rest, &width);
 }
 
 /* Draws a direction inside tile `tile` (energy > 0) with 32-bit uniforms.
@@ -316,8 +316,8 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
   }
   uint32_t rest, width;
   const uint32_t total = ae__lg_cell_total(g, cell, cdf);
-  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__lg_cell_guide(g, cell), total,
-                                       &rest, &width);
+  uint32_t tile = ae__lg_pick_layout_w(cdf, g->num_tiles, U0, ae__u_extra(U1),
+                                       ae__lg_cell_guide(g, cell), total, &rest, &width);
   uint32_t x, y;
   uint64_t q;
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);

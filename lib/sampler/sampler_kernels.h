@@ -28,9 +28,11 @@ static inline double ae__tile_solid_angle(const ae_envmap *m, const ae__tile *t)
   return ae__band_solid_angle(m->cos_edge[t->y0], m->cos_edge[t->y0 + t->h], t->w, m->width);
 }
 
-static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t *rest) {
+/* U (u_mix) and E (u_extra): the tile step's 40-bit uniform. */
+static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t E,
+                                     uint32_t *rest) {
   const uint32_t *cdf = s->tile_cdf;
-  uint64_t X = (uint64_t)U * s->tile_total;
+  uint64_t X = ae__u_scale(U, E, s->tile_total);
   uint32_t target = (uint32_t)(X >> 32);
   /* the guide narrows the search to its bucket's tiles: the same answer */
   const uint32_t g = U >> (32 - AE_TILE_GUIDE_BITS);
@@ -326,7 +328,7 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
     return;
   }
   uint32_t rest;
-  uint32_t tile = ae__pick_tile(tb, U0, &rest);
+  uint32_t tile = ae__pick_tile(tb, U0, ae__u_extra(U1), &rest);
   const ae__tile *t = &tb->tiles[tile];
   ae__pick p;
   ae__pick_pixel(tb, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);

@@ -66,6 +66,13 @@ typedef int64_t ae_i64;
    decimal, which C++ before 17 also reads). */
 #define AE_ONE_MINUS_ULP 0.999999940395355224609375f
 #define AE_INV_4PI (1.0 / (4.0 * AE_PI))
+/* The bits of u[1]'s uniform that also pick the tile and the row: 16-24 go
+   into the low bits of u[0]'s (u_mix), 8-15 extend it below 2^-32 in the
+   tile step (u_extra, u_scale). */
+#define AE_U_MIX_SHIFT 16u
+#define AE_U_MIX_MASK 0x1FFu
+#define AE_U_EXTRA_SHIFT 8u
+#define AE_U_EXTRA_BITS 8u
 
 /* ---- quantization (lib/tables/quantize.h) ---- */
 #define AE_FIXED_BITS 40u

@@ -31,10 +31,30 @@ AE_SHARED_FN ae_u32 AE_SHARED(u_bits)(float v) {
   return (ae_u32)((double)v * AE_TWO_POW_32);
 }
 
-/* The uniform that picks the tile and the row, from the pair's two. */
+/* The uniform that picks the tile and the row: U0 with its nine lowest bits
+   XORed with bits 16-24 of U1. A float on a grid of 2^-24 (every float of
+   [0.5, 1)) leaves U0's eight lowest bits 0, so u[0] alone resolves the tile
+   and the row to 2^-24 only; with u[1]'s bits there (and u_extra's below
+   them) the tile step's uniform has 40 bits on a grid of 2^-24, 39 on one of
+   2^-23. U0 moves by less than 2^-23, so u[0]'s strata stay the tile and row
+   strata, and U1 itself still picks the column. */
 AE_SHARED_FN ae_u32 AE_SHARED(u_mix)(ae_u32 U0, ae_u32 U1) {
-  (void)U1;
-  return U0;
+  return U0 ^ ((U1 >> AE_U_MIX_SHIFT) & AE_U_MIX_MASK);
+}
+
+/* Eight more bits of the tile step's uniform, below U0's: bits 8-15 of U1. */
+AE_SHARED_FN ae_u32 AE_SHARED(u_extra)(ae_u32 U1) {
+  return (U1 >> AE_U_EXTRA_SHIFT) & ((1u << AE_U_EXTRA_BITS) - 1u);
+}
+
+/* X of the tile step for a total < 2^32: the 40-bit uniform U0 + E / 2^8
+   times total, over 2^8 and rounded down (= U0 total + floor(E total / 2^8),
+   < (U0 + 1) total: X >> 32 is a target in [0, total), and a guide built on
+   U0 alone still brackets it). Tiles then resolve to 2^-40, and the rest of
+   a tile of probability p to 2^-32 / p (at most 2^-32): rows of rare tiles
+   that 32 bits cannot tell apart. */
+AE_SHARED_FN ae_u64 AE_SHARED(u_scale)(ae_u32 U0, ae_u32 E, ae_u32 total) {
+  return (ae_u64)U0 * total + (((ae_u64)E * total) >> AE_U_EXTRA_BITS);
 }
 
 /* A u pair (both checked) -> U[0] (tile and row) and U[1] (column). */
