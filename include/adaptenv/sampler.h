@@ -110,8 +110,9 @@ AE_API ae_status ae_sampler_get_info(const ae_sampler *sampler, ae_sampler_info 
 AE_API ae_status ae_sampler_get_tile_info(const ae_sampler *sampler, uint32_t tile,
                                           ae_tile_info *out_info);
 
-/* Draws a direction from the whole map. u[0] (tile and row) and u[1] (column)
-   in [0, 1], 1 taken as the largest float below 1; others: AE_ERROR_OUT_OF_RANGE. */
+/* Draws a direction from the whole map. u[0] (tile and row; u[1]'s low bits
+   refine them below u[0]'s resolution) and u[1] (column) in [0, 1], 1 taken
+   as the largest float below 1; others: AE_ERROR_OUT_OF_RANGE. */
 AE_API ae_status ae_sampler_sample(const ae_sampler *sampler, const float u[2],
                                    ae_sample *out_sample);
 
