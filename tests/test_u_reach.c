@@ -194,7 +194,8 @@ static void run_map(const char *name, const float *rgb, uint32_t w, uint32_t h, 
     const uint32_t tile = wk.key[i] / h, y = wk.key[i] % h;
     const uint32_t x0 = (tile % tc) * tw;
     const int wide = block + 0x20000 <= wk.hi[i];
-    for (uint32_t x = x0; x < x0 + tw; ++x) floor_share[(size_t)y * w + x] = wide ? ldexp(1.0, -24) : ldexp(1.0, -7);
+    for (uint32_t x = x0; x < x0 + tw; ++x)
+      floor_share[(size_t)y * w + x] = wide ? ldexp(1.0, -24) : ldexp(1.0, -7);
     if (wide) {
       /* b over [0, 2^24) at a = block >> 16: by bisection on the column */
       const float a = (float)ldexp((double)(block >> 16), -24);
@@ -206,7 +207,8 @@ static void run_map(const char *name, const float *rgb, uint32_t w, uint32_t h, 
       u[1] = (float)ldexp((double)((1u << 24) - 1), -24);
       if (ae_sampler_sample(s, u, &e1) != AE_SUCCESS) ++failed;
       hit[(size_t)e0.pixel_y * w + e0.pixel_x] = hit[(size_t)e1.pixel_y * w + e1.pixel_x] = 1;
-      if (e0.tile * h + e0.pixel_y != wk.key[i] || e1.tile * h + e1.pixel_y != wk.key[i]) ++wrong_cell;
+      if (e0.tile * h + e0.pixel_y != wk.key[i] || e1.tile * h + e1.pixel_y != wk.key[i])
+        ++wrong_cell;
       stack_lo[sp] = 0;
       stack_hi[sp] = (1u << 24) - 1;
       sx_lo[sp] = e0.pixel_x;

@@ -10,17 +10,18 @@
    one tile column of one row; both samplers are cut by adaptenv's tile
    columns.
 
-   adaptenv: the tile and the row come from the one 32-bit uniform of the
+   adaptenv: the tile and the row come from the 32-bit uniform of the
    library's u conversion (ae__u_pair) and the eight bits of u[1]'s that
-   extend it to 40 bits in the tile step (ae__u_extra, ae__u_scale); for each
-   tile and row the tool solves the integer searches for the interval of that
-   40-bit uniform which picks them, and counts the grid's pairs whose uniform falls in it. Two mappings
-   are counted: the library's (`adaptenv`) and u[0] alone picking the tile
-   and the row (`adaptenv_u0`, the mapping before u[1]'s low bits were
-   spent, 32 bits). --check N (default 2^20) samples N random grid pairs through
-   ae_sampler_sample and counts those whose tile and row are not the cell
-   the solved intervals give (`check_mismatches`, 0 when the counting is the
-   library's). pwc2d: u[1] picks the row by the marginal's float CDF, u[0]
+   extend it to 40 bits in the tile step (ae__u_extra, ae__u_scale); for
+   each tile and row the tool solves the integer searches for the interval
+   of that 40-bit uniform which picks them, and counts the grid's pairs
+   whose uniform falls in it. Two mappings are counted: the library's
+   (`adaptenv`) and u[0] alone picking the tile and the row (`adaptenv_u0`,
+   the mapping before u[1]'s bits were spent there: 32 bits, the low 8 zero
+   on the grid). --check N (default 2^20) samples N random grid pairs
+   through ae_sampler_sample and counts those whose tile and row are not
+   the cell the solved intervals give (`check_mismatches`, 0 when the
+   counting is the library's). pwc2d: u[1] picks the row by the marginal's float CDF, u[0]
    the column by the row's, each by pbrt's FindInterval; a cell's count is
    the product of the two.
 
@@ -77,9 +78,9 @@ static float *make_map(const char *name, uint32_t w, uint32_t h) {
 /* The tile step's uniform is the 40-bit V = U0 2^8 + E (ae__u_scale), U0 and
    E from the pair (ae__u_pair, ae__u_extra). The mapping alters only U0's
    low 16 bits, from the low 16 bits of u[0]'s uniform and the low 25 of
-   u[1]'s (checked below only as far as the high bits go), so the grid's pairs put each value of V's high 16 bits equally
-   often and V's low 24 bits by a histogram: cum[v] = pairs whose low bits
-   are below v. */
+   u[1]'s (the high bits are checked below), so the grid's pairs put each
+   value of V's high 16 bits equally often and V's low 24 bits by a
+   histogram: cum[v] = pairs whose low bits are below v. */
 #define VLOW 24
 typedef struct {
   uint32_t *cum; /* 2^VLOW + 1 entries */
@@ -146,7 +147,8 @@ static cell *adaptenv_cells(const ae_sampler *s, size_t *count) {
     if (w == 0 || Q == 0) continue;
     uint64_t below = 0;
     for (uint32_t y = 0; y < tl->h; ++y) {
-      const uint64_t at = tb->wide ? tb->row_cdf64[tl->row_offset + y] : tb->row_cdf[tl->row_offset + y];
+      const uint64_t at =
+          tb->wide ? tb->row_cdf64[tl->row_offset + y] : tb->row_cdf[tl->row_offset + y];
       if (at > below) {
         /* row y: rest in [r0, r1); the tile: U T - c0 2^32 = rest w + (< w) */
         const u128 r0 = ceil_div((u128)below << 32, Q), r1 = ceil_div((u128)at << 32, Q);
