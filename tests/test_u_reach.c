@@ -13,7 +13,7 @@
    and checks that every pixel with pdf > 0 of the cell is drawn, and that the
    batch call gives the same samples. Maps: a dominant pixel with thin dim
    slits around it (cells of 1e-9 and less: u[0] alone would reach none of
-   them) and many small lights on a dim sky. */
+   them), on 32- and 64-bit tables, and many small lights on a dim sky. */
 #include "test_util.h"
 #include "testmaps.h"
 
@@ -108,7 +108,7 @@ static double *pixel_probs(const ae_sampler *s, const ae_envmap *map, uint32_t w
 }
 
 static void run_map(const char *name, const float *rgb, uint32_t w, uint32_t h, uint32_t tr,
-                    uint32_t tc) {
+                    uint32_t tc, uint32_t table_bits) {
   ae_envmap_options eo;
   ae_envmap_options_init(&eo);
   ae_image_view view = {rgb, w, h, 3, 0};
@@ -118,6 +118,7 @@ static void run_map(const char *name, const float *rgb, uint32_t w, uint32_t h, 
   ae_sampler_config_init(&sc);
   sc.tile_rows = tr;
   sc.tile_cols = tc;
+  sc.table_bits = table_bits;
   ae_sampler *s = NULL;
   if (!TU_OK_IF(ae_sampler_create(map, &sc, &s))) {
     ae_envmap_release(map);
@@ -323,13 +324,14 @@ int main(void) {
     set(rgb, w, 6, 5, 1e9f);
     for (uint32_t y = 0; y < h; ++y) set(rgb, w, 21, y, 1.0f);
     for (uint32_t x = 0; x < 14; ++x) set(rgb, w, x, 10, 1.0f);
-    run_map("slit", rgb, w, h, 4, 8);
+    run_map("slit", rgb, w, h, 4, 8, 32);
+    run_map("slit_table64", rgb, w, h, 4, 8, 64);
     free(rgb);
   }
   {
     float *rgb = aet_make_lights(256, 128);
     if (!rgb) abort();
-    run_map("lights_256x128", rgb, 256, 128, 16, 32);
+    run_map("lights_256x128", rgb, 256, 128, 16, 32, 32);
     free(rgb);
   }
   return tu_finish();
