@@ -171,10 +171,10 @@ AE_CL_INLINE uint ae_cl_pixel_units(const ae_cl_sampler *s, __global const ae_cl
 }
 
 /* Tile by the classical integer tile CDF; *rest the fresh uniform left. */
-AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_pick_tile(const ae_cl_sampler *s, uint U, uint E, uint *rest) {
   __global const uint *cdf = s->tile_cdf;
   const uint n = s->map->num_tiles;
-  ulong X = (ulong)U * cdf[n];
+  ulong X = ae_cl_u_scale(U, E, cdf[n]);
   uint target = (uint)(X >> 32);
   /* the one lo with cdf[lo] <= target < cdf[lo + 1], within [lo, lo + len).
      The searches here take the same number of steps for every target (the
@@ -303,7 +303,7 @@ AE_CL_INLINE void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae
     return;
   }
   uint rest;
-  uint tile = ae_cl_pick_tile(s, U0, &rest);
+  uint tile = ae_cl_pick_tile(s, U0, ae_cl_u_extra(U1), &rest);
   __global const ae_cl_tile *t = &s->tiles[tile];
   uint lx, ly, q, ua, ub;
   ae_cl_pick_pixel(s, t, rest, U1, &lx, &ly, &q, &ua, &ub);
@@ -317,7 +317,9 @@ AE_CL_INLINE void ae_cl_sample_bits(const ae_cl_sampler *s, uint U0, uint U1, ae
 
 /* u[0] picks tile and row, u[1] column; both in [0, 1] (not checked). */
 AE_CL_INLINE void ae_cl_sample(const ae_cl_sampler *s, float u0, float u1, ae_cl_result *out) {
-  ae_cl_sample_bits(s, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+  uint U[2];
+  ae_cl_u_pair(u0, u1, U);
+  ae_cl_sample_bits(s, U[0], U[1], out);
 }
 
 /* CPU devices (AE_CL_PREFETCH): requests the table lines that pixel
@@ -390,9 +392,9 @@ AE_CL_INLINE uint ae_cl_cell_of_point(const ae_cl_light_grid *g, const float p[3
 }
 
 /* ae_cl_lg_nblocks, ae_cl_lg_pos (the cell CDF layout): shared_math.h. */
-AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint *rest) {
+AE_CL_INLINE uint ae_cl_lg_pick(__global const uint *L, uint n, uint U, uint E, uint *rest) {
   const uint nb = ae_cl_lg_nblocks(n);
-  const ulong X = (ulong)U * L[nb - 1];
+  const ulong X = ae_cl_u_scale(U, E, L[nb - 1]);
   const uint b = ae_cl_upper_bound(L, nb, (uint)(X >> 32));
   uint width;
   return ae_cl_lg_pick_in_block(L, n, nb, b, X, rest, &width);
@@ -446,7 +448,7 @@ AE_CL_INLINE void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_lig
   }
   const uint n = g->grid->num_tiles;
   uint rest, q;
-  uint tile = ae_cl_lg_pick(cdf, n, U0, &rest);
+  uint tile = ae_cl_lg_pick(cdf, n, U0, ae_cl_u_extra(U1), &rest);
   ae_cl_sample_in_tile(s, tile, rest, U1, out, &q);
   if (s->map->is_constant) {
     uint in = ae_cl_tile_of(s, out->pixel_x, out->pixel_y);
@@ -462,7 +464,9 @@ AE_CL_INLINE void ae_cl_grid_sample_bits(const ae_cl_sampler *s, const ae_cl_lig
 
 AE_CL_INLINE void ae_cl_grid_sample(const ae_cl_sampler *s, const ae_cl_light_grid *g, uint cell,
                                     float u0, float u1, ae_cl_result *out) {
-  ae_cl_grid_sample_bits(s, g, cell, ae_cl_u_bits(u0), ae_cl_u_bits(u1), out);
+  uint U[2];
+  ae_cl_u_pair(u0, u1, U);
+  ae_cl_grid_sample_bits(s, g, cell, U[0], U[1], out);
 }
 
 /* ae_cl_grid_pdf once the direction's pixel (x, y) and its tile are known. */

@@ -9,7 +9,7 @@
 
 #include "sampler/sampler_internal.h"
 
-/* ae__u_ok, ae__u_bits, ae__remap, ae__unit and the constants:
+/* ae__u_ok, ae__u_bits, ae__u_pair, ae__remap, ae__unit and the constants:
    adaptenv/opencl/shared_math.h (shared with the device code). */
 
 /* Checks and converts a caller's u pair (the single-sample entry points). */
@@ -19,8 +19,8 @@ static inline ae_status ae__read_u(const float u[2], uint32_t U[2], const char *
     if (!ae__u_ok(v))
       return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: u[%d] = %g is outside [0, 1]", function,
                              i, (double)v);
-    U[i] = ae__u_bits(v);
   }
+  ae__u_pair(u[0], u[1], U);
   return AE_SUCCESS;
 }
 
@@ -28,9 +28,11 @@ static inline double ae__tile_solid_angle(const ae_envmap *m, const ae__tile *t)
   return ae__band_solid_angle(m->cos_edge[t->y0], m->cos_edge[t->y0 + t->h], t->w, m->width);
 }
 
-static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t *rest) {
+/* U (u_mix) and E (u_extra): the tile step's 40-bit uniform. */
+static inline uint32_t ae__pick_tile(const ae__tables *s, uint32_t U, uint32_t E,
+                                     uint32_t *rest) {
   const uint32_t *cdf = s->tile_cdf;
-  uint64_t X = (uint64_t)U * s->tile_total;
+  uint64_t X = ae__u_scale(U, E, s->tile_total);
   uint32_t target = (uint32_t)(X >> 32);
   /* the guide narrows the search to its bucket's tiles: the same answer */
   const uint32_t g = U >> (32 - AE_TILE_GUIDE_BITS);
@@ -326,7 +328,7 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
     return;
   }
   uint32_t rest;
-  uint32_t tile = ae__pick_tile(tb, U0, &rest);
+  uint32_t tile = ae__pick_tile(tb, U0, ae__u_extra(U1), &rest);
   const ae__tile *t = &tb->tiles[tile];
   ae__pick p;
   ae__pick_pixel(tb, t, 0, 0, t->w, t->h, t->units, rest, U1, &p);
