@@ -181,7 +181,7 @@ static void bench_throughput(int quick, const char *kind, uint32_t width, int re
   CHECK(ae_sampler_create(map, NULL, &s));
   ae_light_grid *g = NULL;
   CHECK(ae_light_grid_create(s, NULL, &g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   CHECK(ae_light_grid_commit(g));
   CHECK(ae_light_grid_get_info(g, &info));
   fig("unvisited_grid_committed_bytes", (double)info.committed_bytes);
@@ -582,7 +582,7 @@ static void bench_window(int quick) {
       c.min_gain = 0.0f;
       CHECK(ae_light_grid_create(w.s, &c, &g[k]));
     }
-    ae_light_grid_info info;
+    ae_light_grid_info info = {.struct_size = sizeof info};
     ae_light_grid_get_info(g[0], &info);
     uint32_t *done = (uint32_t *)calloc(ncells, sizeof(uint32_t)); /* points used per cell */
     for (int b = 0; b < 4; ++b) {

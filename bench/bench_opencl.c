@@ -252,7 +252,7 @@ int main(int argc, char **argv) {
   ae_opencl_grid *dg = NULL;
   if ((st = ae_light_grid_create(s, NULL, &g)) != AE_SUCCESS) die("ae_light_grid_create", st);
   if ((st = ae_opencl_grid_create(cl, g, &dg)) != AE_SUCCESS) die("ae_opencl_grid_create", st);
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(g, &gi);
   const uint32_t rpp = gi.rays_per_point, gpts = 2 * gi.num_cells;
   ae_learning_ray *rays = malloc(sizeof *rays * rpp);

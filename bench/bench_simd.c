@@ -410,7 +410,7 @@ int main(int argc, char **argv) {
   {
     if ((st = ae_light_grid_create(s, NULL, &grid)) != AE_SUCCESS)
       die_status("ae_light_grid_create", st);
-    ae_light_grid_info gi;
+    ae_light_grid_info gi = {.struct_size = sizeof gi};
     ae_light_grid_get_info(grid, &gi);
     ae_learning_ray *rays = (ae_learning_ray *)xmalloc(sizeof *rays * gi.rays_per_point);
     float *vals = (float *)xmalloc(sizeof(float) * gi.rays_per_point);

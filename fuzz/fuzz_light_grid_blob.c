@@ -32,7 +32,7 @@ static void init(void) {
   gc.pool_points = 0.0f; /* cells learn different tiles: keep them apart */
   gc.num_threads = 1;
   FZ_CHECK(ae_light_grid_create(g_sampler, &gc, &g_grid) == AE_SUCCESS, "grid");
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(g_grid, &gi);
   g_cells = gi.num_cells;
 }
@@ -129,7 +129,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     size_t again = 0;
     FZ_CHECK(ae_light_grid_save(g_grid, NULL, 0, &again) == AE_SUCCESS && again > 0,
              "save after load: %s", ae_last_error_message());
-    ae_light_grid_info gi;
+    ae_light_grid_info gi = {.struct_size = sizeof gi};
     FZ_CHECK(ae_light_grid_get_info(g_grid, &gi) == AE_SUCCESS, "info");
     for (uint32_t cell = 0; cell < g_cells; ++cell) {
       double p[64];

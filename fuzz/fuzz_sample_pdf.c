@@ -67,7 +67,7 @@ static void init(void) {
   gc.num_threads = 1;
   FZ_CHECK(ae_light_grid_create(g_env[0].sampler, &gc, &g_grid) == AE_SUCCESS, "%s",
            ae_last_error_message());
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(g_grid, &gi);
   g_cells = gi.num_cells;
   ae_learning_ray *rays = (ae_learning_ray *)malloc(sizeof *rays * gi.rays_per_point);

@@ -217,7 +217,7 @@ static void check_isa(const char *label, const ae_light_grid *g, const ae_envmap
       printf("  %s %s: cell of direction %zu (%a %a %a): %u vs %u\n", label, in, i, (double)d[0],
              (double)d[1], (double)d[2], cell2[2 * i], c);
   }
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(g, &gi);
   (void)gi;
   for (size_t i = 0; i < n; ++i) {
@@ -362,7 +362,7 @@ static void run_case(const grid_case *gc, stats *st, int threads) {
   }
   if (!TU_OK_IF(ae_light_grid_create(s, &lc, &g)))
     goto done;
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(g, &info);
   if (gc->commit) {
     uint32_t cap = info.rays_per_point;

@@ -57,7 +57,7 @@ static void test_config(const tg_env *e) {
   TU_STATUS(ae_light_grid_create(e->sampler, &bad, &g), AE_ERROR_INVALID_ARGUMENT);
   ae_light_grid_release(NULL); /* accepted */
   if (TU_OK_IF(ae_light_grid_create(e->sampler, NULL, &g))) {
-    ae_light_grid_info info;
+    ae_light_grid_info info = {.struct_size = sizeof info};
     TU_OK(ae_light_grid_get_info(g, &info));
     TU_CHECK(info.num_cells == 5000 && info.num_tiles == 512, "default grid %u cells %u tiles",
              info.num_cells, info.num_tiles);
@@ -240,7 +240,7 @@ static void test_learned(const tg_env *e, int constant) {
   TU_CHECK(matches_classical(e, g, 3), "uncommitted grid samples like classical");
   const float half_u[2] = {0.5f, 0.5f};
   ae_light_grid_prefetch(g, 3, half_u); /* nothing to fetch yet */
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   TU_OK(ae_light_grid_get_cell_info(g, 3, &ci));
   TU_CHECK(ci.state == AE_CELL_UNCOMMITTED, "uncommitted state");
   /* Learn rows 1-2 fully (16 cells, 40 points each); cell 0 gets 1 point
@@ -251,7 +251,7 @@ static void test_learned(const tg_env *e, int constant) {
   ok &= tg_learn_cell(g, 0, 1, 1.0f, 7, g_rays, g_values, CAP);
   TU_CHECK(ok, "learning calls succeed");
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   tu_info("%s map: %u adaptive, %u unvisited, %u few points, %u occluded, %u no gain; "
           "%zu committed bytes, %zu learning bytes",
@@ -415,7 +415,7 @@ static void test_learned(const tg_env *e, int constant) {
   TU_OK(ae_light_grid_sample(g, 9, u, &s_before));
   TU_STATUS(ae_light_grid_drop_learning(NULL), AE_ERROR_INVALID_ARGUMENT);
   TU_OK(ae_light_grid_drop_learning(g));
-  ae_light_grid_info dropped;
+  ae_light_grid_info dropped = {.struct_size = sizeof dropped};
   TU_OK(ae_light_grid_get_info(g, &dropped));
   TU_CHECK(dropped.learning_bytes == 0 && dropped.committed &&
                dropped.cells_adaptive == info.cells_adaptive &&
@@ -451,7 +451,7 @@ static void test_occluded(const tg_env *e) {
   ok &= tg_learn_cell(g, 10, 20, 1.0f, 3, g_rays, g_values, CAP);
   TU_CHECK(ok, "learning");
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   TU_OK(ae_light_grid_get_cell_info(g, 9, &ci));
   TU_CHECK(ci.state == AE_CELL_OCCLUDED, "occluded cell state %d", (int)ci.state);
   TU_CHECK(matches_classical(e, g, 9), "occluded cell samples like classical");
@@ -468,7 +468,7 @@ static void test_occluded(const tg_env *e) {
     ok &= tg_learn_cell(g, cell, 5, 0.0f, 5, g_rays, g_values, CAP);
   TU_CHECK(ok, "learning");
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_occluded == 32 && info.cells_adaptive == 0 && info.committed_bytes < 32 * 16,
            "all occluded: %u occluded, %u adaptive, %zu bytes", info.cells_occluded,
@@ -492,7 +492,7 @@ static void test_estimators(const tg_env *e) {
     ae_light_grid *g = NULL;
     if (!TU_OK_IF(ae_light_grid_create(e->sampler, &c, &g)))
       continue;
-    ae_light_grid_info info;
+    ae_light_grid_info info = {.struct_size = sizeof info};
     ae_light_grid_get_info(g, &info);
     uint32_t n = 0;
     TU_OK(ae_light_grid_learning_rays(g, 42, g_rays, CAP, &n));
@@ -512,7 +512,7 @@ static void test_estimators(const tg_env *e) {
     TU_OK(ae_light_grid_commit(g));
     ae_light_grid_get_info(g, &info);
     TU_CHECK(info.cells_adaptive >= 1, "estimator %d: %u adaptive cells", k, info.cells_adaptive);
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     ae_light_grid_get_cell_info(g, 7, &ci);
     tu_info("estimator %d: unoccluded no-cosine cell: state %d, gain %.3f", k, (int)ci.state,
             ci.estimated_gain);
@@ -533,7 +533,7 @@ static void test_memory(const tg_env *e) {
   if (!TU_OK_IF(ae_light_grid_create(e->sampler, NULL, &g)))
     return;
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_unvisited == 5000 && info.committed_bytes <= 5000 * 10 &&
                info.learning_bytes == 0,
@@ -555,7 +555,7 @@ static void test_mis(const tg_env *e, int constant) {
   ae_light_grid *g = NULL;
   if (!TU_OK_IF(ae_light_grid_create(e->sampler, &c, &g)))
     return;
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(g, &info);
   if (constant) {
     TU_CHECK(!info.mis_compensated && info.mis_skipped, "constant map: compensation skipped");
@@ -571,7 +571,7 @@ static void test_mis(const tg_env *e, int constant) {
     ok &= tg_learn_cell(g, cell, 10, 1.0f, 7, g_rays, g_values, CAP);
   TU_CHECK(ok, "learning");
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   ae_light_grid_get_cell_info(g, 10, &ci);
   double integral = pdf_integral(e, g, 10);
   TU_CHECK(fabs(integral - 1.0) < 2e-4, "compensated cell (state %d) pdf integrates to %.6f",

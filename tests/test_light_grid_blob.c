@@ -112,7 +112,7 @@ int main(void) {
   TU_CHECK(ok, "learning");
   TU_OK(ae_light_grid_commit(g));
   TU_OK(ae_light_grid_save(g, NULL, 0, &size));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(g, &info);
   TU_CHECK(size == 48 + 32 * 5 + (size_t)info.cells_adaptive * (4 + 512 * 4) + 8,
            "blob size %zu for %u adaptive cells", size, info.cells_adaptive);
@@ -131,7 +131,7 @@ int main(void) {
                memcmp(g->guide, h->guide, (size_t)g->num_active * AE_LG_GUIDE_BINS) == 0,
            "load rebuilds the same guide");
   TU_CHECK(totals_match(g) && totals_match(h), "the cells' totals are their layouts' own");
-  ae_light_grid_info hi;
+  ae_light_grid_info hi = {.struct_size = sizeof hi};
   ae_light_grid_get_info(h, &hi);
   TU_CHECK(hi.committed && hi.cells_adaptive == info.cells_adaptive &&
                hi.cells_unvisited == info.cells_unvisited && hi.committed_bytes == info.committed_bytes,
@@ -183,7 +183,7 @@ int main(void) {
   bad[48] = 9; /* bad cell state */
   reseal(bad, size);
   TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
-  ae_light_grid_info fi;
+  ae_light_grid_info fi = {.struct_size = sizeof fi};
   ae_light_grid_get_info(f, &fi);
   TU_CHECK(!fi.committed, "refused blobs left the grid uncommitted");
   ae_light_grid_release(f);

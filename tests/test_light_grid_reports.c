@@ -118,7 +118,7 @@ static void test_bad_input(const tg_env *e) {
     TU_CHECK(st == bad[i].expected && ae_last_error_message()[0] != '\0',
              "%s: %s (%s)", bad[i].what, ae_status_string(st), ae_last_error_message());
   }
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   TU_OK(ae_light_grid_get_cell_info(g, 1, &ci));
   TU_CHECK(ci.reports == 0, "a refused batch adds nothing (%llu reports)",
            (unsigned long long)ci.reports);
@@ -169,7 +169,7 @@ static void test_progressive(const tg_env *e) {
     TU_OK(ae_light_grid_report_samples(twin, buf, 3200));
   }
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_rebuilt == 8, "dirty-only commit rebuilt %u of %u cells (8 expected)",
            info.cells_rebuilt, ncells);
@@ -178,7 +178,7 @@ static void test_progressive(const tg_env *e) {
   TU_CHECK(mid && ae_light_grid_load(twin, mid, sa) == AE_SUCCESS, "twin reload");
   free(mid);
   TU_OK(ae_light_grid_commit(twin));
-  ae_light_grid_info tinfo;
+  ae_light_grid_info tinfo = {.struct_size = sizeof tinfo};
   TU_OK(ae_light_grid_get_info(twin, &tinfo));
   TU_CHECK(tinfo.cells_rebuilt == ncells, "full commit rebuilt %u cells", tinfo.cells_rebuilt);
   unsigned char *a = save(g, &sa), *b = save(twin, &sb);
@@ -192,7 +192,7 @@ static void test_progressive(const tg_env *e) {
            (unsigned long long)info.reports);
 
   for (uint32_t c = 0; c < ncells; ++c) {
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     TU_OK(ae_light_grid_get_cell_info(g, c, &ci));
     if (ci.state == AE_CELL_ADAPTIVE)
       TU_CHECK(ci.alpha > 0.0 && ci.alpha <= 0.5 && ci.estimated_gain > 1.05,
@@ -249,7 +249,7 @@ static void test_unbiased(void) {
     TU_OK(ae_light_grid_report_samples(g, buf, k * per));
     TU_OK(ae_light_grid_commit(g));
   }
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   TU_OK(ae_light_grid_get_cell_info(g, cell, &ci));
   TU_CHECK(ci.state == AE_CELL_ADAPTIVE, "occluded cell adaptive (state %d, gain %g)",
            (int)ci.state, ci.estimated_gain);
@@ -305,7 +305,7 @@ static void test_skips(const tg_env *e) {
   }
   TU_OK(ae_light_grid_report_samples(g, buf, 64));
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_cell_info ci;
+  ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
   TU_OK(ae_light_grid_get_cell_info(g, 3, &ci));
   TU_CHECK(ci.state == AE_CELL_UNOCCLUDED, "unoccluded cell: state %d", (int)ci.state);
   TU_OK(ae_light_grid_report_samples(g, buf + 64, 192));
@@ -314,7 +314,7 @@ static void test_skips(const tg_env *e) {
            "after it stopped: %llu reports, %llu skipped", (unsigned long long)ci.reports,
            (unsigned long long)ci.reports_skipped);
   TU_OK(ae_light_grid_commit(g)); /* skipped reports change nothing */
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_unoccluded == 1 && info.reports_skipped == 192 && info.cells_rebuilt == 0,
            "info: %u unoccluded, %llu skipped, %u rebuilt", info.cells_unoccluded,
@@ -345,6 +345,127 @@ static void test_skips(const tg_env *e) {
   TU_CHECK(states[0] == AE_CELL_ADAPTIVE && states[1] == AE_CELL_NO_PAYOFF,
            "occluded cell: state %u at cost 1.05, %u at cost 100", states[0], states[1]);
 done:
+  free(buf);
+  ae_light_grid_release(g);
+}
+
+/* The info structs as a caller compiled before the next-event fields were
+   appended sees them. */
+typedef struct v1_grid_info {
+  size_t struct_size;
+  uint32_t cells_x, cells_y, num_cells, num_tiles;
+  uint32_t rays_per_point, points_per_cell;
+  int committed;
+  uint32_t cells_adaptive;
+  uint32_t cells_unvisited, cells_few_points, cells_occluded, cells_no_gain;
+  uint32_t tiles_skipped;
+  uint64_t learning_points, learning_rays;
+  size_t committed_bytes, learning_bytes, bytes;
+  double commit_seconds;
+  int mis_compensated, mis_skipped;
+} v1_grid_info;
+typedef struct v1_cell_info {
+  size_t struct_size;
+  ae_cell_state state;
+  uint64_t points, rays;
+  double estimated_gain;
+} v1_cell_info;
+_Static_assert(offsetof(v1_grid_info, mis_skipped) == offsetof(ae_light_grid_info, mis_skipped),
+               "v1 info layout");
+_Static_assert(sizeof(v1_cell_info) == offsetof(ae_light_grid_cell_info, reports),
+               "v1 cell info layout");
+
+/* Calls get_info / get_cell_info (cell < UINT32_MAX) on a struct_size of
+   `size` in a buffer of 0xA5 bytes; returns the status, *untouched whether
+   every byte from `keep` on is still 0xA5. */
+static ae_status info_at_size(const ae_light_grid *g, uint32_t cell, size_t size, size_t keep,
+                              unsigned char *buf, size_t cap, int *untouched) {
+  memset(buf, 0xA5, cap);
+  memcpy(buf, &size, sizeof size);
+  ae_status st = cell == UINT32_MAX
+                     ? ae_light_grid_get_info(g, (ae_light_grid_info *)(void *)buf)
+                     : ae_light_grid_get_cell_info(g, cell, (ae_light_grid_cell_info *)(void *)buf);
+  *untouched = 1;
+  for (size_t i = keep; i < cap; ++i)
+    *untouched &= buf[i] == 0xA5;
+  return st;
+}
+
+/* struct_size: an older, shorter struct gets its own fields and nothing past
+   them; one too small for the first field is refused with a message. */
+static void test_struct_size(const tg_env *e) {
+  ae_light_grid *g = make_grid(e->sampler, 64, 1.05f);
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 128);
+  TU_CHECK(g && buf, "setup");
+  if (!g || !buf) {
+    free(buf);
+    ae_light_grid_release(g);
+    return;
+  }
+  /* cell 3 stops learning: the appended fields are not zero */
+  TU_CHECK(tg_make_reports(g, e->map, 3, 128, 5, buf), "reports");
+  for (uint32_t i = 0; i < 128; ++i) {
+    buf[i].visibility = 1.0f;
+    buf[i].cosine = 0.5f;
+  }
+  TU_OK(ae_light_grid_report_samples(g, buf, 64));
+  TU_OK(ae_light_grid_commit(g));
+  TU_OK(ae_light_grid_report_samples(g, buf + 64, 64));
+  ae_light_grid_info full = {.struct_size = sizeof full};
+  ae_light_grid_cell_info cfull = {.struct_size = sizeof cfull};
+  TU_OK(ae_light_grid_get_info(g, &full));
+  TU_OK(ae_light_grid_get_cell_info(g, 3, &cfull));
+  TU_CHECK(full.struct_size == sizeof full && cfull.struct_size == sizeof cfull,
+           "struct_size kept: %zu, %zu", full.struct_size, cfull.struct_size);
+  TU_CHECK(full.cells_unoccluded == 1 && full.reports_skipped == 64 && cfull.reports == 64,
+           "appended fields set (%u unoccluded, %llu skipped)", full.cells_unoccluded,
+           (unsigned long long)full.reports_skipped);
+  _Alignas(8) unsigned char b[sizeof(ae_light_grid_info) + 32];
+  int untouched = 0;
+  /* the old grid info: its fields, nothing past it */
+  TU_OK(info_at_size(g, UINT32_MAX, sizeof(v1_grid_info), sizeof(v1_grid_info), b, sizeof b,
+                     &untouched));
+  v1_grid_info v1;
+  memcpy(&v1, b, sizeof v1);
+  TU_CHECK(untouched, "v1 info: bytes past its %zu written", sizeof v1);
+  TU_CHECK(v1.struct_size == sizeof v1, "v1 info: struct_size %zu", v1.struct_size);
+  TU_CHECK(memcmp(b + sizeof(size_t), (const unsigned char *)&full + sizeof(size_t),
+                  offsetof(ae_light_grid_info, mis_skipped) + sizeof(int) - sizeof(size_t)) == 0 &&
+               v1.num_cells == NCELLS && v1.committed == 1,
+           "v1 info: the same fields as the full struct");
+  /* the old cell info */
+  TU_OK(info_at_size(g, 3, sizeof(v1_cell_info), sizeof(v1_cell_info), b, sizeof b, &untouched));
+  v1_cell_info c1;
+  memcpy(&c1, b, sizeof c1);
+  TU_CHECK(untouched, "v1 cell info: bytes past its %zu written", sizeof c1);
+  TU_CHECK(c1.struct_size == sizeof c1 && c1.state == AE_CELL_UNOCCLUDED &&
+               c1.estimated_gain == cfull.estimated_gain && c1.points == cfull.points,
+           "v1 cell info: state %d, struct_size %zu", (int)c1.state, c1.struct_size);
+  /* a newer, longer struct: the library's fields, struct_size says how many */
+  TU_OK(info_at_size(g, UINT32_MAX, sizeof full + 16, sizeof full, b, sizeof b, &untouched));
+  size_t got;
+  memcpy(&got, b, sizeof got);
+  TU_CHECK(untouched && got == sizeof full, "longer struct: %zu bytes written", got);
+  /* just the first field */
+  const size_t first = offsetof(ae_light_grid_info, cells_x) + sizeof(uint32_t);
+  TU_OK(info_at_size(g, UINT32_MAX, first, first, b, sizeof b, &untouched));
+  uint32_t cx;
+  memcpy(&cx, b + offsetof(ae_light_grid_info, cells_x), sizeof cx);
+  TU_CHECK(untouched && cx == CELLS_X, "first field only: cells_x %u", cx);
+  /* too small: refused, nothing written, a message naming struct_size */
+  const size_t small[3] = {0, first - 1, sizeof(size_t)};
+  for (int i = 0; i < 3; ++i) {
+    ae_status st = info_at_size(g, UINT32_MAX, small[i], sizeof(size_t), b, sizeof b, &untouched);
+    TU_CHECK(st == AE_ERROR_INVALID_ARGUMENT && untouched &&
+                 strstr(ae_last_error_message(), "struct_size") != NULL,
+             "info struct_size %zu: %s (%s)", small[i], ae_status_string(st),
+             ae_last_error_message());
+    st = info_at_size(g, 3, small[i] < sizeof(size_t) ? small[i] : sizeof(size_t) + 3,
+                      sizeof(size_t), b, sizeof b, &untouched);
+    TU_CHECK(st == AE_ERROR_INVALID_ARGUMENT && untouched &&
+                 strstr(ae_last_error_message(), "ae_light_grid_cell_info.struct_size") != NULL,
+             "cell info struct_size: %s (%s)", ae_status_string(st), ae_last_error_message());
+  }
   free(buf);
   ae_light_grid_release(g);
 }
@@ -383,12 +504,12 @@ static void test_cell_mean(const tg_env *e) {
       TU_OK(ae_light_grid_report_samples(g, buf, 4000));
       TU_OK(ae_light_grid_commit(g));
     }
-    ae_light_grid_info info;
+    ae_light_grid_info info = {.struct_size = sizeof info};
     TU_OK(ae_light_grid_get_info(g, &info));
     TU_CHECK(info.mis_compensated == !k && info.mis_cell_mean == k, "mode %d: flags %d %d", k,
              info.mis_compensated, info.mis_cell_mean);
     TU_OK(ae_light_grid_tile_probabilities(g, 0, prob[k], 512));
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     TU_OK(ae_light_grid_get_cell_info(g, 0, &ci));
     if (k) {
       TU_CHECK(ci.state == AE_CELL_ADAPTIVE, "cell mean: state %d", (int)ci.state);
@@ -423,6 +544,7 @@ int main(void) {
   test_progressive(&e);
   test_unbiased();
   test_skips(&e);
+  test_struct_size(&e);
   test_cell_mean(&e);
   tg_env_destroy(&e);
   return tu_finish();

@@ -172,7 +172,7 @@ static unsigned char *progressive(const tg_env *e, uint32_t threads, size_t *siz
     ok = ok && ae_light_grid_commit(g) == AE_SUCCESS;
   }
   free(r);
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ok = ok && ae_light_grid_get_info(g, &info) == AE_SUCCESS;
   TU_CHECK(ok && info.cells_adaptive > 0 && info.reports == 7ull * REPORTS_PER_CELL * nc,
            "%u threads: %u adaptive cells, %llu reports", threads, ok ? info.cells_adaptive : 0,
@@ -267,7 +267,7 @@ int main(void) {
       pthread_join(tid[t], NULL);
       ok &= f[t].ok;
     }
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     ae_light_grid_get_cell_info(g, 0, &ci);
     TU_CHECK(ok && ci.points == 64, "64 concurrent first reports to one cell all counted (%llu)",
              (unsigned long long)ci.points);

@@ -93,7 +93,7 @@ int main(void) {
   }
   TU_CHECK(ok, "learning calls succeed");
   TU_OK(ae_light_grid_commit(grid));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(grid, &info);
   tu_info("learned: %u adaptive cells, %u no gain, %u few points, %u occluded, %llu rays",
           info.cells_adaptive, info.cells_no_gain, info.cells_few_points, info.cells_occluded,
@@ -105,7 +105,7 @@ int main(void) {
   for (int i = 0; i < 4; ++i) {
     uint32_t cell = 0;
     ae_light_grid_cell_of_point(grid, points[i], &cell);
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     ae_light_grid_get_cell_info(grid, cell, &ci);
     estimate ref = irradiance(map, sampler, NULL, 0, points[i], 1000000, 100 + i);
     refs[i] = ref;

@@ -230,7 +230,7 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
     ae_light_grid_release(b);
     return;
   }
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(a, &gi);
   const uint32_t rpp = gi.rays_per_point, points = 3000;
   ae_learning_ray *rays = malloc(sizeof *rays * rpp);
@@ -307,7 +307,7 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   }
   CHECK(ae_opencl_grid_merge_learning(dg, b) == AE_SUCCESS, "merge");
   CHECK(ae_light_grid_commit(b) == AE_SUCCESS, "commit");
-  ae_light_grid_info ia, ib;
+  ae_light_grid_info ia = {.struct_size = sizeof ia}, ib = {.struct_size = sizeof ib};
   ae_light_grid_get_info(a, &ia);
   ae_light_grid_get_info(b, &ib);
   CHECK(ia.cells_adaptive == ib.cells_adaptive && ia.learning_points == ib.learning_points &&
@@ -351,7 +351,7 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
     }
     free(rep);
     for (uint32_t c = 0; c < ib.num_cells; ++c) {
-      ae_light_grid_cell_info ci;
+      ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
       ae_light_grid_get_cell_info(b, c, &ci);
       by_reports += ci.state == AE_CELL_ADAPTIVE && ci.reports >= gc.min_reports;
     }

@@ -168,7 +168,7 @@ static int setup(void) {
   g_live_grid = make_grid(0);
   if (!g_ref_grid || !g_live_grid)
     return 0;
-  ae_light_grid_info gi;
+  ae_light_grid_info gi = {.struct_size = sizeof gi};
   ae_light_grid_get_info(g_ref_grid, &gi);
   g_rays_per_point = gi.rays_per_point;
   TU_CHECK(g_rays_per_point <= MAX_RAYS, "rays per point %u", g_rays_per_point);

@@ -325,7 +325,7 @@ static void test_light_grid(int mis) {
     ok &= tg_learn_cell(g, cell, 40, 1.0f, 7, g_rays, g_values, T64_CAP);
   TU_CHECK(ok, "learning on a 64-bit sampler");
   TU_OK(ae_light_grid_commit(g));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
   TU_CHECK(info.cells_adaptive >= 8, "%s: %u cells adapt", mis ? "MIS" : "plain",
            info.cells_adaptive);
@@ -344,7 +344,7 @@ static void test_light_grid(int mis) {
   uint64_t *count = (uint64_t *)calloc(np, sizeof(uint64_t));
   uint32_t tested = 0;
   for (uint32_t cell = 9; cell < 24 && tested < 2; cell += 6) {
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     TU_OK(ae_light_grid_get_cell_info(g, cell, &ci));
     if (ci.state != AE_CELL_ADAPTIVE)
       continue;

@@ -562,7 +562,7 @@ static void bench_map(const char *map_name, uint32_t w, uint32_t h, const opts *
   if (o->grid) {
     ae_light_grid *g = NULL;
     CHECK(ae_light_grid_create(s, NULL, &g));
-    ae_light_grid_info gi;
+    ae_light_grid_info gi = {.struct_size = sizeof gi};
     CHECK(ae_light_grid_get_info(g, &gi));
     enum { CAP = 4096 };
     static ae_learning_ray rays[CAP];

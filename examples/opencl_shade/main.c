@@ -166,7 +166,7 @@ int main(int argc, char **argv) {
   /* the reference for step 4: the same learning on the CPU grid */
   TRY(ae_opencl_grid_merge_learning(dgrid, grid));
   TRY(ae_light_grid_commit(grid));
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   TRY(ae_light_grid_get_info(grid, &info));
   printf("learning: %u points x %u rays on the device, %u adaptive cells of %u (CPU commit: %u)\n",
          npts, rpp, active, info.num_cells, info.cells_adaptive);

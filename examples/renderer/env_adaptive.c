@@ -38,7 +38,7 @@ env_adaptive *env_adaptive_create(const ae_sampler *sampler, const env_light_con
     free(a);
     return NULL;
   }
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(a->grid, &info);
   a->rays_per_point = info.rays_per_point;
   return a;
@@ -122,7 +122,7 @@ void env_adaptive_report_samples(env_adaptive *a, const ae_light_report *r, uint
 }
 
 void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out) {
-  ae_light_grid_info info;
+  ae_light_grid_info info = {.struct_size = sizeof info};
   memset(out, 0, sizeof *out);
   out->adaptive = 1;
   if (ae_light_grid_get_info(a->grid, &info) != AE_SUCCESS) return;
@@ -141,7 +141,7 @@ void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out) {
   out->commit_seconds = info.commit_seconds;
   uint64_t arays = 0;
   for (uint32_t c = 0; c < info.num_cells; ++c) {
-    ae_light_grid_cell_info ci;
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci};
     if (ae_light_grid_get_cell_info(a->grid, c, &ci) != AE_SUCCESS) continue;
     out->cells_visited += ci.points > 0;
     if (info.committed && ci.state == AE_CELL_ADAPTIVE) arays += ci.rays;

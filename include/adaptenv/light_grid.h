@@ -123,7 +123,13 @@ typedef enum ae_cell_state {
   AE_CELL_NO_PAYOFF = 8     /* learned distribution better, but not by adaptive_cost */
 } ae_cell_state;
 
+/* The info structs carry their size: the caller sets struct_size to
+   sizeof(the struct) it was compiled with; the library writes only that
+   many bytes (an older, shorter struct gets the fields it has) and sets
+   struct_size to the bytes written. A struct_size too small to hold the
+   first field after it gives AE_ERROR_INVALID_ARGUMENT. */
 typedef struct ae_light_grid_cell_info {
+  size_t struct_size;       /* sizeof(ae_light_grid_cell_info); set by the caller */
   ae_cell_state state;
   uint64_t points;          /* learning points reported for the cell */
   uint64_t rays;            /* rays reported for the cell */
@@ -137,6 +143,7 @@ typedef struct ae_light_grid_cell_info {
 } ae_light_grid_cell_info;
 
 typedef struct ae_light_grid_info {
+  size_t struct_size;          /* sizeof(ae_light_grid_info); set by the caller */
   uint32_t cells_x, cells_y, num_cells, num_tiles;
   uint32_t rays_per_point;     /* at most this many rays per learning point */
   uint32_t points_per_cell;    /* learning points per active cell for config.rays_per_cell */

@@ -366,8 +366,9 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
     ae_sampler_get_info(grid->mis_sampler, &si);
     info.bytes += mi.bytes + si.bytes;
   }
-  *out_info = info;
-  return AE_SUCCESS;
+  return ae__write_info(out_info, &info, sizeof info,
+                        offsetof(ae_light_grid_info, cells_x) + sizeof info.cells_x,
+                        "ae_light_grid_get_info", "ae_light_grid_info");
 }
 
 ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
@@ -399,6 +400,7 @@ ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
     info.state = AE_CELL_UNCOMMITTED;
     info.estimated_gain = 1.0;
   }
-  *out_info = info;
-  return AE_SUCCESS;
+  return ae__write_info(out_info, &info, sizeof info,
+                        offsetof(ae_light_grid_cell_info, state) + sizeof info.state,
+                        "ae_light_grid_get_cell_info", "ae_light_grid_cell_info");
 }

@@ -255,6 +255,14 @@ def struct_dict(ptr: Any) -> Dict[str, Any]:
             for name, f in ctype.fields if name != "struct_size"}
 
 
+def sized_struct(ctype: str) -> Any:
+    """A zeroed C struct whose struct_size is its size: what the library's
+    info calls write into."""
+    p = ffi.new(ctype + " *")
+    p.struct_size = ffi.sizeof(ctype)
+    return p
+
+
 def c_defaults(ctype: str, init: Callable[[Any], None]) -> Dict[str, Any]:
     """The defaults that the C `*_init` function fills in."""
     p = ffi.new(ctype + " *")

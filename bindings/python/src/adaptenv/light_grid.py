@@ -194,7 +194,7 @@ class LightGrid(c.Owned):
     @property
     def info(self) -> Any:
         """A :class:`LightGridInfo` (ae_light_grid_get_info): statistics."""
-        p = ffi.new("ae_light_grid_info *")
+        p = c.sized_struct("ae_light_grid_info")
         c.check(lib.ae_light_grid_get_info(self._h(), p))
         return c.record(LightGridInfo, p)
 
@@ -213,13 +213,13 @@ class LightGrid(c.Owned):
 
     def cell_info(self, cell: int) -> Any:
         """A :class:`CellInfo` of one cell."""
-        p = ffi.new("ae_light_grid_cell_info *")
+        p = c.sized_struct("ae_light_grid_cell_info")
         c.check(lib.ae_light_grid_get_cell_info(self._h(), c.uint32(cell, "cell"), p))
         return c.record(CellInfo, p)
 
     def cell_states(self) -> np.ndarray:
         """The state of every cell (int array of CellState values, (num_cells,))."""
-        h, p, f = self._h(), ffi.new("ae_light_grid_cell_info *"), lib.ae_light_grid_get_cell_info
+        h, p, f = self._h(), c.sized_struct("ae_light_grid_cell_info"), lib.ae_light_grid_get_cell_info
         out = np.empty(self._num_cells, np.intc)
         for cell in range(self._num_cells):
             c.check(f(h, cell, p))

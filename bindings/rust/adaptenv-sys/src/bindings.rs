@@ -622,6 +622,7 @@ pub struct ae_cell_state(pub ::core::ffi::c_uint);
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
 pub struct ae_light_grid_cell_info {
+    pub struct_size: usize,
     pub state: ae_cell_state,
     pub points: u64,
     pub rays: u64,
@@ -634,35 +635,39 @@ pub struct ae_light_grid_cell_info {
 const _: () = {
     [
         "Size of ae_light_grid_cell_info",
-    ][::core::mem::size_of::<ae_light_grid_cell_info>() - 56usize];
+    ][::core::mem::size_of::<ae_light_grid_cell_info>() - 64usize];
     [
         "Alignment of ae_light_grid_cell_info",
     ][::core::mem::align_of::<ae_light_grid_cell_info>() - 8usize];
     [
+        "Offset of field: ae_light_grid_cell_info::struct_size",
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, struct_size) - 0usize];
+    [
         "Offset of field: ae_light_grid_cell_info::state",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, state) - 0usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, state) - 8usize];
     [
         "Offset of field: ae_light_grid_cell_info::points",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, points) - 8usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, points) - 16usize];
     [
         "Offset of field: ae_light_grid_cell_info::rays",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, rays) - 16usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, rays) - 24usize];
     [
         "Offset of field: ae_light_grid_cell_info::estimated_gain",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, estimated_gain) - 24usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, estimated_gain) - 32usize];
     [
         "Offset of field: ae_light_grid_cell_info::reports",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports) - 32usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports) - 40usize];
     [
         "Offset of field: ae_light_grid_cell_info::reports_skipped",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports_skipped) - 40usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, reports_skipped) - 48usize];
     [
         "Offset of field: ae_light_grid_cell_info::alpha",
-    ][::core::mem::offset_of!(ae_light_grid_cell_info, alpha) - 48usize];
+    ][::core::mem::offset_of!(ae_light_grid_cell_info, alpha) - 56usize];
 };
 #[repr(C)]
 #[derive(Debug, Copy, Clone)]
 pub struct ae_light_grid_info {
+    pub struct_size: usize,
     pub cells_x: u32,
     pub cells_y: u32,
     pub num_cells: u32,
@@ -696,94 +701,97 @@ pub struct ae_light_grid_info {
 const _: () = {
     [
         "Size of ae_light_grid_info",
-    ][::core::mem::size_of::<ae_light_grid_info>() - 152usize];
+    ][::core::mem::size_of::<ae_light_grid_info>() - 160usize];
     [
         "Alignment of ae_light_grid_info",
     ][::core::mem::align_of::<ae_light_grid_info>() - 8usize];
     [
+        "Offset of field: ae_light_grid_info::struct_size",
+    ][::core::mem::offset_of!(ae_light_grid_info, struct_size) - 0usize];
+    [
         "Offset of field: ae_light_grid_info::cells_x",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_x) - 0usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_x) - 8usize];
     [
         "Offset of field: ae_light_grid_info::cells_y",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_y) - 4usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_y) - 12usize];
     [
         "Offset of field: ae_light_grid_info::num_cells",
-    ][::core::mem::offset_of!(ae_light_grid_info, num_cells) - 8usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, num_cells) - 16usize];
     [
         "Offset of field: ae_light_grid_info::num_tiles",
-    ][::core::mem::offset_of!(ae_light_grid_info, num_tiles) - 12usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, num_tiles) - 20usize];
     [
         "Offset of field: ae_light_grid_info::rays_per_point",
-    ][::core::mem::offset_of!(ae_light_grid_info, rays_per_point) - 16usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, rays_per_point) - 24usize];
     [
         "Offset of field: ae_light_grid_info::points_per_cell",
-    ][::core::mem::offset_of!(ae_light_grid_info, points_per_cell) - 20usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, points_per_cell) - 28usize];
     [
         "Offset of field: ae_light_grid_info::committed",
-    ][::core::mem::offset_of!(ae_light_grid_info, committed) - 24usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, committed) - 32usize];
     [
         "Offset of field: ae_light_grid_info::cells_adaptive",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_adaptive) - 28usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_adaptive) - 36usize];
     [
         "Offset of field: ae_light_grid_info::cells_unvisited",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_unvisited) - 32usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_unvisited) - 40usize];
     [
         "Offset of field: ae_light_grid_info::cells_few_points",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_few_points) - 36usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_few_points) - 44usize];
     [
         "Offset of field: ae_light_grid_info::cells_occluded",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_occluded) - 40usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_occluded) - 48usize];
     [
         "Offset of field: ae_light_grid_info::cells_no_gain",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_no_gain) - 44usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_no_gain) - 52usize];
     [
         "Offset of field: ae_light_grid_info::tiles_skipped",
-    ][::core::mem::offset_of!(ae_light_grid_info, tiles_skipped) - 48usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, tiles_skipped) - 56usize];
     [
         "Offset of field: ae_light_grid_info::learning_points",
-    ][::core::mem::offset_of!(ae_light_grid_info, learning_points) - 56usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, learning_points) - 64usize];
     [
         "Offset of field: ae_light_grid_info::learning_rays",
-    ][::core::mem::offset_of!(ae_light_grid_info, learning_rays) - 64usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, learning_rays) - 72usize];
     [
         "Offset of field: ae_light_grid_info::committed_bytes",
-    ][::core::mem::offset_of!(ae_light_grid_info, committed_bytes) - 72usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, committed_bytes) - 80usize];
     [
         "Offset of field: ae_light_grid_info::learning_bytes",
-    ][::core::mem::offset_of!(ae_light_grid_info, learning_bytes) - 80usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, learning_bytes) - 88usize];
     [
         "Offset of field: ae_light_grid_info::bytes",
-    ][::core::mem::offset_of!(ae_light_grid_info, bytes) - 88usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, bytes) - 96usize];
     [
         "Offset of field: ae_light_grid_info::commit_seconds",
-    ][::core::mem::offset_of!(ae_light_grid_info, commit_seconds) - 96usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, commit_seconds) - 104usize];
     [
         "Offset of field: ae_light_grid_info::mis_compensated",
-    ][::core::mem::offset_of!(ae_light_grid_info, mis_compensated) - 104usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, mis_compensated) - 112usize];
     [
         "Offset of field: ae_light_grid_info::mis_skipped",
-    ][::core::mem::offset_of!(ae_light_grid_info, mis_skipped) - 108usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, mis_skipped) - 116usize];
     [
         "Offset of field: ae_light_grid_info::cells_unoccluded",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_unoccluded) - 112usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_unoccluded) - 120usize];
     [
         "Offset of field: ae_light_grid_info::cells_few_reports",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_few_reports) - 116usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_few_reports) - 124usize];
     [
         "Offset of field: ae_light_grid_info::cells_no_payoff",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_no_payoff) - 120usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_no_payoff) - 128usize];
     [
         "Offset of field: ae_light_grid_info::cells_rebuilt",
-    ][::core::mem::offset_of!(ae_light_grid_info, cells_rebuilt) - 124usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, cells_rebuilt) - 132usize];
     [
         "Offset of field: ae_light_grid_info::reports",
-    ][::core::mem::offset_of!(ae_light_grid_info, reports) - 128usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, reports) - 136usize];
     [
         "Offset of field: ae_light_grid_info::reports_skipped",
-    ][::core::mem::offset_of!(ae_light_grid_info, reports_skipped) - 136usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, reports_skipped) - 144usize];
     [
         "Offset of field: ae_light_grid_info::mis_cell_mean",
-    ][::core::mem::offset_of!(ae_light_grid_info, mis_cell_mean) - 144usize];
+    ][::core::mem::offset_of!(ae_light_grid_info, mis_cell_mean) - 152usize];
 };
 unsafe extern "C" {
     pub fn ae_light_grid_create(

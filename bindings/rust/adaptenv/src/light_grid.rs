@@ -409,11 +409,11 @@ impl<'a> LightGrid<'a> {
     }
 
     pub fn info(&self) -> Result<LightGridInfo> {
-        let mut i = MaybeUninit::<sys::ae_light_grid_info>::zeroed();
-        // SAFETY: valid handle and out pointer.
-        check(unsafe { sys::ae_light_grid_get_info(self.as_raw(), i.as_mut_ptr()) })?;
-        // SAFETY: zeroed plain data, filled on success.
-        let i = unsafe { i.assume_init() };
+        // SAFETY: plain data, valid zeroed.
+        let mut i: sys::ae_light_grid_info = unsafe { MaybeUninit::zeroed().assume_init() };
+        i.struct_size = std::mem::size_of::<sys::ae_light_grid_info>();
+        // SAFETY: valid handle and out pointer of struct_size bytes.
+        check(unsafe { sys::ae_light_grid_get_info(self.as_raw(), &mut i) })?;
         Ok(LightGridInfo {
             cells_x: i.cells_x,
             cells_y: i.cells_y,
@@ -447,11 +447,11 @@ impl<'a> LightGrid<'a> {
     }
 
     pub fn cell_info(&self, cell: u32) -> Result<CellInfo> {
-        let mut i = MaybeUninit::<sys::ae_light_grid_cell_info>::zeroed();
-        // SAFETY: valid handle and out pointer; the cell is checked by C.
-        check(unsafe { sys::ae_light_grid_get_cell_info(self.as_raw(), cell, i.as_mut_ptr()) })?;
-        // SAFETY: zeroed plain data, filled on success.
-        let i = unsafe { i.assume_init() };
+        // SAFETY: plain data, valid zeroed.
+        let mut i: sys::ae_light_grid_cell_info = unsafe { MaybeUninit::zeroed().assume_init() };
+        i.struct_size = std::mem::size_of::<sys::ae_light_grid_cell_info>();
+        // SAFETY: valid handle and out pointer of struct_size bytes; the cell is checked by C.
+        check(unsafe { sys::ae_light_grid_get_cell_info(self.as_raw(), cell, &mut i) })?;
         let state = match i.state {
             sys::ae_cell_state::AE_CELL_ADAPTIVE => CellState::Adaptive,
             sys::ae_cell_state::AE_CELL_UNVISITED => CellState::Unvisited,
