@@ -124,7 +124,7 @@ if(AE_WITH_OPENCL)
     COMMENT "Embedding the OpenCL device code" VERBATIM)
   add_library(adaptenv_opencl SHARED opencl/opencl.c opencl/opencl_buffers.c
     opencl/opencl_tables.c opencl/opencl_queries.c opencl/opencl_grid.c
-    opencl/opencl_grid_commit.c ${_ae_cl_src})
+    opencl/opencl_grid_commit.c opencl/opencl_grid_reports.c ${_ae_cl_src})
   target_include_directories(adaptenv_opencl PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

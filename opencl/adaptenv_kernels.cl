@@ -487,6 +487,65 @@ __kernel void ae_k_learn_points(__global ulong *acc, uint num_tiles, uint points
   if (i < points)
     ae_cl_learn_point(acc, num_tiles, cells[i], 0);
 }
+
+/* Next-event reports (ae_opencl_grid_report_samples; layouts in layout.h).
+   check != 0: only the checks of ae_light_grid_report_samples, bad[0]
+   counting the refused reports and bad[1] the first one's index. Else
+   report i adds to rep what the core's ae_light_grid_report_samples adds to
+   its accumulators, with the same shared arithmetic (tile probability of
+   the cell's committed distribution, half, 32.32 increments, counters). */
+__kernel void ae_k_grid_report(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count, uint check,
+                               __global const ae_cl_report *restrict reports,
+                               __global const uchar *restrict closed,
+                               __global const double *restrict base_prob, double inv_total,
+                               __global ulong *restrict rep, __global uint *restrict bad) {
+  const uint i = get_global_id(0);
+  if (i >= count)
+    return;
+  const ae_cl_report r = reports[i];
+  const uint nt = grid->num_tiles;
+  if (check) {
+    if (ae_cl_lg_report_check(r.cell, r.tile, r.direction[0], r.direction[1], r.direction[2],
+                              r.pdf, r.visibility, r.cosine, r.contribution, r.reserved,
+                              grid->num_cells, nt) != AE_LG_REPORT_OK) {
+      atomic_inc(bad);
+      atomic_min(bad + 1, i);
+    }
+    return;
+  }
+  AE_CL_SAMPLER_INIT(s);
+  AE_CL_GRID_INIT(g);
+  __global ulong *cnt = rep + (ulong)r.cell * AE_CL_REP_COUNTERS;
+  if (closed[r.cell]) {
+    atom_inc(cnt + AE_CL_REP_SKIPPED);
+    return;
+  }
+  uint t = r.tile;
+  if (t == AE_CL_REPORT_TILE_UNKNOWN) {
+    const float d[3] = {r.direction[0], r.direction[1], r.direction[2]};
+    uint x, y;
+    ae_cl_world_dir_to_pixel(&s, d, &x, &y);
+    t = ae_cl_tile_of(&s, x, y);
+  }
+  const uint part = ae_cl_lg_report_half(r.cell, r.direction[0], r.direction[1], r.direction[2],
+                                         r.pdf);
+  __global const uint *L = ae_cl_cell_cdf(&g, r.cell);
+  const double p_used = L ? ae_cl_lg_tile_prob(L, nt, t) : base_prob[t];
+  ulong f, f2;
+  const int occ = ae_cl_lg_next_event(r.visibility, r.cosine, r.contribution, r.pdf, inv_total,
+                                      p_used, &f, &f2);
+  __global ulong *v = rep + (ulong)grid->num_cells * AE_CL_REP_COUNTERS +
+                      ((ulong)r.cell * nt + t) * AE_CL_REP_STRIDE;
+  if (f)
+    atom_add(v + part, f);
+  if (f2)
+    atom_add(v + 2 + part, f2);
+  atom_inc(cnt + AE_CL_REP_REPORTS0 + part);
+  if (occ)
+    atom_inc(cnt + AE_CL_REP_OCCLUDED);
+  if (L)
+    atom_inc(cnt + AE_CL_REP_ADAPTIVE);
+}
 #endif
 
 /* ---- the table build ------------------------------------------------------

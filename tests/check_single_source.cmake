@@ -63,6 +63,8 @@ set(formulas
   "fmax\\(0\\.0, \\(1\\.0 - z\\)"                           # pixel-to-direction
   "\\(c0 == c1\\) \\? 0\\.5"                                # band point
   "inner\\[j\\] <= target"                                  # cell CDF search
+  "\\(double\\)[a-z_>.-]*visibility \\* \\(double\\)"            # next-event report estimate
+  "AE_LG_MAX_WEIGHT \\? x :"                                 # 32.32 fixed point of a report
   "(world_to_map|R|r)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"               # map rotation
   "(w2c|world_to_camera)\\[3 \\* i \\+ 1\\] \\* w\\[1\\]"        # camera rotation
   "2\\.0 \\* AE_PI \\* [A-Za-z_>.-]*w /"                      # band solid angle

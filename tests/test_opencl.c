@@ -1,7 +1,9 @@
 /* adaptenv_opencl against the C core: identical SAT contents, tile CDFs,
    tiles, pixels and cells; bit-identical sample pdfs; directions within the
    stated bound; light-grid learning on the device merged into the CPU grid
-   gives the same committed distributions; clear errors on OpenCL failures.
+   gives the same committed distributions, and next-event reports summed on
+   the device the same committed state as the CPU's reports; clear errors on
+   OpenCL failures.
    Exits 77 (ctest SKIP_RETURN_CODE) only when no OpenCL platform exists. */
 #include <adaptenv/adaptenv.h>
 #include <adaptenv/opencl.h>
@@ -424,6 +426,173 @@ static void test_grid(const char *name, const ae_sampler *s, int rotated_camera,
   ae_light_grid_release(b);
 }
 
+static unsigned char *save_blob(const ae_light_grid *g, size_t *size) {
+  *size = 0;
+  if (ae_light_grid_save(g, NULL, 0, size) != AE_SUCCESS)
+    return NULL;
+  unsigned char *b = malloc(*size);
+  if (b && ae_light_grid_save(g, b, *size, size) != AE_SUCCESS) {
+    free(b);
+    return NULL;
+  }
+  return b;
+}
+
+/* Next-event reports on the device (ae_opencl_grid_report_samples and its
+   _mem form) against the CPU's ae_light_grid_report_samples: host grid h
+   and grid d get the same learning points and, pass after pass, the same
+   reports (drawn from their committed distributions; some of unknown tile,
+   back-facing, or in cells that see everything and stop learning), d's
+   through the device in another order, merged before each commit. Both
+   must commit the same state: identical blobs and cell infos. */
+static void test_device_reports(const char *name, const ae_sampler *s, int rotated_camera,
+                                int mis) {
+  ae_light_grid_config gc;
+  ae_light_grid_config_init(&gc);
+  gc.cells_x = 8;
+  gc.cells_y = 4;
+  gc.min_reports = 32;
+  gc.unoccluded_reports = 48;
+  gc.camera_position[1] = 0.5f;
+  gc.mis_compensation = mis;
+  if (rotated_camera) {
+    const float c = 0.8f, sn = 0.6f;
+    const float r[9] = {c, 0, -sn, 0, 1, 0, sn, 0, c};
+    memcpy(gc.world_to_camera, r, sizeof r);
+  }
+  ae_light_grid *h = NULL, *d = NULL;
+  ae_opencl_grid *dg = NULL;
+  CHECK(ae_light_grid_create(s, &gc, &h) == AE_SUCCESS, "%s: grid", name);
+  CHECK(ae_light_grid_create(s, &gc, &d) == AE_SUCCESS, "%s: grid", name);
+  if (h && d)
+    CHECK(ae_opencl_grid_create(g_cl, d, &dg) == AE_SUCCESS, "%s: device grid", name);
+  const uint32_t nc = gc.cells_x * gc.cells_y, per = 160, n = nc * per;
+  ae_learning_ray *rays = malloc(sizeof *rays * h->rays_per_point);
+  float *vals = malloc(sizeof(float) * h->rays_per_point);
+  ae_light_report *rep = malloc(sizeof *rep * n), *rev = malloc(sizeof *rev * n);
+  if (!h || !d || !dg || !rays || !vals || !rep || !rev)
+    goto done;
+  aet_rng rng;
+  aet_rng_seed(&rng, 4242);
+  /* learning points in the cells that do not see everything */
+  for (uint32_t c = 0; c < nc; ++c) {
+    if (c % 5 == 0)
+      continue;
+    for (int p = 0; p < 3; ++p) {
+      uint32_t k = 0;
+      ae_light_grid_learning_rays(h, aet_rng_next_u64(&rng), rays, h->rays_per_point, &k);
+      for (uint32_t i = 0; i < k; ++i)
+        vals[i] = rays[i].direction[1] > 0.1f ? 1.0f : (rays[i].direction[2] > 0.3f ? 0.5f : 0.0f);
+      CHECK(ae_light_grid_report(h, c, rays, vals, k) == AE_SUCCESS, "%s: learning", name);
+      CHECK(ae_light_grid_report(d, c, rays, vals, k) == AE_SUCCESS, "%s: learning", name);
+    }
+  }
+  CHECK(ae_light_grid_commit(h) == AE_SUCCESS && ae_light_grid_commit(d) == AE_SUCCESS,
+        "%s: commit", name);
+  CHECK(ae_opencl_grid_update(dg, d) == AE_SUCCESS, "%s: update", name);
+  cl_int e;
+  cl_mem mrep = clCreateBuffer(ae_opencl_context(g_cl), CL_MEM_READ_ONLY, sizeof *rep * n, NULL, &e);
+  CHECK(e == CL_SUCCESS, "%s: buffer", name);
+  uint32_t same_blobs = 0, passes = 4, skipped = 0, unknown = 0;
+  for (uint32_t pass = 0; pass < passes; ++pass) {
+    for (uint32_t c = 0, i = 0; c < nc; ++c)
+      for (uint32_t k = 0; k < per; ++k, ++i) {
+        float uu[2] = {aet_rng_float(&rng), aet_rng_float(&rng)}, rgb[3];
+        ae_sample sm;
+        ae_light_grid_sample(h, c, uu, &sm);
+        ae_envmap_eval(s->tables.map, sm.direction, rgb);
+        ae_light_report *r = &rep[i];
+        memset(r, 0, sizeof *r);
+        memcpy(r->direction, sm.direction, sizeof r->direction);
+        r->pdf = sm.pdf;
+        r->visibility = c % 5 == 0 ? 1.0f
+                                   : (sm.direction[1] > 0.1f ? 1.0f
+                                                             : (sm.direction[2] > 0.3f ? 0.5f : 0.0f));
+        r->cosine = c % 5 == 0 ? 0.75f : (k % 11 == 0 ? -0.25f : (k % 13 == 0 ? 1.5f : 0.6f));
+        r->contribution = (0.2126f * rgb[0] + 0.7152f * rgb[1] + 0.0722f * rgb[2]) * (1.0f + (float)(k % 3));
+        r->cell = c;
+        r->tile = k % 7 == 0 ? AE_REPORT_TILE_UNKNOWN : sm.tile;
+        unknown += k % 7 == 0;
+      }
+    /* the host in cell order, in pieces; the device reversed, half from host
+       memory and half from a device buffer */
+    for (uint32_t i = 0; i < n; i += 1000)
+      CHECK(ae_light_grid_report_samples(h, rep + i, n - i < 1000 ? n - i : 1000) == AE_SUCCESS,
+            "%s: host reports", name);
+    for (uint32_t i = 0; i < n; ++i)
+      rev[i] = rep[n - 1 - i];
+    CHECK(ae_opencl_grid_report_samples(dg, rev, n / 2) == AE_SUCCESS, "%s: device reports", name);
+    e = clEnqueueWriteBuffer(ae_opencl_queue(g_cl), mrep, CL_TRUE, 0, sizeof *rev * (n - n / 2),
+                             rev + n / 2, 0, NULL, NULL);
+    CHECK(e == CL_SUCCESS, "%s: write", name);
+    CHECK(ae_opencl_grid_report_samples_mem(dg, n - n / 2, mrep) == AE_SUCCESS,
+          "%s: device reports from a device buffer", name);
+    if (pass == 1) {
+      /* a bad report anywhere: refused, nothing added (the host's blob
+         below would differ) */
+      ae_light_report bad[3] = {rev[0], rev[1], rev[2]};
+      bad[2].visibility = 2.0f;
+      CHECK(ae_opencl_grid_report_samples(dg, bad, 3) == AE_ERROR_INVALID_ARGUMENT &&
+                strstr(ae_last_error_message(), "report 2") != NULL,
+            "%s: bad report from host memory", name);
+      bad[2] = rev[2];
+      bad[1].cell = nc;
+      e = clEnqueueWriteBuffer(ae_opencl_queue(g_cl), mrep, CL_TRUE, 0, sizeof bad, bad, 0, NULL,
+                               NULL);
+      CHECK(ae_opencl_grid_report_samples_mem(dg, 3, mrep) == AE_ERROR_OUT_OF_RANGE &&
+                strstr(ae_last_error_message(), "report 1: cell") != NULL,
+            "%s: bad report in a device buffer", name);
+      CHECK(ae_opencl_grid_report_samples_mem(dg, n + 1, mrep) == AE_ERROR_INVALID_ARGUMENT,
+            "%s: a buffer too small", name);
+    }
+    CHECK(ae_opencl_grid_merge_learning(dg, d) == AE_SUCCESS, "%s: merge", name);
+    CHECK(ae_light_grid_commit(h) == AE_SUCCESS && ae_light_grid_commit(d) == AE_SUCCESS,
+          "%s: progressive commit", name);
+    CHECK(ae_opencl_grid_update(dg, d) == AE_SUCCESS, "%s: update", name);
+    size_t sh = 0, sd = 0;
+    unsigned char *bh = save_blob(h, &sh), *bd = save_blob(d, &sd);
+    const int same = bh && bd && sh == sd && memcmp(bh, bd, sh) == 0;
+    CHECK(same, "%s: pass %u: the committed grids differ (blobs of %zu and %zu bytes)", name, pass,
+          sh, sd);
+    same_blobs += same;
+    free(bh);
+    free(bd);
+    uint32_t bad_info = 0;
+    for (uint32_t c = 0; c < nc; ++c) {
+      ae_light_grid_cell_info ih = {.struct_size = sizeof ih}, id = {.struct_size = sizeof id};
+      ae_light_grid_get_cell_info(h, c, &ih);
+      ae_light_grid_get_cell_info(d, c, &id);
+      bad_info += memcmp(&ih, &id, sizeof ih) != 0;
+      skipped += pass + 1 == passes ? (uint32_t)ih.reports_skipped : 0;
+    }
+    CHECK(bad_info == 0, "%s: pass %u: %u cell infos differ", name, pass, bad_info);
+    ae_light_grid_info gh = {.struct_size = sizeof gh}, gd = {.struct_size = sizeof gd};
+    ae_light_grid_get_info(h, &gh);
+    ae_light_grid_get_info(d, &gd);
+    CHECK(gh.reports == gd.reports && gh.reports_skipped == gd.reports_skipped &&
+              gh.cells_rebuilt == gd.cells_rebuilt && gh.cells_adaptive == gd.cells_adaptive &&
+              gh.cells_unoccluded == gd.cells_unoccluded,
+          "%s: pass %u: infos differ", name, pass);
+    if (pass + 1 == passes)
+      printf("  %s%s%s device reports: %u passes of %u reports (%u of unknown tile), committed "
+             "state identical after %u: %u adaptive, %u unoccluded (%u reports skipped), %u "
+             "rebuilt by the last commit\n",
+             name, rotated_camera ? " (rotated camera)" : "", mis ? " (MIS cell mean)" : "",
+             passes, n, unknown / passes, same_blobs, gh.cells_adaptive, gh.cells_unoccluded,
+             skipped, gh.cells_rebuilt);
+  }
+  CHECK(skipped > 0, "%s: no cell stopped learning", name);
+  clReleaseMemObject(mrep);
+done:
+  free(rays);
+  free(vals);
+  free(rep);
+  free(rev);
+  ae_opencl_grid_release(dg);
+  ae_light_grid_release(h);
+  ae_light_grid_release(d);
+}
+
 static void test_errors(void) {
   /* compile error: the build log comes back */
   ae_opencl_config cfg;
@@ -592,6 +761,10 @@ int main(void) {
         test_grid(mc->name, s, ci == 1, 0, ci == 5 ? 1 : (ci == 1 ? 2 : 0));
       if (ci == 0)
         test_grid(mc->name, s, 0, 1, 0);
+      if (ci == 0 || ci == 1 || ci == 5)
+        test_device_reports(mc->name, s, ci == 1, 0);
+      if (ci == 0)
+        test_device_reports(mc->name, s, 0, AE_MIS_CELL_MEAN);
     }
     ae_opencl_sampler_release(up);
     ae_opencl_sampler_release(built);

@@ -188,12 +188,27 @@ AE_API ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dgrid, size_t point
                                              uint32_t rays_per_point, const uint32_t *cells,
                                              const uint32_t *tiles, const float *weights,
                                              const float *values);
-/* Adds the device accumulators into the CPU grid (as if every report had
-   been made there) and clears them. Then ae_light_grid_commit(grid) on the
+/* Adds the device accumulators (learning points and next-event reports)
+   into the CPU grid (as if every report had been made there) and clears them. Then ae_light_grid_commit(grid) on the
    host and ae_opencl_grid_update. */
 AE_API ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dgrid, ae_light_grid *grid);
+/* Next-event reports of samples drawn from the device copy's committed
+   distributions (ae_light_report, as ae_light_grid_report_samples takes
+   them), summed on the device with 64-bit integer atomics: the same sums
+   whatever the order, so that ae_opencl_grid_merge_learning and a host
+   commit give what ae_light_grid_report_samples of the same reports gives.
+   The whole batch is checked first: a batch with a bad report adds nothing.
+   Keep the device copy current (ae_opencl_grid_update after each commit). */
+AE_API ae_status ae_opencl_grid_report_samples(ae_opencl_grid *dgrid,
+                                               const ae_light_report *reports, size_t count);
+/* The same from a device buffer of `count` reports (ae_cl_report, the same
+   40-byte layout), e.g. written by the renderer's kernels; checked on the
+   device, the first bad one's message read back. */
+AE_API ae_status ae_opencl_grid_report_samples_mem(ae_opencl_grid *dgrid, size_t count,
+                                                   cl_mem reports);
 /* Commits on the device what ae_opencl_grid_report_batch accumulated: the same
    CDFs and cell states as ae_light_grid_commit; the CPU grid is not touched.
+   Next-event reports are not part of it: merge them and commit on the host.
    out_active_cells (may be NULL): cells with their own distribution. */
 AE_API ae_status ae_opencl_grid_commit(ae_opencl_grid *dgrid, uint32_t *out_active_cells);
 

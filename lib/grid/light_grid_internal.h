@@ -436,6 +436,58 @@ static inline double ae__lg_alpha_of(const ae_light_grid *g, uint32_t index) {
   return index < AE_LG_NUM_ALPHAS ? alphas[index] : (double)g->cfg.alpha;
 }
 
+/* The message of a next-event report's refusal `why` (ae__lg_report_check)
+   and the argument checks of ae_light_grid_report_samples; inline, as the
+   device's report calls (adaptenv_opencl) use them too. */
+static inline ae_status ae__lg_report_error(uint32_t num_cells, uint32_t num_tiles,
+                                            const ae_light_report *r, size_t i, uint32_t why,
+                                            const char *fn) {
+  switch (why) {
+  case AE_LG_REPORT_BAD_CELL:
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: cell %u >= %u", fn, i, r->cell,
+                           num_cells);
+  case AE_LG_REPORT_BAD_TILE:
+    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: tile %u >= %u", fn, i, r->tile,
+                           num_tiles);
+  case AE_LG_REPORT_BAD_DIRECTION:
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: direction (%g, %g, %g) is zero or not finite", fn, i,
+                           (double)r->direction[0], (double)r->direction[1],
+                           (double)r->direction[2]);
+  case AE_LG_REPORT_BAD_PDF:
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: pdf %g is not finite and > 0", fn, i, (double)r->pdf);
+  case AE_LG_REPORT_BAD_VISIBILITY:
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: visibility %g outside [0, 1]", fn, i,
+                           (double)r->visibility);
+  case AE_LG_REPORT_BAD_VALUES:
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: report %zu: cosine %g or contribution %g is not finite (or the "
+                           "contribution is negative)",
+                           fn, i, (double)r->cosine, (double)r->contribution);
+  case AE_LG_REPORT_BAD_RESERVED:
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: report %zu: reserved is %u, not 0", fn,
+                           i, r->reserved);
+  default:
+    return AE_SUCCESS;
+  }
+}
+
+static inline ae_status ae__lg_check_reports(uint32_t num_cells, uint32_t num_tiles,
+                                             const ae_light_report *reports, size_t count,
+                                             const char *fn) {
+  for (size_t i = 0; i < count; ++i) {
+    const ae_light_report *r = &reports[i];
+    const uint32_t why = ae__lg_report_check(r->cell, r->tile, r->direction[0], r->direction[1],
+                                             r->direction[2], r->pdf, r->visibility, r->cosine,
+                                             r->contribution, r->reserved, num_cells, num_tiles);
+    if (why != AE_LG_REPORT_OK)
+      return ae__lg_report_error(num_cells, num_tiles, r, i, why, fn);
+  }
+  return AE_SUCCESS;
+}
+
 /* Internal entry points shared between the files. */
 ae_status ae__lg_build_compensated(ae_light_grid *g);
 ae_status ae__lg_build_cell_mean(ae_light_grid *g);
@@ -449,5 +501,4 @@ void ae__lg_free_committed(ae_light_grid *g);
    save cache misses: every reader falls back on the layout itself). */
 void ae__lg_build_search_hints(ae_light_grid *g);
 uint64_t ae__lg_fingerprint(const ae_light_grid *g);
-
 #endif

@@ -152,68 +152,14 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
   return AE_SUCCESS;
 }
 
-static inline uint32_t lg_float_bits(float f) {
-  uint32_t u;
-  memcpy(&u, &f, sizeof u);
-  return u;
-}
-
-/* Which half a report falls in: a hash of what it says, so the same report
-   lands in the same half on any thread, in any order. */
-static inline uint32_t lg_report_half(const ae_light_report *r) {
-  uint64_t h = ae__lg_mix(((uint64_t)r->cell << 32) ^ lg_float_bits(r->direction[0]));
-  h = ae__lg_mix(h ^ ((uint64_t)lg_float_bits(r->direction[1]) << 32) ^
-                 lg_float_bits(r->direction[2]));
-  h = ae__lg_mix(h ^ lg_float_bits(r->pdf));
-  return (uint32_t)(h >> 63);
-}
-
-static ae_status lg_check_report(const ae_light_grid *g, const ae_light_report *r, size_t i) {
-  const char *fn = "ae_light_grid_report_samples";
-  if (r->cell >= g->num_cells)
-    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: cell %u >= %u", fn, i, r->cell,
-                           g->num_cells);
-  if (r->tile != AE_REPORT_TILE_UNKNOWN && r->tile >= g->num_tiles)
-    return ae_report_error(AE_ERROR_OUT_OF_RANGE, "%s: report %zu: tile %u >= %u", fn, i, r->tile,
-                           g->num_tiles);
-  if (!ae__direction_ok(r->direction))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: report %zu: direction (%g, %g, %g) is zero or not finite", fn, i,
-                           (double)r->direction[0], (double)r->direction[1],
-                           (double)r->direction[2]);
-  if (!(r->pdf > 0.0f) || !isfinite(r->pdf))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: report %zu: pdf %g is not finite and > 0", fn, i, (double)r->pdf);
-  if (!(r->visibility >= 0.0f && r->visibility <= 1.0f))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: report %zu: visibility %g outside [0, 1]", fn, i,
-                           (double)r->visibility);
-  if (!isfinite(r->cosine) || !isfinite(r->contribution) || !(r->contribution >= 0.0f))
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "%s: report %zu: cosine %g or contribution %g is not finite (or the "
-                           "contribution is negative)",
-                           fn, i, (double)r->cosine, (double)r->contribution);
-  if (r->reserved != 0)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: report %zu: reserved is %u, not 0", fn,
-                           i, r->reserved);
-  return AE_SUCCESS;
-}
-
-static inline uint64_t lg_fixed(double x) {
-  x = x < (double)AE_LG_MAX_WEIGHT ? x : (double)AE_LG_MAX_WEIGHT;
-  return (uint64_t)(x * AE_LG_FIXED_SCALE + 0.5);
-}
-
 ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
                                        size_t count) {
   const char *fn = "ae_light_grid_report_samples";
   if (!grid || (count && !reports))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
-  for (size_t i = 0; i < count; ++i) {
-    ae_status st = lg_check_report(grid, &reports[i], i);
-    if (st != AE_SUCCESS)
-      return st;
-  }
+  ae_status st = ae__lg_check_reports(grid->num_cells, grid->num_tiles, reports, count, fn);
+  if (st != AE_SUCCESS)
+    return st;
   const ae_sampler *s = grid->sampler;
   const uint32_t nt = grid->num_tiles;
   const double inv_total = 1.0 / grid->total_energy;
@@ -259,24 +205,21 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
       ae__world_dir_to_pixel(s->tables.map, r->direction, &x, &y);
       t = ae__tile_of(&s->tables, x, y);
     }
-    const float cosine = r->cosine > 0.0f ? (r->cosine < 1.0f ? r->cosine : 1.0f) : 0.0f;
-    const uint32_t half = lg_report_half(r);
+    const uint32_t half =
+        ae__lg_report_half(r->cell, r->direction[0], r->direction[1], r->direction[2], r->pdf);
     /* The tile probability it was drawn with: the cell's committed one. */
     const double p_used =
         L ? ae__lg_tile_prob_t(L, nt, t, ae__lg_cell_total(grid, cell, L)) : grid->base_prob[t];
-    if (p_used > 0.0) {
-      const double x = (double)r->visibility * (double)cosine * (double)r->contribution /
-                       (double)r->pdf * inv_total;
-      const uint64_t f = lg_fixed(x);
-      const uint64_t f2 = lg_fixed(x * x * p_used);
-      _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
-      if (f)
-        atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
-      if (f2)
-        atomic_fetch_add_explicit(&v[2 + half], f2, memory_order_relaxed);
-    }
+    uint64_t f, f2;
+    const int occ = ae__lg_next_event(r->visibility, r->cosine, r->contribution, r->pdf,
+                                      inv_total, p_used, &f, &f2);
+    _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+    if (f)
+      atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
+    if (f2)
+      atomic_fetch_add_explicit(&v[2 + half], f2, memory_order_relaxed);
     ++n[half];
-    occluded += r->visibility < 1.0f || !(cosine > 0.0f);
+    occluded += (uint64_t)occ;
   }
   return AE_SUCCESS;
 }

@@ -30,7 +30,7 @@ static const char *const kernel_names[AE_K_COUNT] = {
     "ae_k_grid_pdf",      "ae_k_cell_of_point", "ae_k_learning_rays",
     "ae_k_learn_report",  "ae_k_sat_build",     "ae_k_tile_cdf",
     "ae_k_pdf_fix",       "ae_k_grid_pdf_fix",  "ae_k_commit_classify",
-    "ae_k_commit_cell",   "ae_k_commit_layout"};
+    "ae_k_commit_cell",   "ae_k_commit_layout", "ae_k_grid_report"};
 
 /* ---- errors ------------------------------------------------------------- */
 

@@ -46,6 +46,8 @@ static ae_status grid_upload_committed(ae_opencl_grid *dg, const ae_light_grid *
                        NULL);
   free(dense);
   dg->cdf_entries = cdf_n;
+  if (st == AE_SUCCESS)
+    st = ae__cl_grid_upload_closed(dg, g, fn);
   return st;
 }
 
@@ -137,6 +139,7 @@ void ae_opencl_grid_release(ae_opencl_grid *dg) {
     return;
   ae_opencl *cl = dg->cl;
   ae__cl_io_free(cl, &dg->io);
+  ae__cl_grid_release_reports(dg);
   cl_mem *ms[8] = {&dg->grid,      &dg->slot,        &dg->cell_cdf,     &dg->acc,
                    &dg->ray_tiles, &dg->ray_weights, &dg->energy_share, &dg->base_prob};
   for (int i = 0; i < 8; ++i)
@@ -286,6 +289,8 @@ ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dg, ae_light_grid *g) {
     ae__lg_mark_dirty(g, c);
   }
   free(h);
+  if (st == AE_SUCCESS)
+    st = ae__cl_grid_merge_reports(dg, g, fn);
   if (st == AE_SUCCESS) {
     cl_ulong zero = 0;
     cl_int e = clEnqueueFillBuffer(dg->cl->queue, dg->acc, &zero, sizeof zero, 0, bytes, 0, NULL,

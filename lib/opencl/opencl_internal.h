@@ -23,7 +23,7 @@ extern const char ae__cl_kernels_source[];
 enum {
   AE_K_SAMPLE, AE_K_PDF, AE_K_GRID_SAMPLE, AE_K_GRID_PDF, AE_K_CELL_OF_POINT, AE_K_LEARNING_RAYS,
   AE_K_LEARN_REPORT, AE_K_SAT_BUILD, AE_K_TILE_CDF, AE_K_PDF_FIX, AE_K_GRID_PDF_FIX,
-  AE_K_COMMIT_CLASSIFY, AE_K_COMMIT_CELL, AE_K_COMMIT_LAYOUT, AE_K_COUNT
+  AE_K_COMMIT_CLASSIFY, AE_K_COMMIT_CELL, AE_K_COMMIT_LAYOUT, AE_K_GRID_REPORT, AE_K_COUNT
 };
 /* The kernels that need cl_khr_int64_base_atomics (built without AE_CL_NO_LEARNING). */
 #define AE_K_LEARNING(k) ((k) == AE_K_LEARN_REPORT || (k) >= AE_K_COMMIT_CLASSIFY)
@@ -75,6 +75,11 @@ struct ae_opencl_grid {
   int cell_mean; /* AE_MIS_CELL_MEAN: the device commit does not compensate */
   uint32_t min_points;
   ae__io io;
+  /* next-event reports (opencl_grid_reports.c; layout.h): their sums
+     (allocated on the first report), the cells that stopped learning, and
+     1 / sum E */
+  cl_mem rep, closed;
+  double inv_total;
 };
 
 /* Reports a failed OpenCL call `what` of `fn`: AE_ERROR_OUT_OF_MEMORY for the
@@ -103,6 +108,14 @@ ae_status ae__cl_run(ae_opencl *cl, cl_kernel k, size_t global, size_t local, co
 size_t ae__cl_pdf_work_items(const ae_opencl *cl, size_t count);
 /* Work-group size of the table build and commit kernels for k. */
 uint32_t ae__cl_wg(ae_opencl *cl, cl_kernel k);
+
+/* Next-event reports (opencl_grid_reports.c): uploads which cells of the
+   host grid stopped learning (with the committed state); adds the device's
+   report sums into the host grid and clears them (ae_opencl_grid_merge_learning);
+   releases their buffers. */
+ae_status ae__cl_grid_upload_closed(ae_opencl_grid *dg, const ae_light_grid *g, const char *fn);
+ae_status ae__cl_grid_merge_reports(ae_opencl_grid *dg, ae_light_grid *g, const char *fn);
+void ae__cl_grid_release_reports(ae_opencl_grid *dg);
 
 /* Argument checks of the batch calls (opencl_queries.c). */
 ae_status ae__cl_check_count(size_t count, const char *fn);

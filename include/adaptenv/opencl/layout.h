@@ -109,6 +109,33 @@ typedef int64_t ae_i64;
                [points, rays, a[0 .. num_tiles - 1]] (a in 32.32 fixed point) */
 #define AE_CL_ACC_STRIDE(num_tiles) ((num_tiles) + 2u)
 
+/* Next-event reports (ae_opencl_grid_report_samples): a buffer of
+   ae_cl_report, and the device's sums of them:
+     rep       num_cells x AE_CL_REP_COUNTERS u64 counters (AE_CL_REP_*),
+               then num_cells x AE_CL_REP_STRIDE * num_tiles u64 per tile,
+               32.32 fixed point: the two halves' estimate sums e0, e1, then
+               their second-moment sums s0, s1 (the core's report
+               accumulators, lib/grid/light_grid_internal.h)
+     closed    num_cells bytes: 1 for a cell that stopped learning
+               (AE_CELL_UNOCCLUDED at the last host commit) */
+#define AE_CL_REP_COUNTERS 8u
+#define AE_CL_REP_REPORTS0 0u /* reports of half 0 (then half 1) */
+#define AE_CL_REP_OCCLUDED 2u /* reports with V < 1 or cos <= 0 */
+#define AE_CL_REP_ADAPTIVE 3u /* reports drawn from a learned distribution */
+#define AE_CL_REP_SKIPPED 4u  /* reports of cells that stopped learning */
+#define AE_CL_REP_STRIDE 4u
+#define AE_CL_REPORT_TILE_UNKNOWN 0xFFFFFFFFu /* = AE_REPORT_TILE_UNKNOWN */
+
+/* Why a next-event report is refused (AE_SHARED(lg_report_check)). */
+#define AE_LG_REPORT_OK 0u
+#define AE_LG_REPORT_BAD_CELL 1u
+#define AE_LG_REPORT_BAD_TILE 2u
+#define AE_LG_REPORT_BAD_DIRECTION 3u
+#define AE_LG_REPORT_BAD_PDF 4u
+#define AE_LG_REPORT_BAD_VISIBILITY 5u
+#define AE_LG_REPORT_BAD_VALUES 6u   /* cosine or contribution */
+#define AE_LG_REPORT_BAD_RESERVED 7u
+
 /* Cell states written by the device commit: the values of ae_cell_state
    (light_grid.h; lib/opencl checks them), plus two of its own. */
 #define AE_CL_CELL_ADAPTIVE 0u
@@ -137,6 +164,16 @@ typedef struct ae_cl_map {
   float world_to_map[9];  /* row-major, map = R * world */
   ae_u32 reserved[3];
 } ae_cl_map;                  /* 80 bytes */
+
+/* One next-event report: ae_light_report's fields, in its layout. */
+typedef struct ae_cl_report {
+  float direction[3];  /* world space */
+  float pdf;           /* solid-angle density it was drawn from */
+  float visibility, cosine, contribution;
+  ae_u32 cell;
+  ae_u32 tile;         /* or AE_CL_REPORT_TILE_UNKNOWN */
+  ae_u32 reserved;     /* 0 */
+} ae_cl_report;               /* 40 bytes */
 
 typedef struct ae_cl_grid {
   double world_to_camera[9]; /* row-major, as doubles (the core's w2c) */

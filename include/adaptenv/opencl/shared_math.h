@@ -17,6 +17,7 @@
 #endif
 #ifndef AE_OPENCL_C
 #include <math.h>
+#include <string.h>
 #endif
 
 /* ---- uniforms ----------------------------------------------------------- */
@@ -391,6 +392,79 @@ AE_SHARED_FN ae_u64 AE_SHARED(lg_report_units)(float weight, float value) {
   float v = value > 1.0f ? 1.0f : (value > 0.0f ? value : 0.0f);
   double x = (double)weight * (double)v * AE_LG_FIXED_SCALE;
   return (ae_u64)(x + 0.5);
+}
+
+/* ---- next-event reports (ae_light_grid_report_samples) ---- */
+
+/* The bits of a float. */
+AE_SHARED_FN ae_u32 AE_SHARED(float_bits)(float f) {
+#ifdef AE_OPENCL_C
+  return as_uint(f);
+#else
+  ae_u32 u;
+  memcpy(&u, &f, sizeof u);
+  return u;
+#endif
+}
+
+/* Whether a next-event report is accepted (AE_LG_REPORT_OK) or why not. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_report_check)(ae_u32 cell, ae_u32 tile, float d0, float d1,
+                                               float d2, float pdf, float visibility,
+                                               float cosine, float contribution, ae_u32 reserved,
+                                               ae_u32 num_cells, ae_u32 num_tiles) {
+  if (cell >= num_cells)
+    return AE_LG_REPORT_BAD_CELL;
+  if (tile != AE_CL_REPORT_TILE_UNKNOWN && tile >= num_tiles)
+    return AE_LG_REPORT_BAD_TILE;
+  if (!(isfinite(d0) && isfinite(d1) && isfinite(d2)) || (d0 == 0.0f && d1 == 0.0f && d2 == 0.0f))
+    return AE_LG_REPORT_BAD_DIRECTION;
+  if (!(pdf > 0.0f) || !isfinite(pdf))
+    return AE_LG_REPORT_BAD_PDF;
+  if (!(visibility >= 0.0f && visibility <= 1.0f))
+    return AE_LG_REPORT_BAD_VISIBILITY;
+  if (!isfinite(cosine) || !isfinite(contribution) || !(contribution >= 0.0f))
+    return AE_LG_REPORT_BAD_VALUES;
+  if (reserved != 0)
+    return AE_LG_REPORT_BAD_RESERVED;
+  return AE_LG_REPORT_OK;
+}
+
+/* Which half a report falls in: a hash of what it says (cell, direction,
+   pdf), so the same report lands in the same half on any thread, in any
+   order, on any device. */
+AE_SHARED_FN ae_u32 AE_SHARED(lg_report_half)(ae_u32 cell, float d0, float d1, float d2,
+                                              float pdf) {
+  ae_u64 h = AE_SHARED(lg_mix)(((ae_u64)cell << 32) ^ AE_SHARED(float_bits)(d0));
+  h = AE_SHARED(lg_mix)(h ^ ((ae_u64)AE_SHARED(float_bits)(d1) << 32) ^
+                        AE_SHARED(float_bits)(d2));
+  h = AE_SHARED(lg_mix)(h ^ AE_SHARED(float_bits)(pdf));
+  return (ae_u32)(h >> 63);
+}
+
+/* x >= 0 in 32.32 fixed point, clamped to AE_LG_MAX_WEIGHT. */
+AE_SHARED_FN ae_u64 AE_SHARED(lg_fixed)(double x) {
+  x = x < (double)AE_LG_MAX_WEIGHT ? x : (double)AE_LG_MAX_WEIGHT;
+  return (ae_u64)(x * AE_LG_FIXED_SCALE + 0.5);
+}
+
+/* What one accepted report adds: *f its estimate x = V cos C / (pdf sum E)
+   (cos clamped to [0, 1], inv_total = 1 / sum E) to its half's tile sum,
+   *f2 = x^2 p_used to its half's second-moment sum, p_used the probability
+   of the tile it was drawn in (both 0 where p_used is 0). Returns 1 when
+   the report saw occlusion or a back-facing direction. */
+AE_SHARED_FN int AE_SHARED(lg_next_event)(float visibility, float cosine, float contribution,
+                                          float pdf, double inv_total, double p_used, ae_u64 *f,
+                                          ae_u64 *f2) {
+  const float c = cosine > 0.0f ? (cosine < 1.0f ? cosine : 1.0f) : 0.0f;
+  *f = 0;
+  *f2 = 0;
+  if (p_used > 0.0) {
+    const double x =
+        (double)visibility * (double)c * (double)contribution / (double)pdf * inv_total;
+    *f = AE_SHARED(lg_fixed)(x);
+    *f2 = AE_SHARED(lg_fixed)(x * x * p_used);
+  }
+  return visibility < 1.0f || !(c > 0.0f);
 }
 
 /* Cell CDF layout: the inclusive cumulative units of n tiles, blocks of
