@@ -264,9 +264,9 @@ static void test_learned(const tg_env *e, int constant) {
            info.cells_few_points);
   TU_CHECK(info.learning_points == 16 * 40 + 1, "learning points %llu",
            (unsigned long long)info.learning_points);
-  TU_CHECK(info.committed_bytes <= (size_t)info.cells_adaptive * (512 * 4 + 32 + 4) + 32 * 10,
+  TU_CHECK(info.committed_bytes <= (size_t)info.cells_adaptive * (512 * 4 + 32 + 4) + 32 * 17,
            "committed bytes %zu: 4 B per tile, a 32 B search guide and a 4 B total per "
-           "adaptive cell, 10 B per cell", info.committed_bytes);
+           "adaptive cell, 17 B per cell", info.committed_bytes);
   TU_OK(ae_light_grid_get_cell_info(g, 0, &ci));
   TU_CHECK(ci.state == AE_CELL_FEW_POINTS && ci.points == 1, "cell 0 few points");
   TU_CHECK(matches_classical(e, g, 0), "few-points cell samples like classical");
@@ -470,7 +470,7 @@ static void test_occluded(const tg_env *e) {
   TU_OK(ae_light_grid_commit(g));
   ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
-  TU_CHECK(info.cells_occluded == 32 && info.cells_adaptive == 0 && info.committed_bytes < 32 * 16,
+  TU_CHECK(info.cells_occluded == 32 && info.cells_adaptive == 0 && info.committed_bytes < 32 * 24,
            "all occluded: %u occluded, %u adaptive, %zu bytes", info.cells_occluded,
            info.cells_adaptive, info.committed_bytes);
   TU_CHECK(matches_classical(e, g, 17), "all-occluded grid samples like classical");
@@ -535,9 +535,9 @@ static void test_memory(const tg_env *e) {
   TU_OK(ae_light_grid_commit(g));
   ae_light_grid_info info = {.struct_size = sizeof info};
   TU_OK(ae_light_grid_get_info(g, &info));
-  TU_CHECK(info.cells_unvisited == 5000 && info.committed_bytes <= 5000 * 10 &&
+  TU_CHECK(info.cells_unvisited == 5000 && info.committed_bytes <= 5000 * 17 &&
                info.learning_bytes == 0,
-           "unvisited default grid: %zu committed bytes (<= 10 per cell), %zu learning",
+           "unvisited default grid: %zu committed bytes (<= 17 per cell), %zu learning",
            info.committed_bytes, info.learning_bytes);
   tu_info("unvisited default grid: %zu bytes in all", info.bytes);
   ae_light_grid_release(g);

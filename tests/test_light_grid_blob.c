@@ -1,8 +1,9 @@
 /* Light grid save / load: a round trip reproduces every sample bit for bit
-   (and the search hints that commit builds: guide and cell totals); corrupt,
-   truncated and mismatched blobs (other map, other grid size, other camera,
-   other format version) are refused with the documented status and leave the
-   grid unchanged. */
+   (and the search hints that commit builds: guide and cell totals), also
+   with report-decided cells (their defensive shares and states); version 1
+   blobs still load; corrupt, truncated and mismatched blobs (other map,
+   other grid size, other camera, unknown format version) are refused with
+   the documented status and leave the grid unchanged. */
 #include "test_light_grid_common.h"
 
 #include "grid/light_grid_internal.h"
@@ -96,6 +97,109 @@ static int totals_match(const ae_light_grid *g) {
   return 1;
 }
 
+/* Report-decided cells (their own defensive shares) and the report states
+   (stopped learning, few reports, not paying) survive a round trip: a
+   fresh grid loaded from the blob samples every cell bit for bit like the
+   saved one (direction, pdf, tile, pixel), gives the same pdf of every
+   sample and of random directions, the same tile probabilities, and the
+   same committed cell infos (state, gain, defensive share). */
+static void test_round_trip_reports(const tg_env *e) {
+  ae_light_grid_config c;
+  ae_light_grid_config_init(&c);
+  c.cells_x = 8;
+  c.cells_y = 4;
+  c.num_threads = 1;
+  c.alpha = 0.3f; /* not one of the report-decided cells' candidates */
+  ae_light_grid *g = NULL, *h = NULL;
+  TU_OK(ae_light_grid_create(e->sampler, &c, &g));
+  TU_OK(ae_light_grid_create(e->sampler, &c, &h));
+  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 1600);
+  if (!g || !h || !buf) {
+    TU_CHECK(0, "setup");
+    goto done;
+  }
+  int ok = 1;
+  for (uint32_t cell = 8; cell < 16; ++cell) /* learning points: alpha = config's */
+    ok &= tg_learn_cell(g, cell, 20, 1.0f, 3, g_rays, g_values, CAP);
+  TU_CHECK(ok, "learning");
+  TU_OK(ae_light_grid_commit(g));
+  for (int pass = 0; pass < 3; ++pass) {
+    for (uint32_t cell = 16; cell < 32; ++cell) {
+      const uint32_t n = cell == 31 ? 10 : 1600; /* cell 31: few reports */
+      TU_CHECK(tg_make_reports(g, e->map, cell, n, 40 + (uint64_t)pass, buf), "reports");
+      if (cell == 30) /* sees everything: stops learning */
+        for (uint32_t i = 0; i < n; ++i) {
+          buf[i].visibility = 1.0f;
+          buf[i].cosine = 0.5f;
+        }
+      TU_OK(ae_light_grid_report_samples(g, buf, n));
+    }
+    TU_OK(ae_light_grid_commit(g));
+  }
+  size_t size = 0;
+  TU_OK(ae_light_grid_save(g, NULL, 0, &size));
+  unsigned char *blob = (unsigned char *)malloc(size);
+  TU_OK(ae_light_grid_save(g, blob, size, &size));
+  TU_OK(ae_light_grid_load(h, blob, size));
+  uint32_t bad_info = 0, bad_sample = 0, bad_pdf = 0, bad_prob = 0, states = 0, adaptive = 0;
+  double alphas[8];
+  uint32_t nalpha = 0;
+  static double pa[512], pb[512];
+  aet_rng rng;
+  aet_rng_seed(&rng, 17);
+  for (uint32_t cell = 0; cell < 32; ++cell) {
+    ae_light_grid_cell_info a = {.struct_size = sizeof a}, b = {.struct_size = sizeof b};
+    TU_OK(ae_light_grid_get_cell_info(g, cell, &a));
+    TU_OK(ae_light_grid_get_cell_info(h, cell, &b));
+    bad_info += a.state != b.state || a.estimated_gain != b.estimated_gain || a.alpha != b.alpha;
+    states |= 1u << a.state;
+    if (a.state == AE_CELL_ADAPTIVE) {
+      ++adaptive;
+      uint32_t k = 0;
+      while (k < nalpha && alphas[k] != a.alpha)
+        ++k;
+      if (k == nalpha && nalpha < 8)
+        alphas[nalpha++] = a.alpha;
+    }
+    TU_OK(ae_light_grid_tile_probabilities(g, cell, pa, 512));
+    TU_OK(ae_light_grid_tile_probabilities(h, cell, pb, 512));
+    bad_prob += memcmp(pa, pb, sizeof pa) != 0;
+    for (int i = 0; i < 2000; ++i) {
+      const float u[2] = {aet_rng_float(&rng), aet_rng_float(&rng)};
+      ae_sample x, y;
+      float px = 0.0f, py = 0.0f;
+      ae_light_grid_sample(g, cell, u, &x);
+      ae_light_grid_sample(h, cell, u, &y);
+      bad_sample += memcmp(x.direction, y.direction, sizeof x.direction) != 0 ||
+                    !tu_same_float(x.pdf, y.pdf) || x.tile != y.tile ||
+                    x.pixel_x != y.pixel_x || x.pixel_y != y.pixel_y;
+      ae_light_grid_pdf(h, cell, x.direction, &py);
+      bad_pdf += !tu_same_float(py, x.pdf);
+      /* a random direction */
+      const double z = 2.0 * aet_rng_double(&rng) - 1.0, phi = 2.0 * TU_PI * aet_rng_double(&rng);
+      const double r = sqrt(fmax(0.0, 1.0 - z * z));
+      const float d[3] = {(float)(r * cos(phi)), (float)z, (float)(r * sin(phi))};
+      ae_light_grid_pdf(g, cell, d, &px);
+      ae_light_grid_pdf(h, cell, d, &py);
+      bad_pdf += !tu_same_float(px, py);
+    }
+  }
+  tu_info("round trip with reports: %u adaptive cells, %u distinct defensive shares, states "
+          "mask 0x%x", adaptive, nalpha, states);
+  TU_CHECK(bad_info == 0, "%u cell infos differ after the round trip", bad_info);
+  TU_CHECK(bad_sample == 0 && bad_pdf == 0 && bad_prob == 0,
+           "round trip: %u samples, %u pdfs, %u cells' tile probabilities differ", bad_sample,
+           bad_pdf, bad_prob);
+  TU_CHECK(nalpha >= 2, "the adaptive cells' defensive shares vary (%u distinct)", nalpha);
+  TU_CHECK((states & (1u << AE_CELL_UNOCCLUDED)) && (states & (1u << AE_CELL_FEW_REPORTS)),
+           "the report states are in the blob (mask 0x%x)", states);
+  free(blob);
+done:
+  free(buf);
+  ae_light_grid_release(g);
+  ae_light_grid_release(h);
+}
+
 int main(void) {
   tg_env e, other;
   if (!tg_env_create(&e, 128, 64, 0) || !tg_env_create(&other, 128, 64, 1)) {
@@ -114,7 +218,7 @@ int main(void) {
   TU_OK(ae_light_grid_save(g, NULL, 0, &size));
   ae_light_grid_info info = {.struct_size = sizeof info};
   ae_light_grid_get_info(g, &info);
-  TU_CHECK(size == 48 + 32 * 5 + (size_t)info.cells_adaptive * (4 + 512 * 4) + 8,
+  TU_CHECK(size == 48 + 32 * 5 + (size_t)info.cells_adaptive * (4 + 8 + 512 * 4) + 8,
            "blob size %zu for %u adaptive cells", size, info.cells_adaptive);
   unsigned char *blob = (unsigned char *)malloc(size);
   unsigned char *bad = (unsigned char *)malloc(size + 16);
@@ -165,16 +269,18 @@ int main(void) {
   bad[0] = 'X';
   TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
   memcpy(bad, blob, size);
-  bad[8] = 2; /* format version 2 */
+  bad[8] = 3; /* format version 3 */
   TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_MISMATCH);
+  TU_CHECK(strstr(ae_last_error_message(), "version 3") != NULL, "version named: %s",
+           ae_last_error_message());
   memcpy(bad, blob, size);
   bad[size / 2] ^= 1;
   TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
   /* Resealed but inconsistent: the last tile of the first adaptive cell loses its units. */
   memcpy(bad, blob, size);
   {
-    size_t first = 48 + 32 * 5; /* first adaptive cell: index then 512 cumulative units */
-    size_t last = first + 4 + 511 * 4, prev = first + 4 + 510 * 4;
+    size_t first = 48 + 32 * 5; /* first adaptive cell: index, share, 512 cumulative units */
+    size_t last = first + 12 + 511 * 4, prev = first + 12 + 510 * 4;
     memcpy(bad + last, bad + prev, 4);
     reseal(bad, size);
   }
@@ -183,6 +289,15 @@ int main(void) {
   bad[48] = 9; /* bad cell state */
   reseal(bad, size);
   TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  memcpy(bad, blob, size);
+  {
+    const double two = 2.0; /* a defensive share outside (0, 1] */
+    memcpy(bad + 48 + 32 * 5 + 4, &two, 8);
+    reseal(bad, size);
+  }
+  TU_STATUS(ae_light_grid_load(f, bad, size), AE_ERROR_CORRUPT_DATA);
+  TU_CHECK(strstr(ae_last_error_message(), "defensive share") != NULL, "share named: %s",
+           ae_last_error_message());
   ae_light_grid_info fi = {.struct_size = sizeof fi};
   ae_light_grid_get_info(f, &fi);
   TU_CHECK(!fi.committed, "refused blobs left the grid uncommitted");
@@ -198,6 +313,35 @@ int main(void) {
   ae_light_grid_release(m1);
   ae_light_grid_release(m2);
   ae_light_grid_release(m3);
+
+  /* A version 1 blob (no defensive shares) still loads: the same samples,
+     shares unknown (0). */
+  {
+    const uint32_t na = info.cells_adaptive;
+    const size_t head = 48 + 32 * 5, rec = 4 + 8 + 512 * 4, size1 = size - 8 * (size_t)na;
+    unsigned char *v1 = (unsigned char *)malloc(size1);
+    memcpy(v1, blob, head);
+    v1[8] = 1;
+    for (uint32_t i = 0; i < na; ++i) {
+      memcpy(v1 + head + (size_t)i * (rec - 8), blob + head + (size_t)i * rec, 4);
+      memcpy(v1 + head + (size_t)i * (rec - 8) + 4, blob + head + (size_t)i * rec + 12, 512 * 4);
+    }
+    reseal(v1, size1);
+    ae_light_grid *o = make_grid(&e, 8, 4, 0.0f);
+    TU_OK(ae_light_grid_load(o, v1, size1));
+    TU_CHECK(same_cells(g, o, 32), "a version 1 blob samples like the saved grid");
+    ae_light_grid_cell_info ci = {.struct_size = sizeof ci}, cg = {.struct_size = sizeof cg};
+    uint32_t cell = 0;
+    while (cell < 32 && (ae_light_grid_get_cell_info(g, cell, &cg), cg.state != AE_CELL_ADAPTIVE))
+      ++cell;
+    TU_OK(ae_light_grid_get_cell_info(o, cell < 32 ? cell : 0, &ci));
+    TU_CHECK(cell < 32 && cg.alpha > 0.0 && ci.state == AE_CELL_ADAPTIVE && ci.alpha == 0.0,
+             "version 1: cell %u adaptive, share %g (saved %g)", cell, ci.alpha, cg.alpha);
+    TU_STATUS(ae_light_grid_load(o, v1, size1 - 1), AE_ERROR_CORRUPT_DATA);
+    ae_light_grid_release(o);
+    free(v1);
+  }
+  test_round_trip_reports(&e);
 
   /* Loading over a committed grid replaces it; a refused load keeps it. */
   TU_STATUS(ae_light_grid_load(h, bad, size), AE_ERROR_CORRUPT_DATA);

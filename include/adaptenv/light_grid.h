@@ -139,7 +139,7 @@ typedef struct ae_light_grid_cell_info {
   uint64_t reports;         /* next-event samples reported (ae_light_grid_report_samples) */
   uint64_t reports_skipped; /* reports dropped because the cell stopped learning */
   double alpha;             /* defensive share of its committed distribution (0: classical,
-                               or loaded from a blob) */
+                               or loaded from a version 1 blob) */
 } ae_light_grid_cell_info;
 
 typedef struct ae_light_grid_info {
@@ -270,9 +270,11 @@ AE_API ae_status ae_light_grid_tile_probabilities(const ae_light_grid *grid, uin
 AE_API ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t capacity,
                                     size_t *out_size);
 
-/* Replaces the committed distributions with a blob's. A broken or truncated
-   blob gives AE_ERROR_CORRUPT_DATA; one made for another map, tiling, grid,
-   camera or format version gives AE_ERROR_MISMATCH. The grid is unchanged on
+/* Replaces the committed distributions (states, gains, defensive shares)
+   with a blob's. A broken or truncated blob gives AE_ERROR_CORRUPT_DATA; one
+   made for another map, tiling, grid or camera, or of an unknown format
+   version, gives AE_ERROR_MISMATCH (version 1 blobs load, their cells'
+   defensive shares unknown: 0). The grid is unchanged on
    failure. Learning accumulators are not part of the blob and are kept. */
 AE_API ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size);
 

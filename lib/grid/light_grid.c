@@ -342,7 +342,7 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
   if (grid->committed)
     info.committed_bytes = sizeof(uint32_t) *
                                ae__lg_layout_entries(grid->num_tiles, grid->num_active) +
-                           (sizeof(uint32_t) + 2 * sizeof(uint8_t) + sizeof(float)) *
+                           (sizeof(uint32_t) + sizeof(uint8_t) + sizeof(float) + sizeof(double)) *
                                (size_t)grid->num_cells +
                            (grid->guide ? (size_t)grid->num_active *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
@@ -394,8 +394,7 @@ ae_status ae_light_grid_get_cell_info(const ae_light_grid *grid, uint32_t cell,
   if (grid->committed) {
     info.state = (ae_cell_state)grid->state[cell];
     info.estimated_gain = grid->gain[cell];
-    info.alpha = grid->alpha && grid->alpha[cell] ? ae__lg_alpha_of(grid, grid->alpha[cell] - 1u)
-                                                   : 0.0;
+    info.alpha = grid->alpha ? grid->alpha[cell] : 0.0;
   } else {
     info.state = AE_CELL_UNCOMMITTED;
     info.estimated_gain = 1.0;

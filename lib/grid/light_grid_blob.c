@@ -2,7 +2,7 @@
 
    Layout (all integers little-endian, whatever the host):
      0   8  magic "AELGRID\0"
-     8   4  format version (1)
+     8   4  format version (2; version 1 blobs still load)
      12  4  header size (48)
      16  8  fingerprint of map, tiling, grid size and camera (FNV-1a 64)
      24  4  cells_x       28  4  cells_y
@@ -11,8 +11,12 @@
      44  4  reserved (0)
      48     num_cells bytes: cell states (ae_cell_state)
             num_cells x 4: estimated gains (IEEE float bits)
-            A x (4 + 4 * num_tiles): cell index, inclusive cumulative units
-     end-8  FNV-1a 64 of every byte before it */
+            A x (4 + 8 + 4 * num_tiles): cell index, defensive share of its
+              distribution (IEEE double bits), inclusive cumulative units
+              (version 1: A x (4 + 4 * num_tiles), no defensive share)
+     end-8  FNV-1a 64 of every byte before it
+   The defensive share is already in the units (sampling never reads it);
+   it is what ae_light_grid_get_cell_info reports. */
 #include "grid/light_grid_internal.h"
 #include "common/memory.h"
 #include "tables/quantize.h"
@@ -21,7 +25,8 @@
 #include <string.h>
 
 #define AE_LG_MAGIC "AELGRID"
-#define AE_LG_VERSION 1u
+#define AE_LG_VERSION 2u
+#define AE_LG_VERSION_NO_ALPHA 1u /* still loaded: defensive shares unknown (0) */
 #define AE_LG_HEADER 48u
 
 static uint64_t fnv(uint64_t h, const void *data, size_t n) {
@@ -82,11 +87,16 @@ static uint64_t get64(const unsigned char *p) {
   return (uint64_t)get32(p) | (uint64_t)get32(p + 4) << 32;
 }
 
+/* Bytes of one adaptive cell's record in a blob of `version`. */
+static uint64_t lg_record_size(uint32_t version, uint64_t tiles) {
+  return 4u + (version == AE_LG_VERSION_NO_ALPHA ? 0u : 8u) + 4u * tiles;
+}
+
 /* Bytes of a blob, or 0 if the sizes overflow. */
-static size_t lg_blob_size(uint64_t cells, uint64_t tiles, uint64_t active) {
+static size_t lg_blob_size(uint32_t version, uint64_t cells, uint64_t tiles, uint64_t active) {
   if (cells > AE_MAX_GRID_CELLS || tiles > AE_MAX_QUANTIZE_COUNT || active > cells)
     return 0;
-  uint64_t per = 4u + 4u * tiles;
+  uint64_t per = lg_record_size(version, tiles);
   uint64_t n = (uint64_t)AE_LG_HEADER + cells * 5u + active * per + 8u;
   if (active && per > (UINT64_MAX - n) / active)
     return 0;
@@ -103,7 +113,7 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_light_grid_save: nothing committed (call ae_light_grid_commit)");
   const uint32_t nc = grid->num_cells, nt = grid->num_tiles;
-  size_t size = lg_blob_size(nc, nt, grid->num_active);
+  size_t size = lg_blob_size(AE_LG_VERSION, nc, nt, grid->num_active);
   *out_size = size;
   if (!buffer)
     return AE_SUCCESS;
@@ -134,6 +144,11 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
       continue;
     put32(q, c);
     q += 4;
+    uint64_t alpha_bits;
+    const double alpha = grid->alpha ? grid->alpha[c] : 0.0;
+    memcpy(&alpha_bits, &alpha, 8);
+    put64(q, alpha_bits);
+    q += 8;
     const uint32_t *cdf = grid->cdf + ae__lg_layout_offset(nt, grid->slot[c]);
     for (uint32_t t = 0; t < nt; ++t, q += 4)
       put32(q, ae__lg_cum(cdf, nt, t)); /* the plain CDF: independent of the layout */
@@ -153,16 +168,16 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   if (memcmp(p, AE_LG_MAGIC, 8) != 0)
     return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: not a light grid blob (bad magic)", fn);
   uint32_t version = get32(p + 8);
-  if (version != AE_LG_VERSION)
+  if (version != AE_LG_VERSION && version != AE_LG_VERSION_NO_ALPHA)
     return ae_report_error(AE_ERROR_MISMATCH,
-                           "%s: blob format version %u, this library reads version %u", fn,
-                           version, AE_LG_VERSION);
+                           "%s: blob format version %u, this library reads versions %u and %u",
+                           fn, version, AE_LG_VERSION_NO_ALPHA, AE_LG_VERSION);
   if (get32(p + 12) != AE_LG_HEADER)
     return ae_report_error(AE_ERROR_CORRUPT_DATA, "%s: bad header size %u", fn, get32(p + 12));
   uint32_t cx = get32(p + 24), cy = get32(p + 28), tr = get32(p + 32),
            tc = get32(p + 36), active = get32(p + 40);
   uint64_t cells = (uint64_t)cx * cy, tiles = (uint64_t)tr * tc;
-  size_t expected = lg_blob_size(cells, tiles, active);
+  size_t expected = lg_blob_size(version, cells, tiles, active);
   if (expected == 0 || size != expected)
     return ae_report_error(AE_ERROR_CORRUPT_DATA,
                            "%s: blob is %zu bytes, its header implies %zu (truncated or broken)",
@@ -184,12 +199,13 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
   uint8_t *state = (uint8_t *)malloc(nc);
   float *gain = (float *)malloc(sizeof(float) * nc);
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
+  double *alpha = (double *)calloc(nc, sizeof(double));
   /* huge pages, as at commit (light_grid_commit.c) */
   uint32_t *cdf = active ? (uint32_t *)ae__alloc_large(sizeof(uint32_t) *
                                                        ae__lg_layout_entries(nt, active))
                          : NULL;
-  if (!state || !gain || !slot || (active && !cdf)) {
-    free(state); free(gain); free(slot); free(cdf);
+  if (!state || !gain || !slot || !alpha || (active && !cdf)) {
+    free(state); free(gain); free(slot); free(alpha); free(cdf);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
   }
   if (cdf)
@@ -222,6 +238,16 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
     }
     last = c;
     slot[c] = i;
+    if (version != AE_LG_VERSION_NO_ALPHA) {
+      const uint64_t bits = get64(q);
+      q += 8;
+      memcpy(&alpha[c], &bits, 8);
+      if (!(alpha[c] > 0.0 && alpha[c] <= 1.0)) {
+        st = ae_report_error(AE_ERROR_CORRUPT_DATA,
+                             "%s: cell %u: defensive share %g outside (0, 1]", fn, c, alpha[c]);
+        break;
+      }
+    }
     uint32_t *out = cdf + ae__lg_layout_offset(nt, i), prev = 0;
     for (uint32_t t = 0; t < nt; ++t, q += 4) {
       uint32_t cum = get32(q);
@@ -238,13 +264,14 @@ ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size)
     }
   }
   if (st != AE_SUCCESS) {
-    free(state); free(gain); free(slot); free(cdf);
+    free(state); free(gain); free(slot); free(alpha); free(cdf);
     return st;
   }
   ae__lg_free_committed(grid);
   grid->state = state;
   grid->gain = gain;
   grid->slot = slot;
+  grid->alpha = alpha;
   grid->cdf = cdf;
   grid->num_active = active;
   grid->committed = 1;

@@ -242,7 +242,7 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     }
   }
   g->state[cell] = AE_CELL_ADAPTIVE;
-  g->alpha[cell] = (uint8_t)(1 + alpha_index);
+  g->alpha[cell] = alpha;
   /* Cumulative units in the two-level layout (w is free now: park the units there). */
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = (double)units[t];
@@ -284,7 +284,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   const int full = g->force_full || !g->committed || !g->state || !g->alpha;
   uint8_t *state = (uint8_t *)malloc(nc);
   float *gain = (float *)malloc(sizeof(float) * nc);
-  uint8_t *alpha = (uint8_t *)calloc(nc, 1);
+  double *alpha = (double *)calloc(nc, sizeof(double));
   uint32_t *slot = (uint32_t *)malloc(sizeof(uint32_t) * nc);
   uint32_t *cells = (uint32_t *)malloc(sizeof(uint32_t) * nc);
   uint8_t *by_reports = (uint8_t *)malloc(nc);
@@ -343,7 +343,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
        workers see them through the grid. */
     uint8_t *old_state = g->state;
     float *old_gain = g->gain;
-    uint8_t *old_alpha = g->alpha;
+    double *old_alpha = g->alpha;
     g->state = state;
     g->gain = gain;
     g->alpha = alpha;

@@ -97,9 +97,10 @@ struct ae_light_grid {
   uint32_t *cell_total;
   uint8_t *state;        /* num_cells ae_cell_state */
   float *gain;           /* num_cells estimated gain (1 for classical cells) */
-  /* num_cells: which defensive share an adaptive cell chose, 1 + its index
-     in ae__lg_alpha_of's list; 0 for the others */
-  uint8_t *alpha;
+  /* num_cells: the defensive share of an adaptive cell's committed
+     distribution (0 for the others, and for cells loaded from a blob of
+     format version 1, which did not carry it) */
+  double *alpha;
   double commit_seconds;
 };
 

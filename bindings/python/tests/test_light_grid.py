@@ -210,6 +210,10 @@ def test_save_load_round_trip(sky_sampler, learned):
     for cell in (0, 9, 15, 30):
         np.testing.assert_array_equal(g.tile_probabilities(cell), learned.tile_probabilities(cell))
         np.testing.assert_array_equal(g.sample(cell, u), learned.sample(cell, u))
+    for cell in range(g.num_cells):  # the committed part of each cell, defensive share included
+        a, b = learned.cell_info(cell), g.cell_info(cell)
+        assert (a.state, a.estimated_gain, a.alpha) == (b.state, b.estimated_gain, b.alpha)
+    assert any(learned.cell_info(c).alpha > 0 for c in range(g.num_cells))
     assert g.save() == blob
     g.load(bytearray(blob))
     g.load(memoryview(blob))

@@ -289,7 +289,8 @@ pub struct CellInfo {
     pub reports: u64,
     /// Reports dropped because the cell stopped learning.
     pub reports_skipped: u64,
-    /// Defensive share of its committed distribution (0: classical, or loaded).
+    /// Defensive share of its committed distribution (0: classical, or loaded from a
+    /// version 1 blob).
     pub alpha: f64,
 }
 

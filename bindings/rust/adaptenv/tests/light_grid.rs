@@ -115,7 +115,9 @@ fn save_and_load_round_trip() {
     let mut rng = Rng::new(12);
     for cell in 0..32 {
         assert_eq!(grid.tile_probabilities(cell).unwrap(), loaded.tile_probabilities(cell).unwrap());
-        assert_eq!(grid.cell_info(cell).unwrap().state, loaded.cell_info(cell).unwrap().state);
+        let (ca, cb) = (grid.cell_info(cell).unwrap(), loaded.cell_info(cell).unwrap());
+        // the committed part of the cell, its defensive share included
+        assert_eq!((ca.state, ca.estimated_gain, ca.alpha), (cb.state, cb.estimated_gain, cb.alpha));
         for _ in 0..200 {
             let u = rng.u2();
             assert_eq!(grid.sample(cell, u).unwrap(), loaded.sample(cell, u).unwrap());
