@@ -29,7 +29,14 @@
      time / device time, higher is better, target >= 0.5);
    - cpu_commit_ms (ae_light_grid_commit, all cores) and cl_commit_ms
      (ae_opencl_grid_commit on the device accumulators) of the default grid
-     with two learning points a cell, and cl_commit_speed_over_cpu. */
+     with two learning points a cell, and cl_commit_speed_over_cpu;
+   - cpu_report_1t_mps, cpu_report_<N>t_mps: ae_light_grid_report_samples of
+     next-event reports drawn from that commit (runs of 64 a cell, as a
+     renderer's batch), one thread and one thread per core (each its share
+     of the batch); cl_report_kernel_mps (ae_opencl_grid_report_samples_mem:
+     the device check and the atomic adds, reports already on the device)
+     and cl_report_host_mps (ae_opencl_grid_report_samples: host checks and
+     the upload included), and their ratios to the CPU's on all cores. */
 #define _GNU_SOURCE
 #include <adaptenv/adaptenv.h>
 #include <adaptenv/opencl.h>
@@ -92,6 +99,36 @@ static void *run_job(void *p) {
     ae_sampler_sample_batch(j->s, n, &bu, &out, NULL);
   }
   return NULL;
+}
+
+typedef struct {
+  ae_light_grid *g;
+  const ae_light_report *r;
+  size_t n;
+} report_job;
+
+static void *run_report_job(void *p) {
+  report_job *j = (report_job *)p;
+  ae_status st = ae_light_grid_report_samples(j->g, j->r, j->n);
+  if (st != AE_SUCCESS)
+    die("ae_light_grid_report_samples", st);
+  return NULL;
+}
+
+/* ae_light_grid_report_samples of n reports from `threads` threads. */
+static double cpu_report_seconds(ae_light_grid *g, const ae_light_report *r, size_t n,
+                                 int threads) {
+  pthread_t th[64];
+  report_job jobs[64];
+  double t0 = now();
+  for (int i = 0; i < threads; ++i) {
+    size_t b = n * (size_t)i / (size_t)threads, e = n * (size_t)(i + 1) / (size_t)threads;
+    jobs[i] = (report_job){g, r + b, e - b};
+    pthread_create(&th[i], NULL, run_report_job, &jobs[i]);
+  }
+  for (int i = 0; i < threads; ++i)
+    pthread_join(th[i], NULL);
+  return now() - t0;
 }
 
 static double cpu_rate(const ae_sampler *s, size_t n, int threads, int pdf_query, const float *u,
@@ -294,6 +331,52 @@ int main(int argc, char **argv) {
   }
   ae_light_grid_get_info(g, &gi);
   const double cpu_commit = median(t_cc, repeat) * 1e3, cl_commit = median(t_gc, repeat) * 1e3;
+
+  /* Next-event reports drawn from the CPU's commit (the device copy updated
+     to it), runs of 64 a cell. */
+  if ((st = ae_opencl_grid_update(dg, g)) != AE_SUCCESS) die("ae_opencl_grid_update", st);
+  const size_t nrep = n / 2;
+  ae_light_report *rep = malloc(sizeof *rep * nrep);
+  if (!rep) die("malloc", AE_ERROR_OUT_OF_MEMORY);
+  uint64_t key = 0x9E3779B97F4A7C15ull;
+  for (size_t i = 0; i < nrep; ++i) {
+    key = key * 6364136223846793005ull + 1442695040888963407ull;
+    const uint32_t cell = (uint32_t)(((i / 64) * 2654435761u) % gi.num_cells);
+    float uu[2] = {(float)(key >> 40) * 0x1p-24f, (float)((key >> 16) & 0xFFFFFF) * 0x1p-24f};
+    ae_sample sm;
+    if ((st = ae_light_grid_sample(g, cell, uu, &sm)) != AE_SUCCESS) die("ae_light_grid_sample", st);
+    memset(&rep[i], 0, sizeof rep[i]);
+    memcpy(rep[i].direction, sm.direction, sizeof sm.direction);
+    rep[i].pdf = sm.pdf;
+    rep[i].visibility = sm.direction[1] > 0.0f ? 1.0f : 0.0f;
+    rep[i].cosine = 0.7f;
+    rep[i].contribution = 1.0f;
+    rep[i].cell = cell;
+    rep[i].tile = sm.tile;
+  }
+  cl_int ce;
+  cl_mem mrep = clCreateBuffer(ae_opencl_context(cl), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                               sizeof *rep * nrep, rep, &ce);
+  if (ce != CL_SUCCESS) die("clCreateBuffer", AE_ERROR_OUT_OF_MEMORY);
+  double t_r1[32], t_rn[32], t_rk[32], t_rh[32];
+  for (int r = -1; r < repeat; ++r) {
+    const int k = r < 0 ? 0 : r;
+    t_r1[k] = (double)nrep / cpu_report_seconds(g, rep, nrep, 1) * 1e-6;
+    t_rn[k] = (double)nrep / cpu_report_seconds(g, rep, nrep, threads) * 1e-6;
+    double t0 = now();
+    if ((st = ae_opencl_grid_report_samples_mem(dg, nrep, mrep)) != AE_SUCCESS)
+      die("ae_opencl_grid_report_samples_mem", st);
+    double t1 = now();
+    if ((st = ae_opencl_grid_report_samples(dg, rep, nrep)) != AE_SUCCESS)
+      die("ae_opencl_grid_report_samples", st);
+    double t2 = now();
+    t_rk[k] = (double)nrep / (t1 - t0) * 1e-6;
+    t_rh[k] = (double)nrep / (t2 - t1) * 1e-6;
+  }
+  const double cr1 = median(t_r1, repeat), crn = median(t_rn, repeat);
+  const double grk = median(t_rk, repeat), grh = median(t_rh, repeat);
+  clReleaseMemObject(mrep);
+  free(rep);
   free(rays); free(gcell); free(gtile); free(gw); free(gv);
   ae_opencl_grid_release(dg);
   ae_light_grid_release(g);
@@ -321,6 +404,13 @@ int main(int argc, char **argv) {
   printf("cpu_commit_ms: %.2f\n", cpu_commit);
   printf("cl_commit_ms: %.2f\n", cl_commit);
   printf("cl_commit_speed_over_cpu: %.2f\n", cpu_commit / cl_commit);
+  printf("reports: %zu next-event reports, runs of 64 a cell\n", nrep);
+  printf("cpu_report_1t_mps: %.2f\n", cr1);
+  printf("cpu_report_%dt_mps: %.2f\n", threads, crn);
+  printf("cl_report_kernel_mps: %.2f\n", grk);
+  printf("cl_report_host_mps: %.2f\n", grh);
+  printf("cl_report_over_cpu: %.2f\n", grk / crn);
+  printf("cl_report_host_over_cpu: %.2f\n", grh / crn);
 
   clReleaseMemObject(mu);
   clReleaseMemObject(md);
