@@ -189,8 +189,9 @@ AE_API ae_status ae_opencl_grid_report_batch(ae_opencl_grid *dgrid, size_t point
                                              const uint32_t *tiles, const float *weights,
                                              const float *values);
 /* Adds the device accumulators (learning points and next-event reports)
-   into the CPU grid (as if every report had been made there) and clears them. Then ae_light_grid_commit(grid) on the
-   host and ae_opencl_grid_update. */
+   into the CPU grid (as if every report had been made there) and clears
+   them. Then ae_light_grid_commit(grid) on the host and
+   ae_opencl_grid_update. */
 AE_API ae_status ae_opencl_grid_merge_learning(ae_opencl_grid *dgrid, ae_light_grid *grid);
 /* Next-event reports of samples drawn from the device copy's committed
    distributions (ae_light_report, as ae_light_grid_report_samples takes
