@@ -123,7 +123,13 @@ typedef enum ae_cell_state {
   AE_CELL_NO_PAYOFF = 8     /* learned distribution better, but not by adaptive_cost */
 } ae_cell_state;
 
+/* The info structs carry their size: the caller sets struct_size to
+   sizeof(the struct) it was compiled with; the library writes only that
+   many bytes (an older, shorter struct gets the fields it has) and sets
+   struct_size to the bytes written. A struct_size too small to hold the
+   first field after it gives AE_ERROR_INVALID_ARGUMENT. */
 typedef struct ae_light_grid_cell_info {
+  size_t struct_size;       /* sizeof(ae_light_grid_cell_info); set by the caller */
   ae_cell_state state;
   uint64_t points;          /* learning points reported for the cell */
   uint64_t rays;            /* rays reported for the cell */
@@ -133,10 +139,11 @@ typedef struct ae_light_grid_cell_info {
   uint64_t reports;         /* next-event samples reported (ae_light_grid_report_samples) */
   uint64_t reports_skipped; /* reports dropped because the cell stopped learning */
   double alpha;             /* defensive share of its committed distribution (0: classical,
-                               or loaded from a blob) */
+                               or loaded from a version 1 blob) */
 } ae_light_grid_cell_info;
 
 typedef struct ae_light_grid_info {
+  size_t struct_size;          /* sizeof(ae_light_grid_info); set by the caller */
   uint32_t cells_x, cells_y, num_cells, num_tiles;
   uint32_t rays_per_point;     /* at most this many rays per learning point */
   uint32_t points_per_cell;    /* learning points per active cell for config.rays_per_cell */
@@ -263,9 +270,11 @@ AE_API ae_status ae_light_grid_tile_probabilities(const ae_light_grid *grid, uin
 AE_API ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t capacity,
                                     size_t *out_size);
 
-/* Replaces the committed distributions with a blob's. A broken or truncated
-   blob gives AE_ERROR_CORRUPT_DATA; one made for another map, tiling, grid,
-   camera or format version gives AE_ERROR_MISMATCH. The grid is unchanged on
+/* Replaces the committed distributions (states, gains, defensive shares)
+   with a blob's. A broken or truncated blob gives AE_ERROR_CORRUPT_DATA; one
+   made for another map, tiling, grid or camera, or of an unknown format
+   version, gives AE_ERROR_MISMATCH (version 1 blobs load, their cells'
+   defensive shares unknown: 0). The grid is unchanged on
    failure. Learning accumulators are not part of the blob and are kept. */
 AE_API ae_status ae_light_grid_load(ae_light_grid *grid, const void *blob, size_t size);
 
