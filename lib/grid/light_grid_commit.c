@@ -84,35 +84,54 @@ static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
   return k;
 }
 
-/* Held-out second moment of the mixture (1 - alpha) own_h / sum_h + alpha
-   share, built from one half and judged on the other half's reports. */
-static double lg_heldout_moment(const ae_light_grid *g, const double *own_h, double sum_h,
-                                const _Atomic uint64_t *s_other, double n_other, double alpha) {
-  double m = 0.0;
+#define LG_NUM_CANDIDATES (AE_LG_NUM_ALPHAS + 1u)
+
+/* Held-out second moments m[i] of the mixtures (1 - alpha_i) own_h / sum_h +
+   alpha_i share, alpha_i = ae__lg_alpha_of(g, i), built from one half and
+   judged on the other half's reports: one pass for every defensive share. */
+static void lg_heldout_moments(const ae_light_grid *g, const double *own_h, double sum_h,
+                               const _Atomic uint64_t *s_other, double n_other, double *m) {
+  double al[LG_NUM_CANDIDATES];
+  for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
+    al[i] = ae__lg_alpha_of(g, i);
+    m[i] = 0.0;
+  }
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
     const double s2 =
         (double)atomic_load_explicit(&s_other[AE_LG_EXT_STRIDE * (size_t)t], memory_order_relaxed);
     if (!(s2 > 0.0) || !(g->base_prob[t] > 0.0))
       continue;
-    const double q = sum_h > 0.0 ? (1.0 - alpha) * own_h[t] / sum_h + alpha * g->energy_share[t]
-                                 : g->energy_share[t];
-    m += s2 / q;
+    const double share = g->energy_share[t];
+    if (sum_h > 0.0)
+      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+        m[i] += s2 / ((1.0 - al[i]) * own_h[t] / sum_h + al[i] * share);
+    else
+      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+        m[i] += s2 / share;
   }
-  return m / (n_other * AE_LG_FIXED_SCALE);
+  for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+    m[i] /= n_other * AE_LG_FIXED_SCALE;
 }
 
-/* A cell's tile second-moment sum: its learning points' E_t-share times
-   their first-moment sum (x^2 of a point's ray in tile t, for binary
-   visibility) and its reports' s0 + s1, weighted as ae__lg_tile_sum's. */
-static inline double lg_tile_m2(const ae_light_grid *g, const ae__lg_acc *a, const ae__lg_ext *e,
-                                uint32_t t) {
-  double v = g->energy_share[t] * (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
+/* A tile's first-moment sum (ae__lg_tile_sum's) and second-moment sum, in
+   one read of its line: the learning points' E_t-share times their sum (x^2
+   of a point's ray in tile t, for binary visibility) and the reports' s0 +
+   s1, weighted alike. */
+static inline void lg_tile_sums(const ae_light_grid *g, const ae__lg_acc *a, const ae__lg_ext *e,
+                                uint32_t t, double *first, double *second) {
+  const double pa = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
+  double f = pa, q = g->energy_share[t] * pa;
   if (e) {
     const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;
-    v += g->report_weight * (double)(atomic_load_explicit(&p[2], memory_order_relaxed) +
-                                     atomic_load_explicit(&p[3], memory_order_relaxed));
+    const uint64_t v0 = atomic_load_explicit(&p[0], memory_order_relaxed);
+    const uint64_t v1 = atomic_load_explicit(&p[1], memory_order_relaxed);
+    const uint64_t v2 = atomic_load_explicit(&p[2], memory_order_relaxed);
+    const uint64_t v3 = atomic_load_explicit(&p[3], memory_order_relaxed);
+    f += g->report_weight * (double)(v0 + v1);
+    q += g->report_weight * (double)(v2 + v3);
   }
-  return v;
+  *first = f;
+  *second = q;
 }
 
 /* AE_MIS_CELL_MEAN: scales the learned weights sh[] (any shape) by the
@@ -152,8 +171,12 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   /* Second moments only where the held-out test can choose the shape. */
   const int by_reports = job->by_reports[index];
   for (uint32_t t = 0; t < nt; ++t) {
-    own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
-    m2[t] = by_reports ? lg_tile_m2(g, a, ext, t) : 0.0;
+    if (by_reports)
+      lg_tile_sums(g, a, ext, t, &own[t], &m2[t]);
+    else {
+      own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
+      m2[t] = 0.0;
+    }
     pool[t] = 0.0;
     pool2[t] = 0.0;
   }
@@ -174,11 +197,16 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
           continue;
         pool_points += lg_estimates(n, g->report_weight);
         const ae__lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
-        for (uint32_t t = 0; t < nt; ++t)
-          pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
         if (by_reports)
+          for (uint32_t t = 0; t < nt; ++t) {
+            double f, q;
+            lg_tile_sums(g, n, ne, t, &f, &q);
+            pool[t] += f;
+            pool2[t] += q;
+          }
+        else
           for (uint32_t t = 0; t < nt; ++t)
-            pool2[t] += lg_tile_m2(g, n, ne, t);
+            pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
       }
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
@@ -239,14 +267,14 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     for (int sp = 0; sp < LG_NUM_SHAPES; ++sp) {
       const double sum0 = lg_shape(g, sp, own0, m20, sh0);
       const double sum1 = lg_shape(g, sp, own1, m21, sh1);
-      for (uint32_t i = 0; i <= AE_LG_NUM_ALPHAS; ++i) {
-        const double al = ae__lg_alpha_of(g, i);
-        const double m01 = lg_heldout_moment(g, sh0, sum0, s1, n1, al);
-        const double m10 = lg_heldout_moment(g, sh1, sum1, s0, n0, al);
-        const double m = 0.5 * (m01 + m10);
+      double m01[LG_NUM_CANDIDATES], m10[LG_NUM_CANDIDATES];
+      lg_heldout_moments(g, sh0, sum0, s1, n1, m01);
+      lg_heldout_moments(g, sh1, sum1, s0, n0, m10);
+      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
+        const double m = 0.5 * (m01[i] + m10[i]);
         if (i == 0 || m < best[sp]) {
           best[sp] = m;
-          best_var[sp] = 0.5 * ((m01 - mean1 * mean1) + (m10 - mean0 * mean0));
+          best_var[sp] = 0.5 * ((m01[i] - mean1 * mean1) + (m10[i] - mean0 * mean0));
           best_alpha[sp] = i;
         }
       }
