@@ -56,11 +56,11 @@ static unsigned char *save(const ae_light_grid *g, size_t *size) {
 
 /* Samples of `cell` against its tile probabilities (chi-square), and
    pdf(sample) bit-equal to the sample's pdf. */
-static void check_cell_sampling_n(const ae_light_grid *g, uint32_t c, int state, uint32_t nt) {
+static void check_cell_sampling(const ae_light_grid *g, uint32_t c, int state) {
   double prob[512];
   uint64_t counts[512];
   const uint32_t n = 100000;
-    TU_OK(ae_light_grid_tile_probabilities(g, c, prob, nt));
+    TU_OK(ae_light_grid_tile_probabilities(g, c, prob, 512));
     memset(counts, 0, sizeof counts);
     uint32_t mismatched = 0;
     for (uint32_t i = 0; i < n; ++i) {
@@ -73,17 +73,13 @@ static void check_cell_sampling_n(const ae_light_grid *g, uint32_t c, int state,
         ++mismatched;
       else {
         mismatched += !tu_same_float(pdf, s.pdf);
-        counts[s.tile < nt ? s.tile : 0]++;
+        counts[s.tile < 512 ? s.tile : 0]++;
       }
     }
     TU_CHECK(mismatched == 0, "cell %u: %u samples whose pdf is not bit-equal", c, mismatched);
-    tu_chi2_result r = tu_chi2(prob, counts, nt, n, 20.0);
+    tu_chi2_result r = tu_chi2(prob, counts, 512, n, 20.0);
     TU_CHECK(r.p > 1e-4 && r.impossible == 0, "cell %u (state %d): chi2 %.1f, df %d, p %.3g", c,
              state, r.chi2, r.df, r.p);
-}
-
-static void check_cell_sampling(const ae_light_grid *g, uint32_t c, int state) {
-  check_cell_sampling_n(g, c, state, 512);
 }
 
 static void test_bad_input(const tg_env *e) {
@@ -538,144 +534,6 @@ static void test_cell_mean(const tg_env *e) {
   free(buf);
 }
 
-/* The learned shape follows the square root of the second moment. A map of
-   2 x 4 tiles in three kinds of columns seen through a screen: kinds A, B, C
-   hold 60%, 30% and 10% of the energy, and a report's direction there is
-   visible with probability 0.0016, 0.04 and 1 (a hash of the direction);
-   cosine 1. For binary visibility tile t's second moment is E_t^2 v_t, so
-   the variance-optimal learned part is E_t sqrt(v_t), and no defensive share
-   of the first moment's E_t v_t comes within 15% of it. After progressive
-   passes the held-out test must commit the square root (within noise, for
-   one of the defensive shares), the samples must follow the committed
-   probabilities, and the estimator must agree with classical sampling's,
-   with less variance. */
-static const double screen_v[3] = {0.0016, 0.04, 1.0};
-
-static uint32_t screen_kind(uint32_t tile) {
-  const uint32_t c = tile % 4u;
-  return c < 2u ? 0u : c - 1u;
-}
-
-static float screen_visibility(const float d[3], uint32_t tile) {
-  uint32_t b[3];
-  memcpy(b, d, sizeof b);
-  uint64_t h = ((uint64_t)b[0] << 32 | b[1]) ^ ((uint64_t)b[2] * 0x9E3779B97F4A7C15ull);
-  h = (h ^ (h >> 30)) * 0xBF58476D1CE4E5B9ull; /* splitmix64's finaliser */
-  h = (h ^ (h >> 27)) * 0x94D049BB133111EBull;
-  h ^= h >> 31;
-  return (double)(h >> 11) * 0x1p-53 < screen_v[screen_kind(tile)] ? 1.0f : 0.0f;
-}
-
-static void test_sqrt_shape(void) {
-  const uint32_t W = 64, H = 32, NT = 8;
-  float *px = (float *)malloc(sizeof(float) * 3 * W * H);
-  for (uint32_t y = 0; y < H; ++y)
-    for (uint32_t x = 0; x < W; ++x)
-      for (int k = 0; k < 3; ++k)
-        px[3 * (y * W + x) + k] = screen_kind(x * 4u / W) == 2u ? 1.0f : 3.0f;
-  ae_image_view v = {px, W, H, 3, 0};
-  ae_envmap *map = NULL;
-  ae_sampler *s = NULL;
-  ae_sampler_config sc;
-  ae_sampler_config_init(&sc);
-  sc.tile_rows = 2;
-  sc.tile_cols = 4;
-  TU_OK(ae_envmap_create(&v, NULL, &map));
-  TU_OK(ae_sampler_create(map, &sc, &s));
-  ae_light_grid *g = s ? make_grid(s, 64, 1.05f) : NULL;
-  const uint32_t cell = 0, per = 4000;
-  ae_light_report *buf = (ae_light_report *)malloc(sizeof(ae_light_report) * 32 * per);
-  double share[32], prob[32];
-  TU_CHECK(g && buf, "setup");
-  if (!g || !buf)
-    goto done;
-  TU_OK(ae_light_grid_tile_probabilities(g, cell, share, NT)); /* classical: E_t / sum E */
-  for (uint32_t k = 1; k <= 32; k *= 2) {
-    for (uint32_t i = 0; i < k * per; ++i) {
-      const float u[2] = {tg_uniform(((uint64_t)k << 40) + 2 * i),
-                          tg_uniform(((uint64_t)k << 40) + 2 * i + 1)};
-      ae_sample sm;
-      float rgb[3];
-      TU_OK(ae_light_grid_sample(g, cell, u, &sm));
-      TU_OK(ae_envmap_eval(map, sm.direction, rgb));
-      ae_light_report *r = &buf[i];
-      memset(r, 0, sizeof *r);
-      memcpy(r->direction, sm.direction, 12);
-      r->pdf = sm.pdf;
-      r->visibility = screen_visibility(sm.direction, sm.tile);
-      r->cosine = 1.0f;
-      r->contribution = (float)tu_luminance(rgb);
-      r->cell = cell;
-      r->tile = sm.tile;
-    }
-    TU_OK(ae_light_grid_report_samples(g, buf, k * per));
-    TU_OK(ae_light_grid_commit(g));
-  }
-  ae_light_grid_cell_info ci;
-  TU_OK(ae_light_grid_get_cell_info(g, cell, &ci));
-  TU_CHECK(ci.state == AE_CELL_ADAPTIVE, "screened cell adaptive (state %d, gain %g)",
-           (int)ci.state, ci.estimated_gain);
-  TU_OK(ae_light_grid_tile_probabilities(g, cell, prob, NT));
-  /* distance of the committed probabilities to each shape's mixtures */
-  static const double alphas[] = {0.05, 0.1, 0.25, 0.5};
-  double dist[2] = {1e9, 1e9};
-  for (int shape = 0; shape < 2; ++shape) {
-    double sum = 0.0;
-    for (uint32_t t = 0; t < NT; ++t)
-      sum += share[t] * (shape ? sqrt(screen_v[screen_kind(t)]) : screen_v[screen_kind(t)]);
-    for (int i = 0; i < 4; ++i) {
-      double d = 0.0;
-      for (uint32_t t = 0; t < NT; ++t) {
-        const double l =
-            share[t] * (shape ? sqrt(screen_v[screen_kind(t)]) : screen_v[screen_kind(t)]) / sum;
-        d += fabs(prob[t] - ((1.0 - alphas[i]) * l + alphas[i] * share[t]));
-      }
-      dist[shape] = d < dist[shape] ? d : dist[shape];
-    }
-  }
-  double kind_p[3] = {0, 0, 0};
-  for (uint32_t t = 0; t < NT; ++t)
-    kind_p[screen_kind(t)] += prob[t];
-  tu_info("screen: committed P per kind %.3f %.3f %.3f", kind_p[0], kind_p[1], kind_p[2]);
-  TU_CHECK(dist[1] < 0.06 && dist[1] < 0.3 * dist[0],
-           "committed tile probabilities: L1 distance %.3f to the sqrt shape, %.3f to the first "
-           "moment's", dist[1], dist[0]);
-  check_cell_sampling_n(g, cell, (int)ci.state, NT);
-  double mean[2] = {0, 0}, var[2] = {0, 0}, sum_e = 0.0;
-  const uint32_t n = 400000;
-  for (int mode = 0; mode < 2; ++mode) {
-    for (uint32_t i = 0; i < n; ++i) {
-      const float u[2] = {tg_uniform((1ull << 50) + 2 * i), tg_uniform((1ull << 50) + 2 * i + 1)};
-      ae_sample sm;
-      float rgb[3];
-      if (mode == 0)
-        ae_light_grid_sample(g, cell, u, &sm);
-      else
-        ae_sampler_sample(s, u, &sm);
-      ae_envmap_eval(map, sm.direction, rgb);
-      const double f = screen_visibility(sm.direction, sm.tile) * tu_luminance(rgb) / sm.pdf;
-      mean[mode] += f;
-      var[mode] += f * f;
-    }
-    mean[mode] /= n;
-    var[mode] = var[mode] / n - mean[mode] * mean[mode];
-  }
-  sum_e = sqrt((var[0] + var[1]) / n);
-  TU_CHECK(fabs(mean[0] - mean[1]) < 5.0 * sum_e,
-           "screened integral: adaptive %.5f, classical %.5f (se of the difference %.5f)", mean[0],
-           mean[1], sum_e);
-  TU_CHECK(var[0] < 0.8 * var[1], "adaptive variance %.4f vs classical %.4f", var[0], var[1]);
-  tu_info("screen: L1 to sqrt %.3f, to first moment %.3f; adaptive %.5f (var %.4f), classical "
-          "%.5f (var %.4f), alpha %g",
-          dist[1], dist[0], mean[0], var[0], mean[1], var[1], ci.alpha);
-done:
-  free(buf);
-  ae_light_grid_release(g);
-  ae_sampler_release(s);
-  ae_envmap_release(map);
-  free(px);
-}
-
 int main(void) {
   tg_env e;
   if (!tg_env_create(&e, 256, 128, 0)) {
@@ -685,7 +543,6 @@ int main(void) {
   test_bad_input(&e);
   test_progressive(&e);
   test_unbiased();
-  test_sqrt_shape();
   test_skips(&e);
   test_struct_size(&e);
   test_cell_mean(&e);

@@ -10,7 +10,6 @@
 #include "common/parallel.h"
 #include "tables/quantize.h"
 
-#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -19,40 +18,11 @@ typedef struct {
   ae_light_grid *g;
   const uint32_t *cells; /* candidate cells */
   uint32_t *units;       /* per candidate: num_tiles units (then its CDF) */
-  double **scratch;      /* per worker: LG_SCRATCH * num_tiles doubles */
+  double **scratch;      /* per worker: 5 * num_tiles doubles */
   ae_status *status;     /* per candidate */
   uint8_t *by_reports;   /* per candidate: decided by its next-event reports */
 } lg_commit_job;
 
-#define LG_SCRATCH 12u
-/* Learned tile shapes of a report-decided cell: the first moment (tile t's
-   visible energy, E_t vbar_t) or the square root of its second moment
-   (Rath et al. 2020: for a distribution shared by the cell's points, the one
-   that minimises their average second moment; E_t sqrt(vbar_t) for binary
-   visibility), from the learning points' E_t-share times their first moment
-   and the reports' s0 + s1. */
-enum { LG_SHAPE_FIRST = 0, LG_SHAPE_SQRT = 1, LG_NUM_SHAPES = 2 };
-/* The square root replaces the first moment only where its held-out second
-   moment is lower by more than this share: the choice between two noisy
-   minima keeps what learning-only cells (and the device commit) use unless
-   the other is clearly better. */
-#define LG_SHAPE_MARGIN 0.02
-
-/* The learned part's weights of shape `shape` from the first-moment sums
-   own[] or the second-moment sums m2[] into out[]; returns their sum (the
-   first moment's is own[] itself, bit for bit). */
-static double lg_shape(const ae_light_grid *g, int shape, const double *own, const double *m2,
-                       double *out) {
-  double sum = 0.0;
-  for (uint32_t t = 0; t < g->num_tiles; ++t) {
-    const double v = shape == LG_SHAPE_FIRST ? own[t]
-                     : g->base_prob[t] > 0.0 && m2[t] > 0.0 ? sqrt(m2[t])
-                                                           : 0.0;
-    out[t] = v;
-    sum += v;
-  }
-  return sum;
-}
 
 static uint64_t lg_reports(const ae__lg_acc *a) {
   const ae__lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
@@ -88,7 +58,9 @@ static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
 
 /* Held-out second moments m[i] of the mixtures (1 - alpha_i) own_h / sum_h +
    alpha_i share, alpha_i = ae__lg_alpha_of(g, i), built from one half and
-   judged on the other half's reports: one pass for every defensive share. */
+   judged on the other half's reports: one pass over the tiles for every
+   defensive share (each m[i] sums the same terms in the same order as a pass
+   of its own would). */
 static void lg_heldout_moments(const ae_light_grid *g, const double *own_h, double sum_h,
                                const _Atomic uint64_t *s_other, double n_other, double *m) {
   double al[LG_NUM_CANDIDATES];
@@ -113,48 +85,6 @@ static void lg_heldout_moments(const ae_light_grid *g, const double *own_h, doub
     m[i] /= n_other * AE_LG_FIXED_SCALE;
 }
 
-/* A tile's first-moment sum (ae__lg_tile_sum's) and second-moment sum, in
-   one read of its line: the learning points' E_t-share times their sum (x^2
-   of a point's ray in tile t, for binary visibility) and the reports' s0 +
-   s1, weighted alike. */
-static inline void lg_tile_sums(const ae_light_grid *g, const ae__lg_acc *a, const ae__lg_ext *e,
-                                uint32_t t, double *first, double *second) {
-  const double pa = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
-  double f = pa, q = g->energy_share[t] * pa;
-  if (e) {
-    const _Atomic uint64_t *p = e->v + AE_LG_EXT_STRIDE * (size_t)t;
-    const uint64_t v0 = atomic_load_explicit(&p[0], memory_order_relaxed);
-    const uint64_t v1 = atomic_load_explicit(&p[1], memory_order_relaxed);
-    const uint64_t v2 = atomic_load_explicit(&p[2], memory_order_relaxed);
-    const uint64_t v3 = atomic_load_explicit(&p[3], memory_order_relaxed);
-    f += g->report_weight * (double)(v0 + v1);
-    q += g->report_weight * (double)(v2 + v3);
-  }
-  *first = f;
-  *second = q;
-}
-
-/* AE_MIS_CELL_MEAN: scales the learned weights sh[] (any shape) by the
-   share of each tile's energy above the cell's visible mean, found from the
-   first-moment estimates own[] (tmp: scratch); returns their new sum, 0
-   where nothing is above it (sh[] is then unchanged). */
-static double lg_compensate(const ae_light_grid *g, int shape, const double *own, double sum,
-                            double *sh, double *tmp) {
-  const uint32_t nt = g->num_tiles;
-  memcpy(tmp, own, sizeof(double) * nt);
-  if (!(ae__lg_cell_mean_compensate(g, tmp, sum) > 0.0))
-    return 0.0;
-  double out = 0.0;
-  for (uint32_t t = 0; t < nt; ++t) {
-    if (shape == LG_SHAPE_FIRST)
-      sh[t] = tmp[t];
-    else
-      sh[t] = own[t] > 0.0 ? sh[t] * (tmp[t] / own[t]) : 0.0;
-    out += sh[t];
-  }
-  return out;
-}
-
 static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   lg_commit_job *job = (lg_commit_job *)context;
   ae_light_grid *g = job->g;
@@ -162,23 +92,14 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   const uint32_t cell = job->cells[index];
   const uint32_t cx = cell % g->cells_x, cy = cell / g->cells_x;
   double *own = job->scratch[worker], *pool = own + nt, *w = pool + nt;
-  double *own0 = w + nt, *own1 = own0 + nt, *m2 = own1 + nt, *pool2 = m2 + nt;
-  double *m20 = pool2 + nt, *m21 = m20 + nt, *sh = m21 + nt, *sh0 = sh + nt, *sh1 = sh0 + nt;
+  double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
   const ae__lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
   const ae__lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
 
-  /* Second moments only where the held-out test can choose the shape. */
-  const int by_reports = job->by_reports[index];
   for (uint32_t t = 0; t < nt; ++t) {
-    if (by_reports)
-      lg_tile_sums(g, a, ext, t, &own[t], &m2[t]);
-    else {
-      own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
-      m2[t] = 0.0;
-    }
+    own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
     pool[t] = 0.0;
-    pool2[t] = 0.0;
   }
   const double k = g->cfg.pool_points;
   double scale = 0.0;
@@ -197,23 +118,13 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
           continue;
         pool_points += lg_estimates(n, g->report_weight);
         const ae__lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
-        if (by_reports)
-          for (uint32_t t = 0; t < nt; ++t) {
-            double f, q;
-            lg_tile_sums(g, n, ne, t, &f, &q);
-            pool[t] += f;
-            pool2[t] += q;
-          }
-        else
-          for (uint32_t t = 0; t < nt; ++t)
-            pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
+        for (uint32_t t = 0; t < nt; ++t)
+          pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
       }
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
-    for (uint32_t t = 0; t < nt; ++t) {
+    for (uint32_t t = 0; t < nt; ++t)
       own[t] += scale * pool[t];
-      m2[t] += scale * pool2[t];
-    }
   }
   double sum = 0.0;
   for (uint32_t t = 0; t < nt; ++t)
@@ -226,63 +137,45 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   uint32_t alpha_index = AE_LG_NUM_ALPHAS;
   double alpha = g->cfg.alpha;
   double gain;
-  int shape = LG_SHAPE_FIRST;
+  const int by_reports = job->by_reports[index];
   if (by_reports) {
     /* Held-out estimates of the next-event estimator's second moment under
-       candidate mixtures (each shape with each defensive share), from the
-       reports (drawn where the renderer shades, weighted as it uses them);
-       the classical one's from every report. */
+       candidate mixtures, from the reports (drawn where the renderer shades,
+       weighted as it uses them); the classical one's from every report. */
     const ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
     const _Atomic uint64_t *s0 = e->v + 2, *s1 = e->v + 3;
     const double n0 = (double)atomic_load_explicit(&e->reports[0], memory_order_relaxed);
     const double n1 = (double)atomic_load_explicit(&e->reports[1], memory_order_relaxed);
-    double mean = 0.0, m_base = 0.0, mean0 = 0.0, mean1 = 0.0;
+    double sum0 = 0.0, sum1 = 0.0, mean = 0.0, m_base = 0.0;
     for (uint32_t t = 0; t < nt; ++t) {
       const _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
       const uint64_t a0 = atomic_load_explicit(&v[0], memory_order_relaxed);
       const uint64_t a1 = atomic_load_explicit(&v[1], memory_order_relaxed);
-      const uint64_t q0 = atomic_load_explicit(&v[2], memory_order_relaxed);
-      const uint64_t q1 = atomic_load_explicit(&v[3], memory_order_relaxed);
-      const double pa = (double)atomic_load_explicit(&a->a[t], memory_order_relaxed);
-      const double learn = pa + scale * pool[t];
-      const double learn2 = g->energy_share[t] * pa + scale * pool2[t];
+      const double learn =
+          (double)atomic_load_explicit(&a->a[t], memory_order_relaxed) + scale * pool[t];
       own0[t] = learn + g->report_weight * (double)a0;
       own1[t] = learn + g->report_weight * (double)a1;
-      m20[t] = learn2 + g->report_weight * (double)q0;
-      m21[t] = learn2 + g->report_weight * (double)q1;
+      sum0 += own0[t];
+      sum1 += own1[t];
       mean += (double)(a0 + a1);
-      mean0 += (double)a0;
-      mean1 += (double)a1;
       if (g->base_prob[t] > 0.0)
-        m_base += (double)(q0 + q1) / g->base_prob[t];
+        m_base += (double)(atomic_load_explicit(&v[2], memory_order_relaxed) +
+                           atomic_load_explicit(&v[3], memory_order_relaxed)) /
+                  g->base_prob[t];
     }
     mean /= (n0 + n1) * AE_LG_FIXED_SCALE;
-    mean0 /= n0 * AE_LG_FIXED_SCALE;
-    mean1 /= n1 * AE_LG_FIXED_SCALE;
     m_base /= (n0 + n1) * AE_LG_FIXED_SCALE;
-    /* per shape: the held-out moment (mean of both directions) and the
-       variance, each direction's moment less its judging half's mean squared */
-    double best[LG_NUM_SHAPES] = {0.0, 0.0}, best_var[LG_NUM_SHAPES] = {0.0, 0.0};
-    uint32_t best_alpha[LG_NUM_SHAPES] = {0, 0};
-    for (int sp = 0; sp < LG_NUM_SHAPES; ++sp) {
-      const double sum0 = lg_shape(g, sp, own0, m20, sh0);
-      const double sum1 = lg_shape(g, sp, own1, m21, sh1);
-      double m01[LG_NUM_CANDIDATES], m10[LG_NUM_CANDIDATES];
-      lg_heldout_moments(g, sh0, sum0, s1, n1, m01);
-      lg_heldout_moments(g, sh1, sum1, s0, n0, m10);
-      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
-        const double m = 0.5 * (m01[i] + m10[i]);
-        if (i == 0 || m < best[sp]) {
-          best[sp] = m;
-          best_var[sp] = 0.5 * ((m01[i] - mean1 * mean1) + (m10[i] - mean0 * mean0));
-          best_alpha[sp] = i;
-        }
+    double best = 0.0, m01[LG_NUM_CANDIDATES], m10[LG_NUM_CANDIDATES];
+    lg_heldout_moments(g, own0, sum0, s1, n1, m01);
+    lg_heldout_moments(g, own1, sum1, s0, n0, m10);
+    for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
+      const double m = 0.5 * (m01[i] + m10[i]);
+      if (i == 0 || m < best) {
+        best = m;
+        alpha = ae__lg_alpha_of(g, i);
+        alpha_index = i;
       }
     }
-    if (best[LG_SHAPE_SQRT] < (1.0 - LG_SHAPE_MARGIN) * best[LG_SHAPE_FIRST])
-      shape = LG_SHAPE_SQRT;
-    alpha_index = best_alpha[shape];
-    alpha = ae__lg_alpha_of(g, alpha_index);
     /* The held-out mixtures saw half the reports each; the committed one
        sees all of them, and less noise wants less of the defensive part:
        the next smaller candidate (interior and blinds in time_vs_error,
@@ -292,19 +185,13 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       --alpha_index;
       alpha = ae__lg_alpha_of(g, alpha_index);
     }
-    /* Variances about the mean over the cell's points: the spread of the
-       points' own means is in both and cannot be sampled away, so the ratio
-       errs towards classical. The learned one's subtracts the judging half's
-       own mean (the same reports as its moment, so their noise largely
-       cancels: a cell near zero variance must not pass any cost by noise),
-       and is the first moment's: the minimum over more candidates would be
-       more optimistic. */
-    const double v_base = m_base - mean * mean;
-    double v_cell = best_var[LG_SHAPE_FIRST];
-    /* a variance below what the reports can resolve (about the moment over
-       the square root of their number) counts as that much */
-    const double resolved = best[LG_SHAPE_FIRST] / sqrt(n0 + n1);
-    v_cell = v_cell > resolved ? v_cell : resolved;
+    /* Variances with the mean over the cell's points squared: the spread of
+       the points' own means is in both and cannot be sampled away, so the
+       ratio errs towards classical. */
+    const double mu2 = mean * mean;
+    const double v_base = m_base - mu2;
+    double v_cell = best - mu2;
+    v_cell = v_cell > 1e-12 * m_base ? v_cell : 1e-12 * m_base;
     gain = v_base > 0.0 ? v_base / v_cell : 1.0;
     g->gain[cell] = (float)gain;
     const double keep = 1.0 - (double)g->cfg.min_gain;
@@ -317,21 +204,19 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       return;
     }
   }
-  double ssum = lg_shape(g, shape, own, m2, sh);
-  if (!(ssum > 0.0)) { /* second moments that rounded to 0: the first moment's sum > 0 */
-    shape = LG_SHAPE_FIRST;
-    ssum = lg_shape(g, shape, own, m2, sh);
-  }
   /* AE_MIS_CELL_MEAN: a report-decided cell was judged uncompensated (the
      second moments are those of light sampling alone); what it commits
      subtracts its own mean. */
   if (by_reports && g->cm_first) {
-    const double csum = lg_compensate(g, shape, own, sum, sh, pool);
+    const double csum = ae__lg_cell_mean_compensate(g, own, sum);
     if (csum > 0.0)
-      ssum = csum;
+      sum = csum;
+    else
+      for (uint32_t t = 0; t < nt; ++t) /* nothing above the mean: keep it plain */
+        own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight) + scale * pool[t];
   }
   for (uint32_t t = 0; t < nt; ++t)
-    w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (sh[t] / ssum) + alpha * g->energy_share[t]
+    w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]
                                  : 0.0;
   uint32_t total = 0;
   ae_status st = ae__quantize_weights(w, nt, units, &total);
@@ -356,11 +241,11 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       return;
     }
     if (g->cm_first) { /* decided uncompensated, as above */
-      const double csum = lg_compensate(g, shape, own, sum, sh, pool);
+      const double csum = ae__lg_cell_mean_compensate(g, own, sum);
       if (csum > 0.0) {
         for (uint32_t t = 0; t < nt; ++t)
           w[t] = g->base_prob[t] > 0.0
-                     ? (1.0 - alpha) * (sh[t] / csum) + alpha * g->energy_share[t]
+                     ? (1.0 - alpha) * (own[t] / csum) + alpha * g->energy_share[t]
                      : 0.0;
         st = ae__quantize_weights(w, nt, units, &total);
         if (st != AE_SUCCESS || total == 0) {
@@ -463,7 +348,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   double **scratch = (double **)calloc(workers, sizeof(double *));
   int ok = (!ncand || (units && status)) && scratch;
   for (uint32_t w = 0; ok && w < workers; ++w)
-    ok = (scratch[w] = (double *)malloc(sizeof(double) * LG_SCRATCH * (size_t)nt)) != NULL;
+    ok = (scratch[w] = (double *)malloc(sizeof(double) * 5 * (size_t)nt)) != NULL;
   ae_status st = ok ? AE_SUCCESS
                     : ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                                       "ae_light_grid_commit: out of memory for %u cells", ncand);
