@@ -54,21 +54,35 @@ static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
   return k;
 }
 
-/* Held-out second moment of the mixture (1 - alpha) own_h / sum_h + alpha
-   share, built from one half and judged on the other half's reports. */
-static double lg_heldout_moment(const ae_light_grid *g, const double *own_h, double sum_h,
-                                const _Atomic uint64_t *s_other, double n_other, double alpha) {
-  double m = 0.0;
+#define LG_NUM_CANDIDATES (AE_LG_NUM_ALPHAS + 1u)
+
+/* Held-out second moments m[i] of the mixtures (1 - alpha_i) own_h / sum_h +
+   alpha_i share, alpha_i = ae__lg_alpha_of(g, i), built from one half and
+   judged on the other half's reports: one pass over the tiles for every
+   defensive share (each m[i] sums the same terms in the same order as a pass
+   of its own would). */
+static void lg_heldout_moments(const ae_light_grid *g, const double *own_h, double sum_h,
+                               const _Atomic uint64_t *s_other, double n_other, double *m) {
+  double al[LG_NUM_CANDIDATES];
+  for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
+    al[i] = ae__lg_alpha_of(g, i);
+    m[i] = 0.0;
+  }
   for (uint32_t t = 0; t < g->num_tiles; ++t) {
     const double s2 =
         (double)atomic_load_explicit(&s_other[AE_LG_EXT_STRIDE * (size_t)t], memory_order_relaxed);
     if (!(s2 > 0.0) || !(g->base_prob[t] > 0.0))
       continue;
-    const double q = sum_h > 0.0 ? (1.0 - alpha) * own_h[t] / sum_h + alpha * g->energy_share[t]
-                                 : g->energy_share[t];
-    m += s2 / q;
+    const double share = g->energy_share[t];
+    if (sum_h > 0.0)
+      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+        m[i] += s2 / ((1.0 - al[i]) * own_h[t] / sum_h + al[i] * share);
+    else
+      for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+        m[i] += s2 / share;
   }
-  return m / (n_other * AE_LG_FIXED_SCALE);
+  for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i)
+    m[i] /= n_other * AE_LG_FIXED_SCALE;
 }
 
 static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
@@ -151,14 +165,14 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
     }
     mean /= (n0 + n1) * AE_LG_FIXED_SCALE;
     m_base /= (n0 + n1) * AE_LG_FIXED_SCALE;
-    double best = 0.0;
-    for (uint32_t i = 0; i <= AE_LG_NUM_ALPHAS; ++i) {
-      const double al = ae__lg_alpha_of(g, i);
-      const double m = 0.5 * (lg_heldout_moment(g, own0, sum0, s1, n1, al) +
-                              lg_heldout_moment(g, own1, sum1, s0, n0, al));
+    double best = 0.0, m01[LG_NUM_CANDIDATES], m10[LG_NUM_CANDIDATES];
+    lg_heldout_moments(g, own0, sum0, s1, n1, m01);
+    lg_heldout_moments(g, own1, sum1, s0, n0, m10);
+    for (uint32_t i = 0; i < LG_NUM_CANDIDATES; ++i) {
+      const double m = 0.5 * (m01[i] + m10[i]);
       if (i == 0 || m < best) {
         best = m;
-        alpha = al;
+        alpha = ae__lg_alpha_of(g, i);
         alpha_index = i;
       }
     }
