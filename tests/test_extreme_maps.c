@@ -378,18 +378,39 @@ static void test_many_units(void) {
       total += ti.units;
     }
     TU_CHECK(total > (1ull << 32) * 100, "tiles hold %llu units in all", (unsigned long long)total);
-    /* Rectangles spanning many tiles: weight against the exact sum. */
+    /* Rectangles spanning many tiles: weight against the exact sum, within
+       the cumulative rule's bound. In a tile (Q = 2^32 - 1 units for E) a
+       positive pixel holds 1 + w B / E + d units, |d| < 1, B = Q - P, so a
+       piece with n pixels and exact weight X reads (E / Q)(n + sum d) +
+       X - X P / Q: off by at most (2 n E + P X) / Q (P <= the tile's
+       pixels), plus the fixed point's 2^-40 relative. */
     const ae_rect rects[] = {{0, 0, W, H}, {1, 1, W - 1, H - 1}, {W - 700, 3, W, 900},
                              {100, 60, 1900, 70}, {0, 0, 1, H}, {0, H - 1, W, H}};
     for (size_t i = 0; i < sizeof rects / sizeof rects[0]; ++i) {
       const ae_rect *r = &rects[i];
-      double exact = 0.0, got = 0.0;
-      for (uint32_t y = r->y0; y < r->y1; ++y)
-        for (uint32_t x = r->x0; x < r->x1; ++x)
-          exact += pixel_weight(m, x, y);
+      double exact = 0.0, got = 0.0, bound = 0.0;
+      for (uint32_t t = 0; t < si.tile_rows * si.tile_cols; ++t) {
+        ae_tile_info ti;
+        ae_sampler_get_tile_info(s, t, &ti);
+        const uint32_t x0 = r->x0 > ti.rect.x0 ? r->x0 : ti.rect.x0;
+        const uint32_t x1 = r->x1 < ti.rect.x1 ? r->x1 : ti.rect.x1;
+        const uint32_t y0 = r->y0 > ti.rect.y0 ? r->y0 : ti.rect.y0;
+        const uint32_t y1 = r->y1 < ti.rect.y1 ? r->y1 : ti.rect.y1;
+        if (x0 >= x1 || y0 >= y1 || ti.units == 0)
+          continue;
+        double piece = 0.0;
+        for (uint32_t y = y0; y < y1; ++y)
+          for (uint32_t x = x0; x < x1; ++x)
+            piece += pixel_weight(m, x, y);
+        const double n = (double)(x1 - x0) * (y1 - y0);
+        const double nt = (double)(ti.rect.x1 - ti.rect.x0) * (ti.rect.y1 - ti.rect.y0);
+        bound += (2.0 * n * ti.energy + nt * piece) / (double)ti.units;
+        exact += piece;
+      }
+      bound += 1e-10 * exact;
       if (TU_OK_IF(ae_sampler_rect_weight(s, r, &got)))
-        TU_CHECK(tu_rel_err(got, exact) < 1e-5, "rect %zu: weight %.17g, exact %.17g", i, got,
-                 exact);
+        TU_CHECK(fabs(got - exact) <= bound, "rect %zu: weight %.17g, exact %.17g, bound %.3g", i,
+                 got, exact, bound);
       aet_rng rng;
       aet_rng_seed(&rng, i);
       for (int k = 0; k < 200; ++k) {

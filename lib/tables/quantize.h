@@ -1,14 +1,24 @@
 /* Deterministic quantization of non-negative weights onto 32-bit integer
-   units: the rule shared by the per-tile tables, the tile CDF and (later)
-   the light grid's cell distributions, on every backend.
+   units, by two rules. Both first make the weights fixed point relative to a
+   power of two above their maximum (exact scaling, independent of summation
+   order), f_k, with F = sum(f) exact and P the number of positive weights,
+   and share a budget of B = 2^32 - 1 - P units by floors of f * B / F. Both
+   depend only on the weights, never on threads or ISA.
 
-   Weights become fixed point relative to a power of two above their maximum
-   (exact scaling, independent of summation order), then
-     q_k = floor(f_k * B / F) plus one unit to the D = B - sum(q) pixels with
-   the largest remainders (ties: lower index first), with F = sum(f) exact and
-   B = 2^32 - 1 - (number of positive weights); finally every positive weight
-   that still has 0 units gets 1. So sum(q) <= 2^32 - 1, q > 0 exactly where
-   w > 0, and the result depends only on the weights, never on threads. */
+   The cumulative rule (the per-tile tables: one pass in index order): with
+   S_k = f_0 + ... + f_k and P_k the positive weights among them,
+     C_k = floor(S_k * B / F) + P_k,   q_k = C_k - C_(k-1)   (C_(-1) = 0).
+   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, and a positive
+   weight gets its reserved unit plus floor(f_k B / F) or its ceiling:
+   |q_k - 1 - f_k B / F| < 1. C_k, the running sum of the units, is what a
+   row-major pass stores.
+
+   The largest-remainder rule (the tile CDF and the light grid's cell
+   distributions: small arrays): q_k = floor(f_k * B / F) plus one unit to
+   the D = B - sum(q) weights with the largest remainders (ties: lower index
+   first); finally every positive weight that still has 0 units gets 1. So
+   sum(q) <= 2^32 - 1, q > 0 exactly where w > 0, and |q_k - f_k B / F| < 1
+   but for those raised to 1. */
 #ifndef AE_QUANTIZE_H
 #define AE_QUANTIZE_H
 
@@ -91,5 +101,40 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q);
 
 /* Convenience for small double arrays (tile energies, cell distributions). */
 ae_status ae__quantize_weights(const double *w, uint32_t n, uint32_t *q, uint32_t *out_total);
+
+/* ---- the cumulative rule ---- */
+
+/* Constants of one array's cumulative quantization: F = total (> 0, <=
+   2^62), B = budget, ratio = B / F in double (an estimate: the floors are
+   corrected exactly), scale the fixed-point scale of the weights. */
+typedef struct ae__cum_rule {
+  uint64_t total, budget;
+  double ratio, scale;
+} ae__cum_rule;
+
+/* Where a pass in index order stands: S, P and C of the last element
+   (all 0 before the first). */
+typedef struct ae__cum_state {
+  uint64_t sum;      /* S_k */
+  uint32_t positive; /* P_k */
+  uint32_t units;    /* C_k (< 2^32) */
+} ae__cum_state;
+
+static inline ae__cum_rule ae__cum_rule_make(uint64_t total, uint32_t positive, double scale) {
+  ae__cum_rule r;
+  r.total = total;
+  r.budget = 0xFFFFFFFFull - positive;
+  r.ratio = (double)r.budget / (double)(int64_t)total;
+  r.scale = scale;
+  return r;
+}
+
+/* C_k once S_k and P_k are known: the floor step is exact for S_k <= F <=
+   2^62 (its estimate is within one of the floor, the remainder then within
+   (-F, 2F)). */
+static inline uint32_t ae__cum_units(const ae__cum_rule *r, uint64_t sum, uint32_t positive) {
+  uint64_t rem;
+  return (uint32_t)ae__floor_step(sum, r->budget, r->total, r->ratio, &rem) + positive;
+}
 
 #endif

@@ -41,6 +41,14 @@ static inline void vq_store_lo32(uint32_t *p, VQ v) {
   const __m256i lo = _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6));
   _mm_storeu_si128((__m128i *)(void *)p, _mm256_castsi256_si128(lo));
 }
+/* inclusive prefix sum of the 4 lanes: shifted in by one lane, then two */
+static inline VQ vq_scan(VQ x) {
+  const __m256i z = _mm256_setzero_si256();
+  x = _mm256_add_epi64(x, _mm256_blend_epi32(_mm256_permute4x64_epi64(x, 0x90), z, 0x03));
+  return _mm256_add_epi64(x, _mm256_permute2x128_si256(x, x, 0x08));
+}
+static inline VQ vq_bcast_last(VQ x) { return _mm256_permute4x64_epi64(x, 0xFF); }
+static inline uint64_t vq_last(VQ x) { return (uint64_t)_mm256_extract_epi64(x, 3); }
 static inline uint64_t vq_hsum(VQ v) {
   uint64_t t[4];
   vq_store(t, v);
@@ -82,6 +90,9 @@ static inline void vd_load_rgb(const float *p, VD *r, VD *g, VD *b) {
 
 typedef __m128i VS;
 static inline VQ vq_and(VQ a, VQ b) { return _mm256_and_si256(a, b); }
+/* v where m, else 0; and lanes of -1 where a == b */
+static inline VQ vq_and_m(MQ m, VQ v) { return _mm256_and_si256(m, v); }
+static inline VQ vq_eq_m(VQ a, VQ b) { return _mm256_cmpeq_epi64(a, b); }
 static inline VS vs_from_q(VQ v) {
   return _mm256_castsi256_si128(
       _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
@@ -91,6 +102,7 @@ static inline VS vs_scan(VS x) {
   return _mm_add_epi32(x, _mm_slli_si128(x, 8));
 }
 static inline VS vs_add(VS a, VS b) { return _mm_add_epi32(a, b); }
+static inline VS vs_sub(VS a, VS b) { return _mm_sub_epi32(a, b); }
 static inline VS vs_set1(uint32_t x) { return _mm_set1_epi32((int)x); }
 static inline uint32_t vs_last(VS v) { return (uint32_t)_mm_extract_epi32(v, 3); }
 static inline VS vs_load(const uint32_t *p) { return _mm_loadu_si128((const __m128i *)(const void *)p); }

@@ -40,6 +40,17 @@ static inline VQ vq_load_u32(const uint32_t *p) {
 static inline void vq_store_lo32(uint32_t *p, VQ v) {
   _mm256_storeu_si256((__m256i *)(void *)p, _mm512_cvtepi64_epi32(v));
 }
+/* inclusive prefix sum of the 8 lanes: shifted in by 1, 2, then 4 lanes */
+static inline VQ vq_scan(VQ x) {
+  const __m512i z = _mm512_setzero_si512();
+  x = _mm512_add_epi64(x, _mm512_alignr_epi64(x, z, 7));
+  x = _mm512_add_epi64(x, _mm512_alignr_epi64(x, z, 6));
+  return _mm512_add_epi64(x, _mm512_alignr_epi64(x, z, 4));
+}
+static inline VQ vq_bcast_last(VQ x) { return _mm512_permutexvar_epi64(_mm512_set1_epi64(7), x); }
+static inline uint64_t vq_last(VQ x) {
+  return (uint64_t)_mm_extract_epi64(_mm512_extracti64x2_epi64(x, 3), 1);
+}
 static inline uint64_t vq_hsum(VQ v) { return (uint64_t)_mm512_reduce_add_epi64(v); }
 static inline VD vd_set1(double x) { return _mm512_set1_pd(x); }
 static inline VD vd_add(VD a, VD b) { return _mm512_add_pd(a, b); }
@@ -71,6 +82,9 @@ static inline void vd_load_rgb(const float *p, VD *r, VD *g, VD *b) {
 
 typedef __m256i VS;
 static inline VQ vq_and(VQ a, VQ b) { return _mm512_and_si512(a, b); }
+/* v where m, else 0; and lanes of -1 where a == b */
+static inline VQ vq_and_m(MQ m, VQ v) { return _mm512_maskz_mov_epi64(m, v); }
+static inline VQ vq_eq_m(VQ a, VQ b) { return _mm512_movm_epi64(_mm512_cmpeq_epi64_mask(a, b)); }
 static inline VS vs_from_q(VQ v) { return _mm512_cvtepi64_epi32(v); }
 static inline VS vs_scan(VS x) {
   const __m256i z = _mm256_setzero_si256();
@@ -79,13 +93,12 @@ static inline VS vs_scan(VS x) {
   return _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 4));
 }
 static inline VS vs_add(VS a, VS b) { return _mm256_add_epi32(a, b); }
+static inline VS vs_sub(VS a, VS b) { return _mm256_sub_epi32(a, b); }
 static inline VS vs_set1(uint32_t x) { return _mm256_set1_epi32((int)x); }
 static inline uint32_t vs_last(VS v) { return (uint32_t)_mm256_extract_epi32(v, 7); }
 static inline VS vs_load(const uint32_t *p) { return _mm256_loadu_si256((const __m256i *)(const void *)p); }
 static inline void vs_store(uint32_t *p, VS v) { _mm256_storeu_si256((__m256i *)(void *)p, v); }
 
-static inline VQ vq_srl_var(VQ a, int n) { return _mm512_srl_epi64(a, _mm_cvtsi32_si128(n)); }
-#define AE_SAT_FUSED_HIST 1
 
 #include "tables/sat_simd_impl.h"
 

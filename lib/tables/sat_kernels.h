@@ -8,22 +8,24 @@
 #include "tables/quantize.h"
 #include "tables/tables.h"
 
+/* The positive flag of a packed fixed-point weight (fixed_pack). */
+#define AE_CUM_POSITIVE (1ull << 48)
+
 typedef struct ae__sat_kernels {
   /* out[x] = bits of the importance weight of pixel x of a row of w pixels
      (channels 1 or 3) times omega; returns the largest of max_in and them. */
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
                         double omega, uint64_t *out, double max_in);
-  /* The sum of ae__to_fixed(the double whose bits f[k] holds, scale) over
-     k, the non-zero ones counted into *positive; f is left as it is (the
-     floor loop converts again: cheaper than storing the values here). */
-  uint64_t (*fixed_sum)(const uint64_t *f, uint32_t n, double scale, uint32_t *positive);
-  /* The loops of ae__quantize_floor (NULL members: the scalar ones). */
-  ae__quantize_kernels quant;
-  /* One row of the table: q[x] = ae__quantize_adjust(a, q[x], rem[x]) for
-     x = 0 .. w - 1 in order, then q[x] = (inclusive prefix sum of the row)
-     + above[x] (above NULL: the first row). Returns the row's sum. */
-  uint32_t (*adjust_scan_row)(uint32_t *q, const uint64_t *rem, const uint32_t *above,
-                              uint32_t w, ae__quant_adjust *a);
+  /* The sum of f_k = ae__to_fixed(the double whose bits f[k] holds, scale)
+     over k, the non-zero ones counted into *positive; f[k] becomes f_k +
+     AE_CUM_POSITIVE [f_k > 0] (f_k <= 2^40), the packed form cum_row reads. */
+  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint32_t *positive);
+  /* A tile's table by the cumulative rule (quantize.h), from its w x h
+     packed entries g: q = the inclusive 2D prefix sums, rows[y] = the last
+     column; s where the pass stands (all 0 before), advanced past the
+     tile. */
+  void (*cum_tile)(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r, uint32_t *q,
+                   uint32_t *rows, ae__cum_state *s);
 } ae__sat_kernels;
 
 extern const ae__sat_kernels ae__sat_kernels_avx2;

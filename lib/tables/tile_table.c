@@ -36,8 +36,7 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
-                                 uint32_t *positive) {
+static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint32_t *positive) {
   uint64_t total = 0;
   uint32_t pos = 0;
   for (uint32_t k = 0; k < n; ++k) {
@@ -46,32 +45,35 @@ static uint64_t fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
     const uint64_t r = ae__to_fixed(v, scale);
     total += r;
     pos += r != 0;
+    f[k] = r ? r + AE_CUM_POSITIVE : 0;
   }
   *positive = pos;
   return total;
 }
 
-static uint32_t adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
-                                       const uint32_t *above, uint32_t w,
-                                       ae__quant_adjust *a) {
-  uint32_t run = 0;
-  if (!above) {
+static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r,
+                            uint32_t *q, uint32_t *rows, ae__cum_state *s) {
+  uint64_t sum = s->sum;
+  uint32_t positive = s->positive, units = s->units;
+  for (uint32_t y = 0; y < h; ++y) {
+    const uint64_t *gr = g + (size_t)y * w;
+    uint32_t *out = q + (size_t)y * w;
+    const uint32_t start = units;
     for (uint32_t x = 0; x < w; ++x) {
-      run += ae__quantize_adjust(a, row[x], rem[x]);
-      row[x] = run;
+      sum += gr[x] & (AE_CUM_POSITIVE - 1);
+      positive += (uint32_t)(gr[x] >> 48);
+      units = ae__cum_units(r, sum, positive);
+      out[x] = units - start + (y ? out[x - (size_t)w] : 0u);
     }
-  } else {
-    for (uint32_t x = 0; x < w; ++x) {
-      run += ae__quantize_adjust(a, row[x], rem[x]);
-      row[x] = run + above[x];
-    }
+    rows[y] = out[w - 1];
   }
-  return run;
+  s->sum = sum;
+  s->positive = positive;
+  s->units = units;
 }
 
-static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_sum_scalar,
-                                                     {NULL, NULL, NULL, NULL},
-                                                     adjust_scan_row_scalar};
+static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_pack_scalar,
+                                                     cum_tile_scalar};
 
 static void build_tile(void *context, uint32_t index, uint32_t worker) {
   build_job *job = (build_job *)context;
@@ -97,22 +99,14 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
   uint32_t positive = 0;
-  const uint64_t total = K->fixed_sum(f, n, scale, &positive);
+  const uint64_t total = K->fixed_pack(f, n, scale, &positive);
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
-  ae__quant_adjust adjust;
-  ae__quantize_floor_with(f, n, total, positive, scale, q, &adjust, &K->quant);
-
-  /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
-  uint32_t units = 0;
-  for (uint32_t y = 0; y < t->h; ++y) {
-    uint32_t *row = q + (size_t)y * t->w;
-    const uint64_t *rem = f + (size_t)y * t->w;
-    const uint32_t run = K->adjust_scan_row(row, rem, y ? row - t->w : NULL, t->w, &adjust);
-    rows[y] = row[t->w - 1];
-    units += run;
-  }
-  t->units = units;
+  /* One pass of the cumulative rule: the inclusive 2D prefix sums directly. */
+  const ae__cum_rule rule = ae__cum_rule_make(total, positive, scale);
+  ae__cum_state state = {0, 0, 0};
+  K->cum_tile(f, t->w, t->h, &rule, q, rows, &state);
+  t->units = state.units; /* 2^32 - 1 */
 }
 
 void ae__layout_tiles(ae__tables *tb) {
