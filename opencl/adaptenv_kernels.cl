@@ -605,9 +605,10 @@ __kernel void ae_k_grid_report(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count, 
    C core's quantization arithmetic (shared_math.h); the 8-wide passes below
    are the same operations lane by lane. */
 
-/* The device table build: quantization (the core's ae__quantize_fixed,
-   lib/tables/quantize.c, in the same integers) and the 2D prefix sums, by one
-   work-group, in phases. Every barrier is unconditional (PoCL needs provably
+/* The device quantization of the tile CDF and the light grid's cells (the
+   core's largest-remainder ae__quantize_fixed, lib/tables/quantize.c, in the
+   same integers) and the 2D prefix sums, by one work-group, in phases; the
+   tile tables share phases 1, 2 and 6 (ae_cl_sat_cumulative). Every barrier is unconditional (PoCL needs provably
    uniform barriers): every work-item calls every phase, and a tile without
    energy or without a deficit runs through with empty loops. n8: the
    entries [0, n8) go in chunks of 8 (AE_CL_BUILD_VEC). */
@@ -1072,6 +1073,90 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
   return ae_cl_qs_columns(q, rows, w, h, w8);
 }
 
+/* The tile tables' own rule, the core's cumulative one (lib/tables/quantize.h,
+   tile_table.c): C_k = floor(S_k B / F) + P_k over the tile in row-major
+   order, each row's entries C - C(row start), then the column scans. After
+   phases 1 and 2 (f the fixed-point weights): the rows' sums of f and counts
+   of positive ones, parked in the row's first two entries of q and in rows;
+   work-item 0 turns them into each row's starting S and P; each row is then
+   one work-item's loop. A 1-pixel-wide tile has no room to park a sum: work-
+   item 0 runs it alone. Every barrier is unconditional. */
+AE_CL_INLINE uint ae_cl_sat_cumulative(__global const float *pixels, uint width, uint channels,
+                                       double c0, double c1, double c2,
+                                       __global const double *row_omega, uint x0, uint y0,
+                                       uint w, uint h, __global ulong *f, __global uint *q,
+                                       __global uint *rows, __local double *lred,
+                                       __local ulong *lsum, __local uint *lcnt,
+                                       __local ulong *lstate, double *energy_out) {
+  const uint lid = get_local_id(0), L = get_local_size(0);
+  const uint n = w * h;
+  const uint n8 = AE_CL_BUILD_VEC(n, w);
+  const double mx = ae_cl_qs_weights(pixels, width, channels, c0, c1, c2, row_omega, 0, x0, y0,
+                                     w, h, n8, f, lred);
+  const int live = mx > 0.0; /* uniform */
+  const double scale = ae_cl_fixed_scale(mx, ae_cl_fixed_bits(n));
+  uint positive;
+  const ulong total = ae_cl_qs_fixed(f, n, n8, live, scale, lsum, lcnt, lstate, &positive);
+  *energy_out = live ? (double)total / scale : 0.0;
+  const ulong budget = 0xFFFFFFFFul - positive;
+  const double ratio = live ? (double)budget / (double)(long)total : 0.0;
+  const int parked = live && w >= 2; /* uniform */
+  for (uint y = lid; parked && y < h; y += L) {
+    ulong sum = 0;
+    uint pos = 0;
+    for (uint x = 0; x < w; ++x) {
+      const ulong fk = f[(ulong)y * w + x];
+      sum += fk;
+      pos += fk != 0;
+    }
+    q[(ulong)y * w] = (uint)sum;
+    q[(ulong)y * w + 1] = (uint)(sum >> 32);
+    rows[y] = pos;
+  }
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  if (lid == 0 && live) {
+    ulong sum = 0, rem;
+    uint pos = 0, prev = 0;
+    for (uint y = 0; y < h; ++y) {
+      if (parked) {
+        const ulong s = (ulong)q[(ulong)y * w] | ((ulong)q[(ulong)y * w + 1] << 32);
+        const uint p = rows[y];
+        q[(ulong)y * w] = (uint)sum;
+        q[(ulong)y * w + 1] = (uint)(sum >> 32);
+        rows[y] = pos;
+        sum += s;
+        pos += p;
+      } else {
+        sum += f[y];
+        pos += f[y] != 0;
+        const uint c = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + pos;
+        q[y] = c - prev;
+        prev = c;
+      }
+    }
+  }
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  for (uint y = lid; (parked || !live) && y < h; y += L) {
+    const ulong k0 = (ulong)y * w;
+    if (!live) {
+      for (uint x = 0; x < w; ++x)
+        q[k0 + x] = 0;
+      continue;
+    }
+    ulong sum = (ulong)q[k0] | ((ulong)q[k0 + 1] << 32), rem;
+    uint pos = rows[y];
+    const uint start = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + pos;
+    for (uint x = 0; x < w; ++x) {
+      const ulong fk = f[k0 + x];
+      sum += fk;
+      pos += fk != 0;
+      q[k0 + x] = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + pos - start;
+    }
+  }
+  barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
+  return ae_cl_qs_columns(q, rows, w, h, n8 ? w & ~7u : 0);
+}
+
 /* One work-group per tile: the tile's table, row sums, units and energy. */
 __kernel void ae_k_sat_build(__global const float *pixels, uint width, uint channels, double c0,
                              double c1, double c2, __global const double *row_omega,
@@ -1087,10 +1172,9 @@ __kernel void ae_k_sat_build(__global const float *pixels, uint width, uint chan
   const uint ti = get_group_id(0);
   const ae_cl_tile t = tiles[ti];
   double e = 0.0;
-  uint units = ae_cl_quantize_scan(pixels, width, channels, c0, c1, c2, row_omega, 0, t.x0, t.y0,
-                                   t.w, t.h, scratch + t.offset, table + t.offset,
-                                   row_cdf + t.row_offset, lred, lsum, lcnt, hist, hrows, lstate,
-                                   &e);
+  uint units = ae_cl_sat_cumulative(pixels, width, channels, c0, c1, c2, row_omega, t.x0, t.y0,
+                                    t.w, t.h, scratch + t.offset, table + t.offset,
+                                    row_cdf + t.row_offset, lred, lsum, lcnt, lstate, &e);
   if (get_local_id(0) == 0) {
     tiles[ti].units = units;
     energy[ti] = e;

@@ -24,6 +24,7 @@
 #include "test_util.h"
 #include "testmaps.h"
 
+#include <adaptenv/opencl/shared_math.h> /* the fixed point of the build */
 #include <float.h>
 #include <unistd.h>
 
@@ -213,6 +214,100 @@ static void check_sampler(const char *name, const ae_envmap *m, const ae_sampler
 }
 
 /* Builds map + sampler from RGB (channels 3) or Y (1) pixels and checks them. */
+/* The tile tables' rounding (lib/tables/quantize.h, the cumulative rule),
+   recomputed from the map's own weights in 128-bit integers: the fixed
+   point f_k of each pixel (row-major in its tile), F, P and B = 2^32 - 1 - P,
+   C_k = floor(S_k B / F) + P_k. Every pixel must hold C_k - C_(k-1) units
+   exactly; so the tile holds 2^32 - 1, a positive pixel at least 1 and
+   within one unit of 1 + f_k B / F, a zero pixel none; E_t = F / scale. */
+static void check_rounding(const char *name, const ae_envmap *m, const ae_sampler *s) {
+  ae_sampler_info si;
+  ae_sampler_get_info(s, &si);
+  if (si.table_skipped)
+    return;
+  uint64_t bad_total = 0, bad_px = 0, bad_pos = 0, bad_bound = 0, bad_energy = 0, tiles = 0;
+  long double worst = 0.0L;
+  for (uint32_t t = 0; t < si.tile_rows * si.tile_cols; ++t) {
+    ae_tile_info ti;
+    ae_sampler_get_tile_info(s, t, &ti);
+    const ae_rect r = ti.rect;
+    const uint64_t n = (uint64_t)(r.x1 - r.x0) * (r.y1 - r.y0);
+    double max = 0.0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x)
+        max = fmax(max, pixel_weight(m, x, y));
+    if (!(max > 0.0)) {
+      bad_total += ti.units != 0;
+      continue;
+    }
+    ++tiles;
+    const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
+    uint64_t F = 0, P = 0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        F += f;
+        P += f != 0;
+      }
+    const uint64_t B = 0xFFFFFFFFull - P;
+    bad_energy += ti.energy != (double)F / scale;
+    uint64_t S = 0, Pk = 0, prev = 0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        S += f;
+        Pk += f != 0;
+        const uint64_t C = (uint64_t)(((unsigned __int128)S * B) / F) + Pk;
+        const uint64_t want = C - prev;
+        prev = C;
+        const ae_rect px = {x, y, x + 1, y + 1};
+        uint64_t q = ~0ull;
+        ae_sampler_tile_rect_units(s, t, &px, &q);
+        bad_px += q != want;
+        if (f == 0) {
+          bad_pos += q != 0;
+          continue;
+        }
+        bad_pos += q < 1;
+        const long double dev = fabsl((long double)q - 1.0L - (long double)f * B / F);
+        worst = dev > worst ? dev : worst;
+        bad_bound += !(dev < 1.0L);
+      }
+    bad_total += prev != 0xFFFFFFFFull || ti.units != 0xFFFFFFFFull;
+  }
+  TU_CHECK(bad_total == 0, "%s: %llu tiles whose units are not 2^32 - 1 (or 0 without energy)",
+           name, (unsigned long long)bad_total);
+  TU_CHECK(bad_px == 0, "%s: %llu pixels off the cumulative rule", name,
+           (unsigned long long)bad_px);
+  TU_CHECK(bad_pos == 0, "%s: %llu pixels with 0 units and weight > 0, or units and weight 0",
+           name, (unsigned long long)bad_pos);
+  TU_CHECK(bad_bound == 0, "%s: %llu pixels a unit or more off 1 + f B / F (worst %.3Lg)", name,
+           (unsigned long long)bad_bound, worst);
+  TU_CHECK(bad_energy == 0, "%s: %llu tiles with E_t != F / scale", name,
+           (unsigned long long)bad_energy);
+  (void)tiles;
+}
+
+/* check_rounding on the tables of every ISA this CPU runs. */
+static void check_rounding_isas(const char *name, const ae_envmap *m, uint32_t tile_rows,
+                                uint32_t tile_cols) {
+  for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
+    if (!ae_isa_supported((ae_isa)isa))
+      continue;
+    ae_sampler_config cfg;
+    ae_sampler_config_init(&cfg);
+    cfg.tile_rows = tile_rows;
+    cfg.tile_cols = tile_cols;
+    cfg.isa = (ae_isa)isa;
+    ae_sampler *s = NULL;
+    char label[160];
+    snprintf(label, sizeof label, "%s (%s)", name, ae_isa_name((ae_isa)isa));
+    if (TU_OK_IF(ae_sampler_create(m, &cfg, &s)))
+      check_rounding(label, m, s);
+    ae_sampler_release(s);
+  }
+}
+
 static void run_map(const char *name, const float *pixels, uint32_t W, uint32_t H,
                     uint32_t channels, uint32_t tile_rows, uint32_t tile_cols,
                     const float *rotation) {
@@ -236,6 +331,7 @@ static void run_map(const char *name, const float *pixels, uint32_t W, uint32_t 
     tu_info("%-34s %ux%u tiles %ux%u%s", name, W, H, si.tile_rows, si.tile_cols,
             si.table_skipped ? " (constant: no table)" : "");
     check_sampler(name, m, s, (uint64_t)W * 7919u + H);
+    check_rounding_isas(name, m, tile_rows, tile_cols);
   }
   ae_sampler_release(s);
   ae_envmap_release(m);

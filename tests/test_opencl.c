@@ -692,6 +692,8 @@ int main(void) {
       {"half-constant 640x320", NULL, 640, 320, 0, 0, 0},
       /* tiles 6-7 pixels wide: narrower than the build's 8-wide passes */
       {"noise 200x90", aet_make_noise(200, 90, 3, 0.0f, 2.0f), 200, 90, 0, 0, 0},
+      /* 1-pixel-wide tiles: the device's cumulative pass runs them alone */
+      {"noise 40x24 4x40", aet_make_noise(40, 24, 5, 0.0f, 2.0f), 40, 24, 0, 4, 40},
   };
   const int ncases = (int)(sizeof cases / sizeof cases[0]);
   /* Large constant regions (ties in the largest-remainder rounding) and a
