@@ -88,6 +88,31 @@ static inline void vd_load_rgb(const float *p, VD *r, VD *g, VD *b) {
   *b = _mm256_cvtps_pd(bb);
 }
 
+/* The same for 8 pixels (24 floats) in two vectors: pixels 0-3 in the low
+   128-bit lanes, 4-7 in the high ones, one set of shuffles for both. */
+static inline void vd_load_rgb_pair(const float *p, VD *r0, VD *g0, VD *b0, VD *r1, VD *g1,
+                                    VD *b1) {
+  const __m256 a = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p)), _mm_loadu_ps(p + 12), 1);
+  const __m256 c = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p + 4)), _mm_loadu_ps(p + 16), 1);
+  const __m256 e = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(p + 8)), _mm_loadu_ps(p + 20), 1);
+  const __m256 rr = _mm256_shuffle_ps(_mm256_shuffle_ps(a, c, _MM_SHUFFLE(2, 2, 3, 0)),
+                                      _mm256_shuffle_ps(c, e, _MM_SHUFFLE(1, 1, 2, 2)),
+                                      _MM_SHUFFLE(2, 0, 1, 0));
+  const __m256 gg = _mm256_shuffle_ps(_mm256_shuffle_ps(a, c, _MM_SHUFFLE(0, 0, 1, 1)),
+                                      _mm256_shuffle_ps(c, e, _MM_SHUFFLE(2, 2, 3, 3)),
+                                      _MM_SHUFFLE(2, 0, 2, 0));
+  const __m256 bb = _mm256_shuffle_ps(_mm256_shuffle_ps(a, c, _MM_SHUFFLE(1, 1, 2, 2)),
+                                      _mm256_shuffle_ps(e, e, _MM_SHUFFLE(3, 3, 0, 0)),
+                                      _MM_SHUFFLE(2, 0, 2, 0));
+  *r0 = _mm256_cvtps_pd(_mm256_castps256_ps128(rr));
+  *g0 = _mm256_cvtps_pd(_mm256_castps256_ps128(gg));
+  *b0 = _mm256_cvtps_pd(_mm256_castps256_ps128(bb));
+  *r1 = _mm256_cvtps_pd(_mm256_extractf128_ps(rr, 1));
+  *g1 = _mm256_cvtps_pd(_mm256_extractf128_ps(gg, 1));
+  *b1 = _mm256_cvtps_pd(_mm256_extractf128_ps(bb, 1));
+}
+#define AE_SAT_RGB_PAIRS 1
+
 typedef __m128i VS;
 static inline VQ vq_and(VQ a, VQ b) { return _mm256_and_si256(a, b); }
 /* v where m, else 0; and lanes of -1 where a == b */

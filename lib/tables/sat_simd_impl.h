@@ -28,7 +28,18 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
     const VD c0 = vd_set1(coeff[0]), c1 = vd_set1(coeff[1]), c2 = vd_set1(coeff[2]);
     const float *p = px;
     uint64_t *o = row;
-#pragma GCC unroll 2
+#ifdef AE_SAT_RGB_PAIRS
+    /* two vectors of pixels from one set of loads and shuffles */
+    for (; x + 2 * AE_QLV <= w; x += 2 * AE_QLV, p += 6 * AE_QLV, o += 2 * AE_QLV) {
+      VD R0, G0, B0, R1, G1, B1;
+      vd_load_rgb_pair(p, &R0, &G0, &B0, &R1, &G1, &B1);
+      const VD v0 = vd_mul(vd_add(vd_add(vd_mul(c0, R0), vd_mul(c1, G0)), vd_mul(c2, B0)), om);
+      const VD v1 = vd_mul(vd_add(vd_add(vd_mul(c0, R1), vd_mul(c1, G1)), vd_mul(c2, B1)), om);
+      vq_store(o, vd_as_q(v0));
+      vq_store(o + AE_QLV, vd_as_q(v1));
+      vmax = vd_max(vmax, vd_max(v0, v1));
+    }
+#endif
     for (; x + AE_QLV <= w; x += AE_QLV, p += 3 * AE_QLV, o += AE_QLV) {
       VD R, G, B;
       vd_load_rgb(p, &R, &G, &B);
@@ -80,7 +91,8 @@ static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale,
 /* The cumulative rule (quantize.h) over a whole tile, AE_QLV pixels at a
    time: S and P by one in-vector scan of the packed entries (the partial
    sums of f stay below 2^48, the counts land above), then floor(S B / F)
-   from a double estimate within 2^-18 of S B / F: its floor where the
+   from a double estimate within 2^-18 of S B / F (S B / F < 2^32; three
+   roundings of S, B / F and the product): its floor where the
    estimate is at least 2^-16 from an integer, else the exact floor step.
    Either way the floors are exact, so the integers are the scalar loop's. */
 static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
@@ -100,33 +112,42 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
     const uint32_t *above = first && y == 0 ? NULL : out - w;
     const uint32_t start = units;
     /* lanes of P - start and C - start (wrapping): the row's entries directly */
-    VQ Sb = vq_set1(sum), Pb = vq_set1((uint64_t)positive - start), Cv = vq_set1(0);
+    VQ Pb = vq_set1((uint64_t)positive - start), Cv = vq_set1(0);
     uint32_t x = 0;
-    for (; x + AE_QLV <= w; x += AE_QLV) {
-      const VQ sc = vq_scan(vq_load(gr + x));
-      const VQ part = vq_and(sc, LOW); /* < 2^44: exact as a double */
-      const VQ Sv = vq_add(part, Sb), Pv = vq_add(vq_srl(sc, 48), Pb);
-      const VD xd = vd_mul(
-          vd_add(vd_sub(vq_as_d(vq_or(part, BIGBITS)), BIG), vd_set1((double)(int64_t)sum)), R);
-      const VD fl = vd_floor(xd);
-      VQ e = vq_sub(vd_as_q(vd_add(fl, BIG)), BIGBITS); /* < 2^32 */
-      const VD off = vq_as_d(vq_and(vd_as_q(vd_sub(vd_sub(xd, fl), HALF)), ABS));
-      if (mq_any(mq_from_md(vd_gt(off, NEAR)))) {
-        /* S B - e F modulo 2^64 (S < 2^62, B and e < 2^32), within (-F, 2F) */
-        const VQ p1 = vq_add(vq_mul32(Sv, BUD), vq_sll(vq_mul32(vq_srl(Sv, 32), BUD), 32));
-        const VQ p2 = vq_add(vq_mul32(e, TLO), vq_sll(vq_mul32(e, THI), 32));
-        const VQ rem = vq_sub(p1, p2);
-        e = vq_sel(vq_gt_s(zq, rem), vq_sub(e, one),
-                   vq_sel(vq_gt_s(rem, TOTM1), vq_add(e, one), e));
+    while (x + AE_QLV <= w) {
+      /* S = base + O: O, the sum since the chunk's start, below 2^52 (at most
+         4096 pixels of f <= 2^40), so exact as a double; base rounded once */
+      const uint64_t base = sum;
+      const VD BASE = vd_set1((double)(int64_t)base);
+      const VQ BASEQ = vq_set1(base);
+      const uint32_t end = w - x > 4096 ? x + 4096 : w;
+      VQ Ob = zq, Ov = zq;
+      for (; x + AE_QLV <= end; x += AE_QLV) {
+        const VQ sc = vq_scan(vq_load(gr + x));
+        Ov = vq_add(vq_and(sc, LOW), Ob);
+        const VQ Pv = vq_add(vq_srl(sc, 48), Pb);
+        const VD xd = vd_mul(vd_add(vd_sub(vq_as_d(vq_or(Ov, BIGBITS)), BIG), BASE), R);
+        const VD fl = vd_floor(xd);
+        VQ e = vq_sub(vd_as_q(vd_add(fl, BIG)), BIGBITS); /* < 2^32 */
+        const VD off = vq_as_d(vq_and(vd_as_q(vd_sub(vd_sub(xd, fl), HALF)), ABS));
+        if (mq_any(mq_from_md(vd_gt(off, NEAR)))) {
+          /* S B - e F modulo 2^64 (S < 2^62, B and e < 2^32), within (-F, 2F) */
+          const VQ Sv = vq_add(Ov, BASEQ);
+          const VQ p1 = vq_add(vq_mul32(Sv, BUD), vq_sll(vq_mul32(vq_srl(Sv, 32), BUD), 32));
+          const VQ p2 = vq_add(vq_mul32(e, TLO), vq_sll(vq_mul32(e, THI), 32));
+          const VQ rem = vq_sub(p1, p2);
+          e = vq_sel(vq_gt_s(zq, rem), vq_sub(e, one),
+                     vq_sel(vq_gt_s(rem, TOTM1), vq_add(e, one), e));
+        }
+        Cv = vq_add(e, Pv);
+        VS o = vs_from_q(Cv);
+        if (!first || y) /* a constant test: cum_rows is inlined with first 0 or 1 */
+          o = vs_add(o, vs_load(above + x));
+        vs_store(out + x, o);
+        Ob = vq_bcast_last(Ov);
+        Pb = vq_bcast_last(Pv);
       }
-      Cv = vq_add(e, Pv);
-      VS o = vs_from_q(Cv);
-      if (above)
-        o = vs_add(o, vs_load(above + x));
-      vs_store(out + x, o);
-      Sb = vq_bcast_last(Sv);
-      Pb = vq_bcast_last(Pv);
-      sum = vq_last(Sv);
+      sum = base + vq_last(Ov);
     }
     if (x) {
       positive = (uint32_t)vq_last(Pb) + start;
