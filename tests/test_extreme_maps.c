@@ -216,10 +216,12 @@ static void check_sampler(const char *name, const ae_envmap *m, const ae_sampler
 /* Builds map + sampler from RGB (channels 3) or Y (1) pixels and checks them. */
 /* The tile tables' rounding (lib/tables/quantize.h, the cumulative rule),
    recomputed from the map's own weights in 128-bit integers: the fixed
-   point f_k of each pixel (row-major in its tile), F, P and B = 2^32 - 1 - P,
-   C_k = floor(S_k B / F) + P_k. Every pixel must hold C_k - C_(k-1) units
-   exactly; so the tile holds 2^32 - 1, a positive pixel at least 1 and
-   within one unit of 1 + f_k B / F, a zero pixel none; E_t = F / scale. */
+   point f_k of each pixel (row-major in its tile), F, the small weights
+   (0 < f < c, c = ceil(F / (2^32 - 1 - n))), their count P,
+   B = 2^32 - 1 - P, C_k = floor(S_k B / F) + P_k. Every pixel must hold
+   C_k - C_(k-1) units exactly; so the tile holds 2^32 - 1, a positive pixel
+   at least 1 and within one unit of [small] + f_k B / F, a zero pixel none;
+   E_t = F / scale. */
 static void check_rounding(const char *name, const ae_envmap *m, const ae_sampler *s) {
   ae_sampler_info si;
   ae_sampler_get_info(s, &si);
@@ -244,10 +246,13 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
     const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
     uint64_t F = 0, P = 0;
     for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x)
+        F += ae__to_fixed(pixel_weight(m, x, y), scale);
+    const uint64_t c = (F + (0xFFFFFFFFull - n) - 1) / (0xFFFFFFFFull - n);
+    for (uint32_t y = r.y0; y < r.y1; ++y)
       for (uint32_t x = r.x0; x < r.x1; ++x) {
         const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
-        F += f;
-        P += f != 0;
+        P += f != 0 && f < c;
       }
     const uint64_t B = 0xFFFFFFFFull - P;
     bad_energy += ti.energy != (double)F / scale;
@@ -256,7 +261,7 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
       for (uint32_t x = r.x0; x < r.x1; ++x) {
         const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
         S += f;
-        Pk += f != 0;
+        Pk += f != 0 && f < c;
         const uint64_t C = (uint64_t)(((unsigned __int128)S * B) / F) + Pk;
         const uint64_t want = C - prev;
         prev = C;
@@ -269,7 +274,8 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
           continue;
         }
         bad_pos += q < 1;
-        const long double dev = fabsl((long double)q - 1.0L - (long double)f * B / F);
+        const long double dev =
+            fabsl((long double)q - (f < c ? 1.0L : 0.0L) - (long double)f * B / F);
         worst = dev > worst ? dev : worst;
         bad_bound += !(dev < 1.0L);
       }
@@ -281,7 +287,7 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
            (unsigned long long)bad_px);
   TU_CHECK(bad_pos == 0, "%s: %llu pixels with 0 units and weight > 0, or units and weight 0",
            name, (unsigned long long)bad_pos);
-  TU_CHECK(bad_bound == 0, "%s: %llu pixels a unit or more off 1 + f B / F (worst %.3Lg)", name,
+  TU_CHECK(bad_bound == 0, "%s: %llu pixels a unit or more off [small] + f B / F (worst %.3Lg)", name,
            (unsigned long long)bad_bound, worst);
   TU_CHECK(bad_energy == 0, "%s: %llu tiles with E_t != F / scale", name,
            (unsigned long long)bad_energy);
@@ -476,10 +482,11 @@ static void test_many_units(void) {
     TU_CHECK(total > (1ull << 32) * 100, "tiles hold %llu units in all", (unsigned long long)total);
     /* Rectangles spanning many tiles: weight against the exact sum, within
        the cumulative rule's bound. In a tile (Q = 2^32 - 1 units for E) a
-       positive pixel holds 1 + w B / E + d units, |d| < 1, B = Q - P, so a
-       piece with n pixels and exact weight X reads (E / Q)(n + sum d) +
-       X - X P / Q: off by at most (2 n E + P X) / Q (P <= the tile's
-       pixels), plus the fixed point's 2^-40 relative. */
+       positive pixel holds s + w B / E + d units, s = 1 for a small weight
+       (else 0), |d| < 1, B = Q - P, so a piece with n pixels and exact
+       weight X reads (E / Q) sum(s + d) + X - X P / Q: off by at most
+       (2 n E + P X) / Q (P <= the tile's pixels), plus the fixed point's
+       2^-40 relative. */
     const ae_rect rects[] = {{0, 0, W, H}, {1, 1, W - 1, H - 1}, {W - 700, 3, W, 900},
                              {100, 60, 1900, 70}, {0, 0, 1, H}, {0, H - 1, W, H}};
     for (size_t i = 0; i < sizeof rects / sizeof rects[0]; ++i) {

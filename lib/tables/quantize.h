@@ -1,29 +1,35 @@
 /* Deterministic quantization of non-negative weights onto 32-bit integer
    units, by two rules. Both first make the weights fixed point relative to a
    power of two above their maximum (exact scaling, independent of summation
-   order), f_k, with F = sum(f) exact and P the number of positive weights,
-   and share a budget of B = 2^32 - 1 - P units by floors of f * B / F. Both
-   depend only on the weights, never on threads or ISA.
+   order), f_k, with F = sum(f) exact, and share a budget B of units by floors
+   of f * B / F. Both depend only on the weights, never on threads or ISA.
 
-   The cumulative rule (the per-tile tables: one pass in index order): with
-   S_k = f_0 + ... + f_k and P_k the positive weights among them,
+   The cumulative rule (the per-tile tables: one pass in index order). Small
+   weights, 0 < f_k < c with c = ceil(F / (2^32 - 1 - n)) for n weights
+   (ae__cum_small), each have one unit reserved: with P of them,
+   B = 2^32 - 1 - P, S_k = f_0 + ... + f_k and P_k the small ones among them,
      C_k = floor(S_k * B / F) + P_k,   q_k = C_k - C_(k-1)   (C_(-1) = 0).
-   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, and a positive
-   weight gets its reserved unit plus floor(f_k B / F) or its ceiling:
-   |q_k - 1 - f_k B / F| < 1. C_k, the running sum of the units, is what a
-   row-major pass stores.
+   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, and
+   |q_k - [f_k small] - f_k B / F| < 1 (a difference of two floors whose
+   arguments differ by f_k B / F). Every positive weight gets a unit: a small
+   one its reserved unit, any other f_k B / F >= c B / F >= 1 (B >=
+   2^32 - 1 - n), hence a floor difference >= 1. Small means worth less than
+   about one unit: where no weight is, the units are the plain proportional
+   shares of 2^32 - 1. C_k, the running sum of the units, is what a row-major
+   pass stores.
 
    The largest-remainder rule (the tile CDF and the light grid's cell
-   distributions: small arrays): q_k = floor(f_k * B / F) plus one unit to
-   the D = B - sum(q) weights with the largest remainders (ties: lower index
-   first); finally every positive weight that still has 0 units gets 1. So
-   sum(q) <= 2^32 - 1, q > 0 exactly where w > 0, and |q_k - f_k B / F| < 1
-   but for those raised to 1. */
+   distributions: small arrays), with B = 2^32 - 1 - (number of positive
+   weights): q_k = floor(f_k * B / F) plus one unit to the D = B - sum(q)
+   weights with the largest remainders (ties: lower index first); finally
+   every positive weight that still has 0 units gets 1. So sum(q) <=
+   2^32 - 1, q > 0 exactly where w > 0, and |q_k - f_k B / F| < 1 but for
+   those raised to 1. */
 #ifndef AE_QUANTIZE_H
 #define AE_QUANTIZE_H
 
-/* ae__fixed_bits, ae__fixed_scale, ae__to_fixed, ae__floor_step (the
-   per-element arithmetic, shared with the device build): */
+/* ae__fixed_bits, ae__fixed_scale, ae__to_fixed, ae__floor_step,
+   ae__cum_small (the arithmetic shared with the device build): */
 #include <adaptenv/opencl/shared_math.h>
 #include <adaptenv/status.h>
 #include <math.h>
@@ -106,35 +112,34 @@ ae_status ae__quantize_weights(const double *w, uint32_t n, uint32_t *q, uint32_
 
 /* Constants of one array's cumulative quantization: F = total (> 0, <=
    2^62), B = budget, ratio = B / F in double (an estimate: the floors are
-   corrected exactly), scale the fixed-point scale of the weights. */
+   corrected exactly). */
 typedef struct ae__cum_rule {
   uint64_t total, budget;
-  double ratio, scale;
+  double ratio;
 } ae__cum_rule;
 
 /* Where a pass in index order stands: S, P and C of the last element
    (all 0 before the first). */
 typedef struct ae__cum_state {
   uint64_t sum;      /* S_k */
-  uint32_t positive; /* P_k */
+  uint32_t small;    /* P_k: the small weights so far */
   uint32_t units;    /* C_k (< 2^32) */
 } ae__cum_state;
 
-static inline ae__cum_rule ae__cum_rule_make(uint64_t total, uint32_t positive, double scale) {
+static inline ae__cum_rule ae__cum_rule_make(uint64_t total, uint32_t small) {
   ae__cum_rule r;
   r.total = total;
-  r.budget = 0xFFFFFFFFull - positive;
+  r.budget = 0xFFFFFFFFull - small;
   r.ratio = (double)r.budget / (double)(int64_t)total;
-  r.scale = scale;
   return r;
 }
 
 /* C_k once S_k and P_k are known: the floor step is exact for S_k <= F <=
    2^62 (its estimate is within one of the floor, the remainder then within
    (-F, 2F)). */
-static inline uint32_t ae__cum_units(const ae__cum_rule *r, uint64_t sum, uint32_t positive) {
+static inline uint32_t ae__cum_units(const ae__cum_rule *r, uint64_t sum, uint32_t small) {
   uint64_t rem;
-  return (uint32_t)ae__floor_step(sum, r->budget, r->total, r->ratio, &rem) + positive;
+  return (uint32_t)ae__floor_step(sum, r->budget, r->total, r->ratio, &rem) + small;
 }
 
 #endif

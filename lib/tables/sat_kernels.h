@@ -8,8 +8,8 @@
 #include "tables/quantize.h"
 #include "tables/tables.h"
 
-/* The positive flag of a packed fixed-point weight (fixed_pack). */
-#define AE_CUM_POSITIVE (1ull << 48)
+/* The small-weight flag of a packed fixed-point weight (fixed_pack). */
+#define AE_CUM_SMALL (1ull << 48)
 
 typedef struct ae__sat_kernels {
   /* out[x] = bits of the importance weight of pixel x of a row of w pixels
@@ -17,9 +17,13 @@ typedef struct ae__sat_kernels {
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
                         double omega, uint64_t *out, double max_in);
   /* The sum of f_k = ae__to_fixed(the double whose bits f[k] holds, scale)
-     over k, the non-zero ones counted into *positive; f[k] becomes f_k +
-     AE_CUM_POSITIVE [f_k > 0] (f_k <= 2^40), the packed form cum_row reads. */
-  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint32_t *positive);
+     over k; f[k] becomes f_k + AE_CUM_SMALL [0 < f_k < small] (f_k <= 2^40),
+     the packed form cum_tile reads, and *count the number of flagged ones. */
+  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t small,
+                         uint32_t *count);
+  /* The packed entries' flags set again for another threshold; returns how
+     many are set. */
+  uint32_t (*flag_small)(uint64_t *g, uint32_t n, uint64_t small);
   /* A tile's table by the cumulative rule (quantize.h), from its w x h
      packed entries g: q = the inclusive 2D prefix sums, rows[y] = the last
      column; s where the pass stands (all 0 before), advanced past the

@@ -58,34 +58,60 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
   return max;
 }
 
-static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale,
-                                      uint32_t *positive) {
+static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t small,
+                                      uint32_t *count) {
   const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0),
-           POS = vq_set1(AE_CUM_POSITIVE), LOW = vq_set1(AE_CUM_POSITIVE - 1);
-  VQ tot = zq, pos = zq;
+           FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
+           SMALL = vq_set1(small); /* <= 2^31 + 1 */
+  VQ tot = zq, cnt = zq;
   uint32_t k = 0;
   for (; k + AE_QLV <= n; k += AE_QLV) {
-    /* ae__to_fixed lane by lane, packed: (r + [r = 0] + 2^48) where v > 0 */
+    /* ae__to_fixed lane by lane (r + [r = 0] where v > 0, else 0), plus the
+       flag where it is below `small` */
     const VD v = vq_as_d(vq_load(f + k));
-    const VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
-    const VQ live = vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(vq_add(r, POS), vq_eq_m(r, zq)));
-    tot = vq_add(tot, vq_and(live, LOW));
-    pos = vq_add(pos, vq_srl(live, 48));
-    vq_store(f + k, live);
+    VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
+    r = vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(r, vq_eq_m(r, zq)));
+    /* r < 2^41 and 0 < small: signed compares are exact; 0 is not flagged */
+    const VQ g = vq_add(r, vq_and_m(mq_and(vq_gt_s(SMALL, r), vq_gt_s(r, zq)), FLAG));
+    tot = vq_add(tot, vq_and(g, LOW));
+    cnt = vq_add(cnt, vq_srl(g, 48));
+    vq_store(f + k, g);
   }
   uint64_t total = vq_hsum(tot);
-  uint32_t count = (uint32_t)vq_hsum(pos);
+  uint32_t c = (uint32_t)vq_hsum(cnt);
   for (; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     const uint64_t r = ae__to_fixed(v, scale);
+    const int flag = r != 0 && r < small;
     total += r;
-    count += r != 0;
-    f[k] = r ? r + AE_CUM_POSITIVE : 0;
+    c += (uint32_t)flag;
+    f[k] = r + (flag ? AE_CUM_SMALL : 0);
   }
-  *positive = count;
+  *count = c;
   return total;
+}
+
+static uint32_t AE_SAT_FN(flag_small)(uint64_t *g, uint32_t n, uint64_t small) {
+  const VQ zq = vq_set1(0), FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
+           SMALL = vq_set1(small); /* <= 2^31 + 1 */
+  VQ cnt = zq;
+  uint32_t k = 0;
+  for (; k + AE_QLV <= n; k += AE_QLV) {
+    const VQ f = vq_and(vq_load(g + k), LOW);
+    const VQ fl = vq_and_m(mq_and(vq_gt_s(SMALL, f), vq_gt_s(f, zq)), FLAG);
+    cnt = vq_add(cnt, vq_srl(fl, 48));
+    vq_store(g + k, vq_add(f, fl));
+  }
+  uint32_t c = (uint32_t)vq_hsum(cnt);
+  for (; k < n; ++k) {
+    const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
+    const int flag = f != 0 && f < small;
+    c += (uint32_t)flag;
+    g[k] = f + (flag ? AE_CUM_SMALL : 0);
+  }
+  return c;
 }
 
 /* The cumulative rule (quantize.h) over a whole tile, AE_QLV pixels at a
@@ -103,16 +129,16 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0), one = vq_set1(1),
            BUD = vq_set1(cr->budget), TLO = vq_set1(cr->total & 0xFFFFFFFFull),
            THI = vq_set1(cr->total >> 32), TOTM1 = vq_set1(cr->total - 1),
-           LOW = vq_set1(AE_CUM_POSITIVE - 1), ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
+           LOW = vq_set1(AE_CUM_SMALL - 1), ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
   uint64_t sum = st->sum;
-  uint32_t positive = st->positive, units = st->units;
+  uint32_t flagged = st->small, units = st->units;
   for (uint32_t y = 0; y < h; ++y) {
     const uint64_t *gr = g + (size_t)y * w;
     uint32_t *out = q + (size_t)y * w;
     const uint32_t *above = first && y == 0 ? NULL : out - w;
     const uint32_t start = units;
     /* lanes of P - start and C - start (wrapping): the row's entries directly */
-    VQ Pb = vq_set1((uint64_t)positive - start), Cv = vq_set1(0);
+    VQ Pb = vq_set1((uint64_t)flagged - start), Cv = vq_set1(0);
     uint32_t x = 0;
     while (x + AE_QLV <= w) {
       /* S = base + O: O, the sum since the chunk's start, below 2^52 (at most
@@ -150,19 +176,19 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
       sum = base + vq_last(Ov);
     }
     if (x) {
-      positive = (uint32_t)vq_last(Pb) + start;
+      flagged = (uint32_t)vq_last(Pb) + start;
       units = (uint32_t)vq_last(Cv) + start;
     }
     for (; x < w; ++x) {
-      sum += gr[x] & (AE_CUM_POSITIVE - 1);
-      positive += (uint32_t)(gr[x] >> 48);
-      units = ae__cum_units(cr, sum, positive);
+      sum += gr[x] & (AE_CUM_SMALL - 1);
+      flagged += (uint32_t)(gr[x] >> 48);
+      units = ae__cum_units(cr, sum, flagged);
       out[x] = units - start + (above ? above[x] : 0u);
     }
     rows[y] = out[w - 1];
   }
   st->sum = sum;
-  st->positive = positive;
+  st->small = flagged;
   st->units = units;
 }
 
@@ -176,5 +202,5 @@ static void AE_SAT_FN(cum_tile)(const uint64_t *g, uint32_t w, uint32_t h,
     AE_SAT_FN(cum_rows)(g + w, w, h - 1, cr, q + w, rows + 1, st, 0);
 }
 
-const ae__sat_kernels AE_SAT_FN(ae__sat_kernels) = {AE_SAT_FN(weights_row),
-                                                    AE_SAT_FN(fixed_pack), AE_SAT_FN(cum_tile)};
+const ae__sat_kernels AE_SAT_FN(ae__sat_kernels) = {
+    AE_SAT_FN(weights_row), AE_SAT_FN(fixed_pack), AE_SAT_FN(flag_small), AE_SAT_FN(cum_tile)};

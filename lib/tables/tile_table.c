@@ -36,44 +36,57 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint32_t *positive) {
+static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint64_t small,
+                                  uint32_t *count) {
   uint64_t total = 0;
-  uint32_t pos = 0;
+  uint32_t c = 0;
   for (uint32_t k = 0; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     const uint64_t r = ae__to_fixed(v, scale);
+    const int flag = r != 0 && r < small;
     total += r;
-    pos += r != 0;
-    f[k] = r ? r + AE_CUM_POSITIVE : 0;
+    c += (uint32_t)flag;
+    f[k] = r + (flag ? AE_CUM_SMALL : 0);
   }
-  *positive = pos;
+  *count = c;
   return total;
+}
+
+static uint32_t flag_small_scalar(uint64_t *g, uint32_t n, uint64_t small) {
+  uint32_t c = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
+    const int flag = f != 0 && f < small;
+    c += (uint32_t)flag;
+    g[k] = f + (flag ? AE_CUM_SMALL : 0);
+  }
+  return c;
 }
 
 static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r,
                             uint32_t *q, uint32_t *rows, ae__cum_state *s) {
   uint64_t sum = s->sum;
-  uint32_t positive = s->positive, units = s->units;
+  uint32_t flagged = s->small, units = s->units;
   for (uint32_t y = 0; y < h; ++y) {
     const uint64_t *gr = g + (size_t)y * w;
     uint32_t *out = q + (size_t)y * w;
     const uint32_t start = units;
     for (uint32_t x = 0; x < w; ++x) {
-      sum += gr[x] & (AE_CUM_POSITIVE - 1);
-      positive += (uint32_t)(gr[x] >> 48);
-      units = ae__cum_units(r, sum, positive);
+      sum += gr[x] & (AE_CUM_SMALL - 1);
+      flagged += (uint32_t)(gr[x] >> 48);
+      units = ae__cum_units(r, sum, flagged);
       out[x] = units - start + (y ? out[x - (size_t)w] : 0u);
     }
     rows[y] = out[w - 1];
   }
   s->sum = sum;
-  s->positive = positive;
+  s->small = flagged;
   s->units = units;
 }
 
 static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_pack_scalar,
-                                                     cum_tile_scalar};
+                                                     flag_small_scalar, cum_tile_scalar};
 
 static void build_tile(void *context, uint32_t index, uint32_t worker) {
   build_job *job = (build_job *)context;
@@ -98,12 +111,18 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
     return;
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
-  uint32_t positive = 0;
-  const uint64_t total = K->fixed_pack(f, n, scale, &positive);
+  /* The small weights by a bound first: with F <= n m (m the largest f)
+     none is below ceil(F / (2^32 - 1 - n)) when none is below the bound's
+     threshold, the common case; else they are flagged again, exactly. */
+  const uint64_t top = ae__to_fixed(max, scale);
+  uint32_t count = 0;
+  const uint64_t total = K->fixed_pack(f, n, scale, ae__cum_small(n, (uint64_t)n * top), &count);
+  if (count)
+    count = K->flag_small(f, n, ae__cum_small(n, total));
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
   /* One pass of the cumulative rule: the inclusive 2D prefix sums directly. */
-  const ae__cum_rule rule = ae__cum_rule_make(total, positive, scale);
+  const ae__cum_rule rule = ae__cum_rule_make(total, count);
   ae__cum_state state = {0, 0, 0};
   K->cum_tile(f, t->w, t->h, &rule, q, rows, &state);
   t->units = state.units; /* 2^32 - 1 */

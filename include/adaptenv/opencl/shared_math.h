@@ -130,6 +130,15 @@ AE_SHARED_FN ae_u64 AE_SHARED(floor_step)(ae_u64 f, ae_u64 budget, ae_u64 total,
   return (ae_u64)qk;
 }
 
+/* The cumulative rule's threshold (lib/tables/quantize.h) for n weights
+   (0 < n <= 2^31) of fixed-point total F (<= 2^62): ceil(F / (2^32 - 1 - n)).
+   Weights below it get a reserved unit; the others' share of the budget is
+   at least one unit. */
+AE_SHARED_FN ae_u64 AE_SHARED(cum_small)(ae_u64 n, ae_u64 total) {
+  const ae_u64 room = (ae_u64)0xFFFFFFFFu - n;
+  return (total + room - 1) / room;
+}
+
 /* ---- map geometry ------------------------------------------------------- */
 
 /* Importance of an RGB pixel: (c0 R + c1 G) + c2 B, each product rounded. */
