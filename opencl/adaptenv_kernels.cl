@@ -1074,14 +1074,16 @@ AE_CL_INLINE uint ae_cl_quantize_scan(__global const float *pixels, uint width, 
 }
 
 /* The tile tables' own rule, the core's cumulative one (lib/tables/quantize.h,
-   tile_table.c): C_k = floor(S_k B / F) + P_k over the tile in row-major
-   order (P_k: the small weights so far, B = 2^32 - 1 - P), each row's entries
+   tile_table.c): C_k = floor(S_k B / F') + P_k over the tile in row-major
+   order (S_k: the sum of the weights that are not small, F' its total, P_k:
+   the small ones so far, B = 2^32 - 1 - P), each row's entries
    C - C(row start), then the column scans. After phases 1 and 2 (f the
-   fixed-point weights): the rows' sums of f and counts of small ones, parked
-   in the row's first two entries of q and in rows; work-item 0 turns them
-   into each row's starting S and P and finds B; each row is then one
-   work-item's loop. A 1-pixel-wide tile has no room to park a sum: work-item
-   0 runs it alone. Every barrier is unconditional. */
+   fixed-point weights): the rows' sums of the weights that are not small and
+   counts of small ones, parked in the row's first two entries of q and in
+   rows; work-item 0 turns them into each row's starting S and P and finds F'
+   and B; each row is then one work-item's loop. A 1-pixel-wide tile has no
+   room to park a sum: work-item 0 runs it alone. Every barrier is
+   unconditional. */
 AE_CL_INLINE uint ae_cl_sat_cumulative(__global const float *pixels, uint width, uint channels,
                                        double c0, double c1, double c2,
                                        __global const double *row_omega, uint x0, uint y0,
@@ -1099,15 +1101,18 @@ AE_CL_INLINE uint ae_cl_sat_cumulative(__global const float *pixels, uint width,
   uint positive;
   const ulong total = ae_cl_qs_fixed(f, n, n8, live, scale, lsum, lcnt, lstate, &positive);
   *energy_out = live ? (double)total / scale : 0.0;
-  const ulong small = live ? ae_cl_cum_small(n, total) : 0;
+  const ulong top = live ? ae_cl_to_fixed(mx, scale) : 0;
+  const ulong c = live ? ae_cl_cum_small(n, total) : 0;
+  const ulong small = c < top ? c : top;
   const int parked = live && w >= 2; /* uniform */
   for (uint y = lid; parked && y < h; y += L) {
     ulong sum = 0;
     uint cnt = 0;
     for (uint x = 0; x < w; ++x) {
       const ulong fk = f[(ulong)y * w + x];
-      sum += fk;
-      cnt += fk != 0 && fk < small;
+      const int sm = fk != 0 && fk < small;
+      sum += sm ? 0 : fk;
+      cnt += sm;
     }
     q[(ulong)y * w] = (uint)sum;
     q[(ulong)y * w + 1] = (uint)(sum >> 32);
@@ -1120,32 +1125,38 @@ AE_CL_INLINE uint ae_cl_sat_cumulative(__global const float *pixels, uint width,
     if (parked) {
       for (uint y = 0; y < h; ++y) {
         const ulong s = (ulong)q[(ulong)y * w] | ((ulong)q[(ulong)y * w + 1] << 32);
-        const uint c = rows[y];
+        const uint k = rows[y];
         q[(ulong)y * w] = (uint)sum;
         q[(ulong)y * w + 1] = (uint)(sum >> 32);
         rows[y] = cnt;
         sum += s;
-        cnt += c;
+        cnt += k;
       }
-      lstate[2] = 0xFFFFFFFFul - cnt;
+      lstate[2] = sum;
+      lstate[3] = 0xFFFFFFFFul - cnt;
     } else {
-      for (uint y = 0; y < h; ++y)
-        cnt += f[y] != 0 && f[y] < small;
+      ulong shared = 0;
+      for (uint y = 0; y < h; ++y) {
+        const int sm = f[y] != 0 && f[y] < small;
+        shared += sm ? 0 : f[y];
+        cnt += sm;
+      }
       const ulong budget = 0xFFFFFFFFul - cnt;
-      const double ratio = (double)budget / (double)(long)total;
+      const double ratio = (double)budget / (double)(long)shared;
       cnt = 0;
       for (uint y = 0; y < h; ++y) {
-        sum += f[y];
-        cnt += f[y] != 0 && f[y] < small;
-        const uint c = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + cnt;
-        q[y] = c - prev;
-        prev = c;
+        const int sm = f[y] != 0 && f[y] < small;
+        sum += sm ? 0 : f[y];
+        cnt += sm;
+        const uint u = (uint)ae_cl_floor_step(sum, budget, shared, ratio, &rem) + cnt;
+        q[y] = u - prev;
+        prev = u;
       }
     }
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);
-  const ulong budget = parked ? lstate[2] : 0;
-  const double ratio = parked ? (double)budget / (double)(long)total : 0.0;
+  const ulong shared = parked ? lstate[2] : 0, budget = parked ? lstate[3] : 0;
+  const double ratio = parked ? (double)budget / (double)(long)shared : 0.0;
   for (uint y = lid; (parked || !live) && y < h; y += L) {
     const ulong k0 = (ulong)y * w;
     if (!live) {
@@ -1155,12 +1166,13 @@ AE_CL_INLINE uint ae_cl_sat_cumulative(__global const float *pixels, uint width,
     }
     ulong sum = (ulong)q[k0] | ((ulong)q[k0 + 1] << 32), rem;
     uint cnt = rows[y];
-    const uint start = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + cnt;
+    const uint start = (uint)ae_cl_floor_step(sum, budget, shared, ratio, &rem) + cnt;
     for (uint x = 0; x < w; ++x) {
       const ulong fk = f[k0 + x];
-      sum += fk;
-      cnt += fk != 0 && fk < small;
-      q[k0 + x] = (uint)ae_cl_floor_step(sum, budget, total, ratio, &rem) + cnt - start;
+      const int sm = fk != 0 && fk < small;
+      sum += sm ? 0 : fk;
+      cnt += sm;
+      q[k0 + x] = (uint)ae_cl_floor_step(sum, budget, shared, ratio, &rem) + cnt - start;
     }
   }
   barrier(CLK_LOCAL_MEM_FENCE | CLK_GLOBAL_MEM_FENCE);

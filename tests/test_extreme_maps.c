@@ -217,10 +217,11 @@ static void check_sampler(const char *name, const ae_envmap *m, const ae_sampler
 /* The tile tables' rounding (lib/tables/quantize.h, the cumulative rule),
    recomputed from the map's own weights in 128-bit integers: the fixed
    point f_k of each pixel (row-major in its tile), F, the small weights
-   (0 < f < c, c = ceil(F / (2^32 - 1 - n))), their count P,
-   B = 2^32 - 1 - P, C_k = floor(S_k B / F) + P_k. Every pixel must hold
-   C_k - C_(k-1) units exactly; so the tile holds 2^32 - 1, a positive pixel
-   at least 1 and within one unit of [small] + f_k B / F, a zero pixel none;
+   (0 < f < min(ceil(F / (2^32 - 1 - n)), max f)), their count P,
+   B = 2^32 - 1 - P, the others' sum F', C_k = floor(S_k B / F') + P_k (S_k
+   over the others). Every pixel must hold C_k - C_(k-1) units exactly; so
+   the tile holds 2^32 - 1, a small pixel 1 unit, any other positive one at
+   least 1 and within one unit of f_k B / F', a zero pixel none;
    E_t = F / scale. */
 static void check_rounding(const char *name, const ae_envmap *m, const ae_sampler *s) {
   ae_sampler_info si;
@@ -244,15 +245,21 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
     }
     ++tiles;
     const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
-    uint64_t F = 0, P = 0;
-    for (uint32_t y = r.y0; y < r.y1; ++y)
-      for (uint32_t x = r.x0; x < r.x1; ++x)
-        F += ae__to_fixed(pixel_weight(m, x, y), scale);
-    const uint64_t c = (F + (0xFFFFFFFFull - n) - 1) / (0xFFFFFFFFull - n);
+    uint64_t F = 0, P = 0, F2 = 0, top = 0;
     for (uint32_t y = r.y0; y < r.y1; ++y)
       for (uint32_t x = r.x0; x < r.x1; ++x) {
         const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
-        P += f != 0 && f < c;
+        F += f;
+        top = f > top ? f : top;
+      }
+    uint64_t c = (F + (0xFFFFFFFFull - n) - 1) / (0xFFFFFFFFull - n);
+    c = c < top ? c : top;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        const int small = f != 0 && f < c;
+        P += (uint64_t)small;
+        F2 += small ? 0 : f;
       }
     const uint64_t B = 0xFFFFFFFFull - P;
     bad_energy += ti.energy != (double)F / scale;
@@ -260,9 +267,10 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
     for (uint32_t y = r.y0; y < r.y1; ++y)
       for (uint32_t x = r.x0; x < r.x1; ++x) {
         const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
-        S += f;
-        Pk += f != 0 && f < c;
-        const uint64_t C = (uint64_t)(((unsigned __int128)S * B) / F) + Pk;
+        const int small = f != 0 && f < c;
+        S += small ? 0 : f;
+        Pk += (uint64_t)small;
+        const uint64_t C = (uint64_t)(((unsigned __int128)S * B) / F2) + Pk;
         const uint64_t want = C - prev;
         prev = C;
         const ae_rect px = {x, y, x + 1, y + 1};
@@ -274,8 +282,11 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
           continue;
         }
         bad_pos += q < 1;
-        const long double dev =
-            fabsl((long double)q - (f < c ? 1.0L : 0.0L) - (long double)f * B / F);
+        if (small) {
+          bad_bound += q != 1;
+          continue;
+        }
+        const long double dev = fabsl((long double)q - (long double)f * B / F2);
         worst = dev > worst ? dev : worst;
         bad_bound += !(dev < 1.0L);
       }
@@ -287,7 +298,7 @@ static void check_rounding(const char *name, const ae_envmap *m, const ae_sample
            (unsigned long long)bad_px);
   TU_CHECK(bad_pos == 0, "%s: %llu pixels with 0 units and weight > 0, or units and weight 0",
            name, (unsigned long long)bad_pos);
-  TU_CHECK(bad_bound == 0, "%s: %llu pixels a unit or more off [small] + f B / F (worst %.3Lg)", name,
+  TU_CHECK(bad_bound == 0, "%s: %llu pixels off 1 unit (small) or f B / F' by 1 or more (worst %.3Lg)", name,
            (unsigned long long)bad_bound, worst);
   TU_CHECK(bad_energy == 0, "%s: %llu tiles with E_t != F / scale", name,
            (unsigned long long)bad_energy);
@@ -482,11 +493,10 @@ static void test_many_units(void) {
     TU_CHECK(total > (1ull << 32) * 100, "tiles hold %llu units in all", (unsigned long long)total);
     /* Rectangles spanning many tiles: weight against the exact sum, within
        the cumulative rule's bound. In a tile (Q = 2^32 - 1 units for E) a
-       positive pixel holds s + w B / E + d units, s = 1 for a small weight
-       (else 0), |d| < 1, B = Q - P, so a piece with n pixels and exact
-       weight X reads (E / Q) sum(s + d) + X - X P / Q: off by at most
-       (2 n E + P X) / Q (P <= the tile's pixels), plus the fixed point's
-       2^-40 relative. */
+       pixel that is not small holds w B / E' + d units, |d| < 1, a small one
+       1 unit (B = Q - P, E' the others' weight, E - E' < P c E / F), so
+       a piece with n pixels and exact weight X is off by less than
+       (2 n E + 2 P X) / Q, plus the fixed point's 2^-40 relative. */
     const ae_rect rects[] = {{0, 0, W, H}, {1, 1, W - 1, H - 1}, {W - 700, 3, W, 900},
                              {100, 60, 1900, 70}, {0, 0, 1, H}, {0, H - 1, W, H}};
     for (size_t i = 0; i < sizeof rects / sizeof rects[0]; ++i) {
@@ -507,7 +517,7 @@ static void test_many_units(void) {
             piece += pixel_weight(m, x, y);
         const double n = (double)(x1 - x0) * (y1 - y0);
         const double nt = (double)(ti.rect.x1 - ti.rect.x0) * (ti.rect.y1 - ti.rect.y0);
-        bound += (2.0 * n * ti.energy + nt * piece) / (double)ti.units;
+        bound += (2.0 * n * ti.energy + 2.0 * nt * piece) / (double)ti.units;
         exact += piece;
       }
       bound += 1e-10 * exact;

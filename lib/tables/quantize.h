@@ -5,18 +5,19 @@
    of f * B / F. Both depend only on the weights, never on threads or ISA.
 
    The cumulative rule (the per-tile tables: one pass in index order). Small
-   weights, 0 < f_k < c with c = ceil(F / (2^32 - 1 - n)) for n weights
-   (ae__cum_small), each have one unit reserved: with P of them,
-   B = 2^32 - 1 - P, S_k = f_0 + ... + f_k and P_k the small ones among them,
-     C_k = floor(S_k * B / F) + P_k,   q_k = C_k - C_(k-1)   (C_(-1) = 0).
-   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, and
-   |q_k - [f_k small] - f_k B / F| < 1 (a difference of two floors whose
-   arguments differ by f_k B / F). Every positive weight gets a unit: a small
-   one its reserved unit, any other f_k B / F >= c B / F >= 1 (B >=
-   2^32 - 1 - n), hence a floor difference >= 1. Small means worth less than
-   about one unit: where no weight is, the units are the plain proportional
-   shares of 2^32 - 1. C_k, the running sum of the units, is what a row-major
-   pass stores.
+   weights, 0 < f_k < min(c, m) with c = ceil(F / (2^32 - 1 - n)) for n
+   weights of largest value m (ae__cum_small), hold exactly one unit each;
+   the others share the rest: with P small ones, B = 2^32 - 1 - P, F' the
+   others' sum, S_k the sum of the others among f_0 .. f_k and P_k the small
+   ones among them,
+     C_k = floor(S_k * B / F') + P_k,   q_k = C_k - C_(k-1)   (C_(-1) = 0).
+   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, q_k = 1 for a small
+   weight and otherwise |q_k - f_k B / F'| < 1 (a difference of two floors
+   whose arguments differ by f_k B / F'), with f_k B / F' >= 1: f_k >= c
+   gives c B / F >= 1 (B >= 2^32 - 1 - n, F' <= F), f_k = m gives
+   m B / (n m) >= 1. Small means worth less than about one unit: where no
+   weight is, the units are the plain proportional shares of 2^32 - 1. C_k,
+   the running sum of the units, is what a row-major pass stores.
 
    The largest-remainder rule (the tile CDF and the light grid's cell
    distributions: small arrays), with B = 2^32 - 1 - (number of positive

@@ -18,14 +18,15 @@ typedef struct ae__sat_kernels {
                         double omega, uint64_t *out, double max_in);
   /* The sum of f_k = ae__to_fixed(the double whose bits f[k] holds, scale)
      over k; f[k] becomes f_k + AE_CUM_SMALL [0 < f_k < small] (f_k <= 2^40),
-     the packed form cum_tile reads, and *count the number of flagged ones. */
+     and *count the number of flagged ones. */
   uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t small,
                          uint32_t *count);
-  /* The packed entries' flags set again for another threshold; returns how
-     many are set. */
-  uint32_t (*flag_small)(uint64_t *g, uint32_t n, uint64_t small);
+  /* The cumulative rule's packed form (quantize.h) from those entries:
+     AE_CUM_SMALL for 0 < f < small, else f; returns the sum of those small
+     f, *count how many there are. */
+  uint64_t (*flag_small)(uint64_t *g, uint32_t n, uint64_t small, uint32_t *count);
   /* A tile's table by the cumulative rule (quantize.h), from its w x h
-     packed entries g: q = the inclusive 2D prefix sums, rows[y] = the last
+     packed entries g (f, or AE_CUM_SMALL for a small weight): q = the inclusive 2D prefix sums, rows[y] = the last
      column; s where the pass stands (all 0 before), advanced past the
      tile. */
   void (*cum_tile)(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r, uint32_t *q,

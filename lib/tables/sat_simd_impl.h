@@ -63,7 +63,7 @@ static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale, uin
   const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0),
            FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
-           SMALL = vq_set1(small); /* <= 2^31 + 1 */
+           SMALL = vq_set1(small); /* <= 2^41 */
   VQ tot = zq, cnt = zq;
   uint32_t k = 0;
   for (; k + AE_QLV <= n; k += AE_QLV) {
@@ -93,25 +93,30 @@ static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale, uin
   return total;
 }
 
-static uint32_t AE_SAT_FN(flag_small)(uint64_t *g, uint32_t n, uint64_t small) {
+static uint64_t AE_SAT_FN(flag_small)(uint64_t *g, uint32_t n, uint64_t small,
+                                      uint32_t *count) {
   const VQ zq = vq_set1(0), FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
-           SMALL = vq_set1(small); /* <= 2^31 + 1 */
-  VQ cnt = zq;
+           SMALL = vq_set1(small); /* <= 2^41 */
+  VQ cnt = zq, sum = zq;
   uint32_t k = 0;
   for (; k + AE_QLV <= n; k += AE_QLV) {
     const VQ f = vq_and(vq_load(g + k), LOW);
-    const VQ fl = vq_and_m(mq_and(vq_gt_s(SMALL, f), vq_gt_s(f, zq)), FLAG);
-    cnt = vq_add(cnt, vq_srl(fl, 48));
-    vq_store(g + k, vq_add(f, fl));
+    const MQ m = mq_and(vq_gt_s(SMALL, f), vq_gt_s(f, zq));
+    cnt = vq_add(cnt, vq_srl(vq_and_m(m, FLAG), 48));
+    sum = vq_add(sum, vq_and_m(m, f));
+    vq_store(g + k, vq_sel(m, FLAG, f));
   }
+  uint64_t s = vq_hsum(sum);
   uint32_t c = (uint32_t)vq_hsum(cnt);
   for (; k < n; ++k) {
     const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
     const int flag = f != 0 && f < small;
     c += (uint32_t)flag;
-    g[k] = f + (flag ? AE_CUM_SMALL : 0);
+    s += flag ? f : 0;
+    g[k] = flag ? AE_CUM_SMALL : f;
   }
-  return c;
+  *count = c;
+  return s;
 }
 
 /* The cumulative rule (quantize.h) over a whole tile, AE_QLV pixels at a

@@ -53,15 +53,18 @@ static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint64_
   return total;
 }
 
-static uint32_t flag_small_scalar(uint64_t *g, uint32_t n, uint64_t small) {
+static uint64_t flag_small_scalar(uint64_t *g, uint32_t n, uint64_t small, uint32_t *count) {
+  uint64_t sum = 0;
   uint32_t c = 0;
   for (uint32_t k = 0; k < n; ++k) {
     const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
     const int flag = f != 0 && f < small;
     c += (uint32_t)flag;
-    g[k] = f + (flag ? AE_CUM_SMALL : 0);
+    sum += flag ? f : 0;
+    g[k] = flag ? AE_CUM_SMALL : f;
   }
-  return c;
+  *count = c;
+  return sum;
 }
 
 static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r,
@@ -112,17 +115,21 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
   /* The small weights by a bound first: with F <= n m (m the largest f)
-     none is below ceil(F / (2^32 - 1 - n)) when none is below the bound's
-     threshold, the common case; else they are flagged again, exactly. */
+     none is below min(ceil(F / (2^32 - 1 - n)), m) when none is below the
+     bound's threshold, the common case; else they are found exactly. */
   const uint64_t top = ae__to_fixed(max, scale);
+  const uint64_t bound = ae__cum_small(n, (uint64_t)n * top);
   uint32_t count = 0;
-  const uint64_t total = K->fixed_pack(f, n, scale, ae__cum_small(n, (uint64_t)n * top), &count);
-  if (count)
-    count = K->flag_small(f, n, ae__cum_small(n, total));
+  const uint64_t total = K->fixed_pack(f, n, scale, bound < top ? bound : top, &count);
+  uint64_t shared = total; /* F': the weights that are not small */
+  if (count) {
+    const uint64_t c = ae__cum_small(n, total);
+    shared -= K->flag_small(f, n, c < top ? c : top, &count);
+  }
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
   /* One pass of the cumulative rule: the inclusive 2D prefix sums directly. */
-  const ae__cum_rule rule = ae__cum_rule_make(total, count);
+  const ae__cum_rule rule = ae__cum_rule_make(shared, count);
   ae__cum_state state = {0, 0, 0};
   K->cum_tile(f, t->w, t->h, &rule, q, rows, &state);
   t->units = state.units; /* 2^32 - 1 */
