@@ -377,6 +377,10 @@ static void test_tiny_maps(void) {
   run_map("Nx1", n, 53, 1, 3, 0, 0, NULL);
   run_map("Nx1 tile per pixel", n, 53, 1, 3, 1, 53, NULL);
   free(n);
+  /* rows longer than the SIMD cumulative pass's 2048-pixel chunks */
+  n = aet_make_noise(5003, 3, 8, 0.5f, 1.0f);
+  run_map("5003x3 one tile", n, 5003, 3, 3, 1, 1, NULL);
+  free(n);
   float two[2] = {0.0f, 1.0f};
   run_map("2x1 half zero", two, 2, 1, 1, 0, 0, NULL);
   run_map("1x2 half zero", two, 1, 2, 1, 0, 0, NULL);

@@ -7,6 +7,28 @@
 #define AE_DIGITS (1u << AE_DIGIT_BITS)
 #define AE_FEW_CANDIDATES 256u
 
+/* The rounding left to do after the floors: which remainders earn one more
+   unit. Applied to every element in index order. */
+typedef struct {
+  uint64_t threshold; /* remainders above it get +1 ... */
+  uint32_t need_eq;   /* ... and this many equal to it, lowest index first */
+  int active;         /* 0: no deficit to hand out */
+} quant_adjust;
+
+/* Phase 2 for one element (its floor and remainder), in index order. */
+static uint32_t quantize_adjust(quant_adjust *a, uint32_t q, uint64_t rem) {
+  if (a->active) {
+    if (rem > a->threshold) {
+      ++q;
+    } else if (rem == a->threshold && a->need_eq) {
+      ++q;
+      --a->need_eq;
+    }
+  }
+  /* A positive weight has a non-zero floor or remainder: keep it sampleable. */
+  return q == 0 && rem != 0 ? 1u : q;
+}
+
 typedef struct {
   uint64_t value;
   uint32_t index;
@@ -66,7 +88,7 @@ static void hist_scalar(const uint64_t *r, uint32_t n, uint64_t mask, uint64_t p
    histogram of the top digit: usually one more pass over r. */
 static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint64_t bound,
                              uint32_t hist[AE_DIGITS], uint64_t *out_t,
-                             uint32_t *out_need_eq, const ae__quantize_kernels *k) {
+                             uint32_t *out_need_eq) {
   candidate few[AE_FEW_CANDIDATES];
   uint32_t idx[AE_FEW_CANDIDATES];
   int shift = top_digit_shift(bound);
@@ -77,7 +99,7 @@ static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint6
          next digit: runs of equal remainders (flat regions) end here at once
          instead of after one pass per remaining digit. */
       uint64_t lo = 0, hi = 0;
-      (void)k->range(r, n, mask, prefix, &lo, &hi);
+      (void)range_scalar(r, n, mask, prefix, &lo, &hi);
       if (lo == hi) {
         *out_t = lo;
         *out_need_eq = rank;
@@ -88,7 +110,7 @@ static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint6
       mask = shift + AE_DIGIT_BITS >= 64 ? 0 : ~0ull << (shift + AE_DIGIT_BITS);
       prefix = lo & mask;
       memset(hist, 0, sizeof(uint32_t) * AE_DIGITS);
-      k->hist(r, n, mask, prefix, shift, hist);
+      hist_scalar(r, n, mask, prefix, shift, hist);
     }
     uint32_t d = AE_DIGITS - 1;
     while (rank > hist[d]) {
@@ -103,7 +125,7 @@ static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint6
       return;
     }
     if (hist[d] <= AE_FEW_CANDIDATES) {
-      uint32_t c = k->match(r, n, mask, prefix, idx, AE_FEW_CANDIDATES);
+      uint32_t c = match_scalar(r, n, mask, prefix, idx, AE_FEW_CANDIDATES);
       for (uint32_t i = 0; i < c; ++i) {
         few[i].value = r[idx[i]];
         few[i].index = idx[i];
@@ -120,16 +142,12 @@ static void select_threshold(const uint64_t *r, uint32_t n, uint32_t rank, uint6
   }
 }
 
-static uint64_t floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
-                                  double ratio, double scale, int shift, uint32_t *q,
-                                  uint32_t *hist) {
+/* Phase 1: q[k] = floor(f[k] * budget / total), f[k] = the exact remainder,
+   the histogram of the remainders' top digit; returns sum(q). */
+static uint64_t floor_loop(uint64_t *f, uint32_t n, uint64_t total, uint64_t budget,
+                           double ratio, int shift, uint32_t *q, uint32_t *hist) {
   uint64_t floors = 0;
   for (uint32_t k = 0; k < n; ++k) {
-    if (scale > 0.0) {
-      double w;
-      memcpy(&w, &f[k], sizeof w);
-      f[k] = ae__to_fixed(w, scale);
-    }
     uint64_t rem;
     const uint64_t qk = ae__floor_step(f[k], budget, total, ratio, &rem);
     q[k] = (uint32_t)qk;
@@ -140,43 +158,6 @@ static uint64_t floor_loop_scalar(uint64_t *f, uint32_t n, uint64_t total, uint6
   return floors;
 }
 
-void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             double scale, uint32_t *q, ae__quant_adjust *adjust,
-                             const ae__quantize_kernels *k) {
-  ae__quantize_kernels use = {floor_loop_scalar, match_scalar, range_scalar,
-                             hist_scalar};
-  if (k) {
-    use.floor_loop = k->floor_loop ? k->floor_loop : use.floor_loop;
-    use.match = k->match ? k->match : use.match;
-    use.range = k->range ? k->range : use.range;
-    use.hist = k->hist ? k->hist : use.hist;
-  }
-  adjust->active = 0;
-  adjust->threshold = UINT64_MAX;
-  adjust->need_eq = 0;
-  if (total == 0) {
-    memset(q, 0, sizeof(uint32_t) * n);
-    return;
-  }
-  const uint64_t budget = 0xFFFFFFFFull - positive;
-  const double ratio = (double)budget / (double)(int64_t)total;
-  const int shift = top_digit_shift(total);
-  uint32_t hist[AE_DIGITS];
-  memset(hist, 0, sizeof hist);
-  const uint64_t floors = use.floor_loop(f, n, total, budget, ratio, scale, shift, q, hist);
-  uint64_t deficit = budget - floors; /* < number of non-zero remainders */
-  if (deficit) {
-    adjust->active = 1;
-    select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust->threshold,
-                     &adjust->need_eq, &use);
-  }
-}
-
-void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
-                        ae__quant_adjust *adjust) {
-  ae__quantize_floor_with(f, n, total, positive, 0.0, q, adjust, NULL);
-}
-
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
   uint64_t total = 0;
   uint32_t positive = 0;
@@ -184,11 +165,25 @@ uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q) {
     total += f[k];
     positive += f[k] != 0;
   }
-  ae__quant_adjust adjust;
-  ae__quantize_floor(f, n, total, positive, q, &adjust);
+  if (total == 0) {
+    memset(q, 0, sizeof(uint32_t) * n);
+    return 0;
+  }
+  quant_adjust adjust = {UINT64_MAX, 0, 0};
+  const uint64_t budget = 0xFFFFFFFFull - positive;
+  const double ratio = (double)budget / (double)(int64_t)total;
+  const int shift = top_digit_shift(total);
+  uint32_t hist[AE_DIGITS];
+  memset(hist, 0, sizeof hist);
+  const uint64_t floors = floor_loop(f, n, total, budget, ratio, shift, q, hist);
+  const uint64_t deficit = budget - floors; /* < number of non-zero remainders */
+  if (deficit) {
+    adjust.active = 1;
+    select_threshold(f, n, (uint32_t)deficit, total, hist, &adjust.threshold, &adjust.need_eq);
+  }
   uint32_t sum = 0;
   for (uint32_t k = 0; k < n; ++k) {
-    q[k] = ae__quantize_adjust(&adjust, q[k], f[k]);
+    q[k] = quantize_adjust(&adjust, q[k], f[k]);
     sum += q[k];
   }
   return sum;

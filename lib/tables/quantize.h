@@ -33,77 +33,11 @@
    ae__cum_small (the arithmetic shared with the device build): */
 #include <adaptenv/opencl/shared_math.h>
 #include <adaptenv/status.h>
-#include <math.h>
 #include <stdint.h>
 
-
-/* The rounding left to do after ae__quantize_floor: which remainders earn
-   one more unit. Apply it to every element in index order. */
-typedef struct ae__quant_adjust {
-  uint64_t threshold; /* remainders above it get +1 ... */
-  uint32_t need_eq;   /* ... and this many equal to it, lowest index first */
-  int active;         /* 0: no deficit to hand out */
-} ae__quant_adjust;
-
-/* Phase 1. f: n fixed-point weights with sum `total` (<= 2^62) of which
-   `positive` are non-zero; overwritten with the remainders. q: floors. */
-void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
-                        ae__quant_adjust *adjust);
-
-/* The per-element loop of phase 1: q[k] = floor(f[k] * budget / total)
-   (ratio = budget / total in double, a first estimate), f[k] = the exact
-   remainder, hist[(rem >> shift) & 4095] counted; returns sum(q). With
-   scale > 0, f[k] holds the bits of a double weight w and the fixed-point
-   value is ae__to_fixed(w, scale): the SAT build converts here rather than in
-   a pass of its own. The SAT build passes SIMD versions (sat_kernels.h). */
-typedef uint64_t (*ae__quantize_floor_loop)(uint64_t *f, uint32_t n, uint64_t total,
-                                            uint64_t budget, double ratio, double scale,
-                                            int shift, uint32_t *q, uint32_t *hist);
-
-/* The indices k (ascending) with (r[k] & mask) == prefix: writes the first
-   `max` of them to idx and returns how many there are. */
-typedef uint32_t (*ae__quantize_match_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                          uint64_t prefix, uint32_t *idx, uint32_t max);
-
-/* Over the k with (r[k] & mask) == prefix: their smallest and largest value
-   (*lo, *hi untouched when there is none); returns how many there are. */
-typedef uint32_t (*ae__quantize_range_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                          uint64_t prefix, uint64_t *lo, uint64_t *hi);
-
-/* Over the same k: ++hist[(r[k] >> shift) & 4095]. */
-typedef void (*ae__quantize_hist_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                     uint64_t prefix, int shift, uint32_t *hist);
-
-/* Loops phase 1 may run with other ISAs; NULL members: the scalar ones. */
-typedef struct ae__quantize_kernels {
-  ae__quantize_floor_loop floor_loop;
-  ae__quantize_match_fn match;
-  ae__quantize_range_fn range;
-  ae__quantize_hist_fn hist;
-} ae__quantize_kernels;
-
-/* Phase 1 with given loops (k NULL: the scalar ones). Same results. scale:
-   0 when f holds fixed-point values, else as for ae__quantize_floor_loop
-   (total and positive then count the converted values). */
-void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             double scale, uint32_t *q, ae__quant_adjust *adjust,
-                             const ae__quantize_kernels *k);
-
-/* Phase 2 for one element (its floor and remainder), in index order. */
-static inline uint32_t ae__quantize_adjust(ae__quant_adjust *a, uint32_t q, uint64_t rem) {
-  if (a->active) {
-    if (rem > a->threshold) {
-      ++q;
-    } else if (rem == a->threshold && a->need_eq) {
-      ++q;
-      --a->need_eq;
-    }
-  }
-  /* A positive weight has a non-zero floor or remainder: keep it sampleable. */
-  return q == 0 && rem != 0 ? 1u : q;
-}
-
-/* Both phases over an array. Returns sum(q). n <= AE_MAX_QUANTIZE_COUNT. */
+/* The largest-remainder rule over an array of n fixed-point weights (their
+   sum below 2^62, n <= AE_MAX_QUANTIZE_COUNT), overwritten with the
+   remainders; q receives the units. Returns sum(q). */
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q);
 
 /* Convenience for small double arrays (tile energies, cell distributions). */

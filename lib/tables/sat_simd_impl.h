@@ -147,11 +147,11 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
     uint32_t x = 0;
     while (x + AE_QLV <= w) {
       /* S = base + O: O, the sum since the chunk's start, below 2^52 (at most
-         4096 pixels of f <= 2^40), so exact as a double; base rounded once */
+         2048 pixels of f <= 2^40), so exact as a double; base rounded once */
       const uint64_t base = sum;
       const VD BASE = vd_set1((double)(int64_t)base);
       const VQ BASEQ = vq_set1(base);
-      const uint32_t end = w - x > 4096 ? x + 4096 : w;
+      const uint32_t end = w - x > 2048 ? x + 2048 : w;
       VQ Ob = zq, Ov = zq;
       for (; x + AE_QLV <= end; x += AE_QLV) {
         const VQ sc = vq_scan(vq_load(gr + x));
