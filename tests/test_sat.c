@@ -298,9 +298,9 @@ static void test_rects_in_tiles(const sat *x, uint64_t seed, int n) {
 
 /* Rect weights: whole map ~ total weight; spanning rects ~ brute-force sum of
    pixel weights within the quantization bound. Per tile piece P of a tile t
-   with n_t pixels, |q - s w| <= 3 units per pixel (rounding 1/2 + the unit
-   given to tiny pixels + the deficit hand-out), and the tile total differs
-   from s E_t by <= n_t + 1 units, so
+   with n_t pixels, |q - s w| <= 3 units per pixel (the cumulative rule's
+   difference of two floors, or the one unit of a weight worth less than
+   about one), and the tile total differs from s E_t by <= n_t + 1 units, so
      |error| <= (3 n_P + n_t + 2) * E_t / Q_t   (+ 1e-10 relative slack for
    summation order). */
 static void test_rect_weights(const sat *x, uint64_t seed, int n) {
