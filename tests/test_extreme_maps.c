@@ -24,6 +24,7 @@
 #include "test_util.h"
 #include "testmaps.h"
 
+#include <adaptenv/opencl/shared_math.h> /* the fixed point of the build */
 #include <float.h>
 #include <unistd.h>
 
@@ -213,6 +214,117 @@ static void check_sampler(const char *name, const ae_envmap *m, const ae_sampler
 }
 
 /* Builds map + sampler from RGB (channels 3) or Y (1) pixels and checks them. */
+/* The tile tables' rounding (lib/tables/quantize.h, the cumulative rule),
+   recomputed from the map's own weights in 128-bit integers: the fixed
+   point f_k of each pixel (row-major in its tile), F, the small weights
+   (0 < f < min(ceil(F / (2^32 - 1 - n)), max f)), their count P,
+   B = 2^32 - 1 - P, the others' sum F', C_k = floor(S_k B / F') + P_k (S_k
+   over the others). Every pixel must hold C_k - C_(k-1) units exactly; so
+   the tile holds 2^32 - 1, a small pixel 1 unit, any other positive one at
+   least 1 and within one unit of f_k B / F', a zero pixel none;
+   E_t = F / scale. */
+static void check_rounding(const char *name, const ae_envmap *m, const ae_sampler *s) {
+  ae_sampler_info si;
+  ae_sampler_get_info(s, &si);
+  if (si.table_skipped)
+    return;
+  uint64_t bad_total = 0, bad_px = 0, bad_pos = 0, bad_bound = 0, bad_energy = 0, tiles = 0;
+  long double worst = 0.0L;
+  for (uint32_t t = 0; t < si.tile_rows * si.tile_cols; ++t) {
+    ae_tile_info ti;
+    ae_sampler_get_tile_info(s, t, &ti);
+    const ae_rect r = ti.rect;
+    const uint64_t n = (uint64_t)(r.x1 - r.x0) * (r.y1 - r.y0);
+    double max = 0.0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x)
+        max = fmax(max, pixel_weight(m, x, y));
+    if (!(max > 0.0)) {
+      bad_total += ti.units != 0;
+      continue;
+    }
+    ++tiles;
+    const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
+    uint64_t F = 0, P = 0, F2 = 0, top = 0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        F += f;
+        top = f > top ? f : top;
+      }
+    uint64_t c = (F + (0xFFFFFFFFull - n) - 1) / (0xFFFFFFFFull - n);
+    c = c < top ? c : top;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        const int small = f != 0 && f < c;
+        P += (uint64_t)small;
+        F2 += small ? 0 : f;
+      }
+    const uint64_t B = 0xFFFFFFFFull - P;
+    bad_energy += ti.energy != (double)F / scale;
+    uint64_t S = 0, Pk = 0, prev = 0;
+    for (uint32_t y = r.y0; y < r.y1; ++y)
+      for (uint32_t x = r.x0; x < r.x1; ++x) {
+        const uint64_t f = ae__to_fixed(pixel_weight(m, x, y), scale);
+        const int small = f != 0 && f < c;
+        S += small ? 0 : f;
+        Pk += (uint64_t)small;
+        const uint64_t C = (uint64_t)(((unsigned __int128)S * B) / F2) + Pk;
+        const uint64_t want = C - prev;
+        prev = C;
+        const ae_rect px = {x, y, x + 1, y + 1};
+        uint64_t q = ~0ull;
+        ae_sampler_tile_rect_units(s, t, &px, &q);
+        bad_px += q != want;
+        if (f == 0) {
+          bad_pos += q != 0;
+          continue;
+        }
+        bad_pos += q < 1;
+        if (small) {
+          bad_bound += q != 1;
+          continue;
+        }
+        const long double dev = fabsl((long double)q - (long double)f * B / F2);
+        worst = dev > worst ? dev : worst;
+        bad_bound += !(dev < 1.0L);
+      }
+    bad_total += prev != 0xFFFFFFFFull || ti.units != 0xFFFFFFFFull;
+  }
+  TU_CHECK(bad_total == 0, "%s: %llu tiles whose units are not 2^32 - 1 (or 0 without energy)",
+           name, (unsigned long long)bad_total);
+  TU_CHECK(bad_px == 0, "%s: %llu pixels off the cumulative rule", name,
+           (unsigned long long)bad_px);
+  TU_CHECK(bad_pos == 0, "%s: %llu pixels with 0 units and weight > 0, or units and weight 0",
+           name, (unsigned long long)bad_pos);
+  TU_CHECK(bad_bound == 0, "%s: %llu pixels off 1 unit (small) or f B / F' by 1 or more (worst %.3Lg)", name,
+           (unsigned long long)bad_bound, worst);
+  TU_CHECK(bad_energy == 0, "%s: %llu tiles with E_t != F / scale", name,
+           (unsigned long long)bad_energy);
+  (void)tiles;
+}
+
+/* check_rounding on the tables of every ISA this CPU runs. */
+static void check_rounding_isas(const char *name, const ae_envmap *m, uint32_t tile_rows,
+                                uint32_t tile_cols) {
+  for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
+    if (!ae_isa_supported((ae_isa)isa))
+      continue;
+    ae_sampler_config cfg;
+    ae_sampler_config_init(&cfg);
+    cfg.tile_rows = tile_rows;
+    cfg.tile_cols = tile_cols;
+    cfg.isa = (ae_isa)isa;
+    ae_sampler *s = NULL;
+    char label[160];
+    snprintf(label, sizeof label, "%s (%s)", name, ae_isa_name((ae_isa)isa));
+    if (TU_OK_IF(ae_sampler_create(m, &cfg, &s)))
+      check_rounding(label, m, s);
+    ae_sampler_release(s);
+  }
+}
+
 static void run_map(const char *name, const float *pixels, uint32_t W, uint32_t H,
                     uint32_t channels, uint32_t tile_rows, uint32_t tile_cols,
                     const float *rotation) {
@@ -236,6 +348,7 @@ static void run_map(const char *name, const float *pixels, uint32_t W, uint32_t 
     tu_info("%-34s %ux%u tiles %ux%u%s", name, W, H, si.tile_rows, si.tile_cols,
             si.table_skipped ? " (constant: no table)" : "");
     check_sampler(name, m, s, (uint64_t)W * 7919u + H);
+    check_rounding_isas(name, m, tile_rows, tile_cols);
   }
   ae_sampler_release(s);
   ae_envmap_release(m);
@@ -263,6 +376,10 @@ static void test_tiny_maps(void) {
   n = aet_make_noise(53, 1, 6, 0.0f, 2.0f);
   run_map("Nx1", n, 53, 1, 3, 0, 0, NULL);
   run_map("Nx1 tile per pixel", n, 53, 1, 3, 1, 53, NULL);
+  free(n);
+  /* rows longer than the SIMD cumulative pass's 2048-pixel chunks */
+  n = aet_make_noise(5003, 3, 8, 0.5f, 1.0f);
+  run_map("5003x3 one tile", n, 5003, 3, 3, 1, 1, NULL);
   free(n);
   float two[2] = {0.0f, 1.0f};
   run_map("2x1 half zero", two, 2, 1, 1, 0, 0, NULL);
@@ -378,18 +495,39 @@ static void test_many_units(void) {
       total += ti.units;
     }
     TU_CHECK(total > (1ull << 32) * 100, "tiles hold %llu units in all", (unsigned long long)total);
-    /* Rectangles spanning many tiles: weight against the exact sum. */
+    /* Rectangles spanning many tiles: weight against the exact sum, within
+       the cumulative rule's bound. In a tile (Q = 2^32 - 1 units for E) a
+       pixel that is not small holds w B / E' + d units, |d| < 1, a small one
+       1 unit (B = Q - P, E' the others' weight, E - E' < P c E / F), so
+       a piece with n pixels and exact weight X is off by less than
+       (2 n E + 2 P X) / Q, plus the fixed point's 2^-40 relative. */
     const ae_rect rects[] = {{0, 0, W, H}, {1, 1, W - 1, H - 1}, {W - 700, 3, W, 900},
                              {100, 60, 1900, 70}, {0, 0, 1, H}, {0, H - 1, W, H}};
     for (size_t i = 0; i < sizeof rects / sizeof rects[0]; ++i) {
       const ae_rect *r = &rects[i];
-      double exact = 0.0, got = 0.0;
-      for (uint32_t y = r->y0; y < r->y1; ++y)
-        for (uint32_t x = r->x0; x < r->x1; ++x)
-          exact += pixel_weight(m, x, y);
+      double exact = 0.0, got = 0.0, bound = 0.0;
+      for (uint32_t t = 0; t < si.tile_rows * si.tile_cols; ++t) {
+        ae_tile_info ti;
+        ae_sampler_get_tile_info(s, t, &ti);
+        const uint32_t x0 = r->x0 > ti.rect.x0 ? r->x0 : ti.rect.x0;
+        const uint32_t x1 = r->x1 < ti.rect.x1 ? r->x1 : ti.rect.x1;
+        const uint32_t y0 = r->y0 > ti.rect.y0 ? r->y0 : ti.rect.y0;
+        const uint32_t y1 = r->y1 < ti.rect.y1 ? r->y1 : ti.rect.y1;
+        if (x0 >= x1 || y0 >= y1 || ti.units == 0)
+          continue;
+        double piece = 0.0;
+        for (uint32_t y = y0; y < y1; ++y)
+          for (uint32_t x = x0; x < x1; ++x)
+            piece += pixel_weight(m, x, y);
+        const double n = (double)(x1 - x0) * (y1 - y0);
+        const double nt = (double)(ti.rect.x1 - ti.rect.x0) * (ti.rect.y1 - ti.rect.y0);
+        bound += (2.0 * n * ti.energy + 2.0 * nt * piece) / (double)ti.units;
+        exact += piece;
+      }
+      bound += 1e-10 * exact;
       if (TU_OK_IF(ae_sampler_rect_weight(s, r, &got)))
-        TU_CHECK(tu_rel_err(got, exact) < 1e-5, "rect %zu: weight %.17g, exact %.17g", i, got,
-                 exact);
+        TU_CHECK(fabs(got - exact) <= bound, "rect %zu: weight %.17g, exact %.17g, bound %.3g", i,
+                 got, exact, bound);
       aet_rng rng;
       aet_rng_seed(&rng, i);
       for (int k = 0; k < 200; ++k) {

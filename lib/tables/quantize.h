@@ -1,95 +1,80 @@
 /* Deterministic quantization of non-negative weights onto 32-bit integer
-   units: the rule shared by the per-tile tables, the tile CDF and (later)
-   the light grid's cell distributions, on every backend.
+   units, by two rules. Both first make the weights fixed point relative to a
+   power of two above their maximum (exact scaling, independent of summation
+   order), f_k, with F = sum(f) exact, and share a budget B of units by floors
+   of f * B / F. Both depend only on the weights, never on threads or ISA.
 
-   Weights become fixed point relative to a power of two above their maximum
-   (exact scaling, independent of summation order), then
-     q_k = floor(f_k * B / F) plus one unit to the D = B - sum(q) pixels with
-   the largest remainders (ties: lower index first), with F = sum(f) exact and
-   B = 2^32 - 1 - (number of positive weights); finally every positive weight
-   that still has 0 units gets 1. So sum(q) <= 2^32 - 1, q > 0 exactly where
-   w > 0, and the result depends only on the weights, never on threads. */
+   The cumulative rule (the per-tile tables: one pass in index order). Small
+   weights, 0 < f_k < min(c, m) with c = ceil(F / (2^32 - 1 - n)) for n
+   weights of largest value m (ae__cum_small), hold exactly one unit each;
+   the others share the rest: with P small ones, B = 2^32 - 1 - P, F' the
+   others' sum, S_k the sum of the others among f_0 .. f_k and P_k the small
+   ones among them,
+     C_k = floor(S_k * B / F') + P_k,   q_k = C_k - C_(k-1)   (C_(-1) = 0).
+   So sum(q) = 2^32 - 1 exactly, q_k = 0 where f_k = 0, q_k = 1 for a small
+   weight and otherwise |q_k - f_k B / F'| < 1 (a difference of two floors
+   whose arguments differ by f_k B / F'), with f_k B / F' >= 1: f_k >= c
+   gives c B / F >= 1 (B >= 2^32 - 1 - n, F' <= F), f_k = m gives
+   m B / (n m) >= 1. Small means worth less than about one unit: where no
+   weight is, the units are the plain proportional shares of 2^32 - 1. C_k,
+   the running sum of the units, is what a row-major pass stores.
+
+   The largest-remainder rule (the tile CDF and the light grid's cell
+   distributions: small arrays), with B = 2^32 - 1 - (number of positive
+   weights): q_k = floor(f_k * B / F) plus one unit to the D = B - sum(q)
+   weights with the largest remainders (ties: lower index first); finally
+   every positive weight that still has 0 units gets 1. So sum(q) <=
+   2^32 - 1, q > 0 exactly where w > 0, and |q_k - f_k B / F| < 1 but for
+   those raised to 1. */
 #ifndef AE_QUANTIZE_H
 #define AE_QUANTIZE_H
 
-/* ae__fixed_bits, ae__fixed_scale, ae__to_fixed, ae__floor_step (the
-   per-element arithmetic, shared with the device build): */
+/* ae__fixed_bits, ae__fixed_scale, ae__to_fixed, ae__floor_step,
+   ae__cum_small (the arithmetic shared with the device build): */
 #include <adaptenv/opencl/shared_math.h>
 #include <adaptenv/status.h>
-#include <math.h>
 #include <stdint.h>
 
-
-/* The rounding left to do after ae__quantize_floor: which remainders earn
-   one more unit. Apply it to every element in index order. */
-typedef struct ae__quant_adjust {
-  uint64_t threshold; /* remainders above it get +1 ... */
-  uint32_t need_eq;   /* ... and this many equal to it, lowest index first */
-  int active;         /* 0: no deficit to hand out */
-} ae__quant_adjust;
-
-/* Phase 1. f: n fixed-point weights with sum `total` (<= 2^62) of which
-   `positive` are non-zero; overwritten with the remainders. q: floors. */
-void ae__quantize_floor(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive, uint32_t *q,
-                        ae__quant_adjust *adjust);
-
-/* The per-element loop of phase 1: q[k] = floor(f[k] * budget / total)
-   (ratio = budget / total in double, a first estimate), f[k] = the exact
-   remainder, hist[(rem >> shift) & 4095] counted; returns sum(q). With
-   scale > 0, f[k] holds the bits of a double weight w and the fixed-point
-   value is ae__to_fixed(w, scale): the SAT build converts here rather than in
-   a pass of its own. The SAT build passes SIMD versions (sat_kernels.h). */
-typedef uint64_t (*ae__quantize_floor_loop)(uint64_t *f, uint32_t n, uint64_t total,
-                                            uint64_t budget, double ratio, double scale,
-                                            int shift, uint32_t *q, uint32_t *hist);
-
-/* The indices k (ascending) with (r[k] & mask) == prefix: writes the first
-   `max` of them to idx and returns how many there are. */
-typedef uint32_t (*ae__quantize_match_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                          uint64_t prefix, uint32_t *idx, uint32_t max);
-
-/* Over the k with (r[k] & mask) == prefix: their smallest and largest value
-   (*lo, *hi untouched when there is none); returns how many there are. */
-typedef uint32_t (*ae__quantize_range_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                          uint64_t prefix, uint64_t *lo, uint64_t *hi);
-
-/* Over the same k: ++hist[(r[k] >> shift) & 4095]. */
-typedef void (*ae__quantize_hist_fn)(const uint64_t *r, uint32_t n, uint64_t mask,
-                                     uint64_t prefix, int shift, uint32_t *hist);
-
-/* Loops phase 1 may run with other ISAs; NULL members: the scalar ones. */
-typedef struct ae__quantize_kernels {
-  ae__quantize_floor_loop floor_loop;
-  ae__quantize_match_fn match;
-  ae__quantize_range_fn range;
-  ae__quantize_hist_fn hist;
-} ae__quantize_kernels;
-
-/* Phase 1 with given loops (k NULL: the scalar ones). Same results. scale:
-   0 when f holds fixed-point values, else as for ae__quantize_floor_loop
-   (total and positive then count the converted values). */
-void ae__quantize_floor_with(uint64_t *f, uint32_t n, uint64_t total, uint32_t positive,
-                             double scale, uint32_t *q, ae__quant_adjust *adjust,
-                             const ae__quantize_kernels *k);
-
-/* Phase 2 for one element (its floor and remainder), in index order. */
-static inline uint32_t ae__quantize_adjust(ae__quant_adjust *a, uint32_t q, uint64_t rem) {
-  if (a->active) {
-    if (rem > a->threshold) {
-      ++q;
-    } else if (rem == a->threshold && a->need_eq) {
-      ++q;
-      --a->need_eq;
-    }
-  }
-  /* A positive weight has a non-zero floor or remainder: keep it sampleable. */
-  return q == 0 && rem != 0 ? 1u : q;
-}
-
-/* Both phases over an array. Returns sum(q). n <= AE_MAX_QUANTIZE_COUNT. */
+/* The largest-remainder rule over an array of n fixed-point weights (their
+   sum below 2^62, n <= AE_MAX_QUANTIZE_COUNT), overwritten with the
+   remainders; q receives the units. Returns sum(q). */
 uint32_t ae__quantize_fixed(uint64_t *f, uint32_t n, uint32_t *q);
 
 /* Convenience for small double arrays (tile energies, cell distributions). */
 ae_status ae__quantize_weights(const double *w, uint32_t n, uint32_t *q, uint32_t *out_total);
+
+/* ---- the cumulative rule ---- */
+
+/* Constants of one array's cumulative quantization: F = total (> 0, <=
+   2^62), B = budget, ratio = B / F in double (an estimate: the floors are
+   corrected exactly). */
+typedef struct ae__cum_rule {
+  uint64_t total, budget;
+  double ratio;
+} ae__cum_rule;
+
+/* Where a pass in index order stands: S, P and C of the last element
+   (all 0 before the first). */
+typedef struct ae__cum_state {
+  uint64_t sum;      /* S_k */
+  uint32_t small;    /* P_k: the small weights so far */
+  uint32_t units;    /* C_k (< 2^32) */
+} ae__cum_state;
+
+static inline ae__cum_rule ae__cum_rule_make(uint64_t total, uint32_t small) {
+  ae__cum_rule r;
+  r.total = total;
+  r.budget = 0xFFFFFFFFull - small;
+  r.ratio = (double)r.budget / (double)(int64_t)total;
+  return r;
+}
+
+/* C_k once S_k and P_k are known: the floor step is exact for S_k <= F <=
+   2^62 (its estimate is within one of the floor, the remainder then within
+   (-F, 2F)). */
+static inline uint32_t ae__cum_units(const ae__cum_rule *r, uint64_t sum, uint32_t small) {
+  uint64_t rem;
+  return (uint32_t)ae__floor_step(sum, r->budget, r->total, r->ratio, &rem) + small;
+}
 
 #endif

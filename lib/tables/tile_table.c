@@ -36,42 +36,60 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t fixed_sum_scalar(const uint64_t *f, uint32_t n, double scale,
-                                 uint32_t *positive) {
+static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint64_t small,
+                                  uint32_t *count) {
   uint64_t total = 0;
-  uint32_t pos = 0;
+  uint32_t c = 0;
   for (uint32_t k = 0; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     const uint64_t r = ae__to_fixed(v, scale);
+    const int flag = r != 0 && r < small;
     total += r;
-    pos += r != 0;
+    c += (uint32_t)flag;
+    f[k] = r + (flag ? AE_CUM_SMALL : 0);
   }
-  *positive = pos;
+  *count = c;
   return total;
 }
 
-static uint32_t adjust_scan_row_scalar(uint32_t *row, const uint64_t *rem,
-                                       const uint32_t *above, uint32_t w,
-                                       ae__quant_adjust *a) {
-  uint32_t run = 0;
-  if (!above) {
-    for (uint32_t x = 0; x < w; ++x) {
-      run += ae__quantize_adjust(a, row[x], rem[x]);
-      row[x] = run;
-    }
-  } else {
-    for (uint32_t x = 0; x < w; ++x) {
-      run += ae__quantize_adjust(a, row[x], rem[x]);
-      row[x] = run + above[x];
-    }
+static uint64_t flag_small_scalar(uint64_t *g, uint32_t n, uint64_t small, uint32_t *count) {
+  uint64_t sum = 0;
+  uint32_t c = 0;
+  for (uint32_t k = 0; k < n; ++k) {
+    const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
+    const int flag = f != 0 && f < small;
+    c += (uint32_t)flag;
+    sum += flag ? f : 0;
+    g[k] = flag ? AE_CUM_SMALL : f;
   }
-  return run;
+  *count = c;
+  return sum;
 }
 
-static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_sum_scalar,
-                                                     {NULL, NULL, NULL, NULL},
-                                                     adjust_scan_row_scalar};
+static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r,
+                            uint32_t *q, uint32_t *rows, ae__cum_state *s) {
+  uint64_t sum = s->sum;
+  uint32_t flagged = s->small, units = s->units;
+  for (uint32_t y = 0; y < h; ++y) {
+    const uint64_t *gr = g + (size_t)y * w;
+    uint32_t *out = q + (size_t)y * w;
+    const uint32_t start = units;
+    for (uint32_t x = 0; x < w; ++x) {
+      sum += gr[x] & (AE_CUM_SMALL - 1);
+      flagged += (uint32_t)(gr[x] >> 48);
+      units = ae__cum_units(r, sum, flagged);
+      out[x] = units - start + (y ? out[x - (size_t)w] : 0u);
+    }
+    rows[y] = out[w - 1];
+  }
+  s->sum = sum;
+  s->small = flagged;
+  s->units = units;
+}
+
+static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_pack_scalar,
+                                                     flag_small_scalar, cum_tile_scalar};
 
 static void build_tile(void *context, uint32_t index, uint32_t worker) {
   build_job *job = (build_job *)context;
@@ -96,23 +114,25 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
     return;
   }
   const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
-  uint32_t positive = 0;
-  const uint64_t total = K->fixed_sum(f, n, scale, &positive);
+  /* The small weights by a bound first: with F <= n m (m the largest f)
+     none is below min(ceil(F / (2^32 - 1 - n)), m) when none is below the
+     bound's threshold, the common case; else they are found exactly. */
+  const uint64_t top = ae__to_fixed(max, scale);
+  const uint64_t bound = ae__cum_small(n, (uint64_t)n * top);
+  uint32_t count = 0;
+  const uint64_t total = K->fixed_pack(f, n, scale, bound < top ? bound : top, &count);
+  uint64_t shared = total; /* F': the weights that are not small */
+  if (count) {
+    const uint64_t c = ae__cum_small(n, total);
+    shared -= K->flag_small(f, n, c < top ? c : top, &count);
+  }
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
-  ae__quant_adjust adjust;
-  ae__quantize_floor_with(f, n, total, positive, scale, q, &adjust, &K->quant);
-
-  /* Final rounding, then inclusive 2D prefix sums, row by row, in place. */
-  uint32_t units = 0;
-  for (uint32_t y = 0; y < t->h; ++y) {
-    uint32_t *row = q + (size_t)y * t->w;
-    const uint64_t *rem = f + (size_t)y * t->w;
-    const uint32_t run = K->adjust_scan_row(row, rem, y ? row - t->w : NULL, t->w, &adjust);
-    rows[y] = row[t->w - 1];
-    units += run;
-  }
-  t->units = units;
+  /* One pass of the cumulative rule: the inclusive 2D prefix sums directly. */
+  const ae__cum_rule rule = ae__cum_rule_make(shared, count);
+  ae__cum_state state = {0, 0, 0};
+  K->cum_tile(f, t->w, t->h, &rule, q, rows, &state);
+  t->units = state.units; /* 2^32 - 1 */
 }
 
 void ae__layout_tiles(ae__tables *tb) {
