@@ -152,6 +152,47 @@ ae_status ae_light_grid_report(ae_light_grid *grid, uint32_t cell, const ae_lear
   return AE_SUCCESS;
 }
 
+/* Reports are applied in chunks: first every report's increments are
+   computed while the lines they will add to are prefetched, then the atomics
+   go out. A locked add waits for its line and holds back every later load,
+   so applied one by one, each report paid a full cache miss into the
+   accumulators (tens of MB for a full grid) and one into its cell's layout. */
+#define AE_LG_REPORT_CHUNK 64u
+
+typedef struct lg_increment {
+  _Atomic uint64_t *v; /* the tile's e0, e1, s0, s1 */
+  uint64_t f, f2;
+  uint32_t half;
+} lg_increment;
+
+/* Asks for the lines a report of a cell with accumulators will read (its
+   layout's two entries) and write (its tile's accumulator line). */
+AE_LG_PREFETCH_FN lg_prefetch_report(const ae_light_grid *g, const ae_light_report *r) {
+  if (r->tile == AE_REPORT_TILE_UNKNOWN)
+    return;
+  const uint32_t nt = g->num_tiles, t = r->tile;
+  const uint32_t *L = ae__lg_cell_cdf(g, r->cell);
+  if (L) {
+    __builtin_prefetch(L + ae__lg_pos(nt, t));
+    if (t)
+      __builtin_prefetch(L + ae__lg_pos(nt, t - 1));
+  }
+  const ae__lg_acc *a = atomic_load_explicit(&g->acc[r->cell], memory_order_acquire);
+  const ae__lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
+  if (e)
+    __builtin_prefetch(e->v + AE_LG_EXT_STRIDE * (size_t)t, 1);
+}
+
+static void lg_apply_increments(const lg_increment *inc, uint32_t n) {
+  for (uint32_t i = 0; i < n; ++i) {
+    _Atomic uint64_t *v = inc[i].v;
+    if (inc[i].f)
+      atomic_fetch_add_explicit(&v[inc[i].half], inc[i].f, memory_order_relaxed);
+    if (inc[i].f2)
+      atomic_fetch_add_explicit(&v[2 + inc[i].half], inc[i].f2, memory_order_relaxed);
+  }
+}
+
 ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
                                        size_t count) {
   const char *fn = "ae_light_grid_report_samples";
@@ -170,8 +211,18 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   uint64_t n[2] = {0, 0}, occluded = 0, skipped = 0;
   int closed = 0;
   const uint32_t *L = NULL;
+  uint32_t L_total = 0;
+  lg_increment inc[AE_LG_REPORT_CHUNK];
+  uint32_t ninc = 0;
   for (size_t i = 0; i <= count; ++i) {
     const ae_light_report *r = i < count ? &reports[i] : NULL;
+    if (r && i % AE_LG_REPORT_CHUNK == 0) {
+      lg_apply_increments(inc, ninc);
+      ninc = 0;
+      const size_t end = count - i < AE_LG_REPORT_CHUNK ? count : i + AE_LG_REPORT_CHUNK;
+      for (size_t k = i; k < end; ++k)
+        lg_prefetch_report(grid, &reports[k]);
+    }
     if (!r || r->cell != cell) {
       if (e) {
         if (n[0]) atomic_fetch_add_explicit(&e->reports[0], n[0], memory_order_relaxed);
@@ -187,13 +238,16 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
       n[0] = n[1] = occluded = skipped = 0;
       ae__lg_acc *a = ae__lg_cell_acc(grid, cell);
       e = a ? ae__lg_cell_ext(grid, a) : NULL;
-      if (!e)
+      if (!e) {
+        lg_apply_increments(inc, ninc);
         return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                                "%s: out of memory for cell %u's accumulators (%zu of %zu reports "
                                "added)",
                                fn, cell, i, count);
+      }
       closed = grid->committed && grid->state[cell] == AE_CELL_UNOCCLUDED;
       L = ae__lg_cell_cdf(grid, cell);
+      L_total = L ? ae__lg_cell_total(grid, cell, L) : 0;
     }
     if (closed) {
       ++skipped;
@@ -208,19 +262,21 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
     const uint32_t half =
         ae__lg_report_half(r->cell, r->direction[0], r->direction[1], r->direction[2], r->pdf);
     /* The tile probability it was drawn with: the cell's committed one. */
-    const double p_used =
-        L ? ae__lg_tile_prob_t(L, nt, t, ae__lg_cell_total(grid, cell, L)) : grid->base_prob[t];
-    uint64_t f, f2;
+    const double p_used = L ? ae__lg_tile_prob_t(L, nt, t, L_total) : grid->base_prob[t];
+    lg_increment *d = &inc[ninc];
     const int occ = ae__lg_next_event(r->visibility, r->cosine, r->contribution, r->pdf,
-                                      inv_total, p_used, &f, &f2);
-    _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
-    if (f)
-      atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
-    if (f2)
-      atomic_fetch_add_explicit(&v[2 + half], f2, memory_order_relaxed);
+                                      inv_total, p_used, &d->f, &d->f2);
+    if (d->f | d->f2) {
+      d->v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+      d->half = half;
+      /* a cell's first chunk allocated its accumulators after the prefetch */
+      __builtin_prefetch(d->v, 1);
+      ++ninc;
+    }
     ++n[half];
     occluded += (uint64_t)occ;
   }
+  lg_apply_increments(inc, ninc);
   return AE_SUCCESS;
 }
 
