@@ -58,6 +58,10 @@ static const opt table[] = {
      NULL},
     {"--sky-light-ratio", "R", K_F32, F(sky_light_ratio), "their radiance at most / zenith-sky radiance (default 5e3)", NULL,
      NULL},
+    {"--ground", "A", K_F32, F(ground_albedo),
+     "the generated sky's lower hemisphere: A times the sky's mean (default 0.15;\n"
+     "0: black, so that a surface facing up sees every direction the map lights)",
+     NULL, NULL},
     SECTION("sampling"),
     {"--mode", "M", K_CHOICE, F(mode),
      "uniform | classical | classical-comp | adaptive | adaptive-comp\n(-comp: MIS compensation); default adaptive",
@@ -111,6 +115,7 @@ void rt_cli_init(rt_cli *c) {
   c->sun_ratio = 2e5f;
   c->sky_model = AE_SKY_CLEAR;
   c->sky_light_ratio = 5e3f;
+  c->ground_albedo = 0.15f;
   c->exposure = 1.0f;
   c->sun = v3(0, 1, 0);
   rt_settings_init(&c->s);

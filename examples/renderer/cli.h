@@ -19,6 +19,7 @@ typedef struct rt_cli {
   int sky_model;            /* ae_sky_model */
   uint32_t sky_lights;      /* small lights of the generated sky */
   float sky_light_ratio;
+  float ground_albedo;      /* the generated sky's ground: this times the sky's mean */
   vec3 sun;             /* --sun; valid when rt_cli_given(c, "--sun") */
   int json;
   rt_settings s;

@@ -28,6 +28,9 @@ struct env_light {
   ae_envmap *sampling_map;    /* compensated copy (NULL: map itself) */
   ae_sampler *sampler;
   env_adaptive *adaptive;
+  /* adaptive without MIS compensation, committed with no cell adaptive: the
+     grid samples every cell with e->sampler, so the batches go to it directly */
+  int all_classical;
   double build_seconds;
 };
 
@@ -179,7 +182,7 @@ void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cell
                             float *pdf, uint32_t *tiles) {
   int ok = -1;
   if (e->cfg.mode != ENV_UNIFORM) {
-    if (e->adaptive) {
+    if (e->adaptive && !e->all_classical) {
       ok = env_adaptive_sample_batch(e->adaptive, n, cells, u, dirs, pdf, tiles);
     } else {
       ae_batch_uniforms bu = {u, u + 1, 2};
@@ -207,7 +210,7 @@ void env_light_sample_batch(const env_light *e, uint32_t n, const uint32_t *cell
 void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf) {
   int ok = -1;
   if (e->cfg.mode != ENV_UNIFORM) {
-    if (e->adaptive) {
+    if (e->adaptive && !e->all_classical) {
       ok = env_adaptive_pdf_batch(e->adaptive, n, cells, dirs, pdf);
     } else {
       ae_batch_directions d = {dirs, dirs + 1, dirs + 2, 3};
@@ -226,8 +229,15 @@ uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_v
 }
 
 int env_light_commit(env_light *e, char *err, size_t err_size) {
-  return e->adaptive ? env_adaptive_commit(e->adaptive, err, err_size) : 0;
+  if (!e->adaptive) return 0;
+  if (env_adaptive_commit(e->adaptive, err, err_size)) return -1;
+  env_light_stats st;
+  env_adaptive_get_stats(e->adaptive, &st);
+  e->all_classical = !e->cfg.mis_compensation && st.cells_adaptive == 0;
+  return 0;
 }
+
+int env_light_all_classical(const env_light *e) { return e->adaptive == NULL || e->all_classical; }
 
 void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
                       float vis, float cosine, vec3 Le) {
@@ -244,7 +254,6 @@ void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t t
   r->cell = cell;
   r->tile = tile;
   r->reserved = 0;
-  if (b->n == ENV_REPORT_BATCH) env_light_flush_reports(e, b);
 }
 
 void env_light_flush_reports(env_light *e, env_report_buf *b) {

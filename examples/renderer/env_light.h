@@ -87,6 +87,9 @@ int env_light_wants_learning(const env_light *e);
 uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
 /* Builds the learned distributions; call with no other call running. */
 int env_light_commit(env_light *e, char *err, size_t err_size);
+/* 1 when every cell samples the classical distribution (non-adaptive modes,
+   or a commit that kept no cell adaptive): cells then matter only to reports. */
+int env_light_all_classical(const env_light *e);
 
 /* ---- next-event reports (adaptive mode: progressive learning from the
    render's own light samples) ---- */
@@ -97,8 +100,9 @@ typedef struct env_report_buf {
 } env_report_buf;
 /* Appends one light sample of a vertex in `cell` (its tile as sampled,
    visibility or transmittance vis, cosine at the vertex, 1 for volumes; Le
-   the unshadowed radiance), handing a full buffer to the light. One buffer
-   per thread. */
+   the unshadowed radiance). The caller hands a full buffer (n ==
+   ENV_REPORT_BATCH) to the light with env_light_flush_reports before the
+   next report. One buffer per thread. */
 void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
                       float vis, float cosine, vec3 Le);
 void env_light_flush_reports(env_light *e, env_report_buf *b);

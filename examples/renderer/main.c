@@ -105,6 +105,10 @@ int main(int argc, char **argv) {
     return 1;
   }
 
+  if (!(cli.ground_albedo >= 0.0f) || !isfinite(cli.ground_albedo)) {
+    fprintf(stderr, "ae_render: --ground %g: not a finite value >= 0\n", (double)cli.ground_albedo);
+    return 2;
+  }
   /* ---- environment map ---- */
   char sky_path[1024];
   if (!env_path) {
@@ -117,6 +121,10 @@ int main(int argc, char **argv) {
     char model_tag[64] = "";
     if (cli.sky_model != AE_SKY_CLEAR || cli.sky_lights)
       snprintf(model_tag, sizeof model_tag, "_m%d_l%u_%g", cli.sky_model, cli.sky_lights, (double)cli.sky_light_ratio);
+    if (cli.ground_albedo != 0.15f) {
+      size_t len = strlen(model_tag);
+      snprintf(model_tag + len, sizeof model_tag - len, "_g%g", (double)cli.ground_albedo);
+    }
     snprintf(sky_path, sizeof sky_path, "%s/sky_%s_%ux%u_%g_%.4f_%.4f_%.4f%s.exr", scene_dir, sky_tag,
              scene.sky_width, scene.sky_height, (double)sun_ratio, (double)scene.sun_dir.x,
              (double)scene.sun_dir.y, (double)scene.sun_dir.z, model_tag);
@@ -130,6 +138,7 @@ int main(int argc, char **argv) {
       sp.model = (ae_sky_model)cli.sky_model;
       sp.num_lights = cli.sky_lights;
       sp.light_ratio = cli.sky_light_ratio;
+      sp.ground_albedo = cli.ground_albedo;
       float *img = ae_sky_make(scene.sky_width, scene.sky_height, &sp);
       if (!img || rt_write_exr(sky_path, img, scene.sky_width, scene.sky_height)) {
         fprintf(stderr, "ae_render: cannot write %s\n", sky_path);

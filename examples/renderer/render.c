@@ -309,6 +309,7 @@ typedef struct vis_ctx {
   vec3 p, n;
   int volume;
   uint64_t rays;
+  uint64_t occluded; /* rays below the surface's horizon or not fully transmitted */
 } vis_ctx;
 
 static float learning_visibility(void *vctx, const float dir[3]) {
@@ -317,17 +318,25 @@ static float learning_visibility(void *vctx, const float dir[3]) {
   float cosv = 1.0f;
   if (!c->volume) {
     cosv = v_dot(c->n, d);
-    if (cosv <= 0.0f) return 0.0f; /* no ray needed */
+    if (cosv <= 0.0f) { /* no ray needed */
+      c->occluded++;
+      return 0.0f;
+    }
   }
   c->rays++;
-  return cosv * env_transmittance(c->r, c->p, d);
+  float tr = env_transmittance(c->r, c->p, d);
+  c->occluded += !(tr >= 1.0f);
+  return cosv * tr;
 }
 
-/* Learning runs in three steps so that the result does not depend on thread
+/* Learning runs in steps so that the result does not depend on thread
    interleaving: (1) trace the learning paths and record their vertices,
    (2) keep, per cell, the first cell_cap vertices in path order, (3) trace
-   the library's learning rays of the kept vertices (the library's sums do not
-   depend on the order of the reports). */
+   the library's learning rays of each cell's first kept vertex, (4) those of
+   the other kept vertices of the cells where (3) saw occlusion (a ray
+   blocked, attenuated or below the surface): a cell whose first point sees
+   every direction has nothing to learn and stays classical (the library's
+   sums do not depend on the order of the reports). */
 typedef struct learn_vertex {
   vec3 p, n;
   uint32_t cell;
@@ -377,10 +386,12 @@ static void learning_path(const rt_renderer *r, uint64_t index, learn_vertex *ou
   }
 }
 
-static void learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
-  vis_ctx c = {r, v->p, v->n, v->volume, 0};
-  env_light_learn_point(r->env, v->cell, v->seed, learning_visibility, &c);
+/* Returns whether any of the point's rays saw occlusion. */
+static int learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
+  vis_ctx c = {r, v->p, v->n, v->volume, 0, 0};
+  uint32_t n = env_light_learn_point(r->env, v->cell, v->seed, learning_visibility, &c);
   cnt->learning += c.rays;
+  return c.occluded > 0 || n == 0;
 }
 
 /* ---- threads ---- */
@@ -399,6 +410,7 @@ typedef struct job {
   learn_vertex *verts;
   uint64_t *kept;
   uint64_t num_kept;
+  _Atomic uint8_t *cell_occluded; /* per cell: its first point saw occlusion (step 2 of learning) */
   counters cnt[64];
 } job;
 
@@ -454,6 +466,7 @@ typedef struct scratch {
   uint32_t cells[BATCH], idx[BATCH], tiles[BATCH];
   int oom; /* a request list could not grow */
   int reporting; /* progressive learning: this pass reports its light samples */
+  int need_cells; /* the light samples by cell, or reports need them */
   env_report_buf rb;
 } scratch;
 
@@ -474,7 +487,20 @@ static nee_req *add_req(scratch *sc, uint32_t *n) {
 /* Cells of the points gathered in sc->pts (n of them) into out. */
 static void lookup_cells(const rt_renderer *r, scratch *sc, uint32_t n, uint32_t *out, counters *cnt) {
   if (!n) return;
+  if (!sc->need_cells) {
+    memset(out, 0, n * sizeof *out);
+    return;
+  }
   TIMED(cnt, t_cell, env_light_cell_batch(r->env, n, sc->pts, out));
+}
+
+/* Appends a light sample to the thread's report buffer; only handing a full
+   buffer to the light is timed (two clock reads per sample would cost about
+   as much as filling its report). */
+static void report_sample(const rt_renderer *r, scratch *sc, counters *cnt, uint32_t cell, uint32_t tile, vec3 wl,
+                          float pl, float tr, float cosr, vec3 Le) {
+  env_light_report(r->env, &sc->rb, cell, tile, wl, pl, tr, cosr, Le);
+  if (sc->rb.n == ENV_REPORT_BATCH) TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
 }
 
 /* Runs requests [b, e): cells, uniforms (from each path's stream, in request
@@ -525,7 +551,7 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
         if (!(pb > 0.0f)) {
           /* below the surface: a sample the light could have spent elsewhere */
           if (sc->reporting)
-            TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+            report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0));
           continue;
         }
       }
@@ -534,13 +560,13 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
       cnt->shadow++;
       if (!(tr > 0.0f)) {
         if (sc->reporting)
-          TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+          report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0));
         continue;
       }
       vec3 Le;
       TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
       if (sc->reporting)
-        TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, tr, cosr, Le));
+        report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, tr, cosr, Le);
       if (m) {
         float cosl = v_dot(q->n, wl);
         P->L = v_add(P->L, v_scale(v_mul(v_mul(q->w, f), Le), cosl * tr / (fl * pl) * mis(q->c * pl, pb)));
@@ -828,10 +854,13 @@ static void *worker(void *arg) {
       if (b >= total) break;
       uint64_t e = b + chunk < total ? b + chunk : total;
       for (uint64_t i = b; i < e; ++i) {
-        if (j->learning == 1)
+        if (j->learning == 1) {
           learning_path(r, i, j->verts + i * r->s.max_depth, cnt);
-        else
-          learn_vertex_rays(r, &j->verts[j->kept[i]], cnt);
+        } else {
+          const learn_vertex *v = &j->verts[j->kept[i]];
+          if (learn_vertex_rays(r, v, cnt) && j->cell_occluded)
+            atomic_store_explicit(&j->cell_occluded[v->cell], 1, memory_order_relaxed);
+        }
       }
       atomic_fetch_add(&j->done_units, 1u);
     }
@@ -841,7 +870,10 @@ static void *worker(void *arg) {
   scratch *sc = (scratch *)calloc(1, sizeof *sc);
   /* without memory, keep counting tiles so that the progress loop ends */
   if (!sc) atomic_store(&j->failed, 1);
-  if (sc) sc->reporting = j->reporting;
+  if (sc) {
+    sc->reporting = j->reporting;
+    sc->need_cells = j->reporting || !env_light_all_classical(r->env);
+  }
   for (;;) {
     uint32_t t = atomic_fetch_add(&j->next, 1u);
     if (t >= ntiles) break;
@@ -941,9 +973,38 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
         cell_points[v->cell]++;
         j->kept[j->num_kept++] = k;
       }
+    /* first the first kept vertex of every cell, then the others of the
+       cells that saw occlusion (kept[] is in that order: a cell's first
+       kept vertex comes first) */
+    uint64_t *rest = (uint64_t *)malloc((j->num_kept ? j->num_kept : 1) * sizeof *rest);
+    j->cell_occluded = (_Atomic uint8_t *)calloc(es.cells_total ? es.cells_total : 1, 1);
+    uint64_t nfirst = 0, nrest = 0;
+    if (rest && j->cell_occluded) {
+      memset(cell_points, 0, es.cells_total * sizeof *cell_points);
+      for (uint64_t i = 0; i < j->num_kept; ++i) {
+        const uint32_t c = j->verts[j->kept[i]].cell;
+        if (cell_points[c]++ == 0) j->kept[nfirst++] = j->kept[i];
+        else rest[nrest++] = j->kept[i];
+      }
+    } else { /* without memory: every kept vertex, as one step */
+      free(j->cell_occluded);
+      j->cell_occluded = NULL;
+      nfirst = j->num_kept;
+    }
     free(cell_points);
     j->learning = 2;
-    run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.8);
+    j->num_kept = nfirst;
+    run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.4);
+    if (nrest) {
+      j->num_kept = 0;
+      for (uint64_t i = 0; i < nrest; ++i)
+        if (atomic_load_explicit(&j->cell_occluded[j->verts[rest[i]].cell], memory_order_relaxed))
+          j->kept[j->num_kept++] = rest[i];
+      run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.6, 0.4);
+    }
+    free(rest);
+    free((void *)j->cell_occluded);
+    j->cell_occluded = NULL;
     free(j->verts);
     free(j->kept);
     j->verts = NULL;
