@@ -21,7 +21,30 @@ typedef struct {
   double **scratch;      /* per worker: 5 * num_tiles doubles */
   ae_status *status;     /* per candidate */
   uint8_t *by_reports;   /* per candidate: decided by its next-event reports */
+  /* per cell: its tile sums (ae__lg_tile_sum), computed once per commit for
+     every cell a candidate reads, NULL for the others: pooling reads nine
+     cells' sums, which from the accumulators would be nine cells' report
+     lines (4 B of 32 used) per candidate */
+  double *const *sums;
 } lg_commit_job;
+
+typedef struct {
+  ae_light_grid *g;
+  const uint32_t *cells;
+  double *const *sums;
+} lg_sums_job;
+
+static void lg_sum_cell(void *context, uint32_t index, uint32_t worker) {
+  (void)worker;
+  const lg_sums_job *job = (const lg_sums_job *)context;
+  const ae_light_grid *g = job->g;
+  const uint32_t c = job->cells[index];
+  const ae__lg_acc *a = atomic_load_explicit(&g->acc[c], memory_order_acquire);
+  const ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+  double *out = job->sums[c];
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    out[t] = ae__lg_tile_sum(a, e, t, g->report_weight);
+}
 
 
 static uint64_t lg_reports(const ae__lg_acc *a) {
@@ -95,10 +118,10 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
   const ae__lg_acc *a = atomic_load_explicit(&g->acc[cell], memory_order_acquire);
-  const ae__lg_ext *ext = atomic_load_explicit(&a->ext, memory_order_acquire);
+  const double *own_sums = job->sums[cell];
 
   for (uint32_t t = 0; t < nt; ++t) {
-    own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight);
+    own[t] = own_sums[t];
     pool[t] = 0.0;
   }
   const double k = g->cfg.pool_points;
@@ -117,9 +140,9 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
         if (!n)
           continue;
         pool_points += lg_estimates(n, g->report_weight);
-        const ae__lg_ext *ne = atomic_load_explicit(&n->ext, memory_order_acquire);
+        const double *ns = job->sums[(uint32_t)y * g->cells_x + cols[j]];
         for (uint32_t t = 0; t < nt; ++t)
-          pool[t] += ae__lg_tile_sum(n, ne, t, g->report_weight);
+          pool[t] += ns[t];
       }
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
@@ -213,7 +236,7 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
       sum = csum;
     else
       for (uint32_t t = 0; t < nt; ++t) /* nothing above the mean: keep it plain */
-        own[t] = ae__lg_tile_sum(a, ext, t, g->report_weight) + scale * pool[t];
+        own[t] = own_sums[t] + scale * pool[t];
   }
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = g->base_prob[t] > 0.0 ? (1.0 - alpha) * (own[t] / sum) + alpha * g->energy_share[t]
@@ -352,6 +375,45 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   ae_status st = ok ? AE_SUCCESS
                     : ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                                       "ae_light_grid_commit: out of memory for %u cells", ncand);
+  /* The tile sums of every candidate and (pooling) of its neighbours with
+     accumulators, once each. */
+  double **sums = ok && ncand ? (double **)calloc(nc, sizeof(double *)) : NULL;
+  uint32_t *summed = ok && ncand ? (uint32_t *)malloc(sizeof(uint32_t) * nc) : NULL;
+  double *sum_block = NULL;
+  if (ok && ncand) {
+    ok = sums && summed;
+    uint32_t nsum = 0;
+    const int pooled = g->cfg.pool_points > 0.0f;
+    for (uint32_t i = 0; ok && i < ncand; ++i) {
+      const uint32_t c = cells[i], cx = c % g->cells_x, cy = c / g->cells_x;
+      uint32_t cols[3] = {cx, cx, cx};
+      const uint32_t ncols = pooled ? lg_neighbour_cols(cx, g->cells_x, cols) : 1;
+      for (int dy = pooled ? -1 : 0; dy <= (pooled ? 1 : 0); ++dy) {
+        const int64_t y = (int64_t)cy + dy;
+        if (y < 0 || y >= (int64_t)g->cells_y)
+          continue;
+        for (uint32_t j = 0; j < ncols; ++j) {
+          const uint32_t n = (uint32_t)y * g->cells_x + cols[j];
+          if (sums[n] || !atomic_load_explicit(&g->acc[n], memory_order_acquire))
+            continue;
+          sums[n] = (double *)(uintptr_t)1; /* marked; its place follows */
+          summed[nsum++] = n;
+        }
+      }
+    }
+    sum_block = ok ? (double *)malloc(sizeof(double) * (size_t)nt * (nsum ? nsum : 1)) : NULL;
+    ok = ok && sum_block;
+    for (uint32_t i = 0; ok && i < nsum; ++i)
+      sums[summed[i]] = sum_block + (size_t)i * nt;
+    if (ok) {
+      lg_sums_job sj = {g, summed, sums};
+      ae__parallel_for(ae__parallel_workers(g->cfg.num_threads, nsum ? nsum : 1), nsum, lg_sum_cell,
+                       &sj);
+    }
+    if (!ok)
+      st = ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                           "ae_light_grid_commit: out of memory for %u cells' tile sums", ncand);
+  }
   if (ok && ncand) {
     /* The per-cell results land in the new arrays: swap them in first so the
        workers see them through the grid. */
@@ -361,7 +423,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     g->state = state;
     g->gain = gain;
     g->alpha = alpha;
-    lg_commit_job job = {g, cells, units, scratch, status, by_reports};
+    lg_commit_job job = {g, cells, units, scratch, status, by_reports, sums};
     ae__parallel_for(workers, ncand, lg_commit_cell, &job);
     g->state = old_state;
     g->gain = old_gain;
@@ -371,6 +433,9 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
         st = ae_report_error(status[i], "ae_light_grid_commit: cell %u could not be quantized",
                              cells[i]);
   }
+  free(sums);
+  free(summed);
+  free(sum_block);
   for (uint32_t w = 0; scratch && w < workers; ++w)
     free(scratch[w]);
   free(scratch);
