@@ -591,6 +591,64 @@ static void test_mis(const tg_env *e, int constant) {
   ae_light_grid_release(g);
 }
 
+/* Rays facing a normal: the plain rays in the same order less some whose
+   every direction is behind the surface (each left out has n . dir < 0),
+   for every estimator; bad normals refused. */
+static void test_facing(const tg_env *e) {
+  static ae_learning_ray facing[CAP];
+  const float normals[4][3] = {{0, 1, 0}, {0.3f, -0.9f, 0.2f}, {-2, 0.5f, 1}, {0, 0, -1e-3f}};
+  const ae_learning_estimator ests[3] = {AE_LEARN_PER_TILE_ALL, AE_LEARN_PER_TILE_BLOCKS,
+                                         AE_LEARN_NAIVE};
+  for (int k = 0; k < 3; ++k) {
+    ae_light_grid_config c;
+    ae_light_grid_config_init(&c);
+    c.cells_x = 8;
+    c.cells_y = 4;
+    c.estimator = ests[k];
+    ae_light_grid *g = NULL;
+    if (!TU_OK_IF(ae_light_grid_create(e->sampler, &c, &g)))
+      return;
+    int subsequence = 1, behind = 1;
+    uint32_t total = 0, kept = 0;
+    for (int i = 0; i < 4; ++i)
+      for (uint64_t seed = 1; seed <= 6; ++seed) {
+        uint32_t n = 0, m = 0;
+        if (!TU_OK_IF(ae_light_grid_learning_rays(g, seed, g_rays, CAP, &n)) ||
+            !TU_OK_IF(ae_light_grid_learning_rays_facing(g, seed, normals[i], facing, CAP, &m)))
+          continue;
+        total += n;
+        kept += m;
+        uint32_t j = 0;
+        for (uint32_t r = 0; r < n; ++r) {
+          if (j < m && !memcmp(&g_rays[r], &facing[j], sizeof facing[j])) {
+            ++j;
+            continue;
+          }
+          const float *d = g_rays[r].direction, *nv = normals[i];
+          behind &= nv[0] * d[0] + nv[1] * d[1] + nv[2] * d[2] < 0.0f;
+        }
+        subsequence &= j == m;
+      }
+    TU_CHECK(subsequence, "estimator %d: facing rays are the plain ones in order", k);
+    TU_CHECK(behind, "estimator %d: every ray left out is behind the surface", k);
+    TU_CHECK(kept < total && kept > total / 4, "estimator %d: some rays left out (%u of %u kept)",
+             k, kept, total);
+    uint32_t n = 0;
+    const float zero[3] = {0, 0, 0}, inf[3] = {INFINITY, 0, 0};
+    TU_STATUS(ae_light_grid_learning_rays_facing(g, 1, NULL, facing, CAP, &n),
+              AE_ERROR_INVALID_ARGUMENT);
+    TU_STATUS(ae_light_grid_learning_rays_facing(g, 1, zero, facing, CAP, &n),
+              AE_ERROR_INVALID_ARGUMENT);
+    TU_STATUS(ae_light_grid_learning_rays_facing(g, 1, inf, facing, CAP, &n),
+              AE_ERROR_INVALID_ARGUMENT);
+    TU_STATUS(ae_light_grid_learning_rays_facing(g, 1, normals[0], facing, 3, &n),
+              AE_ERROR_INVALID_ARGUMENT);
+    TU_STATUS(ae_light_grid_learning_rays_facing(NULL, 1, normals[0], facing, CAP, &n),
+              AE_ERROR_INVALID_ARGUMENT);
+    ae_light_grid_release(g);
+  }
+}
+
 int main(void) {
   tg_env e;
   if (!TU_OK_IF(tg_env_create(&e, 128, 64, 0) ? AE_SUCCESS : AE_ERROR_INVALID_ARGUMENT))
@@ -600,6 +658,7 @@ int main(void) {
   test_learned(&e, 0);
   test_occluded(&e);
   test_estimators(&e);
+  test_facing(&e);
   test_memory(&e);
   test_mis(&e, 0);
   tg_env_destroy(&e);

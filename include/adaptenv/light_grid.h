@@ -191,6 +191,14 @@ AE_API ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t
                                              ae_learning_ray *out_rays, uint32_t capacity,
                                              uint32_t *out_count);
 
+/* ae_light_grid_learning_rays for a surface point with this normal (world
+   space, non-zero): the same rays less those of tiles wholly behind the
+   surface (their values would be 0, so the sums are the same). */
+AE_API ae_status ae_light_grid_learning_rays_facing(const ae_light_grid *grid, uint64_t seed,
+                                                    const float normal[3],
+                                                    ae_learning_ray *out_rays, uint32_t capacity,
+                                                    uint32_t *out_count);
+
 /* Progressive passes: the shadow rays of one learning point of `cell`, drawn
    from the cell's committed distribution and weighted so that their reports
    mix with the estimator's (docs/design.md section 4.6). Same seed, same rays. */

@@ -2,6 +2,7 @@
 #include "common/config_struct.h"
 #include "grid/light_grid_internal.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -80,6 +81,7 @@ void ae_light_grid_release(ae_light_grid *grid) {
     free((void *)grid->acc);
   }
   free((void *)grid->dirty);
+  free((void *)grid->ext_of);
   ae__lg_free_committed(grid);
   ae_sampler_release(grid->mis_sampler);
   free(grid->cm_first);
@@ -89,6 +91,7 @@ void ae_light_grid_release(ae_light_grid *grid) {
   ae_envmap_release(grid->mis_map);
   free(grid->energy_share);
   free(grid->base_prob);
+  free(grid->tile_cone);
   free(grid);
 }
 
@@ -154,6 +157,35 @@ static ae_status lg_check_config(const ae_light_grid_config *c, double w2c[9], i
   return AE_SUCCESS;
 }
 
+/* A cone around tile t's directions: the axis through the mean of its
+   corners, the half-angle that of the farthest corner (the farthest point of
+   a latitude-longitude rectangle from a point on its middle meridian is a
+   corner) plus 1e-3 rad for rounding. */
+static void lg_tile_cone(const ae__tables *tb, const ae__tile *t, float cone[4]) {
+  /* every corner of the four corner pixels: the tile's corners among them */
+  float d[16][3];
+  const uint32_t xs[2] = {t->x0, t->x0 + t->w - 1}, ys[2] = {t->y0, t->y0 + t->h - 1};
+  double axis[3] = {0.0, 0.0, 0.0};
+  for (int k = 0; k < 16; ++k) {
+    ae__pixel_point_dir(tb->map, xs[k & 1], ys[(k >> 1) & 1], (double)((k >> 2) & 1),
+                        (double)(k >> 3), d[k]);
+    for (int c = 0; c < 3; ++c)
+      axis[c] += d[k][c];
+  }
+  const double len = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+  double lowest = 1.0;
+  for (int k = 0; k < 16 && len > 0.0; ++k) {
+    const double c = (axis[0] * d[k][0] + axis[1] * d[k][1] + axis[2] * d[k][2]) / len;
+    lowest = c < lowest ? c : lowest;
+  }
+  lowest = lowest < -1.0 ? -1.0 : lowest;
+  const double half = acos(lowest) + 1e-3;
+  for (int c = 0; c < 3; ++c)
+    cone[c] = len > 0.0 ? (float)(axis[c] / len) : 0.0f;
+  /* a degenerate axis (not for real tiles) or a cone past a hemisphere: never skipped */
+  cone[3] = len > 1e-6 && half < 0.5 * AE_PI ? (float)sin(half) : 2.0f;
+}
+
 static uint32_t lg_rays_per_point(const ae_light_grid *g) {
   const ae_sampler *s = g->sampler;
   if (g->cfg.estimator == AE_LEARN_NAIVE)
@@ -213,15 +245,19 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   g->num_tiles = sampler->tables.num_tiles;
   g->energy_share = (double *)malloc(sizeof(double) * g->num_tiles);
   g->base_prob = (double *)malloc(sizeof(double) * g->num_tiles);
+  g->tile_cone = (float *)malloc(sizeof(float) * 4 * (size_t)g->num_tiles);
   g->acc = (_Atomic(ae__lg_acc *) *)calloc(g->num_cells, sizeof(*g->acc));
+  g->ext_of = (_Atomic(ae__lg_ext *) *)calloc(g->num_cells, sizeof(*g->ext_of));
   g->dirty = (_Atomic uint8_t *)calloc(g->num_cells, sizeof(*g->dirty));
   g->force_full = 1;
-  if (!g->energy_share || !g->base_prob || !g->acc || !g->dirty) {
+  if (!g->energy_share || !g->base_prob || !g->tile_cone || !g->acc || !g->ext_of ||
+      !g->dirty) {
     ae_light_grid_release(g);
     return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_light_grid_create: out of memory");
   }
   for (uint32_t c = 0; c < g->num_cells; ++c) {
     atomic_init(&g->acc[c], NULL);
+    atomic_init(&g->ext_of[c], NULL);
     atomic_init(&g->dirty[c], 0);
   }
   double total = 0.0;
@@ -238,6 +274,8 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
             : (double)units / (double)sampler->tables.tile_total;
     g->tiles_with_energy += units > 0;
   }
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    lg_tile_cone(&sampler->tables, &sampler->tables.tiles[t], g->tile_cone + 4 * (size_t)t);
   g->rays_per_point = lg_rays_per_point(g);
   /* A report is one ray, a learning point rays_per_point of them (every
      tile's, stratified): weighted as one learning point, thousands of
@@ -348,8 +386,8 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
                                         : 0);
   info.learning_bytes = visited * lg_acc_bytes(grid) + reported * lg_ext_bytes(grid);
-  info.bytes = sizeof *grid + 2 * sizeof(double) * grid->num_tiles +
-               (sizeof(*grid->acc) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
+  info.bytes = sizeof *grid + (2 * sizeof(double) + 4 * sizeof(float)) * grid->num_tiles +
+               (sizeof(*grid->acc) + sizeof(*grid->ext_of) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
                info.committed_bytes + info.learning_bytes;
   info.cells_rebuilt = grid->cells_rebuilt;
   info.commit_seconds = grid->commit_seconds;

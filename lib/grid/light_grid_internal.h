@@ -73,7 +73,16 @@ struct ae_light_grid {
   double total_energy;   /* sum of E_t */
   double *energy_share;  /* E_t / sum E */
   double *base_prob;     /* classical P(t), exactly as sampled */
+  /* num_tiles x 4: a cone holding every direction of the tile (world
+     space): its axis, then the sine of its half-angle (with a margin for
+     rounding); ae_light_grid_learning_rays_facing skips tiles wholly behind
+     a surface by it */
+  float *tile_cone;
   _Atomic(ae__lg_acc *) *acc; /* num_cells; NULL = unvisited */
+  /* num_cells: each cell's acc->ext once a report has seen it (NULL
+     before): the report path finds a cell's report accumulators in this
+     small array instead of behind its acc header, a cache miss per cell */
+  _Atomic(ae__lg_ext *) *ext_of;
   /* num_cells: set by a report that changed the cell's data since the last
      commit, which rebuilds only those (and their pooling neighbours) */
   _Atomic uint8_t *dirty;
@@ -365,11 +374,8 @@ static inline ae__lg_acc *ae__lg_cell_acc(ae_light_grid *g, uint32_t cell) {
       (ae__lg_acc *)calloc(1, sizeof(ae__lg_acc) + sizeof(uint64_t) * (size_t)g->num_tiles);
   if (!fresh)
     return NULL;
-  atomic_init(&fresh->points, 0);
-  atomic_init(&fresh->rays, 0);
-  atomic_init(&fresh->ext, NULL);
-  for (uint32_t t = 0; t < g->num_tiles; ++t)
-    atomic_init(&fresh->a[t], 0);
+  /* calloc's zero bytes are the lock-free atomics' zeros (and NULL): no
+     atomic_init pass over the tiles */
   ae__lg_acc *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&g->acc[cell], &expected, fresh,
                                               memory_order_acq_rel, memory_order_acquire))
@@ -388,22 +394,26 @@ static inline ae__lg_ext *ae__lg_cell_ext(ae_light_grid *g, ae__lg_acc *a) {
   ae__lg_ext *fresh = (ae__lg_ext *)aligned_alloc(64, bytes);
   if (!fresh)
     return NULL;
-  memset(fresh, 0, bytes);
-  atomic_init(&fresh->reports[0], 0);
-  atomic_init(&fresh->reports[1], 0);
-  atomic_init(&fresh->occluded, 0);
-  atomic_init(&fresh->adaptive, 0);
-  atomic_init(&fresh->skipped, 0);
-  for (int i = 0; i < 3; ++i)
-    atomic_init(&fresh->pad[i], 0);
-  for (size_t i = 0; i < n; ++i)
-    atomic_init(&fresh->v[i], 0);
+  memset(fresh, 0, bytes); /* zeros of every counter, as in ae__lg_cell_acc */
   ae__lg_ext *expected = NULL;
   if (atomic_compare_exchange_strong_explicit(&a->ext, &expected, fresh, memory_order_acq_rel,
                                               memory_order_acquire))
     return fresh;
   free(fresh);
   return expected;
+}
+
+/* Cell `cell`'s report accumulators (allocated on first use), through
+   g->ext_of. */
+static inline ae__lg_ext *ae__lg_report_ext(ae_light_grid *g, uint32_t cell) {
+  ae__lg_ext *e = atomic_load_explicit(&g->ext_of[cell], memory_order_acquire);
+  if (e)
+    return e;
+  ae__lg_acc *a = ae__lg_cell_acc(g, cell);
+  e = a ? ae__lg_cell_ext(g, a) : NULL;
+  if (e) /* every thread stores the same pointer */
+    atomic_store_explicit(&g->ext_of[cell], e, memory_order_release);
+  return e;
 }
 
 static inline void ae__lg_free_acc(ae__lg_acc *a) {

@@ -15,24 +15,30 @@ static void lg_ray_in_tile(const ae_light_grid *g, uint32_t tile, uint64_t h, fl
   ray->weight = weight;
 }
 
-ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
-                                      ae_learning_ray *out_rays, uint32_t capacity,
-                                      uint32_t *out_count) {
+/* Whether every direction of tile t lies behind the plane of unit normal n
+   (n . omega < 0 throughout: a learning ray there has value 0). */
+static inline int lg_tile_behind(const ae_light_grid *g, uint32_t t, const double n[3]) {
+  const float *c = g->tile_cone + 4 * (size_t)t;
+  return n && n[0] * c[0] + n[1] * c[1] + n[2] * c[2] < -(double)c[3];
+}
+
+static ae_status lg_learning_rays(const ae_light_grid *grid, uint64_t seed, const double *n,
+                                  ae_learning_ray *out_rays, uint32_t capacity,
+                                  uint32_t *out_count, const char *fn) {
   if (!grid || !out_rays || !out_count)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "ae_light_grid_learning_rays: NULL argument");
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
   if (capacity < grid->rays_per_point)
-    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
-                           "ae_light_grid_learning_rays: capacity %u < rays_per_point %u",
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: capacity %u < rays_per_point %u", fn,
                            capacity, grid->rays_per_point);
   const ae_sampler *s = grid->sampler;
   const ae__tables *tb = &s->tables;
-  uint32_t n = 0;
+  uint32_t n_out = 0;
   switch (grid->cfg.estimator) {
   case AE_LEARN_PER_TILE_ALL:
     for (uint32_t t = 0; t < grid->num_tiles; ++t)
-      if (grid->base_prob[t] > 0.0)
+      if (grid->base_prob[t] > 0.0 && !lg_tile_behind(grid, t, n))
         lg_ray_in_tile(grid, t, ae__lg_hash(seed, t), (float)grid->energy_share[t],
-                       &out_rays[n++]);
+                       &out_rays[n_out++]);
     break;
   case AE_LEARN_PER_TILE_BLOCKS: {
     uint32_t block = 0;
@@ -50,7 +56,8 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
         uint64_t h = ae__lg_hash(seed, block);
         uint32_t pick = (uint32_t)(((ae__lg_mix(h) >> 32) * m) >> 32);
         uint32_t t = members[pick];
-        lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n++]);
+        if (!lg_tile_behind(grid, t, n))
+          lg_ray_in_tile(grid, t, h, (float)(grid->energy_share[t] * m), &out_rays[n_out++]);
       }
     break;
   }
@@ -59,20 +66,45 @@ ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
       uint64_t h = ae__lg_hash(seed, k);
       uint32_t rest;
       uint32_t t = ae__lg_pick_cdf(tb->tile_cdf + 1, grid->num_tiles, (uint32_t)(h >> 32), &rest);
+      if (lg_tile_behind(grid, t, n))
+        continue;
       /* Y(L) / pdf of the classical distribution, normalized by sum E:
          E_t / (P(t) sum E) inside tile t. */
       float w = (float)(grid->energy_share[t] / grid->base_prob[t]);
       uint32_t x, y;
       uint64_t q;
-      ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[n].direction, &x, &y, &q);
-      out_rays[n].tile = t;
-      out_rays[n].weight = w < AE_LG_MAX_WEIGHT ? w : AE_LG_MAX_WEIGHT;
-      ++n;
+      ae__lg_sample_in_tile(s, t, rest, (uint32_t)h, out_rays[n_out].direction, &x, &y, &q);
+      out_rays[n_out].tile = t;
+      out_rays[n_out].weight = w < AE_LG_MAX_WEIGHT ? w : AE_LG_MAX_WEIGHT;
+      ++n_out;
     }
     break;
   }
-  *out_count = n;
+  *out_count = n_out;
   return AE_SUCCESS;
+}
+
+ae_status ae_light_grid_learning_rays(const ae_light_grid *grid, uint64_t seed,
+                                      ae_learning_ray *out_rays, uint32_t capacity,
+                                      uint32_t *out_count) {
+  return lg_learning_rays(grid, seed, NULL, out_rays, capacity, out_count,
+                          "ae_light_grid_learning_rays");
+}
+
+ae_status ae_light_grid_learning_rays_facing(const ae_light_grid *grid, uint64_t seed,
+                                             const float normal[3], ae_learning_ray *out_rays,
+                                             uint32_t capacity, uint32_t *out_count) {
+  const char *fn = "ae_light_grid_learning_rays_facing";
+  if (!normal)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: NULL argument", fn);
+  if (!ae__direction_ok(normal))
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
+                           "%s: normal (%g, %g, %g) is zero or not finite", fn,
+                           (double)normal[0], (double)normal[1], (double)normal[2]);
+  const double len = sqrt((double)normal[0] * normal[0] + (double)normal[1] * normal[1] +
+                          (double)normal[2] * normal[2]);
+  const double n[3] = {normal[0] / len, normal[1] / len, normal[2] / len};
+  return lg_learning_rays(grid, seed, n, out_rays, capacity, out_count, fn);
 }
 
 ae_status ae_light_grid_learning_rays_in_cell(const ae_light_grid *grid, uint32_t cell,
@@ -177,10 +209,11 @@ AE_LG_PREFETCH_FN lg_prefetch_report(const ae_light_grid *g, const ae_light_repo
     if (t)
       __builtin_prefetch(L + ae__lg_pos(nt, t - 1));
   }
-  const ae__lg_acc *a = atomic_load_explicit(&g->acc[r->cell], memory_order_acquire);
-  const ae__lg_ext *e = a ? atomic_load_explicit(&a->ext, memory_order_acquire) : NULL;
-  if (e)
+  const ae__lg_ext *e = atomic_load_explicit(&g->ext_of[r->cell], memory_order_acquire);
+  if (e) {
     __builtin_prefetch(e->v + AE_LG_EXT_STRIDE * (size_t)t, 1);
+    __builtin_prefetch(e, 1); /* its counters, added once per batch */
+  }
 }
 
 static void lg_apply_increments(const lg_increment *inc, uint32_t n) {
@@ -190,6 +223,36 @@ static void lg_apply_increments(const lg_increment *inc, uint32_t n) {
       atomic_fetch_add_explicit(&v[inc[i].half], inc[i].f, memory_order_relaxed);
     if (inc[i].f2)
       atomic_fetch_add_explicit(&v[2 + inc[i].half], inc[i].f2, memory_order_relaxed);
+  }
+}
+
+/* The cells of a batch (a renderer's bounces scatter them: consecutive
+   reports rarely share one), each with its counters, which go out once per
+   cell and batch instead of once per run of reports: locked adds stall. */
+#define AE_LG_REPORT_CELLS 128u /* a power of two */
+typedef struct lg_cell_run {
+  uint32_t cell; /* UINT32_MAX: free */
+  int closed;
+  ae__lg_ext *e;
+  const uint32_t *L;
+  uint32_t L_total;
+  uint64_t n[2], occluded, skipped;
+} lg_cell_run;
+
+static void lg_flush_cells(ae_light_grid *g, lg_cell_run *runs) {
+  for (uint32_t k = 0; k < AE_LG_REPORT_CELLS; ++k) {
+    lg_cell_run *c = &runs[k];
+    if (c->cell == UINT32_MAX)
+      continue;
+    ae__lg_ext *e = c->e;
+    const uint64_t n = c->n[0] + c->n[1];
+    if (c->n[0]) atomic_fetch_add_explicit(&e->reports[0], c->n[0], memory_order_relaxed);
+    if (c->n[1]) atomic_fetch_add_explicit(&e->reports[1], c->n[1], memory_order_relaxed);
+    if (c->occluded) atomic_fetch_add_explicit(&e->occluded, c->occluded, memory_order_relaxed);
+    if (c->L && n) atomic_fetch_add_explicit(&e->adaptive, n, memory_order_relaxed);
+    if (c->skipped) atomic_fetch_add_explicit(&e->skipped, c->skipped, memory_order_relaxed);
+    if (n) ae__lg_mark_dirty(g, c->cell);
+    c->cell = UINT32_MAX;
   }
 }
 
@@ -204,53 +267,56 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
   const ae_sampler *s = grid->sampler;
   const uint32_t nt = grid->num_tiles;
   const double inv_total = 1.0 / grid->total_energy;
-  /* Counters go out once per run of reports of the same cell (a renderer's
-     batch is mostly coherent): fewer atomics on the cell's hot line. */
-  ae__lg_ext *e = NULL;
-  uint32_t cell = UINT32_MAX;
-  uint64_t n[2] = {0, 0}, occluded = 0, skipped = 0;
-  int closed = 0;
-  const uint32_t *L = NULL;
-  uint32_t L_total = 0;
+  lg_cell_run runs[AE_LG_REPORT_CELLS];
+  uint32_t nruns = 0;
+  for (uint32_t k = 0; k < AE_LG_REPORT_CELLS; ++k)
+    runs[k].cell = UINT32_MAX;
+  lg_cell_run *c = NULL;
   lg_increment inc[AE_LG_REPORT_CHUNK];
   uint32_t ninc = 0;
-  for (size_t i = 0; i <= count; ++i) {
-    const ae_light_report *r = i < count ? &reports[i] : NULL;
-    if (r && i % AE_LG_REPORT_CHUNK == 0) {
+  for (size_t i = 0; i < count; ++i) {
+    const ae_light_report *r = &reports[i];
+    if (i % AE_LG_REPORT_CHUNK == 0) {
       lg_apply_increments(inc, ninc);
       ninc = 0;
       const size_t end = count - i < AE_LG_REPORT_CHUNK ? count : i + AE_LG_REPORT_CHUNK;
       for (size_t k = i; k < end; ++k)
         lg_prefetch_report(grid, &reports[k]);
     }
-    if (!r || r->cell != cell) {
-      if (e) {
-        if (n[0]) atomic_fetch_add_explicit(&e->reports[0], n[0], memory_order_relaxed);
-        if (n[1]) atomic_fetch_add_explicit(&e->reports[1], n[1], memory_order_relaxed);
-        if (occluded) atomic_fetch_add_explicit(&e->occluded, occluded, memory_order_relaxed);
-        if (L && n[0] + n[1]) atomic_fetch_add_explicit(&e->adaptive, n[0] + n[1], memory_order_relaxed);
-        if (skipped) atomic_fetch_add_explicit(&e->skipped, skipped, memory_order_relaxed);
-        if (n[0] + n[1]) ae__lg_mark_dirty(grid, cell);
+    if (!c || c->cell != r->cell) {
+      uint32_t k = (uint32_t)((r->cell * 0x9E3779B1u) >> 25) & (AE_LG_REPORT_CELLS - 1);
+      while (runs[k].cell != UINT32_MAX && runs[k].cell != r->cell)
+        k = (k + 1) & (AE_LG_REPORT_CELLS - 1);
+      c = &runs[k];
+      if (c->cell == UINT32_MAX) {
+        if (2 * nruns >= AE_LG_REPORT_CELLS) { /* half full: start over */
+          lg_apply_increments(inc, ninc);
+          ninc = 0;
+          lg_flush_cells(grid, runs);
+          nruns = 0;
+          k = (uint32_t)((r->cell * 0x9E3779B1u) >> 25) & (AE_LG_REPORT_CELLS - 1);
+          c = &runs[k];
+        }
+        ae__lg_ext *e = ae__lg_report_ext(grid, r->cell);
+        if (!e) {
+          lg_apply_increments(inc, ninc);
+          lg_flush_cells(grid, runs);
+          return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                                 "%s: out of memory for cell %u's accumulators (reports of "
+                                 "other cells may have been added)",
+                                 fn, r->cell);
+        }
+        ++nruns;
+        c->cell = r->cell;
+        c->e = e;
+        c->closed = grid->committed && grid->state[r->cell] == AE_CELL_UNOCCLUDED;
+        c->L = ae__lg_cell_cdf(grid, r->cell);
+        c->L_total = c->L ? ae__lg_cell_total(grid, r->cell, c->L) : 0;
+        c->n[0] = c->n[1] = c->occluded = c->skipped = 0;
       }
-      if (!r)
-        break;
-      cell = r->cell;
-      n[0] = n[1] = occluded = skipped = 0;
-      ae__lg_acc *a = ae__lg_cell_acc(grid, cell);
-      e = a ? ae__lg_cell_ext(grid, a) : NULL;
-      if (!e) {
-        lg_apply_increments(inc, ninc);
-        return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
-                               "%s: out of memory for cell %u's accumulators (%zu of %zu reports "
-                               "added)",
-                               fn, cell, i, count);
-      }
-      closed = grid->committed && grid->state[cell] == AE_CELL_UNOCCLUDED;
-      L = ae__lg_cell_cdf(grid, cell);
-      L_total = L ? ae__lg_cell_total(grid, cell, L) : 0;
     }
-    if (closed) {
-      ++skipped;
+    if (c->closed) {
+      ++c->skipped;
       continue;
     }
     uint32_t t = r->tile;
@@ -262,21 +328,22 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
     const uint32_t half =
         ae__lg_report_half(r->cell, r->direction[0], r->direction[1], r->direction[2], r->pdf);
     /* The tile probability it was drawn with: the cell's committed one. */
-    const double p_used = L ? ae__lg_tile_prob_t(L, nt, t, L_total) : grid->base_prob[t];
+    const double p_used = c->L ? ae__lg_tile_prob_t(c->L, nt, t, c->L_total) : grid->base_prob[t];
     lg_increment *d = &inc[ninc];
     const int occ = ae__lg_next_event(r->visibility, r->cosine, r->contribution, r->pdf,
                                       inv_total, p_used, &d->f, &d->f2);
     if (d->f | d->f2) {
-      d->v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+      d->v = c->e->v + AE_LG_EXT_STRIDE * (size_t)t;
       d->half = half;
       /* a cell's first chunk allocated its accumulators after the prefetch */
       __builtin_prefetch(d->v, 1);
       ++ninc;
     }
-    ++n[half];
-    occluded += (uint64_t)occ;
+    ++c->n[half];
+    c->occluded += (uint64_t)occ;
   }
   lg_apply_increments(inc, ninc);
+  lg_flush_cells(grid, runs);
   return AE_SUCCESS;
 }
 
@@ -284,6 +351,7 @@ static void lg_free_accumulators(ae_light_grid *grid) {
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
     ae__lg_free_acc(atomic_load_explicit(&grid->acc[c], memory_order_acquire));
     atomic_store_explicit(&grid->acc[c], NULL, memory_order_release);
+    atomic_store_explicit(&grid->ext_of[c], NULL, memory_order_release);
     atomic_store_explicit(&grid->dirty[c], 0, memory_order_relaxed);
   }
   grid->force_full = 1;

@@ -80,6 +80,22 @@ def test_learning_rays(sky_sampler):
     assert sorted(r["tile"].tolist()) == list(range(sky_sampler.info.tiles_with_energy))
 
 
+def test_learning_rays_facing(sky_sampler):
+    g = make_grid(sky_sampler)
+    r = g.learning_rays(42)
+    n = np.array([0.2, 1.0, -0.3])
+    f = g.learning_rays(42, normal=n)
+    # the same rays in order, less some wholly behind the surface
+    assert 0 < f.size < r.size
+    kept = np.isin(r["tile"], f["tile"])
+    np.testing.assert_array_equal(r[kept], f)
+    assert np.all(r["direction"][~kept] @ n.astype(np.float32) < 0)
+    with pytest.raises(ae.InvalidArgumentError):
+        g.learning_rays(42, normal=[0.0, 0.0, 0.0])
+    with pytest.raises(ae.InvalidArgumentError):
+        g.learning_rays(42, cell=0, normal=n)
+
+
 def test_learn_commit_statistics(sky_sampler, learned):
     info = learned.info
     assert info.committed

@@ -286,17 +286,31 @@ class LightGrid(c.Owned):
 
     # ---- learning ------------------------------------------------------------
 
-    def learning_rays(self, seed: int, cell: Optional[int] = None) -> np.ndarray:
+    def learning_rays(self, seed: int, cell: Optional[int] = None, *,
+                      normal: Any = None) -> np.ndarray:
         """The shadow rays of one learning point, drawn from `seed` alone
         (same seed, same rays, on any thread): a LEARNING_RAY_DTYPE array of
         at most rays_per_point rays. With `cell`, a progressive pass: the rays
         are drawn from that cell's committed distribution
-        (ae_light_grid_learning_rays_in_cell)."""
+        (ae_light_grid_learning_rays_in_cell). With `normal` (a surface
+        point's, 3 floats), the same rays less those of tiles wholly behind
+        the surface (ae_light_grid_learning_rays_facing)."""
         out = np.empty(self._rays_per_point, LEARNING_RAY_DTYPE)
         count = ffi.new("uint32_t *")
         rp = ffi.cast("ae_learning_ray *", ffi.from_buffer(out, require_writable=True))
         s = c.integer(seed, "seed") & 0xFFFFFFFFFFFFFFFF
-        if cell is None:
+        if cell is not None and normal is not None:
+            raise c.invalid_argument("learning_rays: cell and normal do not go together")
+        if normal is not None:
+            if not hasattr(lib, "ae_light_grid_learning_rays_facing"):
+                raise c.UnsupportedError(lib.AE_ERROR_UNSUPPORTED,
+                                         "this library has no ae_light_grid_learning_rays_facing")
+            n = c.float_rows(c.direction_rows(normal, "normal"), 3, np.float32, "normal")
+            if n.shape != (3,):
+                raise c.invalid_argument(f"normal: expected 3 values, got shape {n.shape}")
+            c.check(lib.ae_light_grid_learning_rays_facing(self._h(), s, c.ptr("float *", n), rp,
+                                                           out.size, count))
+        elif cell is None:
             c.check(lib.ae_light_grid_learning_rays(self._h(), s, rp, out.size, count))
         else:
             if not hasattr(lib, "ae_light_grid_learning_rays_in_cell"):

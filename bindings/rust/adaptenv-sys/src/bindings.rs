@@ -840,6 +840,16 @@ unsafe extern "C" {
     ) -> ae_status;
 }
 unsafe extern "C" {
+    pub fn ae_light_grid_learning_rays_facing(
+        grid: *const ae_light_grid,
+        seed: u64,
+        normal: *const f32,
+        out_rays: *mut ae_learning_ray,
+        capacity: u32,
+        out_count: *mut u32,
+    ) -> ae_status;
+}
+unsafe extern "C" {
     pub fn ae_light_grid_learning_rays_in_cell(
         grid: *const ae_light_grid,
         cell: u32,

@@ -515,6 +515,27 @@ impl<'a> LightGrid<'a> {
         Ok(rays)
     }
 
+    /// [`learning_rays`](Self::learning_rays) for a surface point with this
+    /// normal (world space, non-zero; `ae_light_grid_learning_rays_facing`):
+    /// the same rays less those of tiles wholly behind the surface, whose
+    /// values would be 0. Returns how many were written.
+    pub fn learning_rays_facing(&self, seed: u64, normal: [f32; 3], out: &mut [LearningRay]) -> Result<usize> {
+        let capacity = u32::try_from(out.len()).unwrap_or(u32::MAX);
+        let mut count = 0u32;
+        // SAFETY: as in learning_rays; the normal is 3 floats read by C.
+        check(unsafe {
+            sys::ae_light_grid_learning_rays_facing(
+                self.as_raw(),
+                seed,
+                normal.as_ptr(),
+                out.as_mut_ptr().cast(),
+                capacity,
+                &mut count,
+            )
+        })?;
+        Ok(count as usize)
+    }
+
     /// Progressive passes (`ae_light_grid_learning_rays_in_cell`): the shadow
     /// rays of one learning point of `cell`, drawn from the cell's committed
     /// distribution (the classical one if it has none) and weighted so that

@@ -143,6 +143,21 @@ fn light_grid_misuse() {
     // Too little room for the rays.
     let mut small = vec![LearningRay::default(); 1];
     assert_eq!(grid.learning_rays(1, &mut small).unwrap_err().status(), Status::InvalidArgument);
+    // Facing a normal: the same rays less some wholly behind it; a zero normal refused.
+    let mut facing = vec![LearningRay::default(); rays.len()];
+    let n = grid.learning_rays_facing(1, [0.0, 1.0, 0.0], &mut facing).unwrap();
+    assert!(n > 0 && n < rays.len());
+    let mut j = 0;
+    for r in &rays {
+        if j < n && r.tile() == facing[j].tile() && r.direction() == facing[j].direction() {
+            j += 1;
+        } else {
+            assert!(r.direction()[1] < 0.0, "a ray left out is behind the surface");
+        }
+    }
+    assert_eq!(j, n);
+    let e = grid.learning_rays_facing(1, [0.0; 3], &mut facing).unwrap_err();
+    assert_eq!(e.status(), Status::InvalidArgument);
     let mut values = vec![0.5f32; rays.len()];
     assert_eq!(grid.report(0, &rays, &values[1..]).unwrap_err().status(), Status::InvalidArgument);
     assert_eq!(grid.report(32, &rays, &values).unwrap_err().status(), Status::OutOfRange);
