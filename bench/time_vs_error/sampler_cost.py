@@ -11,6 +11,11 @@ and the extra sampler time.
 With --baseline EXE, every run is paired with one of another ae_render build
 (interleaved, same settings) and the table gives both, so that a change is
 measured against its baseline in the same run.
+
+Mode adaptive-prog is ae_render --mode adaptive --progressive: its reports
+(report s/spp, CPU) and commits (wall seconds per spp) are the sampler's own
+time too, and count in its share; learn s is the learning pass's CPU time of
+the whole render (not per spp).
 """
 import argparse
 import json
@@ -18,6 +23,10 @@ import math
 import os
 import statistics
 import subprocess
+
+
+# Benchmark modes that are an ae_render mode plus flags (as in time_vs_error.py).
+MODE_FLAGS = {"adaptive-prog": ("adaptive", ["--progressive"])}
 
 
 def run(exe, args):
@@ -32,10 +41,14 @@ def summary(recs):
     # builds without the split report NaN for it
     med = lambda k: statistics.median(r.get(k, math.nan) / r["spp"] for r in recs)
     px = recs[0]["width"] * recs[0]["height"]
+    own = lambda r: r.get("sampler_s", math.nan) + r.get("report_s", 0.0) + r.get("progressive_commit_s", 0.0)
     return dict(render=med("render_cpu_s"), sampler=med("sampler_s"), shadow=med("shadow_s"),
                 eval=med("env_eval_s"),
                 cell=med("cell_s"), sample=med("sample_s"), pdf=med("pdf_s"),
-                share=statistics.median(r.get("sampler_s", math.nan) / r["render_cpu_s"] for r in recs),
+                report=med("report_s"), commit=med("progressive_commit_s"),
+                own=statistics.median(own(r) / r["spp"] for r in recs),
+                learn=statistics.median(r["learn_cpu_s"] for r in recs),
+                share=statistics.median(own(r) / r["render_cpu_s"] for r in recs),
                 shadow_rays=statistics.median(r["shadow_rays"] / r["spp"] / px for r in recs))
 
 
@@ -56,13 +69,15 @@ def main():
     exes = [("new", a.exe)] + ([("baseline", a.baseline)] if a.baseline else [])
     print(f"ae_render {a.width}x{a.height}, {a.spp} spp, {a.threads} threads, medians of {a.runs} runs; "
           "seconds per spp are thread seconds (summed over threads)")
-    print("| build | scene | mode | render cpu s/spp | sampler s/spp (cell, sample, pdf) | sampler share | "
-          "shadow rays s/spp | shadow rays per px per spp | map lookups s/spp |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| build | scene | mode | render cpu s/spp | sampler s/spp (cell, sample, pdf) | reports s/spp | "
+          "commits s/spp | sampler share | shadow rays s/spp | shadow rays per px per spp | map lookups s/spp | "
+          "learn s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     res = {}
     for scene in a.scenes.split(","):
         for mode in a.modes.split(","):
-            args = ["--scene", scene, "--mode", mode, "--width", str(a.width), "--height", str(a.height),
+            rmode, flags = MODE_FLAGS.get(mode, (mode, []))
+            args = flags + ["--scene", scene, "--mode", rmode, "--width", str(a.width), "--height", str(a.height),
                     "--spp", str(a.spp), "--threads", str(a.threads), "--scene-dir", a.scene_dir] + a.extra.split()
             recs = {k: [] for k, _ in exes}
             for _ in range(a.runs):
@@ -72,8 +87,9 @@ def main():
                 s = summary(recs[k])
                 res[k, scene, mode] = s
                 print(f"| {k} | {scene} | {mode} | {s['render']:.4f} | {s['sampler']:.4f} ({s['cell']:.4f}, "
-                      f"{s['sample']:.4f}, {s['pdf']:.4f}) | {100 * s['share']:.1f}% | {s['shadow']:.4f} | "
-                      f"{s['shadow_rays']:.2f} | {s['eval']:.4f} |", flush=True)
+                      f"{s['sample']:.4f}, {s['pdf']:.4f}) | {s['report']:.4f} | {s['commit']:.4f} | "
+                      f"{100 * s['share']:.1f}% | {s['shadow']:.4f} | "
+                      f"{s['shadow_rays']:.2f} | {s['eval']:.4f} | {s['learn']:.3f} |", flush=True)
     modes = a.modes.split(",")
     if "classical" in modes:
         print("\nextra render cost per spp against classical (same build), and what it is made of:")
@@ -82,11 +98,16 @@ def main():
                 continue
             c = res[k, scene, "classical"]
             d = s["render"] - c["render"]
+            xs = s["own"] - c["own"]
+            spp = a.spp
             print(f"  {k} {scene} {mode}: cost per spp {s['render'] / c['render']:.2f}x classical "
-                  f"(+{d:.4f} s/spp): extra shadow rays {s['shadow'] - c['shadow']:+.4f} s, extra sampler time "
-                  f"{s['sampler'] - c['sampler']:+.4f} s, map lookups {s['eval'] - c['eval']:+.4f} s, rest "
-                  f"{d - (s['shadow'] - c['shadow']) - (s['sampler'] - c['sampler']) - (s['eval'] - c['eval']):+.4f} s; "
-                  f"sampler time = {100 * s['sampler'] / c['render']:.1f}% of classical's render time")
+                  f"(+{d:.4f} s/spp), learning included {(s['render'] + s['learn'] / spp) / c['render']:.2f}x: "
+                  f"extra shadow rays {s['shadow'] - c['shadow']:+.4f} s, extra sampler time "
+                  f"{xs:+.4f} s (reports {s['report']:.4f}, commits {s['commit']:.4f}), map lookups "
+                  f"{s['eval'] - c['eval']:+.4f} s, rest "
+                  f"{d - (s['shadow'] - c['shadow']) - xs - (s['eval'] - c['eval']):+.4f} s; "
+                  f"sampler time = {100 * s['own'] / c['render']:.1f}% of classical's render time "
+                  f"(its extra {100 * xs / c['render']:.1f}%)")
 
 
 if __name__ == "__main__":

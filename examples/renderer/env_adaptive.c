@@ -88,12 +88,19 @@ float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir) {
   return pdf;
 }
 
-uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx) {
+uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, const vec3 *normal,
+                                  env_visibility_fn vis, void *ctx) {
   /* one small allocation per learning point (a few thousand per frame) */
   ae_learning_ray *rays = (ae_learning_ray *)malloc(a->rays_per_point * sizeof *rays);
   float *values = (float *)malloc(a->rays_per_point * sizeof *values);
   uint32_t n = 0;
-  if (rays && values && ae_light_grid_learning_rays(a->grid, seed, rays, a->rays_per_point, &n) == AE_SUCCESS) {
+  /* a surface's rays: none of the tiles wholly behind it (their values are 0) */
+  const float nf[3] = {normal ? normal->x : 0.0f, normal ? normal->y : 0.0f, normal ? normal->z : 0.0f};
+  ae_status st = AE_ERROR_OUT_OF_MEMORY;
+  if (rays && values)
+    st = normal ? ae_light_grid_learning_rays_facing(a->grid, seed, nf, rays, a->rays_per_point, &n)
+                : ae_light_grid_learning_rays(a->grid, seed, rays, a->rays_per_point, &n);
+  if (st == AE_SUCCESS) {
     for (uint32_t i = 0; i < n; ++i) {
       float v = vis(ctx, rays[i].direction);
       values[i] = v < 0.0f ? 0.0f : v > 1.0f ? 1.0f : v;

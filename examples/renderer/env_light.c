@@ -224,8 +224,9 @@ void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, 
 
 int env_light_wants_learning(const env_light *e) { return e->adaptive != NULL; }
 
-uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx) {
-  return e->adaptive ? env_adaptive_learn_point(e->adaptive, cell, seed, vis, ctx) : 0u;
+uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, const vec3 *normal, env_visibility_fn vis,
+                               void *ctx) {
+  return e->adaptive ? env_adaptive_learn_point(e->adaptive, cell, seed, normal, vis, ctx) : 0u;
 }
 
 int env_light_commit(env_light *e, char *err, size_t err_size) {

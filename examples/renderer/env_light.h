@@ -82,9 +82,11 @@ void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, 
 /* ---- learning (adaptive mode; the others ignore it) ---- */
 int env_light_wants_learning(const env_light *e);
 /* One learning point in `cell`: the light hands out its shadow rays (drawn
-   from seed), the callback traces each, the values go back to the light.
-   Returns the number of rays traced. Thread-safe. */
-uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
+   from seed; normal: a surface point's, which skips the rays wholly behind
+   it; NULL for a medium point), the callback traces each, the values go back
+   to the light. Returns the number of rays handed out. Thread-safe. */
+uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, const vec3 *normal, env_visibility_fn vis,
+                               void *ctx);
 /* Builds the learned distributions; call with no other call running. */
 int env_light_commit(env_light *e, char *err, size_t err_size);
 /* 1 when every cell samples the classical distribution (non-adaptive modes,
@@ -121,7 +123,8 @@ int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t 
                               float *pdf, uint32_t *tiles);
 int env_adaptive_pdf_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
 float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir);
-uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
+uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, const vec3 *normal,
+                                  env_visibility_fn vis, void *ctx);
 int env_adaptive_commit(env_adaptive *a, char *err, size_t err_size);
 void env_adaptive_report_samples(env_adaptive *a, const ae_light_report *r, uint32_t n);
 void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out);

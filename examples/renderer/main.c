@@ -245,7 +245,8 @@ int main(int argc, char **argv) {
            "\"learning_points\": %llu, \"learning_rays\": %llu, \"cells_visited\": %u, \"cells_adaptive\": %u, "
            "\"rays_per_visited_cell\": %.1f, \"rays_per_adaptive_cell\": %.1f, \"grid_bytes\": %zu, "
            "\"sampler_s\": %.6f, \"cell_s\": %.6f, \"sample_s\": %.6f, \"pdf_s\": %.6f, \"env_eval_s\": %.6f, "
-           "\"shadow_s\": %.6f, \"report_s\": %.6f, \"progressive_commit_s\": %.6f, \"reports\": %llu, "
+           "\"shadow_s\": %.6f, \"report_s\": %.6f, \"progressive_commit_s\": %.6f, \"report_cpu_s\": %.6f, "
+           "\"progressive_commit_cpu_s\": %.6f, \"reports\": %llu, "
            "\"cells_unoccluded\": %u, \"cells_no_payoff\": %u}\n",
            scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, s.light_samples,
            s.volume_samples, (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
@@ -255,7 +256,7 @@ int main(int argc, char **argv) {
            (unsigned long long)es->learning_rays, es->cells_visited, es->cells_adaptive, es->rays_per_visited_cell,
            es->rays_per_adaptive_cell, es->bytes, rs.sampler_seconds, rs.cell_seconds, rs.sample_seconds,
            rs.pdf_seconds, rs.eval_seconds, rs.shadow_seconds, rs.report_seconds, rs.progressive_commit_seconds,
-           (unsigned long long)es->reports, es->cells_unoccluded, es->cells_no_payoff);
+           rs.report_cpu_seconds, rs.progressive_commit_cpu_seconds, (unsigned long long)es->reports, es->cells_unoccluded, es->cells_no_payoff);
   free(rgb);
   rt_renderer_release(r);
   env_light_release(env);

@@ -38,6 +38,7 @@ struct rt_renderer {
   rt_settings s;
   vec3 cam_o, cam_fwd, cam_right, cam_up;
   float tan_half;
+  uint32_t learn_rays_full; /* the light's rays per learning point (none left out) */
 };
 
 static double now_s(void) {
@@ -270,7 +271,8 @@ static vec3 uniform_sphere(float u0, float u1) {
 typedef struct counters {
   uint64_t camera, shadow, learning;
   uint64_t t_cell, t_sample, t_pdf, t_eval, t_shadow, t_render, t_report;
-  char pad[128 - 10 * sizeof(uint64_t)];
+  uint64_t report_cpu_ns; /* the thread's CPU time inside report flushes */
+  char pad[128 - 11 * sizeof(uint64_t)];
 } counters;
 
 /* A cheap clock for the timings above: the time-stamp counter where there is
@@ -310,6 +312,7 @@ typedef struct vis_ctx {
   int volume;
   uint64_t rays;
   uint64_t occluded; /* rays below the surface's horizon or not fully transmitted */
+  uint32_t expected; /* rays of a learning point with none left out */
 } vis_ctx;
 
 static float learning_visibility(void *vctx, const float dir[3]) {
@@ -388,10 +391,11 @@ static void learning_path(const rt_renderer *r, uint64_t index, learn_vertex *ou
 
 /* Returns whether any of the point's rays saw occlusion. */
 static int learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
-  vis_ctx c = {r, v->p, v->n, v->volume, 0, 0};
-  uint32_t n = env_light_learn_point(r->env, v->cell, v->seed, learning_visibility, &c);
+  vis_ctx c = {r, v->p, v->n, v->volume, 0, 0, r->learn_rays_full};
+  uint32_t n = env_light_learn_point(r->env, v->cell, v->seed, v->volume ? NULL : &v->n, learning_visibility, &c);
   cnt->learning += c.rays;
-  return c.occluded > 0 || n == 0;
+  /* rays left out behind the surface are occlusion too */
+  return c.occluded > 0 || n < c.expected;
 }
 
 /* ---- threads ---- */
@@ -494,13 +498,28 @@ static void lookup_cells(const rt_renderer *r, scratch *sc, uint32_t n, uint32_t
   TIMED(cnt, t_cell, env_light_cell_batch(r->env, n, sc->pts, out));
 }
 
+static uint64_t thread_cpu_ns(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+
+/* Hands the thread's reports to the light: timed on the cheap clock (its
+   share of the render) and on the thread's CPU clock (a system call, once
+   per ENV_REPORT_BATCH reports), which a loaded machine does not inflate. */
+static void flush_reports(const rt_renderer *r, scratch *sc, counters *cnt) {
+  const uint64_t c0 = thread_cpu_ns();
+  TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
+  cnt->report_cpu_ns += thread_cpu_ns() - c0;
+}
+
 /* Appends a light sample to the thread's report buffer; only handing a full
    buffer to the light is timed (two clock reads per sample would cost about
    as much as filling its report). */
 static void report_sample(const rt_renderer *r, scratch *sc, counters *cnt, uint32_t cell, uint32_t tile, vec3 wl,
                           float pl, float tr, float cosr, vec3 Le) {
   env_light_report(r->env, &sc->rb, cell, tile, wl, pl, tr, cosr, Le);
-  if (sc->rb.n == ENV_REPORT_BATCH) TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
+  if (sc->rb.n == ENV_REPORT_BATCH) flush_reports(r, sc, cnt);
 }
 
 /* Runs requests [b, e): cells, uniforms (from each path's stream, in request
@@ -883,7 +902,7 @@ static void *worker(void *arg) {
     atomic_fetch_add(&j->done_units, 1u);
   }
   if (sc && sc->oom) atomic_store(&j->failed, 1);
-  if (sc && sc->reporting) TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
+  if (sc && sc->reporting) flush_reports(r, sc, cnt);
   if (sc) free(sc->reqs);
   free(sc);
   return NULL;
@@ -939,6 +958,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   if (env_light_wants_learning(r->env) && r->s.max_depth > 0) {
     env_light_stats es;
     env_light_get_stats(r->env, &es);
+    r->learn_rays_full = es.rays_per_point;
     uint32_t *cell_points = (uint32_t *)calloc(es.cells_total ? es.cells_total : 1, sizeof(uint32_t));
     double capd = es.rays_per_point ? r->s.learn_rays_per_cell / es.rays_per_point : 0.0;
     uint32_t cap = (uint32_t)(capd + 0.999);
@@ -1055,13 +1075,14 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
     run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
     ++passes;
     if (j->reporting && passes == next_commit && !atomic_load(&j->failed)) {
-      double tc0 = now_s();
+      double tc0 = now_s(), cc0 = cpu_s();
       if (env_light_commit(r->env, err, err_size)) {
         free(j);
         free(accum);
         return -1;
       }
       st->progressive_commit_seconds += now_s() - tc0;
+      st->progressive_commit_cpu_seconds += cpu_s() - cc0; /* no other thread runs */
       ++commits;
       group *= 2;
       next_commit += group;
@@ -1090,9 +1111,10 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   }
   /* the timed calls' shares of the workers' rendering time, as CPU seconds
      (learning runs none of them) */
-  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0, trep = 0;
+  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0, trep = 0, rcpu = 0;
   for (int i = 0; i < 64; ++i) {
     trep += j->cnt[i].t_report;
+    rcpu += j->cnt[i].report_cpu_ns;
     tc += j->cnt[i].t_cell;
     ts += j->cnt[i].t_sample;
     tp += j->cnt[i].t_pdf;
@@ -1107,6 +1129,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   st->eval_seconds = spt * (double)(te - before.t_eval);
   st->shadow_seconds = spt * (double)(tsh - before.t_shadow);
   st->report_seconds = spt * (double)trep;
+  st->report_cpu_seconds = 1e-9 * (double)rcpu;
   st->sampler_seconds = st->cell_seconds + st->sample_seconds + st->pdf_seconds;
   env_light_get_stats(r->env, &st->env);
   free(j);

@@ -57,6 +57,9 @@ typedef struct rt_render_stats {
   /* progressive learning: reporting the light samples (CPU seconds, as
      above) and the commits between passes (wall seconds) */
   double report_seconds, progressive_commit_seconds;
+  /* the same on the CPU clocks: the reporting threads' CPU time inside the
+     report calls, and the process's CPU time inside the commits */
+  double report_cpu_seconds, progressive_commit_cpu_seconds;
   env_light_stats env;
 } rt_render_stats;
 
