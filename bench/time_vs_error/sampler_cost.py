@@ -13,8 +13,9 @@ With --baseline EXE, every run is paired with one of another ae_render build
 measured against its baseline in the same run.
 
 Mode adaptive-prog is ae_render --mode adaptive --progressive: its reports
-(report s/spp, CPU) and commits (wall seconds per spp) are the sampler's own
-time too, and count in its share; learn s is the learning pass's CPU time of
+and commits (CPU seconds per spp; builds without those clocks: the reports'
+tick share and the commits' wall time) are the sampler's own time too, and
+count in its share; learn s is the learning pass's CPU time of
 the whole render (not per spp).
 """
 import argparse
@@ -41,11 +42,16 @@ def summary(recs):
     # builds without the split report NaN for it
     med = lambda k: statistics.median(r.get(k, math.nan) / r["spp"] for r in recs)
     px = recs[0]["width"] * recs[0]["height"]
-    own = lambda r: r.get("sampler_s", math.nan) + r.get("report_s", 0.0) + r.get("progressive_commit_s", 0.0)
+    # the CPU clocks' report and commit times where the build has them (the
+    # tick shares and the wall clock undercount and overcount on a loaded machine)
+    rep = lambda r: r.get("report_cpu_s", r.get("report_s", 0.0))
+    com = lambda r: r.get("progressive_commit_cpu_s", r.get("progressive_commit_s", 0.0))
+    own = lambda r: r.get("sampler_s", math.nan) + rep(r) + com(r)
     return dict(render=med("render_cpu_s"), sampler=med("sampler_s"), shadow=med("shadow_s"),
                 eval=med("env_eval_s"),
                 cell=med("cell_s"), sample=med("sample_s"), pdf=med("pdf_s"),
-                report=med("report_s"), commit=med("progressive_commit_s"),
+                report=statistics.median(rep(r) / r["spp"] for r in recs),
+                commit=statistics.median(com(r) / r["spp"] for r in recs),
                 own=statistics.median(own(r) / r["spp"] for r in recs),
                 learn=statistics.median(r["learn_cpu_s"] for r in recs),
                 share=statistics.median(own(r) / r["render_cpu_s"] for r in recs),

@@ -72,7 +72,7 @@ static const opt table[] = {
     {"--pool", "K", K_F32, F(ec.pool_points), "light-grid pooling pseudo-points (library default)", NULL, NULL},
     {"--estimator", "E", K_CHOICE, F(ec.estimator), "all | blocks | naive (library default: all)", estimators,
      estimator_values},
-    {"--learn-rays-per-cell", "R", K_F64, F(s.learn_rays_per_cell), "learning rays per visited cell at most (default 4096)",
+    {"--learn-rays-per-cell", "R", K_F64, F(s.learn_rays_per_cell), "learning rays per visited cell at most (default 4096;\n2048 with --progressive)",
      NULL, NULL},
     {"--learn-spp", "F", K_F64, F(s.learn_spp), "learning paths per pixel (default 0.125)", NULL, NULL},
     {"--learn-secondary-points", "N", K_U32, F(s.learn_secondary_points),
@@ -275,6 +275,10 @@ int rt_cli_parse(rt_cli *c, int argc, char **argv, char *err, size_t err_size) {
     return -1;
   }
   if (!c->scene_name && !c->obj) c->scene_name = "interior";
+  /* the reports follow the learning pass: half its budget does (320x180, 16 spp,
+     equal-spp variance ratios interior 5.26 -> 5.10, blinds 1.64 -> 1.59,
+     exterior 1.75 -> 1.72 for a third less learning time) */
+  if (c->s.progressive && !rt_cli_given(c, "--learn-rays-per-cell")) c->s.learn_rays_per_cell = 2048.0;
   return 0;
 }
 
