@@ -143,6 +143,7 @@ void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out) {
   out->learning_rays = info.learning_rays;
   out->reports = info.reports;
   out->cells_unoccluded = info.cells_unoccluded;
+  out->cells_unvisited = info.cells_unvisited;
   out->cells_no_payoff = info.cells_no_payoff;
   out->bytes = info.bytes;
   out->commit_seconds = info.commit_seconds;

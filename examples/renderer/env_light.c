@@ -31,6 +31,7 @@ struct env_light {
   /* adaptive without MIS compensation, committed with no cell adaptive: the
      grid samples every cell with e->sampler, so the batches go to it directly */
   int all_classical;
+  int learning_done; /* all_classical, and every reached cell stopped learning */
   double build_seconds;
 };
 
@@ -235,10 +236,13 @@ int env_light_commit(env_light *e, char *err, size_t err_size) {
   env_light_stats st;
   env_adaptive_get_stats(e->adaptive, &st);
   e->all_classical = !e->cfg.mis_compensation && st.cells_adaptive == 0;
+  e->learning_done = e->all_classical && st.cells_unoccluded == st.cells_total - st.cells_unvisited;
   return 0;
 }
 
 int env_light_all_classical(const env_light *e) { return e->adaptive == NULL || e->all_classical; }
+
+int env_light_learning_done(const env_light *e) { return e->adaptive == NULL || e->learning_done; }
 
 void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
                       float vis, float cosine, vec3 Le) {

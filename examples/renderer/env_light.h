@@ -48,6 +48,7 @@ typedef struct env_light_stats {
   uint64_t learning_points, learning_rays;
   uint64_t reports;              /* next-event samples reported (progressive learning) */
   uint32_t cells_unoccluded, cells_no_payoff;
+  uint32_t cells_unvisited;      /* no learning point and no report */
   double rays_per_visited_cell;  /* learning rays / visited cells */
   double rays_per_adaptive_cell; /* learning rays of adaptive cells / adaptive cells */
   size_t bytes;
@@ -92,6 +93,10 @@ int env_light_commit(env_light *e, char *err, size_t err_size);
 /* 1 when every cell samples the classical distribution (non-adaptive modes,
    or a commit that kept no cell adaptive): cells then matter only to reports. */
 int env_light_all_classical(const env_light *e);
+/* 1 when reports can change nothing any more: non-adaptive modes, or a commit
+   that kept no cell adaptive and found every reached cell unoccluded (each
+   stopped learning). */
+int env_light_learning_done(const env_light *e);
 
 /* ---- next-event reports (adaptive mode: progressive learning from the
    render's own light samples) ---- */

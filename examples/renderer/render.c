@@ -955,6 +955,8 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   j->tiles_x = (r->s.width + TILE - 1) / TILE;
   j->tiles_y = (r->s.height + TILE - 1) / TILE;
   double t0 = now_s(), c0 = cpu_s();
+  /* no learning point anywhere saw occlusion: nothing for the reports to learn */
+  int scene_unoccluded = 0;
   if (env_light_wants_learning(r->env) && r->s.max_depth > 0) {
     env_light_stats es;
     env_light_get_stats(r->env, &es);
@@ -1015,6 +1017,11 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
     j->learning = 2;
     j->num_kept = nfirst;
     run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.4);
+    if (j->cell_occluded) {
+      scene_unoccluded = 1;
+      for (uint32_t c = 0; c < es.cells_total; ++c)
+        scene_unoccluded &= !atomic_load_explicit(&j->cell_occluded[c], memory_order_relaxed);
+    }
     if (nrest) {
       j->num_kept = 0;
       for (uint64_t i = 0; i < nrest; ++i)
@@ -1053,7 +1060,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   /* progressive learning: commits after 1, 3, 7 and 15 passes (groups of
      1, 2, 4, 8) while at least as many passes follow (16 spp: after 1, 3
      and 7); the passes before a commit report their light samples */
-  const int progressive = r->s.progressive && env_light_wants_learning(r->env);
+  const int progressive = r->s.progressive && env_light_wants_learning(r->env) && !scene_unoccluded;
   uint32_t next_commit = 1, group = 1, commits = 0;
   for (;;) {
     if (r->s.time_budget > 0.0) {
@@ -1071,7 +1078,8 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
       span = 1.0 / r->s.spp;
     }
     const int worth = r->s.time_budget > 0.0 || 2 * next_commit <= r->s.spp;
-    j->reporting = progressive && commits < 4 && worth;
+    /* a commit that closed every reached cell as unoccluded ends the reports */
+    j->reporting = progressive && commits < 4 && worth && !(commits > 0 && env_light_learning_done(r->env));
     run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
     ++passes;
     if (j->reporting && passes == next_commit && !atomic_load(&j->failed)) {
