@@ -48,6 +48,7 @@ typedef struct env_light_stats {
   uint64_t learning_points, learning_rays;
   uint64_t reports;              /* next-event samples reported (progressive learning) */
   uint32_t cells_unoccluded, cells_no_payoff;
+  uint32_t cells_unvisited;      /* no learning point and no report */
   double rays_per_visited_cell;  /* learning rays / visited cells */
   double rays_per_adaptive_cell; /* learning rays of adaptive cells / adaptive cells */
   size_t bytes;
@@ -82,11 +83,20 @@ void env_light_pdf_batch(const env_light *e, uint32_t n, const uint32_t *cells, 
 /* ---- learning (adaptive mode; the others ignore it) ---- */
 int env_light_wants_learning(const env_light *e);
 /* One learning point in `cell`: the light hands out its shadow rays (drawn
-   from seed), the callback traces each, the values go back to the light.
-   Returns the number of rays traced. Thread-safe. */
-uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
+   from seed; normal: a surface point's, which skips the rays wholly behind
+   it; NULL for a medium point), the callback traces each, the values go back
+   to the light. Returns the number of rays handed out. Thread-safe. */
+uint32_t env_light_learn_point(env_light *e, uint32_t cell, uint64_t seed, const vec3 *normal, env_visibility_fn vis,
+                               void *ctx);
 /* Builds the learned distributions; call with no other call running. */
 int env_light_commit(env_light *e, char *err, size_t err_size);
+/* 1 when every cell samples the classical distribution (non-adaptive modes,
+   or a commit that kept no cell adaptive): cells then matter only to reports. */
+int env_light_all_classical(const env_light *e);
+/* 1 when reports can change nothing any more: non-adaptive modes, or a commit
+   that kept no cell adaptive and found every reached cell unoccluded (each
+   stopped learning). */
+int env_light_learning_done(const env_light *e);
 
 /* ---- next-event reports (adaptive mode: progressive learning from the
    render's own light samples) ---- */
@@ -97,8 +107,9 @@ typedef struct env_report_buf {
 } env_report_buf;
 /* Appends one light sample of a vertex in `cell` (its tile as sampled,
    visibility or transmittance vis, cosine at the vertex, 1 for volumes; Le
-   the unshadowed radiance), handing a full buffer to the light. One buffer
-   per thread. */
+   the unshadowed radiance). The caller hands a full buffer (n ==
+   ENV_REPORT_BATCH) to the light with env_light_flush_reports before the
+   next report. One buffer per thread. */
 void env_light_report(env_light *e, env_report_buf *b, uint32_t cell, uint32_t tile, vec3 dir, float pdf,
                       float vis, float cosine, vec3 Le);
 void env_light_flush_reports(env_light *e, env_report_buf *b);
@@ -117,7 +128,8 @@ int env_adaptive_sample_batch(const env_adaptive *a, uint32_t n, const uint32_t 
                               float *pdf, uint32_t *tiles);
 int env_adaptive_pdf_batch(const env_adaptive *a, uint32_t n, const uint32_t *cells, const float *dirs, float *pdf);
 float env_adaptive_pdf(const env_adaptive *a, uint32_t cell, vec3 dir);
-uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, env_visibility_fn vis, void *ctx);
+uint32_t env_adaptive_learn_point(env_adaptive *a, uint32_t cell, uint64_t seed, const vec3 *normal,
+                                  env_visibility_fn vis, void *ctx);
 int env_adaptive_commit(env_adaptive *a, char *err, size_t err_size);
 void env_adaptive_report_samples(env_adaptive *a, const ae_light_report *r, uint32_t n);
 void env_adaptive_get_stats(const env_adaptive *a, env_light_stats *out);

@@ -105,6 +105,10 @@ int main(int argc, char **argv) {
     return 1;
   }
 
+  if (!(cli.ground_albedo >= 0.0f) || !isfinite(cli.ground_albedo)) {
+    fprintf(stderr, "ae_render: --ground %g: not a finite value >= 0\n", (double)cli.ground_albedo);
+    return 2;
+  }
   /* ---- environment map ---- */
   char sky_path[1024];
   if (!env_path) {
@@ -117,6 +121,10 @@ int main(int argc, char **argv) {
     char model_tag[64] = "";
     if (cli.sky_model != AE_SKY_CLEAR || cli.sky_lights)
       snprintf(model_tag, sizeof model_tag, "_m%d_l%u_%g", cli.sky_model, cli.sky_lights, (double)cli.sky_light_ratio);
+    if (cli.ground_albedo != 0.15f) {
+      size_t len = strlen(model_tag);
+      snprintf(model_tag + len, sizeof model_tag - len, "_g%g", (double)cli.ground_albedo);
+    }
     snprintf(sky_path, sizeof sky_path, "%s/sky_%s_%ux%u_%g_%.4f_%.4f_%.4f%s.exr", scene_dir, sky_tag,
              scene.sky_width, scene.sky_height, (double)sun_ratio, (double)scene.sun_dir.x,
              (double)scene.sun_dir.y, (double)scene.sun_dir.z, model_tag);
@@ -130,6 +138,7 @@ int main(int argc, char **argv) {
       sp.model = (ae_sky_model)cli.sky_model;
       sp.num_lights = cli.sky_lights;
       sp.light_ratio = cli.sky_light_ratio;
+      sp.ground_albedo = cli.ground_albedo;
       float *img = ae_sky_make(scene.sky_width, scene.sky_height, &sp);
       if (!img || rt_write_exr(sky_path, img, scene.sky_width, scene.sky_height)) {
         fprintf(stderr, "ae_render: cannot write %s\n", sky_path);
@@ -236,7 +245,8 @@ int main(int argc, char **argv) {
            "\"learning_points\": %llu, \"learning_rays\": %llu, \"cells_visited\": %u, \"cells_adaptive\": %u, "
            "\"rays_per_visited_cell\": %.1f, \"rays_per_adaptive_cell\": %.1f, \"grid_bytes\": %zu, "
            "\"sampler_s\": %.6f, \"cell_s\": %.6f, \"sample_s\": %.6f, \"pdf_s\": %.6f, \"env_eval_s\": %.6f, "
-           "\"shadow_s\": %.6f, \"report_s\": %.6f, \"progressive_commit_s\": %.6f, \"reports\": %llu, "
+           "\"shadow_s\": %.6f, \"report_s\": %.6f, \"progressive_commit_s\": %.6f, \"report_cpu_s\": %.6f, "
+           "\"progressive_commit_cpu_s\": %.6f, \"reports\": %llu, "
            "\"cells_unoccluded\": %u, \"cells_no_payoff\": %u}\n",
            scene_name ? scene_name : obj_path, mode, s.width, s.height, rs.spp, s.max_depth, s.light_samples,
            s.volume_samples, (unsigned long long)s.seed, rs.learn_seconds, rs.render_seconds, rs.total_seconds, es->build_seconds,
@@ -246,7 +256,7 @@ int main(int argc, char **argv) {
            (unsigned long long)es->learning_rays, es->cells_visited, es->cells_adaptive, es->rays_per_visited_cell,
            es->rays_per_adaptive_cell, es->bytes, rs.sampler_seconds, rs.cell_seconds, rs.sample_seconds,
            rs.pdf_seconds, rs.eval_seconds, rs.shadow_seconds, rs.report_seconds, rs.progressive_commit_seconds,
-           (unsigned long long)es->reports, es->cells_unoccluded, es->cells_no_payoff);
+           rs.report_cpu_seconds, rs.progressive_commit_cpu_seconds, (unsigned long long)es->reports, es->cells_unoccluded, es->cells_no_payoff);
   free(rgb);
   rt_renderer_release(r);
   env_light_release(env);

@@ -38,6 +38,7 @@ struct rt_renderer {
   rt_settings s;
   vec3 cam_o, cam_fwd, cam_right, cam_up;
   float tan_half;
+  uint32_t learn_rays_full; /* the light's rays per learning point (none left out) */
 };
 
 static double now_s(void) {
@@ -270,7 +271,8 @@ static vec3 uniform_sphere(float u0, float u1) {
 typedef struct counters {
   uint64_t camera, shadow, learning;
   uint64_t t_cell, t_sample, t_pdf, t_eval, t_shadow, t_render, t_report;
-  char pad[128 - 10 * sizeof(uint64_t)];
+  uint64_t report_cpu_ns; /* the thread's CPU time inside report flushes */
+  char pad[128 - 11 * sizeof(uint64_t)];
 } counters;
 
 /* A cheap clock for the timings above: the time-stamp counter where there is
@@ -309,6 +311,8 @@ typedef struct vis_ctx {
   vec3 p, n;
   int volume;
   uint64_t rays;
+  uint64_t occluded; /* rays below the surface's horizon or not fully transmitted */
+  uint32_t expected; /* rays of a learning point with none left out */
 } vis_ctx;
 
 static float learning_visibility(void *vctx, const float dir[3]) {
@@ -317,17 +321,25 @@ static float learning_visibility(void *vctx, const float dir[3]) {
   float cosv = 1.0f;
   if (!c->volume) {
     cosv = v_dot(c->n, d);
-    if (cosv <= 0.0f) return 0.0f; /* no ray needed */
+    if (cosv <= 0.0f) { /* no ray needed */
+      c->occluded++;
+      return 0.0f;
+    }
   }
   c->rays++;
-  return cosv * env_transmittance(c->r, c->p, d);
+  float tr = env_transmittance(c->r, c->p, d);
+  c->occluded += !(tr >= 1.0f);
+  return cosv * tr;
 }
 
-/* Learning runs in three steps so that the result does not depend on thread
+/* Learning runs in steps so that the result does not depend on thread
    interleaving: (1) trace the learning paths and record their vertices,
    (2) keep, per cell, the first cell_cap vertices in path order, (3) trace
-   the library's learning rays of the kept vertices (the library's sums do not
-   depend on the order of the reports). */
+   the library's learning rays of each cell's first kept vertex, (4) those of
+   the other kept vertices of the cells where (3) saw occlusion (a ray
+   blocked, attenuated or below the surface): a cell whose first point sees
+   every direction has nothing to learn and stays classical (the library's
+   sums do not depend on the order of the reports). */
 typedef struct learn_vertex {
   vec3 p, n;
   uint32_t cell;
@@ -377,10 +389,13 @@ static void learning_path(const rt_renderer *r, uint64_t index, learn_vertex *ou
   }
 }
 
-static void learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
-  vis_ctx c = {r, v->p, v->n, v->volume, 0};
-  env_light_learn_point(r->env, v->cell, v->seed, learning_visibility, &c);
+/* Returns whether any of the point's rays saw occlusion. */
+static int learn_vertex_rays(const rt_renderer *r, const learn_vertex *v, counters *cnt) {
+  vis_ctx c = {r, v->p, v->n, v->volume, 0, 0, r->learn_rays_full};
+  uint32_t n = env_light_learn_point(r->env, v->cell, v->seed, v->volume ? NULL : &v->n, learning_visibility, &c);
   cnt->learning += c.rays;
+  /* rays left out behind the surface are occlusion too */
+  return c.occluded > 0 || n < c.expected;
 }
 
 /* ---- threads ---- */
@@ -399,6 +414,7 @@ typedef struct job {
   learn_vertex *verts;
   uint64_t *kept;
   uint64_t num_kept;
+  _Atomic uint8_t *cell_occluded; /* per cell: its first point saw occlusion (step 2 of learning) */
   counters cnt[64];
 } job;
 
@@ -454,6 +470,7 @@ typedef struct scratch {
   uint32_t cells[BATCH], idx[BATCH], tiles[BATCH];
   int oom; /* a request list could not grow */
   int reporting; /* progressive learning: this pass reports its light samples */
+  int need_cells; /* the light samples by cell, or reports need them */
   env_report_buf rb;
 } scratch;
 
@@ -474,7 +491,35 @@ static nee_req *add_req(scratch *sc, uint32_t *n) {
 /* Cells of the points gathered in sc->pts (n of them) into out. */
 static void lookup_cells(const rt_renderer *r, scratch *sc, uint32_t n, uint32_t *out, counters *cnt) {
   if (!n) return;
+  if (!sc->need_cells) {
+    memset(out, 0, n * sizeof *out);
+    return;
+  }
   TIMED(cnt, t_cell, env_light_cell_batch(r->env, n, sc->pts, out));
+}
+
+static uint64_t thread_cpu_ns(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+
+/* Hands the thread's reports to the light: timed on the cheap clock (its
+   share of the render) and on the thread's CPU clock (a system call, once
+   per ENV_REPORT_BATCH reports), which a loaded machine does not inflate. */
+static void flush_reports(const rt_renderer *r, scratch *sc, counters *cnt) {
+  const uint64_t c0 = thread_cpu_ns();
+  TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
+  cnt->report_cpu_ns += thread_cpu_ns() - c0;
+}
+
+/* Appends a light sample to the thread's report buffer; only handing a full
+   buffer to the light is timed (two clock reads per sample would cost about
+   as much as filling its report). */
+static void report_sample(const rt_renderer *r, scratch *sc, counters *cnt, uint32_t cell, uint32_t tile, vec3 wl,
+                          float pl, float tr, float cosr, vec3 Le) {
+  env_light_report(r->env, &sc->rb, cell, tile, wl, pl, tr, cosr, Le);
+  if (sc->rb.n == ENV_REPORT_BATCH) flush_reports(r, sc, cnt);
 }
 
 /* Runs requests [b, e): cells, uniforms (from each path's stream, in request
@@ -525,7 +570,7 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
         if (!(pb > 0.0f)) {
           /* below the surface: a sample the light could have spent elsewhere */
           if (sc->reporting)
-            TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+            report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0));
           continue;
         }
       }
@@ -534,13 +579,13 @@ static void run_nee(const rt_renderer *r, scratch *sc, uint32_t b, uint32_t e, c
       cnt->shadow++;
       if (!(tr > 0.0f)) {
         if (sc->reporting)
-          TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0)));
+          report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, 0.0f, cosr, v3(0, 0, 0));
         continue;
       }
       vec3 Le;
       TIMED(cnt, t_eval, Le = env_light_eval(r->env, wl));
       if (sc->reporting)
-        TIMED(cnt, t_report, env_light_report(r->env, &sc->rb, q->cell, sc->tiles[ns], wl, pl, tr, cosr, Le));
+        report_sample(r, sc, cnt, q->cell, sc->tiles[ns], wl, pl, tr, cosr, Le);
       if (m) {
         float cosl = v_dot(q->n, wl);
         P->L = v_add(P->L, v_scale(v_mul(v_mul(q->w, f), Le), cosl * tr / (fl * pl) * mis(q->c * pl, pb)));
@@ -828,10 +873,13 @@ static void *worker(void *arg) {
       if (b >= total) break;
       uint64_t e = b + chunk < total ? b + chunk : total;
       for (uint64_t i = b; i < e; ++i) {
-        if (j->learning == 1)
+        if (j->learning == 1) {
           learning_path(r, i, j->verts + i * r->s.max_depth, cnt);
-        else
-          learn_vertex_rays(r, &j->verts[j->kept[i]], cnt);
+        } else {
+          const learn_vertex *v = &j->verts[j->kept[i]];
+          if (learn_vertex_rays(r, v, cnt) && j->cell_occluded)
+            atomic_store_explicit(&j->cell_occluded[v->cell], 1, memory_order_relaxed);
+        }
       }
       atomic_fetch_add(&j->done_units, 1u);
     }
@@ -841,7 +889,10 @@ static void *worker(void *arg) {
   scratch *sc = (scratch *)calloc(1, sizeof *sc);
   /* without memory, keep counting tiles so that the progress loop ends */
   if (!sc) atomic_store(&j->failed, 1);
-  if (sc) sc->reporting = j->reporting;
+  if (sc) {
+    sc->reporting = j->reporting;
+    sc->need_cells = j->reporting || !env_light_all_classical(r->env);
+  }
   for (;;) {
     uint32_t t = atomic_fetch_add(&j->next, 1u);
     if (t >= ntiles) break;
@@ -851,7 +902,7 @@ static void *worker(void *arg) {
     atomic_fetch_add(&j->done_units, 1u);
   }
   if (sc && sc->oom) atomic_store(&j->failed, 1);
-  if (sc && sc->reporting) TIMED(cnt, t_report, env_light_flush_reports(r->env, &sc->rb));
+  if (sc && sc->reporting) flush_reports(r, sc, cnt);
   if (sc) free(sc->reqs);
   free(sc);
   return NULL;
@@ -904,9 +955,12 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   j->tiles_x = (r->s.width + TILE - 1) / TILE;
   j->tiles_y = (r->s.height + TILE - 1) / TILE;
   double t0 = now_s(), c0 = cpu_s();
+  /* no learning point anywhere saw occlusion: nothing for the reports to learn */
+  int scene_unoccluded = 0;
   if (env_light_wants_learning(r->env) && r->s.max_depth > 0) {
     env_light_stats es;
     env_light_get_stats(r->env, &es);
+    r->learn_rays_full = es.rays_per_point;
     uint32_t *cell_points = (uint32_t *)calloc(es.cells_total ? es.cells_total : 1, sizeof(uint32_t));
     double capd = es.rays_per_point ? r->s.learn_rays_per_cell / es.rays_per_point : 0.0;
     uint32_t cap = (uint32_t)(capd + 0.999);
@@ -941,9 +995,43 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
         cell_points[v->cell]++;
         j->kept[j->num_kept++] = k;
       }
+    /* first the first kept vertex of every cell, then the others of the
+       cells that saw occlusion (kept[] is in that order: a cell's first
+       kept vertex comes first) */
+    uint64_t *rest = (uint64_t *)malloc((j->num_kept ? j->num_kept : 1) * sizeof *rest);
+    j->cell_occluded = (_Atomic uint8_t *)calloc(es.cells_total ? es.cells_total : 1, 1);
+    uint64_t nfirst = 0, nrest = 0;
+    if (rest && j->cell_occluded) {
+      memset(cell_points, 0, es.cells_total * sizeof *cell_points);
+      for (uint64_t i = 0; i < j->num_kept; ++i) {
+        const uint32_t c = j->verts[j->kept[i]].cell;
+        if (cell_points[c]++ == 0) j->kept[nfirst++] = j->kept[i];
+        else rest[nrest++] = j->kept[i];
+      }
+    } else { /* without memory: every kept vertex, as one step */
+      free(j->cell_occluded);
+      j->cell_occluded = NULL;
+      nfirst = j->num_kept;
+    }
     free(cell_points);
     j->learning = 2;
-    run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.8);
+    j->num_kept = nfirst;
+    run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.2, 0.4);
+    if (j->cell_occluded) {
+      scene_unoccluded = 1;
+      for (uint32_t c = 0; c < es.cells_total; ++c)
+        scene_unoccluded &= !atomic_load_explicit(&j->cell_occluded[c], memory_order_relaxed);
+    }
+    if (nrest) {
+      j->num_kept = 0;
+      for (uint64_t i = 0; i < nrest; ++i)
+        if (atomic_load_explicit(&j->cell_occluded[j->verts[rest[i]].cell], memory_order_relaxed))
+          j->kept[j->num_kept++] = rest[i];
+      run_job(j, "learning", (j->num_kept + 15) / 16, t0, 0.6, 0.4);
+    }
+    free(rest);
+    free((void *)j->cell_occluded);
+    j->cell_occluded = NULL;
     free(j->verts);
     free(j->kept);
     j->verts = NULL;
@@ -972,7 +1060,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   /* progressive learning: commits after 1, 3, 7 and 15 passes (groups of
      1, 2, 4, 8) while at least as many passes follow (16 spp: after 1, 3
      and 7); the passes before a commit report their light samples */
-  const int progressive = r->s.progressive && env_light_wants_learning(r->env);
+  const int progressive = r->s.progressive && env_light_wants_learning(r->env) && !scene_unoccluded;
   uint32_t next_commit = 1, group = 1, commits = 0;
   for (;;) {
     if (r->s.time_budget > 0.0) {
@@ -990,17 +1078,19 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
       span = 1.0 / r->s.spp;
     }
     const int worth = r->s.time_budget > 0.0 || 2 * next_commit <= r->s.spp;
-    j->reporting = progressive && commits < 4 && worth;
+    /* a commit that closed every reached cell as unoccluded ends the reports */
+    j->reporting = progressive && commits < 4 && worth && !(commits > 0 && env_light_learning_done(r->env));
     run_job(j, "rendering", ntiles, t0, frac0 > 1.0 ? 1.0 : frac0, span);
     ++passes;
     if (j->reporting && passes == next_commit && !atomic_load(&j->failed)) {
-      double tc0 = now_s();
+      double tc0 = now_s(), cc0 = cpu_s();
       if (env_light_commit(r->env, err, err_size)) {
         free(j);
         free(accum);
         return -1;
       }
       st->progressive_commit_seconds += now_s() - tc0;
+      st->progressive_commit_cpu_seconds += cpu_s() - cc0; /* no other thread runs */
       ++commits;
       group *= 2;
       next_commit += group;
@@ -1029,9 +1119,10 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   }
   /* the timed calls' shares of the workers' rendering time, as CPU seconds
      (learning runs none of them) */
-  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0, trep = 0;
+  uint64_t tc = 0, ts = 0, tp = 0, te = 0, tsh = 0, tr = 0, trep = 0, rcpu = 0;
   for (int i = 0; i < 64; ++i) {
     trep += j->cnt[i].t_report;
+    rcpu += j->cnt[i].report_cpu_ns;
     tc += j->cnt[i].t_cell;
     ts += j->cnt[i].t_sample;
     tp += j->cnt[i].t_pdf;
@@ -1046,6 +1137,7 @@ int rt_render(rt_renderer *r, float *rgb, rt_render_stats *st, char *err, size_t
   st->eval_seconds = spt * (double)(te - before.t_eval);
   st->shadow_seconds = spt * (double)(tsh - before.t_shadow);
   st->report_seconds = spt * (double)trep;
+  st->report_cpu_seconds = 1e-9 * (double)rcpu;
   st->sampler_seconds = st->cell_seconds + st->sample_seconds + st->pdf_seconds;
   env_light_get_stats(r->env, &st->env);
   free(j);
