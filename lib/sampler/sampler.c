@@ -25,6 +25,9 @@ void ae_sampler_release(ae_sampler *sampler) {
   if (!sampler)
     return;
   ae__tables_release(&sampler->tables);
+  free(sampler->pdf_cols);
+  free(sampler->pdf_rows);
+  free(sampler->pdf_tiles);
   free(sampler);
 }
 
@@ -52,6 +55,51 @@ static ae_status choose_tiles(const ae_envmap *m, const ae_sampler_config *c, ui
   *rows = r;
   *cols = k;
   return AE_SUCCESS;
+}
+
+/* The pdf's lookups of a 32-bit, non-constant table (see sampler_internal.h);
+   returns the bytes they take, or 0 if there was no memory for them (the pdf
+   then takes the divisions and the tile structs, as it does for 64-bit). */
+static size_t build_pdf_lookups(ae_sampler *s) {
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  if (tb->constant || tb->wide)
+    return 0;
+  const size_t bytes_tiles = sizeof(ae__pdf_tile) * tb->num_tiles;
+  s->pdf_cols = (ae__pdf_col *)malloc(sizeof(ae__pdf_col) * m->width);
+  s->pdf_rows = (ae__pdf_row *)malloc(sizeof(ae__pdf_row) * m->height);
+  /* 32-byte records on 32-byte boundaries: one cache line each */
+  s->pdf_tiles = (ae__pdf_tile *)aligned_alloc(32, bytes_tiles);
+  if (!s->pdf_cols || !s->pdf_rows || !s->pdf_tiles) {
+    free(s->pdf_cols);
+    free(s->pdf_rows);
+    free(s->pdf_tiles);
+    s->pdf_cols = NULL;
+    s->pdf_rows = NULL;
+    s->pdf_tiles = NULL;
+    return 0;
+  }
+  for (uint32_t x = 0; x < m->width; ++x) {
+    uint32_t tile = ae__tile_of(tb, x, 0);
+    s->pdf_cols[x].tile = tile;
+    s->pdf_cols[x].local = x - tb->tiles[tile].x0;
+  }
+  for (uint32_t y = 0; y < m->height; ++y) {
+    uint32_t tile = ae__tile_of(tb, 0, y);
+    s->pdf_rows[y].tile = tile;
+    s->pdf_rows[y].local = y - tb->tiles[tile].y0;
+    s->pdf_rows[y].omega = m->row_omega[y];
+  }
+  for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+    const ae__tile *t = &tb->tiles[i];
+    ae__pdf_tile *p = &s->pdf_tiles[i];
+    p->offset = t->units ? t->offset : 0;
+    p->w = t->w;
+    p->pad = 0;
+    p->units = ae__units_d(t->units);
+    p->tile_p = (double)(tb->tile_cdf[i + 1] - tb->tile_cdf[i]) / (double)tb->tile_total;
+  }
+  return sizeof(ae__pdf_col) * m->width + sizeof(ae__pdf_row) * m->height + bytes_tiles;
 }
 
 ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *config,
@@ -116,6 +164,7 @@ ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *confi
                       (tb->table_entries + tb->row_entries);
   info->bytes = sizeof *s + sizeof(ae__tile) * tb->num_tiles +
                 sizeof(uint32_t) * ((size_t)tb->num_tiles + 1) + info->table_bytes;
+  info->bytes += build_pdf_lookups(s);
   s->isa = isa;
   s->batch = ae__batch_kernels_for(isa);
   s->batch_reads_tables = ae__batch_can_read(tb);

@@ -10,6 +10,27 @@
 
 struct ae__batch_kernels;
 
+/* The single-call pdf's lookups (32-bit tables only; NULL otherwise): a
+   column's tile column and tile-local x, a row's first tile index, tile-local
+   y and pixel solid angle, and per tile in one 32-byte record what the pdf
+   reads of it, so that a pdf is two table loads (no divisions) and one
+   line of tile data before the pixel's own entries. */
+typedef struct {
+  uint32_t tile, local;
+} ae__pdf_col;
+
+typedef struct {
+  uint32_t tile, local;
+  double omega;
+} ae__pdf_row;
+
+typedef struct {
+  uint64_t offset; /* its table's first entry */
+  uint32_t w, pad;
+  double units;    /* Q_t as ae__units_d gives it; 0: no energy */
+  double tile_p;   /* its probability, as ae__pixel_prob computes it */
+} ae__pdf_tile;
+
 struct ae_sampler {
   ae__tables tables;
   /* The ISA chosen at create time (never AUTO), its batch kernels, and
@@ -18,6 +39,9 @@ struct ae_sampler {
   ae_isa isa;
   const struct ae__batch_kernels *batch;
   int batch_reads_tables;
+  ae__pdf_col *pdf_cols;
+  ae__pdf_row *pdf_rows;
+  ae__pdf_tile *pdf_tiles;
   ae_sampler_info info;
 };
 

@@ -348,6 +348,24 @@ static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
   const ae_envmap *m = tb->map;
   uint32_t x, y;
   ae__world_dir_to_pixel(m, dir, &x, &y);
+  if (s->pdf_tiles) { /* the same integers and operations from the lookups */
+    const ae__pdf_col c = s->pdf_cols[x];
+    const ae__pdf_row r = s->pdf_rows[y];
+    const ae__pdf_tile *pt = &s->pdf_tiles[r.tile + c.tile];
+    if (!(pt->units > 0.0))
+      return 0.0f;
+    const uint32_t w = pt->w;
+    const uint32_t *e = tb->table + pt->offset + (uint64_t)r.local * w + c.local;
+    uint32_t q = e[0]; /* inclusive prefix sums: wrapping arithmetic is exact */
+    if (c.local)
+      q -= e[-1];
+    if (r.local) {
+      q -= e[-(int64_t)w];
+      if (c.local)
+        q += e[-(int64_t)w - 1];
+    }
+    return (float)(pt->tile_p * ((double)q / pt->units) / r.omega);
+  }
   uint32_t tile = ae__tile_of(tb, x, y);
   const ae__tile *t = &tb->tiles[tile];
   if (t->units == 0)
