@@ -132,6 +132,53 @@ static inline void vd_store_u32(uint32_t *p, VD v) {
   _mm_storeu_si128((__m128i *)(void *)p, _mm256_cvttpd_epi32(v));
 }
 
+/* ---- floats, 8 lanes (the classical pdf's direction -> pixel stage) ---- */
+#define AE_SIMD_FLOAT 1
+typedef __m256 VF;
+typedef __m256 MF;
+
+static inline VF vf_set1(float x) { return _mm256_set1_ps(x); }
+static inline VF vf_load(const float *p) { return _mm256_loadu_ps(p); }
+static inline void vf_store(float *p, VF v) { _mm256_storeu_ps(p, v); }
+static inline VF vf_add(VF a, VF b) { return _mm256_add_ps(a, b); }
+static inline VF vf_sub(VF a, VF b) { return _mm256_sub_ps(a, b); }
+static inline VF vf_mul(VF a, VF b) { return _mm256_mul_ps(a, b); }
+static inline VF vf_div(VF a, VF b) { return _mm256_div_ps(a, b); }
+static inline VF vf_fma(VF a, VF b, VF c) { return _mm256_fmadd_ps(a, b, c); }
+static inline VF vf_sqrt(VF a) { return _mm256_sqrt_ps(a); }
+static inline VF vf_min(VF a, VF b) { return _mm256_min_ps(a, b); }
+static inline VF vf_max(VF a, VF b) { return _mm256_max_ps(a, b); }
+static inline VF vf_abs(VF a) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a); }
+static inline VF vf_floor(VF a) { return _mm256_floor_ps(a); }
+/* ordered comparisons: false where either side is NaN */
+static inline MF vf_gt(VF a, VF b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+static inline MF vf_lt(VF a, VF b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+static inline MF mf_and(MF a, MF b) { return _mm256_and_ps(a, b); }
+static inline MF mf_xor(MF a, MF b) { return _mm256_xor_ps(a, b); }
+static inline VF vf_sel(MF m, VF a, VF b) { return _mm256_blendv_ps(b, a, m); }
+/* a where m, +0 elsewhere */
+static inline VF vf_keep(MF m, VF a) { return _mm256_and_ps(m, a); }
+static inline unsigned mf_bits(MF m) { return (unsigned)_mm256_movemask_ps(m); }
+/* integral floats in [0, 2^31) <-> 32-bit integers */
+static inline VI vi_from_vf(VF a) { return _mm256_cvttps_epi32(a); }
+static inline VF vf_bits(VI a) { return _mm256_castsi256_ps(a); }
+static inline VI vi_bits(VF a) { return _mm256_castps_si256(a); }
+static inline VI vi_or(VI a, VI b) { return _mm256_or_si256(a, b); }
+static inline MI vi_eq(VI a, VI b) { return _mm256_cmpeq_epi32(a, b); }
+static inline int mi_any(MI m) { return !_mm256_testz_si256(m, m); }
+/* x, y, z of 8 directions stored as xyz triples from p */
+static inline void vf_load3(const float *p, VF *x, VF *y, VF *z) {
+  const VF a = _mm256_loadu_ps(p), b = _mm256_loadu_ps(p + 8), c = _mm256_loadu_ps(p + 16);
+  /* lane k of a/b/c holds element 3j + c of the triples: blend the lanes of
+     one component together, then put them in order */
+  const VF xs = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x92), c, 0x24);
+  const VF ys = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x24), c, 0x49);
+  const VF zs = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x49), c, 0x92);
+  *x = _mm256_permutevar8x32_ps(xs, _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5));
+  *y = _mm256_permutevar8x32_ps(ys, _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6));
+  *z = _mm256_permutevar8x32_ps(zs, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
+}
+
 #include "batch/batch_simd_impl.h"
 
 #endif

@@ -25,6 +25,7 @@ void ae_sampler_release(ae_sampler *sampler) {
   if (!sampler)
     return;
   ae__tables_release(&sampler->tables);
+  free(sampler->pdf_tiles);
   free(sampler);
 }
 
@@ -119,6 +120,21 @@ ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *confi
   s->isa = isa;
   s->batch = ae__batch_kernels_for(isa);
   s->batch_reads_tables = ae__batch_can_read(tb);
+  if (s->batch_reads_tables) {
+    s->pdf_tiles = (ae__pdf_tile *)malloc(sizeof(ae__pdf_tile) * tb->num_tiles);
+    if (!s->pdf_tiles) {
+      ae_sampler_release(s);
+      return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
+    }
+    for (uint32_t i = 0; i < tb->num_tiles; ++i) {
+      const ae__tile *t = &tb->tiles[i];
+      ae__pdf_tile *r = &s->pdf_tiles[i];
+      r->units = t->units ? (uint32_t)t->units : 0u;
+      r->offset = t->units ? (uint32_t)t->offset : 0u;
+      r->tile_p = (double)(tb->tile_cdf[i + 1] - tb->tile_cdf[i]) / (double)tb->tile_total;
+    }
+    info->bytes += sizeof(ae__pdf_tile) * tb->num_tiles;
+  }
   *out_sampler = s;
   return AE_SUCCESS;
 }

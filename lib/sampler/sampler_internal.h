@@ -10,6 +10,15 @@
 
 struct ae__batch_kernels;
 
+/* What the SIMD pdf reads of a tile, in one 16-byte record: the low half of
+   its table offset (0 without a table), its units Q_t (< 2^32: 32-bit
+   tables; 0 without energy) and its probability P(t) = tw / total, the
+   double the scalar pdf divides out (ae__pixel_prob). */
+typedef struct ae__pdf_tile {
+  uint32_t offset, units;
+  double tile_p;
+} ae__pdf_tile;
+
 struct ae_sampler {
   ae__tables tables;
   /* The ISA chosen at create time (never AUTO), its batch kernels, and
@@ -18,6 +27,8 @@ struct ae_sampler {
   ae_isa isa;
   const struct ae__batch_kernels *batch;
   int batch_reads_tables;
+  /* per tile, for the SIMD pdf; NULL unless batch_reads_tables */
+  ae__pdf_tile *pdf_tiles;
   ae_sampler_info info;
 };
 
