@@ -2,8 +2,11 @@
    near a pixel edge or a pole) against the documented cell mapping computed
    here with libm: the same pixel for random directions, directions on and a
    few float ulps around every column and row edge, the seam, the poles and
-   the axes, on plain and rotated maps. Sampled directions land in their
-   pixel (the sampler's in-pixel check runs only near edges and poles). */
+   the axes, on plain and rotated maps. The batch pdf of every ISA the CPU
+   runs gives the single pdf on all those directions (its SIMD paths map
+   directions with their own arithmetic and margins). Sampled directions
+   land in their pixel (the sampler's in-pixel check runs only near edges
+   and poles). */
 #include "test_util.h"
 
 #include <float.h>
@@ -51,7 +54,69 @@ static ae_envmap *make_map(uint32_t W, uint32_t H, const float *R) {
   return m;
 }
 
-static uint64_t checked, differing;
+static uint64_t checked, differing, batch_checked;
+
+/* The directions check_dir saw on the current map, as xyz triples. */
+static float *seen;
+static size_t nseen, capseen;
+
+static void remember(const float w[3]) {
+  if (nseen == capseen) {
+    capseen = capseen ? 2 * capseen : 1u << 16;
+    seen = (float *)realloc(seen, sizeof(float) * 3 * capseen);
+    TU_CHECK(seen != NULL, "out of memory");
+    if (!seen)
+      exit(1);
+  }
+  memcpy(seen + 3 * nseen++, w, sizeof(float) * 3);
+}
+
+/* ae_sampler_pdf_batch on every ISA, triples and separate arrays, against
+   ae_sampler_pdf, on the directions seen. */
+static void check_batch(const ae_envmap *m, uint32_t W, uint32_t H, int rotated) {
+  ae_sampler *s = NULL;
+  TU_STATUS(ae_sampler_create(m, NULL, &s), AE_SUCCESS);
+  if (!s)
+    return;
+  const size_t n = nseen;
+  float *ref = (float *)malloc(sizeof(float) * n), *got = (float *)malloc(sizeof(float) * n);
+  float *soa = (float *)malloc(sizeof(float) * 3 * n);
+  TU_CHECK(ref && got && soa, "out of memory");
+  if (!ref || !got || !soa)
+    exit(1);
+  for (size_t i = 0; i < n; ++i) {
+    ae_sampler_pdf(s, seen + 3 * i, ref + i);
+    for (int c = 0; c < 3; ++c)
+      soa[c * n + i] = seen[3 * i + c];
+  }
+  static const ae_isa isas[] = {AE_ISA_SCALAR, AE_ISA_AVX2, AE_ISA_AVX512};
+  for (size_t k = 0; k < sizeof isas / sizeof isas[0]; ++k) {
+    if (!ae_isa_supported(isas[k]))
+      continue;
+    ae_batch_options o;
+    ae_batch_options_init(&o);
+    o.isa = isas[k];
+    for (int layout = 0; layout < 2; ++layout) {
+      const ae_batch_directions d = layout ? (ae_batch_directions){soa, soa + n, soa + 2 * n, 1}
+                                           : (ae_batch_directions){seen, seen + 1, seen + 2, 3};
+      TU_STATUS(ae_sampler_pdf_batch(s, n, &d, got, 1, &o), AE_SUCCESS);
+      uint64_t bad = 0;
+      for (size_t i = 0; i < n; ++i)
+        if (memcmp(got + i, ref + i, sizeof(float)) && bad++ < 3)
+          TU_CHECK(0, "%ux%u%s %s batch pdf of (%a, %a, %a): %a, single %a", W, H,
+                   rotated ? " rotated" : "", ae_isa_name(isas[k]), (double)seen[3 * i],
+                   (double)seen[3 * i + 1], (double)seen[3 * i + 2], (double)got[i],
+                   (double)ref[i]);
+      TU_CHECK(bad == 0, "%ux%u%s %s: %llu batch pdfs differ from the single pdf", W, H,
+               rotated ? " rotated" : "", ae_isa_name(isas[k]), (unsigned long long)bad);
+      batch_checked += n;
+    }
+  }
+  free(ref);
+  free(got);
+  free(soa);
+  ae_sampler_release(s);
+}
 
 static void check_dir(const ae_envmap *m, const float R[9], int rotated, uint32_t W, uint32_t H,
                       const float w[3]) {
@@ -63,6 +128,7 @@ static void check_dir(const ae_envmap *m, const float R[9], int rotated, uint32_
     return;
   }
   ref_pixel(R, rotated, w, W, H, &rx, &ry);
+  remember(w);
   ++checked;
   if (x != rx || y != ry) {
     ++differing;
@@ -120,6 +186,8 @@ static void test_map(uint32_t W, uint32_t H, const float *R) {
                                   {FLT_MAX, FLT_MAX, -FLT_MAX}, {1e-30f, 1e30f, -1e-30f}};
   for (size_t i = 0; i < sizeof axes / sizeof axes[0]; ++i)
     check_dir(m, M, rotated, W, H, axes[i]);
+  check_batch(m, W, H, rotated);
+  nseen = 0;
   ae_envmap_release(m);
 }
 
@@ -178,8 +246,11 @@ int main(void) {
     test_map(sizes[i][0], sizes[i][1], NULL);
     test_map(sizes[i][0], sizes[i][1], R);
   }
-  printf("pixel map: %llu directions checked, %llu differ from libm's mapping\n",
-         (unsigned long long)checked, (unsigned long long)differing);
+  printf("pixel map: %llu directions checked, %llu differ from libm's mapping; %llu batch "
+         "pdfs compared\n",
+         (unsigned long long)checked, (unsigned long long)differing,
+         (unsigned long long)batch_checked);
+  free(seen);
   const uint32_t ss[][2] = {{7, 3}, {64, 32}, {2048, 1024}, {24000, 64}};
   for (size_t i = 0; i < sizeof ss / sizeof ss[0]; ++i) {
     test_samples(ss[i][0], ss[i][1], NULL);
