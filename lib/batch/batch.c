@@ -26,7 +26,7 @@ static inline uint32_t dir_bad(const float *x, const float *y, const float *z, s
          (uint32_t)(((a | b | c) & 0x7FFFFFFFu) == 0);
 }
 
-static int dirs_all_ok(const ae_batch_directions *d, size_t count) {
+int ae__dirs_ok_scalar(const ae_batch_directions *d, size_t count) {
   const size_t ds = d->stride ? d->stride : 1;
   uint32_t bad = 0;
   for (size_t i = 0; i < count; ++i)
@@ -72,9 +72,9 @@ static ae_status check_sample_arrays(const ae_batch_uniforms *u, const ae_batch_
   return AE_SUCCESS;
 }
 
-static ae_status check_directions(const ae_batch_directions *dirs, size_t count,
-                                  const char *fn) {
-  if (dirs_all_ok(dirs, count))
+static ae_status check_directions(const ae__batch_kernels *k, const ae_batch_directions *dirs,
+                                  size_t count, const char *fn) {
+  if (k->dirs_ok(dirs, count))
     return AE_SUCCESS;
   const size_t ds = dirs->stride ? dirs->stride : 1;
   for (size_t i = 0; i < count; ++i) {
@@ -180,9 +180,9 @@ static void lg_cells_batch_scalar(const ae_light_grid *g, int points, size_t beg
   }
 }
 
-const ae__batch_kernels ae__batch_kernels_scalar = {sample_batch_scalar, pdf_batch_scalar,
-                                                    lg_sample_batch_scalar, lg_pdf_batch_scalar,
-                                                    lg_cells_batch_scalar};
+const ae__batch_kernels ae__batch_kernels_scalar = {
+    sample_batch_scalar, pdf_batch_scalar, lg_sample_batch_scalar, lg_pdf_batch_scalar,
+    lg_cells_batch_scalar, ae__dirs_ok_scalar};
 
 const ae__batch_kernels *ae__batch_kernels_for(ae_isa isa) {
 #if AE_HAVE_X86_KERNELS
@@ -233,7 +233,7 @@ ae_status ae_sampler_pdf_batch(const ae_sampler *sampler, size_t count,
   ae_status st = pick_kernels(sampler, 1, options, fn, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = check_directions(dirs, count, fn);
+  st = check_directions(k, dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->pdf(sampler, 0, count, dirs, pdf, pdf_stride);
@@ -314,7 +314,7 @@ ae_status ae_light_grid_pdf_batch(const ae_light_grid *grid, size_t count, const
   ae_status st = lg_prepare(grid, count, cells, cell_stride, options, fn, &cs, &k);
   if (st != AE_SUCCESS)
     return st;
-  st = check_directions(dirs, count, fn);
+  st = check_directions(k, dirs, count, fn);
   if (st != AE_SUCCESS)
     return st;
   k->lg_pdf(grid, cells, cs, 0, count, dirs, pdf, pdf_stride);

@@ -26,7 +26,12 @@ typedef struct ae__batch_kernels {
                  size_t end, const ae_batch_directions *d, float *pdf, size_t pdf_stride);
   void (*lg_cells)(const ae_light_grid *g, int points, size_t begin, size_t end,
                    const ae_batch_directions *p, uint32_t *cells, size_t cs);
+  /* 1 if all count directions are finite and non-zero (ae__direction_ok) */
+  int (*dirs_ok)(const ae_batch_directions *d, size_t count);
 } ae__batch_kernels;
+
+/* The scalar dirs_ok, for kernels without a vector one. */
+int ae__dirs_ok_scalar(const ae_batch_directions *d, size_t count);
 
 extern const ae__batch_kernels ae__batch_kernels_scalar;
 extern const ae__batch_kernels ae__batch_kernels_avx2;

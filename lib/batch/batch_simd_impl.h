@@ -1099,9 +1099,50 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
   }
 }
 
+/* ---- argument check ---- */
+
+#ifdef AE_SIMD_FLOAT
+/* ae__dirs_ok_scalar a vector at a time for separate arrays and xyz
+   triples: any component with all exponent bits set (inf, NaN), or all
+   three +-0. */
+static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
+  const size_t ds = d->stride ? d->stride : 1;
+  const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
+  if (ds != 1 && !aos)
+    return ae__dirs_ok_scalar(d, count);
+  const VI E = vi_set1(0x7F800000u), MAG = vi_set1(0x7FFFFFFFu), zero = vi_set1(0);
+  VI bad = zero;
+  size_t i = 0;
+  for (; i + AE_NLV <= count; i += AE_NLV) {
+    VF x, y, z;
+    if (aos) {
+      vf_load3(d->x + 3 * i, &x, &y, &z);
+    } else {
+      x = vf_load(d->x + i);
+      y = vf_load(d->y + i);
+      z = vf_load(d->z + i);
+    }
+    const VI bx = vi_bits(x), by = vi_bits(y), bz = vi_bits(z);
+    bad = vi_or(bad, vi_or(vi_or(vi_eq(vi_andv(bx, E), E), vi_eq(vi_andv(by, E), E)),
+                           vi_or(vi_eq(vi_andv(bz, E), E),
+                                 vi_eq(vi_andv(vi_or(vi_or(bx, by), bz), MAG), zero))));
+  }
+  if (mi_any(bad))
+    return 0;
+  const ae_batch_directions rest = {d->x + i * ds, d->y + i * ds, d->z + i * ds, ds};
+  return ae__dirs_ok_scalar(&rest, count - i);
+}
+#endif
+
 const ae__batch_kernels AE_SIMD_FN(ae__batch_kernels) = {
     AE_SIMD_FN(sample_batch), AE_SIMD_FN(pdf_batch), AE_SIMD_FN(lg_sample_batch),
-    AE_SIMD_FN(lg_pdf_batch), AE_SIMD_FN(lg_cells_batch)};
+    AE_SIMD_FN(lg_pdf_batch), AE_SIMD_FN(lg_cells_batch),
+#ifdef AE_SIMD_FLOAT
+    AE_SIMD_FN(dirs_ok)
+#else
+    ae__dirs_ok_scalar
+#endif
+};
 
 #undef AE_PDF_AHEAD
 #undef AE_NL
