@@ -163,6 +163,11 @@ static inline unsigned mf_bits(MF m) { return (unsigned)_mm256_movemask_ps(m); }
 static inline VI vi_from_vf(VF a) { return _mm256_cvttps_epi32(a); }
 static inline VF vf_bits(VI a) { return _mm256_castsi256_ps(a); }
 static inline VI vi_bits(VF a) { return _mm256_castps_si256(a); }
+/* the lanes of m, 0 (and no read) elsewhere */
+static inline VI vi_gather_m(const uint32_t *base, VI idx, MI m) {
+  return _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), (const int *)(const void *)base, idx,
+                                     m, 4);
+}
 static inline VI vi_or(VI a, VI b) { return _mm256_or_si256(a, b); }
 static inline MI vi_eq(VI a, VI b) { return _mm256_cmpeq_epi32(a, b); }
 static inline int mi_any(MI m) { return !_mm256_testz_si256(m, m); }

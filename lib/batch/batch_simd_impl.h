@@ -786,7 +786,7 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
 
    The pixel comes from float arithmetic with error bounds (below); lanes
    whose position lies within its margin of a pixel edge, and directions
-   whose largest component is outside [2^-125, 2^125), take the scalar path,
+   whose largest component is outside [2^-30, 2^30], take the scalar path,
    so every pixel is the scalar one. The tile and its corner come from exact
    float integer arithmetic, the tile's table offset, units and P(t) from
    one 16-byte record (ae__pdf_tile), and the pdf from the scalar path's
@@ -817,19 +817,20 @@ static int AE_SIMD_FN(pdf_float_ok)(const ae_sampler *s) {
          (uint64_t)m->height * tb->tile_rows < (1u << 22) && tb->table_entries >= 2;
 }
 
+/* One vector of directions mapped to its pixel's table entries. */
 typedef struct {
-  /* table entries of the pixel (A), left of it (B), above (C), above left
-     (D); masks: all ones where B, C, D lie in the tile */
-  uint32_t ia[AE_NL], ib[AE_NL], ic[AE_NL], id[AE_NL], mb[AE_NL], mc[AE_NL], md[AE_NL];
-  uint32_t has[AE_NL], units[AE_NL], tp[AE_NL], y[AE_NL];
-  uint64_t ok; /* bit k: lane k's float pixel is the scalar one */
-} AE_SIMD_FN(pdff_block);
+  VI a;       /* the pixel's entry (entry 1 in a tile without energy) */
+  VI c;       /* the entry above it (a where there is none) */
+  MI left;    /* the entries left of a and c lie in the tile */
+  MI up;      /* c lies in the tile */
+  MI has;     /* the tile has energy */
+  VI units;   /* its units (1 without energy) */
+  VI tp;      /* 2 t + 1: P(t)'s index as a double of the records */
+  VI row;     /* the pixel's row */
+  unsigned ok; /* bit k: lane k's float pixel is the scalar one */
+} AE_SIMD_FN(pdff_lanes);
 
-/* Direction -> pixel -> tile -> table entries of [i0, i0 + cnt) (lanes past
-   cnt repeat lane 0); prefetches the pixel's two table lines. */
-static void AE_SIMD_FN(pdff_front)(const ae_sampler *s, size_t i0, size_t cnt,
-                                   const ae_batch_directions *d, size_t ds, int aos,
-                                   AE_SIMD_FN(pdff_block) *B) {
+static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s, VF x, VF y, VF z) {
   const ae__tables *tb = &s->tables;
   const ae_envmap *m = tb->map;
   const float W = (float)m->width, H = (float)m->height;
@@ -840,141 +841,128 @@ static void AE_SIMD_FN(pdff_front)(const ae_sampler *s, size_t i0, size_t cnt,
      within 1.1e-7 W, fv within 1.7e-7 H. The margins take twice those. */
   const float Mu = 2.2e-7f * W + 0x1p-20f, Mv = 3.4e-7f * H + 0x1p-20f;
   const float K = (float)(W / (2.0 * AE_PI)), KH = (float)(H / AE_PI);
-  const int packed = ds == 1 && cnt == AE_NL, triples = aos && cnt == AE_NL;
-  float w[3][AE_NL];
-  if (!packed && !triples)
-    for (size_t k = 0; k < AE_NL; ++k) {
-      const size_t i = (i0 + (k < cnt ? k : 0)) * ds;
+  const VF zerof = vf_set1(0.0f);
+  const VF ax = vf_abs(x), ay = vf_abs(y), az = vf_abs(z);
+  /* no square below overflows there, and one that underflows is too small
+     to move hyp (where hyp itself is that small the row margin fails) */
+  const VF mx = vf_max(vf_max(ax, ay), az);
+  const MF inr = mf_and(vf_gt(mx, vf_set1(0x1p-30f)), vf_lt(mx, vf_set1(0x1p30f)));
+  const MF xneg = vf_lt(x, zerof), yneg = vf_lt(y, zerof), zneg = vf_lt(z, zerof);
+  /* u = 0.5 - atan2(x, z) / 2 pi as c + s a / 2 pi, a = atan(min / max) of
+     |x|, |z|: c in {0, 1/4, 1/2, 3/4, 1}, s = +1 where an odd number of
+     (|x| > |z|, z < 0, x < 0) hold */
+  const MF swap = vf_gt(ax, az);
+  const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
+  const VF cu = vf_sel(swap, vf_sel(xneg, vf_set1(0.75f * W), vf_set1(0.25f * W)),
+                       vf_sel(zneg, vf_keep(xneg, vf_set1(W)), vf_set1(0.5f * W)));
+  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), vf_set1(K), vf_set1(-K));
+  const VF fu = vf_fma(a, su, cu);
+  /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
+     hyp > |y| and y < 0 both hold or neither */
+  const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
+  const MF tswap = vf_gt(hyp, ay);
+  const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
+  const VF cv = vf_sel(tswap, vf_set1(0.5f * H), vf_keep(yneg, vf_set1(H)));
+  const VF sv = vf_sel(mf_xor(tswap, yneg), vf_set1(-KH), vf_set1(KH));
+  const VF fv = vf_fma(b, sv, cv);
+  const VF fx = vf_floor(fu), fy = vf_floor(fv);
+  const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
+  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, vf_set1(Mu)), vf_lt(ru, vf_set1(1.0f - Mu))),
+                              mf_and(vf_gt(rv, vf_set1(Mv)), vf_lt(rv, vf_set1(1.0f - Mv)))),
+                       inr);
+  AE_SIMD_FN(pdff_lanes) L;
+  L.ok = mf_bits(ok);
+  /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
+  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), vf_set1(W - 1.0f)));
+  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), vf_set1(H - 1.0f)));
+  /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
+     (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
+     an integer, the two roundings move it less); the tile's first column
+     floor(c W / cols) the same way */
+  const VF tr = vf_floor(vf_mul(vf_fma(py, vf_set1(TR), vf_set1(TR - 0.5f)), vf_set1(1.0f / H)));
+  const VF tc = vf_floor(vf_mul(vf_fma(px, vf_set1(TC), vf_set1(TC - 0.5f)), vf_set1(1.0f / W)));
+  const VF x0 = vf_floor(vf_mul(vf_fma(tc, vf_set1(W), vf_set1(0.5f)), vf_set1(1.0f / TC)));
+  const VF x1 = vf_floor(vf_mul(vf_fma(tc, vf_set1(W), vf_set1(W + 0.5f)), vf_set1(1.0f / TC)));
+  const VF y0 = vf_floor(vf_mul(vf_fma(tr, vf_set1(H), vf_set1(0.5f)), vf_set1(1.0f / TR)));
+  const VF lxf = vf_sub(px, x0), lyf = vf_sub(py, y0);
+  const VI tile = vi_add(vi_mullo(vi_from_vf(tr), vi_set1(tb->tile_cols)), vi_from_vf(tc));
+  const VI tw = vi_from_vf(vf_sub(x1, x0));
+  const uint32_t *rec = (const uint32_t *)(const void *)s->pdf_tiles;
+  const VI t4 = vi_add(tile, tile);
+  const VI off = vi_gather(rec, vi_add(t4, t4)), units = vi_gather(rec, vi_add(vi_add(t4, t4), vi_set1(1)));
+  const VI zero = vi_set1(0), one = vi_set1(1);
+  L.has = vi_gt(units, zero);
+  L.left = vi_and_m(L.has, vi_bits(vf_gt(lxf, zerof)));
+  L.up = vi_and_m(L.has, vi_bits(vf_gt(lyf, zerof)));
+  L.a = vi_sel(L.has, vi_add(off, vi_add(vi_mullo(vi_from_vf(lyf), tw), vi_from_vf(lxf))), one);
+  L.c = vi_sel(L.up, vi_sub(L.a, tw), L.a);
+  L.units = vi_sel(L.has, units, one);
+  L.tp = vi_add(t4, one);
+  L.row = vi_from_vf(py);
+  return L;
+}
+
+/* The pdfs of one vector of mapped lanes into out[0, AE_NLV) (the scalar
+   path's lanes hold junk). */
+static inline void AE_SIMD_FN(pdff_eval)(const ae_sampler *s, const AE_SIMD_FN(pdff_lanes) *L,
+                                         float *out) {
+  const uint32_t *tab = s->tables.table;
+  const double *tp = (const double *)(const void *)s->pdf_tiles;
+  const VI one = vi_set1(1);
+  const MI diag = vi_and_m(L->left, L->up);
+  const VI A = vi_gather(tab, L->a);
+  const VI Bv = vi_gather_m(tab, vi_sub(L->a, one), L->left);
+  const VI C = vi_gather_m(tab, L->c, L->up);
+  const VI D = vi_gather_m(tab, vi_sub(L->c, one), diag);
+  uint32_t q[AE_NLV], un[AE_NLV], ti[AE_NLV], row[AE_NLV];
+  vi_store(q, vi_add(vi_sub(vi_sub(A, Bv), C), D));
+  vi_store(un, L->units);
+  vi_store(ti, L->tp);
+  vi_store(row, L->row);
+  for (int c = 0; c < AE_NLV; c += AE_DLV) {
+    /* (P(t) * (q / Q)) / Omega, as ae__pixel_prob and ae__pdf_of */
+    const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(un + c));
+    const VD omega = vd_gather(s->tables.map->row_omega, row + c);
+    vd_store_f(out + c, vd_div(vd_mul(vd_gather(tp, ti + c), pq), omega));
+  }
+  /* +0 in tiles without energy */
+  vi_store((uint32_t *)(void *)out, vi_andv(vi_load((const uint32_t *)(const void *)out), L->has));
+}
+
+/* Lanes [i0, i0 + AE_NL) of d (cnt of them real; the others repeat lane 0)
+   as vectors. */
+static inline void AE_SIMD_FN(pdff_load)(const ae_batch_directions *d, size_t ds, int aos,
+                                         size_t i0, size_t cnt, int c, VF *x, VF *y, VF *z) {
+  if (cnt == AE_NL && ds == 1) {
+    *x = vf_load(d->x + i0 + c);
+    *y = vf_load(d->y + i0 + c);
+    *z = vf_load(d->z + i0 + c);
+  } else if (cnt == AE_NL && aos) {
+    vf_load3(d->x + 3 * (i0 + c), x, y, z);
+  } else {
+    float w[3][AE_NLV];
+    for (size_t k = 0; k < AE_NLV; ++k) {
+      const size_t j = c + k, i = (i0 + (j < cnt ? j : 0)) * ds;
       w[0][k] = d->x[i];
       w[1][k] = d->y[i];
       w[2][k] = d->z[i];
     }
-  const uint32_t *rec = (const uint32_t *)(const void *)s->pdf_tiles;
-  const VI zero = vi_set1(0), one = vi_set1(1), EXP = vi_set1(0x7F800000u);
-  uint64_t okm = 0;
-  for (int c = 0; c < AE_NL; c += AE_NLV) {
-    VF x, y, z;
-    if (packed) {
-      x = vf_load(d->x + i0 + c);
-      y = vf_load(d->y + i0 + c);
-      z = vf_load(d->z + i0 + c);
-    } else if (triples) {
-      vf_load3(d->x + 3 * (i0 + c), &x, &y, &z);
-    } else {
-      x = vf_load(w[0] + c);
-      y = vf_load(w[1] + c);
-      z = vf_load(w[2] + c);
-    }
-    /* scale by the power of two that brings the largest component into
-       [1, 2): exact, and no square below overflows or loses its bits */
-    const VF ax0 = vf_abs(x), ay0 = vf_abs(y), az0 = vf_abs(z);
-    const VI e = vi_andv(vi_bits(vf_max(vf_max(ax0, ay0), az0)), EXP);
-    const MI erange = vi_and_m(vi_gt(e, vi_set1(1u << 23)), vi_gt(vi_set1(253u << 23), e));
-    const VF sc = vf_bits(vi_sub(vi_set1(254u << 23), vi_sel(erange, e, vi_set1(127u << 23))));
-    const VF ax = vf_mul(ax0, sc), ay = vf_mul(ay0, sc), az = vf_mul(az0, sc);
-    const VF zerof = vf_set1(0.0f);
-    const MF xneg = vf_lt(x, zerof), yneg = vf_lt(y, zerof), zneg = vf_lt(z, zerof);
-    /* u = 0.5 - atan2(x, z) / 2 pi as c + s a / 2 pi, a = atan(min / max) of
-       |x|, |z|: c in {0, 1/4, 1/2, 3/4, 1}, s = +1 where an odd number of
-       (|x| > |z|, z < 0, x < 0) hold */
-    const MF swap = vf_gt(ax, az);
-    const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
-    const VF cu = vf_sel(swap, vf_sel(xneg, vf_set1(0.75f * W), vf_set1(0.25f * W)),
-                         vf_sel(zneg, vf_keep(xneg, vf_set1(W)), vf_set1(0.5f * W)));
-    const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), vf_set1(K), vf_set1(-K));
-    const VF fu = vf_fma(a, su, cu);
-    /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
-       hyp > |y| and y < 0 both hold or neither */
-    const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
-    const MF tswap = vf_gt(hyp, ay);
-    const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
-    const VF cv = vf_sel(tswap, vf_set1(0.5f * H), vf_keep(yneg, vf_set1(H)));
-    const VF sv = vf_sel(mf_xor(tswap, yneg), vf_set1(-KH), vf_set1(KH));
-    const VF fv = vf_fma(b, sv, cv);
-    const VF fx = vf_floor(fu), fy = vf_floor(fv);
-    const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
-    const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, vf_set1(Mu)), vf_lt(ru, vf_set1(1.0f - Mu))),
-                                mf_and(vf_gt(rv, vf_set1(Mv)), vf_lt(rv, vf_set1(1.0f - Mv)))),
-                         vf_bits(erange));
-    okm |= (uint64_t)mf_bits(ok) << c;
-    /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
-    const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), vf_set1(W - 1.0f)));
-    const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), vf_set1(H - 1.0f)));
-    /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
-       (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
-       an integer, the two roundings move it less); the tile's first column
-       floor(c W / cols) the same way */
-    const VF tr = vf_floor(vf_mul(vf_sub(vf_mul(vf_add(py, vf_set1(1.0f)), vf_set1(TR)),
-                                         vf_set1(0.5f)), vf_set1(1.0f / H)));
-    const VF tc = vf_floor(vf_mul(vf_sub(vf_mul(vf_add(px, vf_set1(1.0f)), vf_set1(TC)),
-                                         vf_set1(0.5f)), vf_set1(1.0f / W)));
-    const VF x0 = vf_floor(vf_mul(vf_add(vf_mul(tc, vf_set1(W)), vf_set1(0.5f)), vf_set1(1.0f / TC)));
-    const VF x1 = vf_floor(vf_mul(vf_add(vf_mul(vf_add(tc, vf_set1(1.0f)), vf_set1(W)),
-                                         vf_set1(0.5f)), vf_set1(1.0f / TC)));
-    const VF y0 = vf_floor(vf_mul(vf_add(vf_mul(tr, vf_set1(H)), vf_set1(0.5f)), vf_set1(1.0f / TR)));
-    const VI tile = vi_add(vi_mullo(vi_from_vf(tr), vi_set1(tb->tile_cols)), vi_from_vf(tc));
-    const VI lx = vi_from_vf(vf_sub(px, x0)), ly = vi_from_vf(vf_sub(py, y0));
-    const VI tw = vi_from_vf(vf_sub(x1, x0));
-    const VI t4 = vi_mullo(tile, vi_set1(4));
-    const VI off = vi_gather(rec, t4), units = vi_gather(rec, vi_add(t4, one));
-    const MI has = vi_gt(units, zero);
-    const MI left = vi_and_m(has, vi_gt(lx, zero)), up = vi_and_m(has, vi_gt(ly, zero));
-    const VI base = vi_sel(has, vi_add(off, vi_add(vi_mullo(ly, tw), lx)), one);
-    const VI above = vi_sel(up, vi_sub(base, tw), base);
-    vi_store(B->ia + c, base);
-    vi_store(B->ib + c, vi_sel(left, vi_sub(base, one), base));
-    vi_store(B->ic + c, above);
-    vi_store(B->id + c, vi_sel(vi_and_m(left, up), vi_sub(above, one), base));
-    vi_store(B->mb + c, vi_sel(left, vi_set1(~0u), zero));
-    vi_store(B->mc + c, vi_sel(up, vi_set1(~0u), zero));
-    vi_store(B->md + c, vi_sel(vi_and_m(left, up), vi_set1(~0u), zero));
-    vi_store(B->has + c, vi_sel(has, vi_set1(~0u), zero));
-    vi_store(B->units + c, vi_sel(has, units, one));
-    /* P(t): the double at 32-bit word 4 t + 2 of the records */
-    vi_store(B->tp + c, vi_add(vi_add(tile, tile), one));
-    vi_store(B->y + c, vi_from_vf(py));
-  }
-  B->ok = okm;
-  const uint32_t *tab = tb->table;
-  for (size_t k = 0; k < AE_NL; ++k) {
-    __builtin_prefetch(tab + B->ia[k]);
-    __builtin_prefetch(tab + B->ic[k]);
+    *x = vf_load(w[0]);
+    *y = vf_load(w[1]);
+    *z = vf_load(w[2]);
   }
 }
 
-/* Table reads and pdfs of a block the first stage prepared; the lanes it
-   rejected are recomputed by the scalar path. */
-static void AE_SIMD_FN(pdff_back)(const ae_sampler *s, size_t i0, size_t cnt,
-                                  const ae_batch_directions *d, size_t ds, float *pdf, size_t ps,
-                                  const AE_SIMD_FN(pdff_block) *B) {
-  const ae__tables *tb = &s->tables;
-  const uint32_t *tab = tb->table;
-  const double *tp = (const double *)(const void *)s->pdf_tiles;
-  uint32_t q[AE_NL];
-  for (int c = 0; c < AE_NL; c += AE_NLV) {
-    const VI A = vi_gather(tab, vi_load(B->ia + c));
-    const VI Bv = vi_andv(vi_gather(tab, vi_load(B->ib + c)), vi_load(B->mb + c));
-    const VI C = vi_andv(vi_gather(tab, vi_load(B->ic + c)), vi_load(B->mc + c));
-    const VI D = vi_andv(vi_gather(tab, vi_load(B->id + c)), vi_load(B->md + c));
-    vi_store(q + c, vi_add(vi_sub(vi_sub(A, Bv), C), D));
-  }
-  float pf[AE_NL];
-  for (int c = 0; c < AE_NL; c += AE_DLV) {
-    /* (P(t) * (q / Q)) / Omega, as ae__pixel_prob and ae__pdf_of */
-    const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(B->units + c));
-    const VD omega = vd_gather(tb->map->row_omega, B->y + c);
-    vd_store_f(pf + c, vd_div(vd_mul(vd_gather(tp, B->tp + c), pq), omega));
-  }
-  /* +0 in tiles without energy */
-  uint32_t *pu = (uint32_t *)(void *)pf;
-  for (int c = 0; c < AE_NL; c += AE_NLV)
-    vi_store(pu + c, vi_andv(vi_load(pu + c), vi_load(B->has + c)));
+/* Writes block [i0, i0 + cnt)'s pdfs pf, then the scalar path's lanes. */
+static inline void AE_SIMD_FN(pdff_store)(const ae_sampler *s, size_t i0, size_t cnt,
+                                          const ae_batch_directions *d, size_t ds, float *pdf,
+                                          size_t ps, const float *pf, uint64_t okm) {
   if (ps == 1 && cnt == AE_NL)
-    memcpy(pdf + i0, pf, sizeof pf);
+    memcpy(pdf + i0, pf, sizeof(float) * AE_NL);
   else
     for (size_t k = 0; k < cnt; ++k)
       pdf[(i0 + k) * ps] = pf[k];
-  uint64_t bad = ~B->ok & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
+  uint64_t bad = ~okm & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
   while (bad) {
     const size_t k = (size_t)__builtin_ctzll(bad);
     bad &= bad - 1;
@@ -984,26 +972,71 @@ static void AE_SIMD_FN(pdff_back)(const ae_sampler *s, size_t i0, size_t cnt,
   }
 }
 
+/* Tables up to this size stay in the last-level cache: one pass per block,
+   no prefetch. Larger ones: the blocks' table lines are prefetched one
+   block ahead of their reads. */
+#define AE_PDF_CACHED_BYTES ((size_t)16 << 20)
+
+typedef struct {
+  AE_SIMD_FN(pdff_lanes) v[AE_SIMD_VECTORS];
+  uint64_t ok;
+} AE_SIMD_FN(pdff_block);
+
 static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
                                   const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   /* xyz triples: three vector loads and a shuffle per vector */
   const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
+  float pf[AE_NL];
+  if (s->tables.table_entries * sizeof(uint32_t) <= AE_PDF_CACHED_BYTES) {
+    for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
+      const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
+      uint64_t okm = 0;
+      for (int c = 0; c < AE_NL; c += AE_NLV) {
+        VF x, y, z;
+        AE_SIMD_FN(pdff_load)(d, ds, aos, i0, cnt, c, &x, &y, &z);
+        const AE_SIMD_FN(pdff_lanes) L = AE_SIMD_FN(pdff_map)(s, x, y, z);
+        okm |= (uint64_t)L.ok << c;
+        AE_SIMD_FN(pdff_eval)(s, &L, pf + c);
+      }
+      AE_SIMD_FN(pdff_store)(s, i0, cnt, d, ds, pdf, ps, pf, okm);
+    }
+    return;
+  }
+  const uint32_t *tab = s->tables.table;
   AE_SIMD_FN(pdff_block) blk[2];
   for (size_t step = 0;; ++step) {
     const size_t f0 = begin + step * AE_NL;
-    if (f0 < end)
-      AE_SIMD_FN(pdff_front)(s, f0, end - f0 < AE_NL ? end - f0 : AE_NL, d, ds, aos,
-                             &blk[step % 2]);
+    if (f0 < end) {
+      AE_SIMD_FN(pdff_block) *B = &blk[step % 2];
+      const size_t cnt = end - f0 < AE_NL ? end - f0 : AE_NL;
+      B->ok = 0;
+      for (int v = 0; v < AE_SIMD_VECTORS; ++v) {
+        VF x, y, z;
+        AE_SIMD_FN(pdff_load)(d, ds, aos, f0, cnt, v * AE_NLV, &x, &y, &z);
+        B->v[v] = AE_SIMD_FN(pdff_map)(s, x, y, z);
+        B->ok |= (uint64_t)B->v[v].ok << (v * AE_NLV);
+        uint32_t ia[AE_NLV], ic[AE_NLV];
+        vi_store(ia, B->v[v].a);
+        vi_store(ic, B->v[v].c);
+        for (int k = 0; k < AE_NLV; ++k) {
+          __builtin_prefetch(tab + ia[k]);
+          __builtin_prefetch(tab + ic[k]);
+        }
+      }
+    }
     if (step < 1)
       continue;
     const size_t b0 = f0 - AE_NL;
     if (b0 >= end)
       break;
-    AE_SIMD_FN(pdff_back)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps,
-                          &blk[(step - 1) % 2]);
+    const AE_SIMD_FN(pdff_block) *B = &blk[(step - 1) % 2];
+    for (int v = 0; v < AE_SIMD_VECTORS; ++v)
+      AE_SIMD_FN(pdff_eval)(s, &B->v[v], pf + v * AE_NLV);
+    AE_SIMD_FN(pdff_store)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps, pf, B->ok);
   }
 }
+#undef AE_PDF_CACHED_BYTES
 #endif
 
 static void AE_SIMD_FN(pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
