@@ -830,7 +830,15 @@ typedef struct {
   unsigned ok; /* bit k: lane k's float pixel is the scalar one */
 } AE_SIMD_FN(pdff_lanes);
 
-static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s, VF x, VF y, VF z) {
+/* The map's constants of pdff_map, as vectors made once per call. */
+typedef struct {
+  VF mu, mu1, mv, mv1, k, nk, kh, nkh, w, w14, w12, w34, h, h12, wm1, hm1;
+  VF tr, trh, tc, tch, inv_w, inv_h, inv_tr, inv_tc, wh, hh;
+  VI cols;
+} AE_SIMD_FN(pdff_consts);
+
+static inline AE_SIMD_FN(pdff_consts) AE_SIMD_FN(pdff_init)(const ae_sampler *s) {
+  AE_SIMD_FN(pdff_consts) c, *k = &c;
   const ae__tables *tb = &s->tables;
   const ae_envmap *m = tb->map;
   const float W = (float)m->width, H = (float)m->height;
@@ -841,6 +849,39 @@ static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s, V
      within 1.1e-7 W, fv within 1.7e-7 H. The margins take twice those. */
   const float Mu = 2.2e-7f * W + 0x1p-20f, Mv = 3.4e-7f * H + 0x1p-20f;
   const float K = (float)(W / (2.0 * AE_PI)), KH = (float)(H / AE_PI);
+  k->mu = vf_set1(Mu);
+  k->mu1 = vf_set1(1.0f - Mu);
+  k->mv = vf_set1(Mv);
+  k->mv1 = vf_set1(1.0f - Mv);
+  k->k = vf_set1(K);
+  k->nk = vf_set1(-K);
+  k->kh = vf_set1(KH);
+  k->nkh = vf_set1(-KH);
+  k->w = vf_set1(W);
+  k->w14 = vf_set1(0.25f * W);
+  k->w12 = vf_set1(0.5f * W);
+  k->w34 = vf_set1(0.75f * W);
+  k->h = vf_set1(H);
+  k->h12 = vf_set1(0.5f * H);
+  k->wm1 = vf_set1(W - 1.0f);
+  k->hm1 = vf_set1(H - 1.0f);
+  k->tr = vf_set1(TR);
+  k->trh = vf_set1(TR - 0.5f);
+  k->tc = vf_set1(TC);
+  k->tch = vf_set1(TC - 0.5f);
+  k->inv_w = vf_set1(1.0f / W);
+  k->inv_h = vf_set1(1.0f / H);
+  k->inv_tr = vf_set1(1.0f / TR);
+  k->inv_tc = vf_set1(1.0f / TC);
+  k->wh = vf_set1(W + 0.5f);
+  k->hh = vf_set1(0.5f);
+  k->cols = vi_set1(tb->tile_cols);
+  return c;
+}
+
+static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s,
+                                                          const AE_SIMD_FN(pdff_consts) *k,
+                                                          VF x, VF y, VF z) {
   const VF zerof = vf_set1(0.0f);
   const VF ax = vf_abs(x), ay = vf_abs(y), az = vf_abs(z);
   /* no square below overflows there, and one that underflows is too small
@@ -853,39 +894,39 @@ static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s, V
      (|x| > |z|, z < 0, x < 0) hold */
   const MF swap = vf_gt(ax, az);
   const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
-  const VF cu = vf_sel(swap, vf_sel(xneg, vf_set1(0.75f * W), vf_set1(0.25f * W)),
-                       vf_sel(zneg, vf_keep(xneg, vf_set1(W)), vf_set1(0.5f * W)));
-  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), vf_set1(K), vf_set1(-K));
+  const VF cu = vf_sel(swap, vf_sel(xneg, k->w34, k->w14),
+                       vf_sel(zneg, vf_keep(xneg, k->w), k->w12));
+  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), k->k, k->nk);
   const VF fu = vf_fma(a, su, cu);
   /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
      hyp > |y| and y < 0 both hold or neither */
   const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
   const MF tswap = vf_gt(hyp, ay);
   const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
-  const VF cv = vf_sel(tswap, vf_set1(0.5f * H), vf_keep(yneg, vf_set1(H)));
-  const VF sv = vf_sel(mf_xor(tswap, yneg), vf_set1(-KH), vf_set1(KH));
+  const VF cv = vf_sel(tswap, k->h12, vf_keep(yneg, k->h));
+  const VF sv = vf_sel(mf_xor(tswap, yneg), k->nkh, k->kh);
   const VF fv = vf_fma(b, sv, cv);
   const VF fx = vf_floor(fu), fy = vf_floor(fv);
   const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
-  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, vf_set1(Mu)), vf_lt(ru, vf_set1(1.0f - Mu))),
-                              mf_and(vf_gt(rv, vf_set1(Mv)), vf_lt(rv, vf_set1(1.0f - Mv)))),
+  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, k->mu), vf_lt(ru, k->mu1)),
+                              mf_and(vf_gt(rv, k->mv), vf_lt(rv, k->mv1))),
                        inr);
   AE_SIMD_FN(pdff_lanes) L;
   L.ok = mf_bits(ok);
   /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
-  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), vf_set1(W - 1.0f)));
-  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), vf_set1(H - 1.0f)));
+  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), k->wm1));
+  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), k->hm1));
   /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
      (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
      an integer, the two roundings move it less); the tile's first column
      floor(c W / cols) the same way */
-  const VF tr = vf_floor(vf_mul(vf_fma(py, vf_set1(TR), vf_set1(TR - 0.5f)), vf_set1(1.0f / H)));
-  const VF tc = vf_floor(vf_mul(vf_fma(px, vf_set1(TC), vf_set1(TC - 0.5f)), vf_set1(1.0f / W)));
-  const VF x0 = vf_floor(vf_mul(vf_fma(tc, vf_set1(W), vf_set1(0.5f)), vf_set1(1.0f / TC)));
-  const VF x1 = vf_floor(vf_mul(vf_fma(tc, vf_set1(W), vf_set1(W + 0.5f)), vf_set1(1.0f / TC)));
-  const VF y0 = vf_floor(vf_mul(vf_fma(tr, vf_set1(H), vf_set1(0.5f)), vf_set1(1.0f / TR)));
+  const VF tr = vf_floor(vf_mul(vf_fma(py, k->tr, k->trh), k->inv_h));
+  const VF tc = vf_floor(vf_mul(vf_fma(px, k->tc, k->tch), k->inv_w));
+  const VF x0 = vf_floor(vf_mul(vf_fma(tc, k->w, k->hh), k->inv_tc));
+  const VF x1 = vf_floor(vf_mul(vf_fma(tc, k->w, k->wh), k->inv_tc));
+  const VF y0 = vf_floor(vf_mul(vf_fma(tr, k->h, k->hh), k->inv_tr));
   const VF lxf = vf_sub(px, x0), lyf = vf_sub(py, y0);
-  const VI tile = vi_add(vi_mullo(vi_from_vf(tr), vi_set1(tb->tile_cols)), vi_from_vf(tc));
+  const VI tile = vi_add(vi_mullo(vi_from_vf(tr), k->cols), vi_from_vf(tc));
   const VI tw = vi_from_vf(vf_sub(x1, x0));
   const uint32_t *rec = (const uint32_t *)(const void *)s->pdf_tiles;
   const VI t4 = vi_add(tile, tile);
@@ -987,6 +1028,7 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   /* xyz triples: three vector loads and a shuffle per vector */
   const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
+  const AE_SIMD_FN(pdff_consts) K = AE_SIMD_FN(pdff_init)(s);
   float pf[AE_NL];
   if (s->tables.table_entries * sizeof(uint32_t) <= AE_PDF_CACHED_BYTES) {
     for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
@@ -995,7 +1037,7 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
       for (int c = 0; c < AE_NL; c += AE_NLV) {
         VF x, y, z;
         AE_SIMD_FN(pdff_load)(d, ds, aos, i0, cnt, c, &x, &y, &z);
-        const AE_SIMD_FN(pdff_lanes) L = AE_SIMD_FN(pdff_map)(s, x, y, z);
+        const AE_SIMD_FN(pdff_lanes) L = AE_SIMD_FN(pdff_map)(s, &K, x, y, z);
         okm |= (uint64_t)L.ok << c;
         AE_SIMD_FN(pdff_eval)(s, &L, pf + c);
       }
@@ -1014,7 +1056,7 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
       for (int v = 0; v < AE_SIMD_VECTORS; ++v) {
         VF x, y, z;
         AE_SIMD_FN(pdff_load)(d, ds, aos, f0, cnt, v * AE_NLV, &x, &y, &z);
-        B->v[v] = AE_SIMD_FN(pdff_map)(s, x, y, z);
+        B->v[v] = AE_SIMD_FN(pdff_map)(s, &K, x, y, z);
         B->ok |= (uint64_t)B->v[v].ok << (v * AE_NLV);
         uint32_t ia[AE_NLV], ic[AE_NLV];
         vi_store(ia, B->v[v].a);
