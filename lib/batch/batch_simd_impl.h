@@ -1013,11 +1013,11 @@ static inline void AE_SIMD_FN(pdff_store)(const ae_sampler *s, size_t i0, size_t
   }
 }
 
-/* Tables up to this size stay in the last-level cache: one pass per block,
-   no prefetch. Larger ones: the blocks' table lines are prefetched one
-   block ahead of their reads. */
-#define AE_PDF_CACHED_BYTES ((size_t)16 << 20)
-
+/* A block's table lines are prefetched two blocks ahead of their reads:
+   faster than reading them at once on every map size measured (1024 to
+   4096 wide), even where the whole table fits in the last-level cache;
+   one or four blocks ahead measured about the same. */
+#define AE_PDFF_AHEAD 2
 typedef struct {
   AE_SIMD_FN(pdff_lanes) v[AE_SIMD_VECTORS];
   uint64_t ok;
@@ -1030,27 +1030,13 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
   const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
   const AE_SIMD_FN(pdff_consts) K = AE_SIMD_FN(pdff_init)(s);
   float pf[AE_NL];
-  if (s->tables.table_entries * sizeof(uint32_t) <= AE_PDF_CACHED_BYTES) {
-    for (size_t i0 = begin; i0 < end; i0 += AE_NL) {
-      const size_t cnt = end - i0 < AE_NL ? end - i0 : AE_NL;
-      uint64_t okm = 0;
-      for (int c = 0; c < AE_NL; c += AE_NLV) {
-        VF x, y, z;
-        AE_SIMD_FN(pdff_load)(d, ds, aos, i0, cnt, c, &x, &y, &z);
-        const AE_SIMD_FN(pdff_lanes) L = AE_SIMD_FN(pdff_map)(s, &K, x, y, z);
-        okm |= (uint64_t)L.ok << c;
-        AE_SIMD_FN(pdff_eval)(s, &L, pf + c);
-      }
-      AE_SIMD_FN(pdff_store)(s, i0, cnt, d, ds, pdf, ps, pf, okm);
-    }
-    return;
-  }
   const uint32_t *tab = s->tables.table;
-  AE_SIMD_FN(pdff_block) blk[2];
+  const size_t ahead = AE_PDFF_AHEAD;
+  AE_SIMD_FN(pdff_block) blk[AE_PDFF_AHEAD + 1];
   for (size_t step = 0;; ++step) {
     const size_t f0 = begin + step * AE_NL;
     if (f0 < end) {
-      AE_SIMD_FN(pdff_block) *B = &blk[step % 2];
+      AE_SIMD_FN(pdff_block) *B = &blk[step % (ahead + 1)];
       const size_t cnt = end - f0 < AE_NL ? end - f0 : AE_NL;
       B->ok = 0;
       for (int v = 0; v < AE_SIMD_VECTORS; ++v) {
@@ -1067,18 +1053,17 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
         }
       }
     }
-    if (step < 1)
+    if (step < ahead)
       continue;
-    const size_t b0 = f0 - AE_NL;
+    const size_t b0 = f0 - ahead * AE_NL;
     if (b0 >= end)
       break;
-    const AE_SIMD_FN(pdff_block) *B = &blk[(step - 1) % 2];
+    const AE_SIMD_FN(pdff_block) *B = &blk[(step - ahead) % (ahead + 1)];
     for (int v = 0; v < AE_SIMD_VECTORS; ++v)
       AE_SIMD_FN(pdff_eval)(s, &B->v[v], pf + v * AE_NLV);
     AE_SIMD_FN(pdff_store)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps, pf, B->ok);
   }
 }
-#undef AE_PDF_CACHED_BYTES
 #endif
 
 static void AE_SIMD_FN(pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
@@ -1220,4 +1205,5 @@ const ae__batch_kernels AE_SIMD_FN(ae__batch_kernels) = {
 };
 
 #undef AE_PDF_AHEAD
+#undef AE_PDFF_AHEAD
 #undef AE_NL
