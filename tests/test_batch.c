@@ -425,14 +425,14 @@ static void check_errors(void) {
   D.x = zx + 1; D.y = zy + 1; D.z = zz + 1;
   TU_STATUS(ae_sampler_pdf_batch(s, 1, &D, pdf, 1, NULL), AE_ERROR_INVALID_ARGUMENT);
   /* one bad direction among 37 (vector blocks and a scalar tail), at every
-     position, in separate arrays and in xyz triples, on every ISA: the
+     position, in separate arrays, xyz triples and 7-float records, on every ISA: the
      error names it and nothing is written */
   {
     enum { N = 37 };
     static const float bad_x[][3] = {{NAN, 0.0f, 1.0f},      {0.0f, INFINITY, 1.0f},
                                      {0.5f, 0.5f, -INFINITY}, {0.0f, 0.0f, 0.0f},
                                      {-0.0f, 0.0f, -0.0f},    {0.0f, -NAN, 0.0f}};
-    float aos[3 * N], soa[3 * N], out[N];
+    float aos[3 * N], soa[3 * N], rec[7 * N], out[N];
     for (int isa = AE_ISA_SCALAR; isa <= AE_ISA_AVX512; ++isa) {
       if (!ae_isa_supported((ae_isa)isa))
         continue;
@@ -441,17 +441,20 @@ static void check_errors(void) {
       o.isa = (ae_isa)isa;
       for (size_t b = 0; b < sizeof bad_x / sizeof bad_x[0]; ++b)
         for (int at = 0; at < N; ++at)
-          for (int layout = 0; layout < 2; ++layout) {
+          for (int layout = 0; layout < 3; ++layout) {
             for (int i = 0; i < N; ++i)
               for (int c = 0; c < 3; ++c) {
                 const float v = i == at ? bad_x[b][c] : (c == 1 ? 0.6f : (c ? 0.8f : 1e-30f));
                 aos[3 * i + c] = v;
                 soa[c * N + i] = v;
+                rec[7 * i + c] = v;
               }
             for (int i = 0; i < N; ++i)
               out[i] = -1.0f;
-            const ae_batch_directions d = layout ? (ae_batch_directions){soa, soa + N, soa + 2 * N, 1}
-                                                 : (ae_batch_directions){aos, aos + 1, aos + 2, 3};
+            const ae_batch_directions d =
+                layout == 0   ? (ae_batch_directions){soa, soa + N, soa + 2 * N, 1}
+                : layout == 1 ? (ae_batch_directions){aos, aos + 1, aos + 2, 3}
+                              : (ae_batch_directions){rec, rec + 1, rec + 2, 7};
             TU_STATUS(ae_sampler_pdf_batch(s, N, &d, out, 1, &o), AE_ERROR_INVALID_ARGUMENT);
             char want[32];
             snprintf(want, sizeof want, "direction %d ", at);

@@ -3,7 +3,7 @@
    here with libm: the same pixel for random directions, directions on and a
    few float ulps around every column and row edge, the seam, the poles and
    the axes, on plain and rotated maps. The batch pdf of every ISA the CPU
-   runs gives the single pdf on all those directions (its SIMD paths map
+   runs gives the single pdf on all those directions (three layouts) (its SIMD paths map
    directions with their own arithmetic and margins). Sampled directions
    land in their pixel (the sampler's in-pixel check runs only near edges
    and poles). */
@@ -80,14 +80,16 @@ static void check_batch(const ae_envmap *m, uint32_t W, uint32_t H, int rotated)
     return;
   const size_t n = nseen;
   float *ref = (float *)malloc(sizeof(float) * n), *got = (float *)malloc(sizeof(float) * n);
-  float *soa = (float *)malloc(sizeof(float) * 3 * n);
-  TU_CHECK(ref && got && soa, "out of memory");
-  if (!ref || !got || !soa)
+  float *soa = (float *)malloc(sizeof(float) * 3 * n), *rec = (float *)malloc(sizeof(float) * 7 * n);
+  TU_CHECK(ref && got && soa && rec, "out of memory");
+  if (!ref || !got || !soa || !rec)
     exit(1);
   for (size_t i = 0; i < n; ++i) {
     ae_sampler_pdf(s, seen + 3 * i, ref + i);
-    for (int c = 0; c < 3; ++c)
+    for (int c = 0; c < 3; ++c) {
       soa[c * n + i] = seen[3 * i + c];
+      rec[7 * i + c] = seen[3 * i + c];
+    }
   }
   static const ae_isa isas[] = {AE_ISA_SCALAR, AE_ISA_AVX2, AE_ISA_AVX512};
   for (size_t k = 0; k < sizeof isas / sizeof isas[0]; ++k) {
@@ -96,9 +98,12 @@ static void check_batch(const ae_envmap *m, uint32_t W, uint32_t H, int rotated)
     ae_batch_options o;
     ae_batch_options_init(&o);
     o.isa = isas[k];
-    for (int layout = 0; layout < 2; ++layout) {
-      const ae_batch_directions d = layout ? (ae_batch_directions){soa, soa + n, soa + 2 * n, 1}
-                                           : (ae_batch_directions){seen, seen + 1, seen + 2, 3};
+    /* separate arrays, xyz triples, records of 7 floats (ae_sample's) */
+    for (int layout = 0; layout < 3; ++layout) {
+      const ae_batch_directions d =
+          layout == 0   ? (ae_batch_directions){soa, soa + n, soa + 2 * n, 1}
+          : layout == 1 ? (ae_batch_directions){seen, seen + 1, seen + 2, 3}
+                        : (ae_batch_directions){rec, rec + 1, rec + 2, 7};
       TU_STATUS(ae_sampler_pdf_batch(s, n, &d, got, 1, &o), AE_SUCCESS);
       uint64_t bad = 0;
       for (size_t i = 0; i < n; ++i)
@@ -115,6 +120,7 @@ static void check_batch(const ae_envmap *m, uint32_t W, uint32_t H, int rotated)
   free(ref);
   free(got);
   free(soa);
+  free(rec);
   ae_sampler_release(s);
 }
 

@@ -159,6 +159,7 @@ static inline VF vf_sel(MF m, VF a, VF b) { return _mm256_blendv_ps(b, a, m); }
 /* a where m, +0 elsewhere */
 static inline VF vf_keep(MF m, VF a) { return _mm256_and_ps(m, a); }
 static inline unsigned mf_bits(MF m) { return (unsigned)_mm256_movemask_ps(m); }
+static inline VF vf_gather(const float *base, VI idx) { return _mm256_i32gather_ps(base, idx, 4); }
 /* integral floats in [0, 2^31) <-> 32-bit integers */
 static inline VI vi_from_vf(VF a) { return _mm256_cvttps_epi32(a); }
 static inline VF vf_bits(VI a) { return _mm256_castsi256_ps(a); }

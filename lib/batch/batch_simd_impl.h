@@ -970,16 +970,26 @@ static inline void AE_SIMD_FN(pdff_eval)(const ae_sampler *s, const AE_SIMD_FN(p
   vi_store((uint32_t *)(void *)out, vi_andv(vi_load((const uint32_t *)(const void *)out), L->has));
 }
 
-/* Lanes [i0, i0 + AE_NL) of d (cnt of them real; the others repeat lane 0)
-   as vectors. */
-static inline void AE_SIMD_FN(pdff_load)(const ae_batch_directions *d, size_t ds, int aos,
-                                         size_t i0, size_t cnt, int c, VF *x, VF *y, VF *z) {
-  if (cnt == AE_NL && ds == 1) {
+/* How pdff_load reads a block's directions: separate packed arrays, xyz
+   triples, gathers at a constant stride, or one lane at a time. */
+enum { AE_PDFF_PACKED, AE_PDFF_TRIPLES, AE_PDFF_STRIDED, AE_PDFF_COPY };
+
+/* Lanes [i0 + c, i0 + c + AE_NLV) of d (cnt of the block's lanes real; the
+   others repeat lane 0) as vectors; soff: lane k's offset k * ds. */
+static inline void AE_SIMD_FN(pdff_load)(const ae_batch_directions *d, size_t ds, int how,
+                                         VI soff, size_t i0, size_t cnt, int c, VF *x, VF *y,
+                                         VF *z) {
+  if (cnt == AE_NL && how == AE_PDFF_PACKED) {
     *x = vf_load(d->x + i0 + c);
     *y = vf_load(d->y + i0 + c);
     *z = vf_load(d->z + i0 + c);
-  } else if (cnt == AE_NL && aos) {
+  } else if (cnt == AE_NL && how == AE_PDFF_TRIPLES) {
     vf_load3(d->x + 3 * (i0 + c), x, y, z);
+  } else if (cnt == AE_NL && how == AE_PDFF_STRIDED) {
+    const size_t i = (i0 + c) * ds;
+    *x = vf_gather(d->x + i, soff);
+    *y = vf_gather(d->y + i, soff);
+    *z = vf_gather(d->z + i, soff);
   } else {
     float w[3][AE_NLV];
     for (size_t k = 0; k < AE_NLV; ++k) {
@@ -1027,7 +1037,14 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
                                   const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   /* xyz triples: three vector loads and a shuffle per vector */
-  const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
+  const int how = ds == 1 ? AE_PDFF_PACKED
+                  : ds == 3 && d->y == d->x + 1 && d->z == d->x + 2 ? AE_PDFF_TRIPLES
+                  : ds <= (1u << 24) / AE_NLV ? AE_PDFF_STRIDED
+                                              : AE_PDFF_COPY;
+  uint32_t lane_off[AE_NLV];
+  for (uint32_t k = 0; k < AE_NLV; ++k)
+    lane_off[k] = how == AE_PDFF_STRIDED ? k * (uint32_t)ds : 0u;
+  const VI soff = vi_load(lane_off);
   const AE_SIMD_FN(pdff_consts) K = AE_SIMD_FN(pdff_init)(s);
   float pf[AE_NL];
   const uint32_t *tab = s->tables.table;
@@ -1041,7 +1058,7 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
       B->ok = 0;
       for (int v = 0; v < AE_SIMD_VECTORS; ++v) {
         VF x, y, z;
-        AE_SIMD_FN(pdff_load)(d, ds, aos, f0, cnt, v * AE_NLV, &x, &y, &z);
+        AE_SIMD_FN(pdff_load)(d, ds, how, soff, f0, cnt, v * AE_NLV, &x, &y, &z);
         B->v[v] = AE_SIMD_FN(pdff_map)(s, &K, x, y, z);
         B->ok |= (uint64_t)B->v[v].ok << (v * AE_NLV);
         uint32_t ia[AE_NLV], ic[AE_NLV];
@@ -1162,14 +1179,18 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
 /* ---- argument check ---- */
 
 #ifdef AE_SIMD_FLOAT
-/* ae__dirs_ok_scalar a vector at a time for separate arrays and xyz
-   triples: any component with all exponent bits set (inf, NaN), or all
+/* ae__dirs_ok_scalar a vector at a time (vector loads for separate arrays
+   and xyz triples, gathers at other strides): any component with all exponent bits set (inf, NaN), or all
    three +-0. */
 static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
   const size_t ds = d->stride ? d->stride : 1;
   const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
-  if (ds != 1 && !aos)
+  if (ds > (1u << 24) / AE_NLV)
     return ae__dirs_ok_scalar(d, count);
+  uint32_t lane_off[AE_NLV];
+  for (uint32_t k = 0; k < AE_NLV; ++k)
+    lane_off[k] = k * (uint32_t)ds;
+  const VI soff = vi_load(lane_off);
   const VI E = vi_set1(0x7F800000u), MAG = vi_set1(0x7FFFFFFFu), zero = vi_set1(0);
   VI bad = zero;
   size_t i = 0;
@@ -1177,10 +1198,14 @@ static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
     VF x, y, z;
     if (aos) {
       vf_load3(d->x + 3 * i, &x, &y, &z);
-    } else {
+    } else if (ds == 1) {
       x = vf_load(d->x + i);
       y = vf_load(d->y + i);
       z = vf_load(d->z + i);
+    } else {
+      x = vf_gather(d->x + i * ds, soff);
+      y = vf_gather(d->y + i * ds, soff);
+      z = vf_gather(d->z + i * ds, soff);
     }
     const VI bx = vi_bits(x), by = vi_bits(y), bz = vi_bits(z);
     bad = vi_or(bad, vi_or(vi_or(vi_eq(vi_andv(bx, E), E), vi_eq(vi_andv(by, E), E)),
