@@ -185,6 +185,22 @@ static inline void vf_load3(const float *p, VF *x, VF *y, VF *z) {
   *z = _mm256_permutevar8x32_ps(zs, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
 }
 
+/* x, y, z of 8 directions whose components lie together (y = x + 1,
+   z = x + 2) at a stride of ds floats from p: masked loads (nothing past z
+   is read) and a transpose, cheaper here than three gathers */
+static inline void vf_load3_rows(const float *p, size_t ds, VF *x, VF *y, VF *z) {
+  const __m128i m = _mm_setr_epi32(-1, -1, -1, 0);
+  __m256 t[4];
+  for (int k = 0; k < 4; ++k)
+    t[k] = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_maskload_ps(p + k * ds, m)),
+                                _mm_maskload_ps(p + (k + 4) * ds, m), 1);
+  const __m256 u0 = _mm256_unpacklo_ps(t[0], t[1]), u1 = _mm256_unpackhi_ps(t[0], t[1]);
+  const __m256 u2 = _mm256_unpacklo_ps(t[2], t[3]), u3 = _mm256_unpackhi_ps(t[2], t[3]);
+  *x = _mm256_shuffle_ps(u0, u2, 0x44);
+  *y = _mm256_shuffle_ps(u0, u2, 0xEE);
+  *z = _mm256_shuffle_ps(u1, u3, 0x44);
+}
+
 #include "batch/batch_simd_impl.h"
 
 #endif

@@ -971,8 +971,9 @@ static inline void AE_SIMD_FN(pdff_eval)(const ae_sampler *s, const AE_SIMD_FN(p
 }
 
 /* How pdff_load reads a block's directions: separate packed arrays, xyz
-   triples, gathers at a constant stride, or one lane at a time. */
-enum { AE_PDFF_PACKED, AE_PDFF_TRIPLES, AE_PDFF_STRIDED, AE_PDFF_COPY };
+   triples, xyz together at another stride (records), gathers at a constant
+   stride, or one lane at a time. */
+enum { AE_PDFF_PACKED, AE_PDFF_TRIPLES, AE_PDFF_ROWS, AE_PDFF_STRIDED, AE_PDFF_COPY };
 
 /* Lanes [i0 + c, i0 + c + AE_NLV) of d (cnt of the block's lanes real; the
    others repeat lane 0) as vectors; soff: lane k's offset k * ds. */
@@ -985,6 +986,8 @@ static inline void AE_SIMD_FN(pdff_load)(const ae_batch_directions *d, size_t ds
     *z = vf_load(d->z + i0 + c);
   } else if (cnt == AE_NL && how == AE_PDFF_TRIPLES) {
     vf_load3(d->x + 3 * (i0 + c), x, y, z);
+  } else if (cnt == AE_NL && how == AE_PDFF_ROWS) {
+    vf_load3_rows(d->x + (i0 + c) * ds, ds, x, y, z);
   } else if (cnt == AE_NL && how == AE_PDFF_STRIDED) {
     const size_t i = (i0 + c) * ds;
     *x = vf_gather(d->x + i, soff);
@@ -1037,10 +1040,12 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
                                   const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   /* xyz triples: three vector loads and a shuffle per vector */
-  const int how = ds == 1 ? AE_PDFF_PACKED
-                  : ds == 3 && d->y == d->x + 1 && d->z == d->x + 2 ? AE_PDFF_TRIPLES
-                  : ds <= (1u << 24) / AE_NLV ? AE_PDFF_STRIDED
-                                              : AE_PDFF_COPY;
+  const int xyz = d->y == d->x + 1 && d->z == d->x + 2;
+  const int how = ds == 1                         ? AE_PDFF_PACKED
+                  : ds == 3 && xyz                ? AE_PDFF_TRIPLES
+                  : xyz                           ? AE_PDFF_ROWS
+                  : ds <= (1u << 24) / AE_NLV     ? AE_PDFF_STRIDED
+                                                  : AE_PDFF_COPY;
   uint32_t lane_off[AE_NLV];
   for (uint32_t k = 0; k < AE_NLV; ++k)
     lane_off[k] = how == AE_PDFF_STRIDED ? k * (uint32_t)ds : 0u;
@@ -1179,13 +1184,13 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
 /* ---- argument check ---- */
 
 #ifdef AE_SIMD_FLOAT
-/* ae__dirs_ok_scalar a vector at a time (vector loads for separate arrays
-   and xyz triples, gathers at other strides): any component with all exponent bits set (inf, NaN), or all
+/* ae__dirs_ok_scalar a vector at a time (vector loads for separate arrays,
+   xyz triples and records, gathers at other strides): any component with all exponent bits set (inf, NaN), or all
    three +-0. */
 static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
   const size_t ds = d->stride ? d->stride : 1;
-  const int aos = ds == 3 && d->y == d->x + 1 && d->z == d->x + 2;
-  if (ds > (1u << 24) / AE_NLV)
+  const int xyz = d->y == d->x + 1 && d->z == d->x + 2, aos = ds == 3 && xyz;
+  if (ds > (1u << 24) / AE_NLV && !xyz)
     return ae__dirs_ok_scalar(d, count);
   uint32_t lane_off[AE_NLV];
   for (uint32_t k = 0; k < AE_NLV; ++k)
@@ -1202,6 +1207,8 @@ static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
       x = vf_load(d->x + i);
       y = vf_load(d->y + i);
       z = vf_load(d->z + i);
+    } else if (xyz) {
+      vf_load3_rows(d->x + i * ds, ds, &x, &y, &z);
     } else {
       x = vf_gather(d->x + i * ds, soff);
       y = vf_gather(d->y + i * ds, soff);
