@@ -185,6 +185,23 @@ static inline void vf_load3(const float *p, VF *x, VF *y, VF *z) {
   *z = _mm256_permutevar8x32_ps(zs, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
 }
 
+/* Lanes of a positive double (or +0) whose rounding to float a few ulps
+   of error could change: within 16 ulps of a float rounding boundary (the
+   low 29 significand bits near 2^28), or outside [2^-125, 2^127) and not 0
+   (subnormal or infinite floats). */
+static inline MD vd_round_unsure(VD r) {
+  const __m256i b = _mm256_castpd_si256(r);
+  const __m256i t = _mm256_sub_epi64(_mm256_and_si256(b, _mm256_set1_epi64x(0x1FFFFFFF)),
+                                     _mm256_set1_epi64x(0x10000000 - 16));
+  const __m256i near = _mm256_and_si256(_mm256_cmpgt_epi64(t, _mm256_set1_epi64x(-1)),
+                                        _mm256_cmpgt_epi64(_mm256_set1_epi64x(33), t));
+  const VD range = _mm256_and_pd(
+      _mm256_or_pd(_mm256_cmp_pd(r, _mm256_set1_pd(0x1p-125), _CMP_LT_OQ),
+                   _mm256_cmp_pd(r, _mm256_set1_pd(0x1p127), _CMP_GE_OQ)),
+      _mm256_cmp_pd(r, _mm256_setzero_pd(), _CMP_NEQ_OQ));
+  return _mm256_or_pd(_mm256_castsi256_pd(near), range);
+}
+
 /* x, y, z of 8 directions whose components lie together (y = x + 1,
    z = x + 2) at a stride of ds floats from p: masked loads (nothing past z
    is read) and a transpose, cheaper here than three gathers */

@@ -788,9 +788,10 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
    whose position lies within its margin of a pixel edge, and directions
    whose largest component is outside [2^-30, 2^30], take the scalar path,
    so every pixel is the scalar one. The tile and its corner come from exact
-   float integer arithmetic, the tile's table offset, units and P(t) from
-   one 16-byte record (ae__pdf_tile), and the pdf from the scalar path's
-   IEEE double operations: bit-identical to ae__pdf_of. */
+   float integer arithmetic, the tile's table offset and P(t) / Q_t from
+   one 16-byte record (ae__pdf_tile), and the pdf from products checked
+   against the scalar path's rounding (pdff_eval): bit-identical to
+   ae__pdf_of. */
 
 /* atan(num / den) for 0 <= num <= den, den > 0: Cephes' atanf (reduced
    by pi/4 above tan(pi/8)), within 2e-7 rad (NaN where den is 0). */
@@ -823,9 +824,7 @@ typedef struct {
   VI c;       /* the entry above it (a where there is none) */
   MI left;    /* the entries left of a and c lie in the tile */
   MI up;      /* c lies in the tile */
-  MI has;     /* the tile has energy */
-  VI units;   /* its units (1 without energy) */
-  VI tp;      /* 2 t + 1: P(t)'s index as a double of the records */
+  VI tp;      /* 2 t + 1: P(t) / Q_t's index as a double of the records */
   VI row;     /* the pixel's row */
   unsigned ok; /* bit k: lane k's float pixel is the scalar one */
 } AE_SIMD_FN(pdff_lanes);
@@ -930,44 +929,50 @@ static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s,
   const VI tw = vi_from_vf(vf_sub(x1, x0));
   const uint32_t *rec = (const uint32_t *)(const void *)s->pdf_tiles;
   const VI t4 = vi_add(tile, tile);
-  const VI off = vi_gather(rec, vi_add(t4, t4)), units = vi_gather(rec, vi_add(vi_add(t4, t4), vi_set1(1)));
-  const VI zero = vi_set1(0), one = vi_set1(1);
-  L.has = vi_gt(units, zero);
-  L.left = vi_and_m(L.has, vi_bits(vf_gt(lxf, zerof)));
-  L.up = vi_and_m(L.has, vi_bits(vf_gt(lyf, zerof)));
-  L.a = vi_sel(L.has, vi_add(off, vi_add(vi_mullo(vi_from_vf(lyf), tw), vi_from_vf(lxf))), one);
+  const VI off = vi_gather(rec, vi_add(t4, t4)), one = vi_set1(1);
+  const MI has = vi_gt(vi_set1(AE_PDF_NO_TABLE), off);
+  L.left = vi_and_m(has, vi_bits(vf_gt(lxf, zerof)));
+  L.up = vi_and_m(has, vi_bits(vf_gt(lyf, zerof)));
+  L.a = vi_sel(has, vi_add(off, vi_add(vi_mullo(vi_from_vf(lyf), tw), vi_from_vf(lxf))), one);
   L.c = vi_sel(L.up, vi_sub(L.a, tw), L.a);
-  L.units = vi_sel(L.has, units, one);
   L.tp = vi_add(t4, one);
   L.row = vi_from_vf(py);
   return L;
 }
 
-/* The pdfs of one vector of mapped lanes into out[0, AE_NLV) (the scalar
-   path's lanes hold junk). */
-static inline void AE_SIMD_FN(pdff_eval)(const ae_sampler *s, const AE_SIMD_FN(pdff_lanes) *L,
-                                         float *out) {
+/* The pdfs of one vector of mapped lanes into out[0, AE_NLV); returns the
+   lanes whose float may differ from the scalar pdf's (bit k: lane k; the
+   others' pdfs are exact, the scalar path's lanes' are junk).
+
+   The scalar pdf is D = ((P(t) * (q / Q)) / Omega in double, then rounded
+   to float. This computes D' = (q * fl(P(t) / Q)) * fl(1 / Omega): four
+   roundings of 2^-53 against D's three, so D' lies within 7 double ulps of
+   D, and both round to the same float unless D' lies within 16 ulps of a
+   rounding boundary (the low 29 bits of its significand near 2^28), or
+   outside the normal float range: those lanes take the scalar path. A tile
+   without energy has P(t) / Q = 0: +0, as the scalar pdf. */
+static inline unsigned AE_SIMD_FN(pdff_eval)(const ae_sampler *s,
+                                             const AE_SIMD_FN(pdff_lanes) *L, float *out) {
   const uint32_t *tab = s->tables.table;
-  const double *tp = (const double *)(const void *)s->pdf_tiles;
+  const double *ppu = (const double *)(const void *)s->pdf_tiles;
   const VI one = vi_set1(1);
   const MI diag = vi_and_m(L->left, L->up);
   const VI A = vi_gather(tab, L->a);
   const VI Bv = vi_gather_m(tab, vi_sub(L->a, one), L->left);
   const VI C = vi_gather_m(tab, L->c, L->up);
   const VI D = vi_gather_m(tab, vi_sub(L->c, one), diag);
-  uint32_t q[AE_NLV], un[AE_NLV], ti[AE_NLV], row[AE_NLV];
+  uint32_t q[AE_NLV], ti[AE_NLV], row[AE_NLV];
   vi_store(q, vi_add(vi_sub(vi_sub(A, Bv), C), D));
-  vi_store(un, L->units);
   vi_store(ti, L->tp);
   vi_store(row, L->row);
+  unsigned unsure = 0;
   for (int c = 0; c < AE_NLV; c += AE_DLV) {
-    /* (P(t) * (q / Q)) / Omega, as ae__pixel_prob and ae__pdf_of */
-    const VD pq = vd_div(vd_from_u32(q + c), vd_from_u32(un + c));
-    const VD omega = vd_gather(s->tables.map->row_omega, row + c);
-    vd_store_f(out + c, vd_div(vd_mul(vd_gather(tp, ti + c), pq), omega));
+    const VD r = vd_mul(vd_mul(vd_from_u32(q + c), vd_gather(ppu, ti + c)),
+                        vd_gather(s->pdf_inv_omega, row + c));
+    vd_store_f(out + c, r);
+    unsure |= md_bits(vd_round_unsure(r)) << c;
   }
-  /* +0 in tiles without energy */
-  vi_store((uint32_t *)(void *)out, vi_andv(vi_load((const uint32_t *)(const void *)out), L->has));
+  return unsure;
 }
 
 /* How pdff_load reads a block's directions: separate packed arrays, xyz
@@ -1081,9 +1086,11 @@ static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
     if (b0 >= end)
       break;
     const AE_SIMD_FN(pdff_block) *B = &blk[(step - ahead) % (ahead + 1)];
+    uint64_t unsure = 0;
     for (int v = 0; v < AE_SIMD_VECTORS; ++v)
-      AE_SIMD_FN(pdff_eval)(s, &B->v[v], pf + v * AE_NLV);
-    AE_SIMD_FN(pdff_store)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps, pf, B->ok);
+      unsure |= (uint64_t)AE_SIMD_FN(pdff_eval)(s, &B->v[v], pf + v * AE_NLV) << (v * AE_NLV);
+    AE_SIMD_FN(pdff_store)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps, pf,
+                           B->ok & ~unsure);
   }
 }
 #endif

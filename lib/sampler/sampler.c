@@ -26,6 +26,7 @@ void ae_sampler_release(ae_sampler *sampler) {
     return;
   ae__tables_release(&sampler->tables);
   free(sampler->pdf_tiles);
+  free(sampler->pdf_inv_omega);
   free(sampler);
 }
 
@@ -122,18 +123,23 @@ ae_status ae_sampler_create(const ae_envmap *map, const ae_sampler_config *confi
   s->batch_reads_tables = ae__batch_can_read(tb);
   if (s->batch_reads_tables) {
     s->pdf_tiles = (ae__pdf_tile *)malloc(sizeof(ae__pdf_tile) * tb->num_tiles);
-    if (!s->pdf_tiles) {
+    s->pdf_inv_omega = (double *)malloc(sizeof(double) * map->height);
+    if (!s->pdf_tiles || !s->pdf_inv_omega) {
       ae_sampler_release(s);
       return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "ae_sampler_create: out of memory");
     }
     for (uint32_t i = 0; i < tb->num_tiles; ++i) {
       const ae__tile *t = &tb->tiles[i];
       ae__pdf_tile *r = &s->pdf_tiles[i];
-      r->units = t->units ? (uint32_t)t->units : 0u;
-      r->offset = t->units ? (uint32_t)t->offset : 0u;
-      r->tile_p = (double)(tb->tile_cdf[i + 1] - tb->tile_cdf[i]) / (double)tb->tile_total;
+      const double tile_p =
+          (double)(tb->tile_cdf[i + 1] - tb->tile_cdf[i]) / (double)tb->tile_total;
+      r->offset = t->units ? (uint32_t)t->offset : AE_PDF_NO_TABLE;
+      r->pad = 0;
+      r->p_per_unit = t->units ? tile_p / ae__units_d(t->units) : 0.0;
     }
-    info->bytes += sizeof(ae__pdf_tile) * tb->num_tiles;
+    for (uint32_t y = 0; y < map->height; ++y)
+      s->pdf_inv_omega[y] = 1.0 / map->row_omega[y];
+    info->bytes += sizeof(ae__pdf_tile) * tb->num_tiles + sizeof(double) * map->height;
   }
   *out_sampler = s;
   return AE_SUCCESS;

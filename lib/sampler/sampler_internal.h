@@ -11,12 +11,15 @@
 struct ae__batch_kernels;
 
 /* What the SIMD pdf reads of a tile, in one 16-byte record: the low half of
-   its table offset (0 without a table), its units Q_t (< 2^32: 32-bit
-   tables; 0 without energy) and its probability P(t) = tw / total, the
-   double the scalar pdf divides out (ae__pixel_prob). */
+   its table offset (AE_PDF_NO_TABLE without energy), and P(t) / Q_t, the
+   tile's probability over its units (rounded once). Per row the SIMD pdf
+   multiplies by 1 / Omega (rounded once) where the scalar pdf divides; its
+   rounding check (batch_simd_impl.h) sends the results these roundings
+   could move to the scalar path. */
+#define AE_PDF_NO_TABLE 0xFFFFFFFFu
 typedef struct ae__pdf_tile {
-  uint32_t offset, units;
-  double tile_p;
+  uint32_t offset, pad;
+  double p_per_unit;
 } ae__pdf_tile;
 
 struct ae_sampler {
@@ -27,8 +30,10 @@ struct ae_sampler {
   ae_isa isa;
   const struct ae__batch_kernels *batch;
   int batch_reads_tables;
-  /* per tile, for the SIMD pdf; NULL unless batch_reads_tables */
+  /* per tile and per row (1 / Omega), for the SIMD pdf; NULL unless
+     batch_reads_tables */
   ae__pdf_tile *pdf_tiles;
+  double *pdf_inv_omega;
   ae_sampler_info info;
 };
 
