@@ -17,11 +17,16 @@
                         (estimates refined by Newton steps, for the pixel and
                         cell lookups only)
      AE_SIMD_VECTORS    integer vectors processed in lockstep per block
+   Optional: AE_SIMD_FLOAT with float vectors VF, MF of AE_NLV lanes (vf_*,
+   mf_*, vi_from_vf, vf_bits, vi_bits, vi_or, vi_eq, mi_any, vi_gather_m,
+   vf_gather, vf_load3, vf_load3_rows, vd_round_unsure): the classical pdf's
+   float path and the vector argument check (AVX2 only so far).
 
    Integer choices (tile, row, column, the remapped uniforms) are exact: the
    same unique answers as the scalar searches in sampler_kernels.h. Directions
    use polynomial sin/cos (FMA allowed here only); pdfs use the scalar path's
-   IEEE operations. See batch.h for the stated bounds. */
+   IEEE operations, or (the float path) products whose rounding is checked
+   against them. See batch.h for the stated bounds. */
 
 #include <stddef.h>
 #include <string.h>
