@@ -132,6 +132,92 @@ static inline void vd_store_u32(uint32_t *p, VD v) {
   _mm_storeu_si128((__m128i *)(void *)p, _mm256_cvttpd_epi32(v));
 }
 
+/* ---- floats, 8 lanes (the classical pdf's direction -> pixel stage) ---- */
+#define AE_SIMD_FLOAT 1
+typedef __m256 VF;
+typedef __m256 MF;
+
+static inline VF vf_set1(float x) { return _mm256_set1_ps(x); }
+static inline VF vf_load(const float *p) { return _mm256_loadu_ps(p); }
+static inline void vf_store(float *p, VF v) { _mm256_storeu_ps(p, v); }
+static inline VF vf_add(VF a, VF b) { return _mm256_add_ps(a, b); }
+static inline VF vf_sub(VF a, VF b) { return _mm256_sub_ps(a, b); }
+static inline VF vf_mul(VF a, VF b) { return _mm256_mul_ps(a, b); }
+static inline VF vf_div(VF a, VF b) { return _mm256_div_ps(a, b); }
+static inline VF vf_fma(VF a, VF b, VF c) { return _mm256_fmadd_ps(a, b, c); }
+static inline VF vf_sqrt(VF a) { return _mm256_sqrt_ps(a); }
+static inline VF vf_min(VF a, VF b) { return _mm256_min_ps(a, b); }
+static inline VF vf_max(VF a, VF b) { return _mm256_max_ps(a, b); }
+static inline VF vf_abs(VF a) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a); }
+static inline VF vf_floor(VF a) { return _mm256_floor_ps(a); }
+/* ordered comparisons: false where either side is NaN */
+static inline MF vf_gt(VF a, VF b) { return _mm256_cmp_ps(a, b, _CMP_GT_OQ); }
+static inline MF vf_lt(VF a, VF b) { return _mm256_cmp_ps(a, b, _CMP_LT_OQ); }
+static inline MF mf_and(MF a, MF b) { return _mm256_and_ps(a, b); }
+static inline MF mf_xor(MF a, MF b) { return _mm256_xor_ps(a, b); }
+static inline VF vf_sel(MF m, VF a, VF b) { return _mm256_blendv_ps(b, a, m); }
+/* a where m, +0 elsewhere */
+static inline VF vf_keep(MF m, VF a) { return _mm256_and_ps(m, a); }
+static inline unsigned mf_bits(MF m) { return (unsigned)_mm256_movemask_ps(m); }
+static inline VF vf_gather(const float *base, VI idx) { return _mm256_i32gather_ps(base, idx, 4); }
+/* integral floats in [0, 2^31) <-> 32-bit integers */
+static inline VI vi_from_vf(VF a) { return _mm256_cvttps_epi32(a); }
+static inline VF vf_bits(VI a) { return _mm256_castsi256_ps(a); }
+static inline VI vi_bits(VF a) { return _mm256_castps_si256(a); }
+/* the lanes of m, 0 (and no read) elsewhere */
+static inline VI vi_gather_m(const uint32_t *base, VI idx, MI m) {
+  return _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), (const int *)(const void *)base, idx,
+                                     m, 4);
+}
+static inline VI vi_or(VI a, VI b) { return _mm256_or_si256(a, b); }
+static inline MI vi_eq(VI a, VI b) { return _mm256_cmpeq_epi32(a, b); }
+static inline int mi_any(MI m) { return !_mm256_testz_si256(m, m); }
+/* x, y, z of 8 directions stored as xyz triples from p */
+static inline void vf_load3(const float *p, VF *x, VF *y, VF *z) {
+  const VF a = _mm256_loadu_ps(p), b = _mm256_loadu_ps(p + 8), c = _mm256_loadu_ps(p + 16);
+  /* lane k of a/b/c holds element 3j + c of the triples: blend the lanes of
+     one component together, then put them in order */
+  const VF xs = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x92), c, 0x24);
+  const VF ys = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x24), c, 0x49);
+  const VF zs = _mm256_blend_ps(_mm256_blend_ps(a, b, 0x49), c, 0x92);
+  *x = _mm256_permutevar8x32_ps(xs, _mm256_setr_epi32(0, 3, 6, 1, 4, 7, 2, 5));
+  *y = _mm256_permutevar8x32_ps(ys, _mm256_setr_epi32(1, 4, 7, 2, 5, 0, 3, 6));
+  *z = _mm256_permutevar8x32_ps(zs, _mm256_setr_epi32(2, 5, 0, 3, 6, 1, 4, 7));
+}
+
+/* Lanes of a positive double (or +0) whose rounding to float a few ulps
+   of error could change: within 16 ulps of a float rounding boundary (the
+   low 29 significand bits near 2^28), or outside [2^-125, 2^127) and not 0
+   (subnormal or infinite floats). */
+static inline MD vd_round_unsure(VD r) {
+  const __m256i b = _mm256_castpd_si256(r);
+  const __m256i t = _mm256_sub_epi64(_mm256_and_si256(b, _mm256_set1_epi64x(0x1FFFFFFF)),
+                                     _mm256_set1_epi64x(0x10000000 - 16));
+  const __m256i near = _mm256_and_si256(_mm256_cmpgt_epi64(t, _mm256_set1_epi64x(-1)),
+                                        _mm256_cmpgt_epi64(_mm256_set1_epi64x(33), t));
+  const VD range = _mm256_and_pd(
+      _mm256_or_pd(_mm256_cmp_pd(r, _mm256_set1_pd(0x1p-125), _CMP_LT_OQ),
+                   _mm256_cmp_pd(r, _mm256_set1_pd(0x1p127), _CMP_GE_OQ)),
+      _mm256_cmp_pd(r, _mm256_setzero_pd(), _CMP_NEQ_OQ));
+  return _mm256_or_pd(_mm256_castsi256_pd(near), range);
+}
+
+/* x, y, z of 8 directions whose components lie together (y = x + 1,
+   z = x + 2) at a stride of ds floats from p: masked loads (nothing past z
+   is read) and a transpose, cheaper here than three gathers */
+static inline void vf_load3_rows(const float *p, size_t ds, VF *x, VF *y, VF *z) {
+  const __m128i m = _mm_setr_epi32(-1, -1, -1, 0);
+  __m256 t[4];
+  for (int k = 0; k < 4; ++k)
+    t[k] = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_maskload_ps(p + k * ds, m)),
+                                _mm_maskload_ps(p + (k + 4) * ds, m), 1);
+  const __m256 u0 = _mm256_unpacklo_ps(t[0], t[1]), u1 = _mm256_unpackhi_ps(t[0], t[1]);
+  const __m256 u2 = _mm256_unpacklo_ps(t[2], t[3]), u3 = _mm256_unpackhi_ps(t[2], t[3]);
+  *x = _mm256_shuffle_ps(u0, u2, 0x44);
+  *y = _mm256_shuffle_ps(u0, u2, 0xEE);
+  *z = _mm256_shuffle_ps(u1, u3, 0x44);
+}
+
 #include "batch/batch_simd_impl.h"
 
 #endif

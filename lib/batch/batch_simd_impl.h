@@ -17,11 +17,16 @@
                         (estimates refined by Newton steps, for the pixel and
                         cell lookups only)
      AE_SIMD_VECTORS    integer vectors processed in lockstep per block
+   Optional: AE_SIMD_FLOAT with float vectors VF, MF of AE_NLV lanes (vf_*,
+   mf_*, vi_from_vf, vf_bits, vi_bits, vi_or, vi_eq, mi_any, vi_gather_m,
+   vf_gather, vf_load3, vf_load3_rows, vd_round_unsure): the classical pdf's
+   float path and the vector argument check (AVX2 only so far).
 
    Integer choices (tile, row, column, the remapped uniforms) are exact: the
    same unique answers as the scalar searches in sampler_kernels.h. Directions
    use polynomial sin/cos (FMA allowed here only); pdfs use the scalar path's
-   IEEE operations. See batch.h for the stated bounds. */
+   IEEE operations, or (the float path) products whose rounding is checked
+   against them. See batch.h for the stated bounds. */
 
 #include <stddef.h>
 #include <string.h>
@@ -781,8 +786,328 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
   }
 }
 
+#ifdef AE_SIMD_FLOAT
+/* ---- pdf of the classical sampler, direction -> pixel in float lanes ----
+
+   The pixel comes from float arithmetic with error bounds (below); lanes
+   whose position lies within its margin of a pixel edge, and directions
+   whose largest component is outside [2^-30, 2^30], take the scalar path,
+   so every pixel is the scalar one. The tile and its corner come from exact
+   float integer arithmetic, the tile's table offset and P(t) / Q_t from
+   one 16-byte record (ae__batch_pdf_tile), and the pdf from products checked
+   against the scalar path's rounding (pdff_eval): bit-identical to
+   ae__pdf_of. */
+
+/* atan(num / den) for 0 <= num <= den, den > 0: Cephes' atanf (reduced
+   by pi/4 above tan(pi/8)), within 2e-7 rad (NaN where den is 0). */
+static inline VF AE_SIMD_FN(atanf01)(VF num, VF den) {
+  const MF big = vf_gt(num, vf_mul(vf_set1(0.41421356237f), den));
+  const VF xr = vf_div(vf_sel(big, vf_sub(num, den), num), vf_sel(big, vf_add(num, den), den));
+  const VF z = vf_mul(xr, xr);
+  VF p = vf_fma(z, vf_set1(8.05374449538e-2f), vf_set1(-1.38776856032e-1f));
+  p = vf_fma(z, p, vf_set1(1.99777106478e-1f));
+  p = vf_fma(z, p, vf_set1(-3.33329491539e-1f));
+  const VF a = vf_fma(vf_mul(p, z), xr, xr);
+  return vf_add(a, vf_keep(big, vf_set1(0.785398163397f)));
+}
+
+/* Whether the float path may map this map's directions: unrotated, sizes
+   where the tile arithmetic below is exact in float (tiles x size < 2^22)
+   and the margins stay small, a table of at least two entries (the
+   zero-tile lanes read entry 1). */
+static int AE_SIMD_FN(pdf_float_ok)(const ae_sampler *s) {
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  return s->batch_pdf_tiles && !m->rotated && m->width <= (1u << 20) && m->height <= (1u << 20) &&
+         (uint64_t)m->width * tb->tile_cols < (1u << 22) &&
+         (uint64_t)m->height * tb->tile_rows < (1u << 22) && tb->table_entries >= 2;
+}
+
+/* One vector of directions mapped to its pixel's table entries. */
+typedef struct {
+  VI a;       /* the pixel's entry (entry 1 in a tile without energy) */
+  VI c;       /* the entry above it (a where there is none) */
+  MI left;    /* the entries left of a and c lie in the tile */
+  MI up;      /* c lies in the tile */
+  VI tp;      /* 2 t + 1: P(t) / Q_t's index as a double of the records */
+  VI row;     /* the pixel's row */
+  unsigned ok; /* bit k: lane k's float pixel is the scalar one */
+} AE_SIMD_FN(pdff_lanes);
+
+/* The map's constants of pdff_map, as vectors made once per call. */
+typedef struct {
+  VF mu, mu1, mv, mv1, k, nk, kh, nkh, w, w14, w12, w34, h, h12, wm1, hm1;
+  VF tr, trh, tc, tch, inv_w, inv_h, inv_tr, inv_tc, wh, hh;
+  VI cols;
+} AE_SIMD_FN(pdff_consts);
+
+static inline AE_SIMD_FN(pdff_consts) AE_SIMD_FN(pdff_init)(const ae_sampler *s) {
+  AE_SIMD_FN(pdff_consts) c, *k = &c;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  const float W = (float)m->width, H = (float)m->height;
+  const float TR = (float)tb->tile_rows, TC = (float)tb->tile_cols;
+  /* Error bounds (radians, then pixels): atan within 2e-7, its argument
+     and hyp within 3 float roundings (under 2e-7 rad more); fu = c W +- a K
+     with c W exact adds K's rounding and one of its own (6e-8 W each): fu
+     within 1.1e-7 W, fv within 1.7e-7 H. The margins take twice those. */
+  const float Mu = 2.2e-7f * W + 0x1p-20f, Mv = 3.4e-7f * H + 0x1p-20f;
+  const float K = (float)(W / (2.0 * AE_PI)), KH = (float)(H / AE_PI);
+  k->mu = vf_set1(Mu);
+  k->mu1 = vf_set1(1.0f - Mu);
+  k->mv = vf_set1(Mv);
+  k->mv1 = vf_set1(1.0f - Mv);
+  k->k = vf_set1(K);
+  k->nk = vf_set1(-K);
+  k->kh = vf_set1(KH);
+  k->nkh = vf_set1(-KH);
+  k->w = vf_set1(W);
+  k->w14 = vf_set1(0.25f * W);
+  k->w12 = vf_set1(0.5f * W);
+  k->w34 = vf_set1(0.75f * W);
+  k->h = vf_set1(H);
+  k->h12 = vf_set1(0.5f * H);
+  k->wm1 = vf_set1(W - 1.0f);
+  k->hm1 = vf_set1(H - 1.0f);
+  k->tr = vf_set1(TR);
+  k->trh = vf_set1(TR - 0.5f);
+  k->tc = vf_set1(TC);
+  k->tch = vf_set1(TC - 0.5f);
+  k->inv_w = vf_set1(1.0f / W);
+  k->inv_h = vf_set1(1.0f / H);
+  k->inv_tr = vf_set1(1.0f / TR);
+  k->inv_tc = vf_set1(1.0f / TC);
+  k->wh = vf_set1(W + 0.5f);
+  k->hh = vf_set1(0.5f);
+  k->cols = vi_set1(tb->tile_cols);
+  return c;
+}
+
+static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s,
+                                                          const AE_SIMD_FN(pdff_consts) *k,
+                                                          VF x, VF y, VF z) {
+  const VF zerof = vf_set1(0.0f);
+  const VF ax = vf_abs(x), ay = vf_abs(y), az = vf_abs(z);
+  /* no square below overflows there, and one that underflows is too small
+     to move hyp (where hyp itself is that small the row margin fails) */
+  const VF mx = vf_max(vf_max(ax, ay), az);
+  const MF inr = mf_and(vf_gt(mx, vf_set1(0x1p-30f)), vf_lt(mx, vf_set1(0x1p30f)));
+  const MF xneg = vf_lt(x, zerof), yneg = vf_lt(y, zerof), zneg = vf_lt(z, zerof);
+  /* u = 0.5 - atan2(x, z) / 2 pi as c + s a / 2 pi, a = atan(min / max) of
+     |x|, |z|: c in {0, 1/4, 1/2, 3/4, 1}, s = +1 where an odd number of
+     (|x| > |z|, z < 0, x < 0) hold */
+  const MF swap = vf_gt(ax, az);
+  const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
+  const VF cu = vf_sel(swap, vf_sel(xneg, k->w34, k->w14),
+                       vf_sel(zneg, vf_keep(xneg, k->w), k->w12));
+  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), k->k, k->nk);
+  const VF fu = vf_fma(a, su, cu);
+  /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
+     hyp > |y| and y < 0 both hold or neither */
+  const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
+  const MF tswap = vf_gt(hyp, ay);
+  const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
+  const VF cv = vf_sel(tswap, k->h12, vf_keep(yneg, k->h));
+  const VF sv = vf_sel(mf_xor(tswap, yneg), k->nkh, k->kh);
+  const VF fv = vf_fma(b, sv, cv);
+  const VF fx = vf_floor(fu), fy = vf_floor(fv);
+  const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
+  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, k->mu), vf_lt(ru, k->mu1)),
+                              mf_and(vf_gt(rv, k->mv), vf_lt(rv, k->mv1))),
+                       inr);
+  AE_SIMD_FN(pdff_lanes) L;
+  L.ok = mf_bits(ok);
+  /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
+  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), k->wm1));
+  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), k->hm1));
+  /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
+     (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
+     an integer, the two roundings move it less); the tile's first column
+     floor(c W / cols) the same way */
+  const VF tr = vf_floor(vf_mul(vf_fma(py, k->tr, k->trh), k->inv_h));
+  const VF tc = vf_floor(vf_mul(vf_fma(px, k->tc, k->tch), k->inv_w));
+  const VF x0 = vf_floor(vf_mul(vf_fma(tc, k->w, k->hh), k->inv_tc));
+  const VF x1 = vf_floor(vf_mul(vf_fma(tc, k->w, k->wh), k->inv_tc));
+  const VF y0 = vf_floor(vf_mul(vf_fma(tr, k->h, k->hh), k->inv_tr));
+  const VF lxf = vf_sub(px, x0), lyf = vf_sub(py, y0);
+  const VI tile = vi_add(vi_mullo(vi_from_vf(tr), k->cols), vi_from_vf(tc));
+  const VI tw = vi_from_vf(vf_sub(x1, x0));
+  const uint32_t *rec = (const uint32_t *)(const void *)s->batch_pdf_tiles;
+  const VI t4 = vi_add(tile, tile);
+  const VI off = vi_gather(rec, vi_add(t4, t4)), one = vi_set1(1);
+  const MI has = vi_gt(vi_set1(AE_PDF_NO_TABLE), off);
+  L.left = vi_and_m(has, vi_bits(vf_gt(lxf, zerof)));
+  L.up = vi_and_m(has, vi_bits(vf_gt(lyf, zerof)));
+  L.a = vi_sel(has, vi_add(off, vi_add(vi_mullo(vi_from_vf(lyf), tw), vi_from_vf(lxf))), one);
+  L.c = vi_sel(L.up, vi_sub(L.a, tw), L.a);
+  L.tp = vi_add(t4, one);
+  L.row = vi_from_vf(py);
+  return L;
+}
+
+/* The pdfs of one vector of mapped lanes into out[0, AE_NLV); returns the
+   lanes whose float may differ from the scalar pdf's (bit k: lane k; the
+   others' pdfs are exact, the scalar path's lanes' are junk).
+
+   The scalar pdf is D = ((P(t) * (q / Q)) / Omega in double, then rounded
+   to float. This computes D' = (q * fl(P(t) / Q)) * fl(1 / Omega): four
+   roundings of 2^-53 against D's three, so D' lies within 7 double ulps of
+   D, and both round to the same float unless D' lies within 16 ulps of a
+   rounding boundary (the low 29 bits of its significand near 2^28), or
+   outside the normal float range: those lanes take the scalar path. A tile
+   without energy has P(t) / Q = 0: +0, as the scalar pdf. */
+static inline unsigned AE_SIMD_FN(pdff_eval)(const ae_sampler *s,
+                                             const AE_SIMD_FN(pdff_lanes) *L, float *out) {
+  const uint32_t *tab = s->tables.table;
+  const double *ppu = (const double *)(const void *)s->batch_pdf_tiles;
+  const VI one = vi_set1(1);
+  const MI diag = vi_and_m(L->left, L->up);
+  const VI A = vi_gather(tab, L->a);
+  const VI Bv = vi_gather_m(tab, vi_sub(L->a, one), L->left);
+  const VI C = vi_gather_m(tab, L->c, L->up);
+  const VI D = vi_gather_m(tab, vi_sub(L->c, one), diag);
+  uint32_t q[AE_NLV], ti[AE_NLV], row[AE_NLV];
+  vi_store(q, vi_add(vi_sub(vi_sub(A, Bv), C), D));
+  vi_store(ti, L->tp);
+  vi_store(row, L->row);
+  unsigned unsure = 0;
+  for (int c = 0; c < AE_NLV; c += AE_DLV) {
+    const VD r = vd_mul(vd_mul(vd_from_u32(q + c), vd_gather(ppu, ti + c)),
+                        vd_gather(s->batch_inv_omega, row + c));
+    vd_store_f(out + c, r);
+    unsure |= md_bits(vd_round_unsure(r)) << c;
+  }
+  return unsure;
+}
+
+/* How pdff_load reads a block's directions: separate packed arrays, xyz
+   triples, xyz together at another stride (records), gathers at a constant
+   stride, or one lane at a time. */
+enum { AE_PDFF_PACKED, AE_PDFF_TRIPLES, AE_PDFF_ROWS, AE_PDFF_STRIDED, AE_PDFF_COPY };
+
+/* Lanes [i0 + c, i0 + c + AE_NLV) of d (cnt of the block's lanes real; the
+   others repeat lane 0) as vectors; soff: lane k's offset k * ds. */
+static inline void AE_SIMD_FN(pdff_load)(const ae_batch_directions *d, size_t ds, int how,
+                                         VI soff, size_t i0, size_t cnt, int c, VF *x, VF *y,
+                                         VF *z) {
+  if (cnt == AE_NL && how == AE_PDFF_PACKED) {
+    *x = vf_load(d->x + i0 + c);
+    *y = vf_load(d->y + i0 + c);
+    *z = vf_load(d->z + i0 + c);
+  } else if (cnt == AE_NL && how == AE_PDFF_TRIPLES) {
+    vf_load3(d->x + 3 * (i0 + c), x, y, z);
+  } else if (cnt == AE_NL && how == AE_PDFF_ROWS) {
+    vf_load3_rows(d->x + (i0 + c) * ds, ds, x, y, z);
+  } else if (cnt == AE_NL && how == AE_PDFF_STRIDED) {
+    const size_t i = (i0 + c) * ds;
+    *x = vf_gather(d->x + i, soff);
+    *y = vf_gather(d->y + i, soff);
+    *z = vf_gather(d->z + i, soff);
+  } else {
+    float w[3][AE_NLV];
+    for (size_t k = 0; k < AE_NLV; ++k) {
+      const size_t j = c + k, i = (i0 + (j < cnt ? j : 0)) * ds;
+      w[0][k] = d->x[i];
+      w[1][k] = d->y[i];
+      w[2][k] = d->z[i];
+    }
+    *x = vf_load(w[0]);
+    *y = vf_load(w[1]);
+    *z = vf_load(w[2]);
+  }
+}
+
+/* Writes block [i0, i0 + cnt)'s pdfs pf, then the scalar path's lanes. */
+static inline void AE_SIMD_FN(pdff_store)(const ae_sampler *s, size_t i0, size_t cnt,
+                                          const ae_batch_directions *d, size_t ds, float *pdf,
+                                          size_t ps, const float *pf, uint64_t okm) {
+  if (ps == 1 && cnt == AE_NL)
+    memcpy(pdf + i0, pf, sizeof(float) * AE_NL);
+  else
+    for (size_t k = 0; k < cnt; ++k)
+      pdf[(i0 + k) * ps] = pf[k];
+  uint64_t bad = ~okm & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
+  while (bad) {
+    const size_t k = (size_t)__builtin_ctzll(bad);
+    bad &= bad - 1;
+    const size_t i = (i0 + k) * ds;
+    const float dir[3] = {d->x[i], d->y[i], d->z[i]};
+    pdf[(i0 + k) * ps] = ae__pdf_of(s, dir);
+  }
+}
+
+/* A block's table lines are prefetched two blocks ahead of their reads:
+   faster than reading them at once on every map size measured (1024 to
+   4096 wide), even where the whole table fits in the last-level cache;
+   one or four blocks ahead measured about the same. */
+#define AE_PDFF_AHEAD 2
+typedef struct {
+  AE_SIMD_FN(pdff_lanes) v[AE_SIMD_VECTORS];
+  uint64_t ok;
+} AE_SIMD_FN(pdff_block);
+
+static void AE_SIMD_FN(pdf_float)(const ae_sampler *s, size_t begin, size_t end,
+                                  const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+  const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
+  /* xyz triples: three vector loads and a shuffle per vector */
+  const int xyz = d->y == d->x + 1 && d->z == d->x + 2;
+  const int how = ds == 1                         ? AE_PDFF_PACKED
+                  : ds == 3 && xyz                ? AE_PDFF_TRIPLES
+                  : xyz                           ? AE_PDFF_ROWS
+                  : ds <= (1u << 24) / AE_NLV     ? AE_PDFF_STRIDED
+                                                  : AE_PDFF_COPY;
+  uint32_t lane_off[AE_NLV];
+  for (uint32_t k = 0; k < AE_NLV; ++k)
+    lane_off[k] = how == AE_PDFF_STRIDED ? k * (uint32_t)ds : 0u;
+  const VI soff = vi_load(lane_off);
+  const AE_SIMD_FN(pdff_consts) K = AE_SIMD_FN(pdff_init)(s);
+  float pf[AE_NL];
+  const uint32_t *tab = s->tables.table;
+  const size_t ahead = AE_PDFF_AHEAD;
+  AE_SIMD_FN(pdff_block) blk[AE_PDFF_AHEAD + 1];
+  for (size_t step = 0;; ++step) {
+    const size_t f0 = begin + step * AE_NL;
+    if (f0 < end) {
+      AE_SIMD_FN(pdff_block) *B = &blk[step % (ahead + 1)];
+      const size_t cnt = end - f0 < AE_NL ? end - f0 : AE_NL;
+      B->ok = 0;
+      for (int v = 0; v < AE_SIMD_VECTORS; ++v) {
+        VF x, y, z;
+        AE_SIMD_FN(pdff_load)(d, ds, how, soff, f0, cnt, v * AE_NLV, &x, &y, &z);
+        B->v[v] = AE_SIMD_FN(pdff_map)(s, &K, x, y, z);
+        B->ok |= (uint64_t)B->v[v].ok << (v * AE_NLV);
+        uint32_t ia[AE_NLV], ic[AE_NLV];
+        vi_store(ia, B->v[v].a);
+        vi_store(ic, B->v[v].c);
+        for (int k = 0; k < AE_NLV; ++k) {
+          __builtin_prefetch(tab + ia[k]);
+          __builtin_prefetch(tab + ic[k]);
+        }
+      }
+    }
+    if (step < ahead)
+      continue;
+    const size_t b0 = f0 - ahead * AE_NL;
+    if (b0 >= end)
+      break;
+    const AE_SIMD_FN(pdff_block) *B = &blk[(step - ahead) % (ahead + 1)];
+    uint64_t unsure = 0;
+    for (int v = 0; v < AE_SIMD_VECTORS; ++v)
+      unsure |= (uint64_t)AE_SIMD_FN(pdff_eval)(s, &B->v[v], pf + v * AE_NLV) << (v * AE_NLV);
+    AE_SIMD_FN(pdff_store)(s, b0, end - b0 < AE_NL ? end - b0 : AE_NL, d, ds, pdf, ps, pf,
+                           B->ok & ~unsure);
+  }
+}
+#endif
+
 static void AE_SIMD_FN(pdf_batch)(const ae_sampler *s, size_t begin, size_t end,
                                const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
+#ifdef AE_SIMD_FLOAT
+  if (AE_SIMD_FN(pdf_float_ok)(s)) {
+    AE_SIMD_FN(pdf_float)(s, begin, end, d, pdf, pdf_stride);
+    return;
+  }
+#endif
   AE_SIMD_FN(pdf_impl)(s, NULL, NULL, 0, begin, end, d, pdf, pdf_stride);
 }
 
@@ -868,9 +1193,61 @@ static void AE_SIMD_FN(lg_cells_batch)(const ae_light_grid *g, int points, size_
   }
 }
 
+/* ---- argument check ---- */
+
+#ifdef AE_SIMD_FLOAT
+/* ae__dirs_ok_scalar a vector at a time (vector loads for separate arrays,
+   xyz triples and records, gathers at other strides): any component with all exponent bits set (inf, NaN), or all
+   three +-0. */
+static int AE_SIMD_FN(dirs_ok)(const ae_batch_directions *d, size_t count) {
+  const size_t ds = d->stride ? d->stride : 1;
+  const int xyz = d->y == d->x + 1 && d->z == d->x + 2, aos = ds == 3 && xyz;
+  if (ds > (1u << 24) / AE_NLV && !xyz)
+    return ae__dirs_ok_scalar(d, count);
+  uint32_t lane_off[AE_NLV];
+  for (uint32_t k = 0; k < AE_NLV; ++k)
+    lane_off[k] = k * (uint32_t)ds;
+  const VI soff = vi_load(lane_off);
+  const VI E = vi_set1(0x7F800000u), MAG = vi_set1(0x7FFFFFFFu), zero = vi_set1(0);
+  VI bad = zero;
+  size_t i = 0;
+  for (; i + AE_NLV <= count; i += AE_NLV) {
+    VF x, y, z;
+    if (aos) {
+      vf_load3(d->x + 3 * i, &x, &y, &z);
+    } else if (ds == 1) {
+      x = vf_load(d->x + i);
+      y = vf_load(d->y + i);
+      z = vf_load(d->z + i);
+    } else if (xyz) {
+      vf_load3_rows(d->x + i * ds, ds, &x, &y, &z);
+    } else {
+      x = vf_gather(d->x + i * ds, soff);
+      y = vf_gather(d->y + i * ds, soff);
+      z = vf_gather(d->z + i * ds, soff);
+    }
+    const VI bx = vi_bits(x), by = vi_bits(y), bz = vi_bits(z);
+    bad = vi_or(bad, vi_or(vi_or(vi_eq(vi_andv(bx, E), E), vi_eq(vi_andv(by, E), E)),
+                           vi_or(vi_eq(vi_andv(bz, E), E),
+                                 vi_eq(vi_andv(vi_or(vi_or(bx, by), bz), MAG), zero))));
+  }
+  if (mi_any(bad))
+    return 0;
+  const ae_batch_directions rest = {d->x + i * ds, d->y + i * ds, d->z + i * ds, ds};
+  return ae__dirs_ok_scalar(&rest, count - i);
+}
+#endif
+
 const ae__batch_kernels AE_SIMD_FN(ae__batch_kernels) = {
     AE_SIMD_FN(sample_batch), AE_SIMD_FN(pdf_batch), AE_SIMD_FN(lg_sample_batch),
-    AE_SIMD_FN(lg_pdf_batch), AE_SIMD_FN(lg_cells_batch)};
+    AE_SIMD_FN(lg_pdf_batch), AE_SIMD_FN(lg_cells_batch),
+#ifdef AE_SIMD_FLOAT
+    AE_SIMD_FN(dirs_ok)
+#else
+    ae__dirs_ok_scalar
+#endif
+};
 
 #undef AE_PDF_AHEAD
+#undef AE_PDFF_AHEAD
 #undef AE_NL

@@ -31,6 +31,18 @@ typedef struct {
   double tile_p;   /* its probability, as ae__pixel_prob computes it */
 } ae__pdf_tile;
 
+/* What the SIMD pdf reads of a tile, in one 16-byte record: the low half of
+   its table offset (AE_PDF_NO_TABLE without energy), and P(t) / Q_t, the
+   tile's probability over its units (rounded once). Per row the SIMD pdf
+   multiplies by 1 / Omega (rounded once) where the scalar pdf divides; its
+   rounding check (batch_simd_impl.h) sends the results these roundings
+   could move to the scalar path. */
+#define AE_PDF_NO_TABLE 0xFFFFFFFFu
+typedef struct ae__batch_pdf_tile {
+  uint32_t offset, pad;
+  double p_per_unit;
+} ae__batch_pdf_tile;
+
 struct ae_sampler {
   ae__tables tables;
   /* The ISA chosen at create time (never AUTO), its batch kernels, and
@@ -42,6 +54,10 @@ struct ae_sampler {
   ae__pdf_col *pdf_cols;
   ae__pdf_row *pdf_rows;
   ae__pdf_tile *pdf_tiles;
+  /* per tile and per row (1 / Omega), for the SIMD pdf; NULL unless
+     batch_reads_tables */
+  ae__batch_pdf_tile *batch_pdf_tiles;
+  double *batch_inv_omega;
   ae_sampler_info info;
 };
 
