@@ -129,8 +129,9 @@ static void test_config(void) {
     TU_CHECK(si.tiles_with_energy == 32 && si.table_bytes == expect,
              "%u-bit: table_bytes %zu, expected %zu (%zu B/px + %zu B per tile row)", bits,
              si.table_bytes, expect, entry, entry);
-    TU_CHECK(si.bytes > si.table_bytes && si.bytes < si.table_bytes + 8192,
-             "%u-bit: bytes %zu = table + O(tiles)", bits, si.bytes);
+    /* the rest: per-tile records and the pdfs' per-row and per-column lookups */
+    TU_CHECK(si.bytes > si.table_bytes && si.bytes < si.table_bytes + 8192 + 64u * (64u + 32u),
+             "%u-bit: bytes %zu = table + O(tiles + width + height)", bits, si.bytes);
     tu_info("%u-bit table on 64x32: %zu table bytes (%.2f B/px), %zu bytes in all", bits,
             si.table_bytes, (double)si.table_bytes / (64.0 * 32.0), si.bytes);
     /* tile info: units saturate on a 64-bit table; the rect call gives Q_t */
