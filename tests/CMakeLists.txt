@@ -81,6 +81,7 @@ ae_add_test(NAME test_light_grid_blob SOURCES test_light_grid_blob.c)
 # Reads the grid's internals (search hints): lib/ as its include directory.
 target_include_directories(test_light_grid_blob PRIVATE ${PROJECT_SOURCE_DIR}/lib)
 ae_add_test(NAME test_light_grid_reports SOURCES test_light_grid_reports.c)
+ae_add_test(NAME test_light_grid_split SOURCES test_light_grid_split.c)
 
 # ---- core tests: envmap, SAT, sampler statistics, bad input ----
 find_package(Threads REQUIRED)

@@ -646,6 +646,77 @@ static void test_errors(void) {
   printf("  errors: build log, missing platform, out of device memory, bad input reported\n");
 }
 
+/* A grid whose cells split tiles into sub-rectangles (learned from reports
+   behind slits) is not uploaded: the device code samples whole tiles. */
+static void test_split_refused(void) {
+  const uint32_t w = 128, h = 64;
+  float *rgb = aet_make_sun_sky(w, h, 200.0, 0.35, 0.9, 0.08);
+  ae_image_view iv = {rgb, w, h, 3, 0};
+  ae_envmap *m = NULL;
+  ae_sampler *s = NULL;
+  ae_sampler_config sc;
+  ae_sampler_config_init(&sc);
+  sc.tile_rows = 4;
+  sc.tile_cols = 8;
+  ae_envmap_create(&iv, NULL, &m);
+  ae_sampler_create(m, &sc, &s);
+  ae_light_grid_config gc;
+  ae_light_grid_config_init(&gc);
+  gc.cells_x = 1;
+  gc.cells_y = 1;
+  gc.split_tiles = 4;
+  ae_light_grid *g = NULL, *plain = NULL;
+  CHECK(s && ae_light_grid_create(s, &gc, &g) == AE_SUCCESS, "split: grid");
+  gc.split_tiles = 0;
+  CHECK(s && ae_light_grid_create(s, &gc, &plain) == AE_SUCCESS, "split: plain grid");
+  ae_light_report *r = (ae_light_report *)malloc(sizeof *r * 16000);
+  for (uint32_t pass = 0; g && plain && r && pass < 4; ++pass) {
+    for (int k = 0; k < 2; ++k) {
+      ae_light_grid *x = k ? plain : g;
+      const uint32_t n = 2000u << pass;
+      for (uint32_t i = 0; i < n; ++i) {
+        const float u[2] = {(float)((i * 2654435761u + pass) % 65536u) / 65536.0f,
+                            (float)((i * 40503u + 7u * pass) % 65536u) / 65536.0f};
+        ae_sample sm;
+        float c[3];
+        ae_light_grid_sample(x, 0, u, &sm);
+        ae_envmap_eval(m, sm.direction, c);
+        const double phi = atan2((double)sm.direction[0], (double)sm.direction[2]) / 6.283185307179586 + 0.5;
+        memset(&r[i], 0, sizeof r[i]);
+        memcpy(r[i].direction, sm.direction, 12);
+        r[i].pdf = sm.pdf;
+        r[i].visibility = sm.direction[1] > 0.0f && phi * 16.0 - floor(phi * 16.0) < 0.5 ? 1.0f : 0.0f;
+        r[i].cosine = sm.direction[1];
+        r[i].contribution = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
+        r[i].tile = sm.tile;
+      }
+      CHECK(ae_light_grid_report_samples(x, r, n) == AE_SUCCESS, "split: reports");
+      CHECK(ae_light_grid_commit(x) == AE_SUCCESS, "split: commit");
+    }
+  }
+  CHECK(g && g->num_splits > 0, "split: the grid learned split tiles");
+  ae_opencl_grid *dg = NULL;
+  ae_status st = g ? ae_opencl_grid_create(g_cl, g, &dg) : AE_ERROR_INVALID_ARGUMENT;
+  CHECK(st == AE_ERROR_UNSUPPORTED && dg == NULL && strstr(ae_last_error_message(), "split"),
+        "split grid upload: status %d", (int)st);
+  /* the same grid without splits uploads; updating it with the split one is refused */
+  st = plain ? ae_opencl_grid_create(g_cl, plain, &dg) : AE_ERROR_INVALID_ARGUMENT;
+  CHECK(st == AE_SUCCESS && plain->num_splits == 0, "plain grid upload: status %d", (int)st);
+  if (dg) {
+    st = ae_opencl_grid_update(dg, g);
+    CHECK(st == AE_ERROR_UNSUPPORTED && strstr(ae_last_error_message(), "split"),
+          "split grid update: status %d", (int)st);
+  }
+  ae_opencl_grid_release(dg);
+  free(r);
+  ae_light_grid_release(g);
+  ae_light_grid_release(plain);
+  ae_sampler_release(s);
+  ae_envmap_release(m);
+  free(rgb);
+  printf("  split tiles: upload and update refused\n");
+}
+
 /* The caller's own context and queue. */
 static void test_user_context(void) {
   cl_device_id dev = ae_opencl_device(g_cl);
@@ -777,6 +848,7 @@ int main(void) {
   }
   CHECK(g_cells_by_reports > 0, "no grid had a cell adaptive from its reports");
   test_errors();
+  test_split_refused();
   test_user_context();
   ae_opencl_release(g_cl);
   printf("direction max difference: %.2f float ulp\n", max_ulps);

@@ -70,6 +70,7 @@ static const opt table[] = {
     {"--grid-y", "G", K_U32, F(ec.grid_rows), "light-grid rows G_y (G_x = 2 G_y; default 50)", NULL, NULL},
     {"--alpha", "A", K_F32, F(ec.alpha), "light-grid defensive share (library default)", NULL, NULL},
     {"--pool", "K", K_F32, F(ec.pool_points), "light-grid pooling pseudo-points (library default)", NULL, NULL},
+    {"--split-tiles", "K", K_U32, F(ec.split_tiles), "light-grid tiles per cell that may split into sub-rectangles\n(0: off; library default)", NULL, NULL},
     {"--estimator", "E", K_CHOICE, F(ec.estimator), "all | blocks | naive (library default: all)", estimators,
      estimator_values},
     {"--learn-rays-per-cell", "R", K_F64, F(s.learn_rays_per_cell), "learning rays per visited cell at most (default 4096;\n2048 with --progressive)",

@@ -29,6 +29,7 @@ env_adaptive *env_adaptive_create(const ae_sampler *sampler, const env_light_con
   }
   if (c->alpha >= 0.0f) gc.alpha = c->alpha;
   if (c->pool_points >= 0.0f) gc.pool_points = c->pool_points;
+  if (c->split_tiles != UINT32_MAX) gc.split_tiles = c->split_tiles;
   if (c->estimator >= 0) gc.estimator = (ae_learning_estimator)c->estimator;
   gc.num_threads = c->threads;
   gc.mis_compensation = c->mis_compensation;

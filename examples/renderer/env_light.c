@@ -40,6 +40,7 @@ void env_light_config_init(env_light_config *c) {
   c->mode = ENV_CLASSICAL;
   c->alpha = -1.0f;
   c->pool_points = -1.0f;
+  c->split_tiles = UINT32_MAX;
   c->estimator = -1;
   c->world_to_camera[0] = c->world_to_camera[4] = c->world_to_camera[8] = 1.0f;
 }

@@ -26,6 +26,7 @@ typedef struct env_light_config {
   uint32_t grid_rows;   /* G_y; 0 = library default (50); G_x = 2 G_y */
   float alpha;          /* < 0: library default */
   float pool_points;    /* < 0: library default */
+  uint32_t split_tiles; /* UINT32_MAX: library default; else ae_light_grid_config.split_tiles */
   int estimator;        /* < 0: library default; else ae_learning_estimator */
   uint32_t threads;     /* 0: all cores */
   vec3 camera_position;

@@ -99,6 +99,14 @@ typedef struct ae_light_grid_config {
      distribution only when its estimated variance reduction exceeds it.
      In [1, 100]. Default 1.05. */
   float adaptive_cost;
+  /* ---- sub-rectangles of a tile ---- */
+  /* Tiles per adaptive cell that may be sampled through a distribution over
+     split_size^2 sub-rectangles learned from next-event reports (0: off,
+     the default; at most 16). A grid with split tiles is neither saved nor
+     uploaded to a device (AE_ERROR_UNSUPPORTED). */
+  uint32_t split_tiles;
+  /* Sub-rectangles per side of a split tile: 2 (default) or 4. */
+  uint32_t split_size;
 } ae_light_grid_config;
 
 AE_API void ae_light_grid_config_init(ae_light_grid_config *config);

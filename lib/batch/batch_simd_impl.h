@@ -511,6 +511,18 @@ static void AE_SIMD_FN(sample_impl)(const ae_sampler *s, const ae_light_grid *g,
       ae__batch_store(out, i0 + k, dir, (any & 2) && isg[k] ? pdfg[k] : pdf[k], L.tile[k],
                       L.px[k], L.py[k]);
     }
+    /* lanes that drew a split tile: their rect and pixel from the scalar
+       kernel, continuing from the lane's tile search (the scalar one's) */
+    if ((any & 2) && g->split_first)
+      for (size_t k = 0; k < cnt; ++k) {
+        const ae__lg_split *sp = isg[k] ? ae__lg_find_split(g, gslot[k], L.tile[k]) : NULL;
+        if (!sp)
+          continue;
+        ae_sample smp;
+        ae__lg_sample_split_tail(g, sp, L.tile[k], gr[k], U1[k], gw[k], ttot[k], &smp);
+        ae__batch_store(out, i0 + k, smp.direction, smp.pdf, smp.tile, smp.pixel_x,
+                        smp.pixel_y);
+      }
   }
 }
 
@@ -753,6 +765,11 @@ static void AE_SIMD_FN(pdf_back)(const ae_sampler *s, const ae_light_grid *g,
       pdf[(i0 + k) * ps] = (any & 2) && B->isg[k] ? pg[k] : pf[k];
   }
   uint64_t bad = ~B->ok & (cnt >= 64 ? ~(uint64_t)0 : (((uint64_t)1 << cnt) - 1));
+  /* lanes in a split tile of their cell: the scalar kernel */
+  if ((any & 2) && g->split_first)
+    for (size_t k = 0; k < cnt; ++k)
+      if (B->isg[k] && ae__lg_find_split(g, g->slot[cells[(i0 + k) * cs]], B->tile[k]))
+        bad |= (uint64_t)1 << k;
   while (bad) {
     const size_t k = (size_t)__builtin_ctzll(bad);
     bad &= bad - 1;

@@ -26,6 +26,8 @@ void ae_light_grid_config_init(ae_light_grid_config *config) {
   config->min_reports = 64;
   config->unoccluded_reports = 64;
   config->adaptive_cost = 1.05f;
+  config->split_tiles = 0;
+  config->split_size = 2;
 }
 
 void ae__lg_free_committed(ae_light_grid *g) {
@@ -37,6 +39,11 @@ void ae__lg_free_committed(ae_light_grid *g) {
   free(g->state);
   free(g->gain);
   free(g->alpha);
+  free(g->split_first);
+  free(g->splits);
+  g->split_first = NULL;
+  g->splits = NULL;
+  g->num_splits = 0;
   g->alpha = NULL;
   g->slot = NULL;
   g->cdf = NULL;
@@ -154,6 +161,12 @@ static ae_status lg_check_config(const ae_light_grid_config *c, double w2c[9], i
   if (!(c->adaptive_cost >= 1.0f && c->adaptive_cost <= 100.0f))
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: adaptive_cost %g outside [1, 100]", fn,
                            (double)c->adaptive_cost);
+  if (c->split_tiles > AE_LG_SPLIT_MAX_TILES)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: split_tiles %u > %u", fn,
+                           c->split_tiles, AE_LG_SPLIT_MAX_TILES);
+  if (c->split_size != 2 && c->split_size != 4)
+    return ae_report_error(AE_ERROR_INVALID_ARGUMENT, "%s: split_size %u is not 2 or 4", fn,
+                           c->split_size);
   return AE_SUCCESS;
 }
 
@@ -207,8 +220,10 @@ ae_status ae_light_grid_create(const ae_sampler *sampler, const ae_light_grid_co
   ae_light_grid_config cfg;
   ae_light_grid_config_init(&cfg);
   if (config) {
-    ae_status st = ae__read_config(&cfg, sizeof cfg, config, sizeof cfg, "ae_light_grid_create",
-                                   "ae_light_grid_config");
+    /* callers built before the split fields keep their defaults */
+    ae_status st = ae__read_config(&cfg, sizeof cfg, config,
+                                   offsetof(ae_light_grid_config, split_tiles),
+                                   "ae_light_grid_create", "ae_light_grid_config");
     if (st != AE_SUCCESS)
       return st;
   }
@@ -346,13 +361,17 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
           : 0;
   info.committed = grid->committed;
   info.tiles_skipped = grid->num_tiles - grid->tiles_with_energy;
-  size_t visited = 0, reported = 0;
+  size_t visited = 0, reported = 0, sub_bytes = 0;
   for (uint32_t c = 0; c < grid->num_cells; ++c) {
     ae__lg_acc *a = atomic_load_explicit(&grid->acc[c], memory_order_acquire);
     if (a) {
       ++visited;
       info.learning_points += atomic_load_explicit(&a->points, memory_order_relaxed);
       info.learning_rays += atomic_load_explicit(&a->rays, memory_order_relaxed);
+      if (a->sub)
+        sub_bytes += sizeof(ae__lg_sub) + sizeof(uint64_t) * AE_LG_SUB_STRIDE *
+                                              (size_t)a->sub->count * grid->cfg.split_size *
+                                              grid->cfg.split_size;
       ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
       if (e) {
         ++reported;
@@ -384,8 +403,12 @@ ae_status ae_light_grid_get_info(const ae_light_grid *grid, ae_light_grid_info *
                                (size_t)grid->num_cells +
                            (grid->guide ? (size_t)grid->num_active *
                                               (AE_LG_GUIDE_BINS + sizeof(uint32_t))
-                                        : 0);
-  info.learning_bytes = visited * lg_acc_bytes(grid) + reported * lg_ext_bytes(grid);
+                                        : 0) +
+                           (grid->split_first ? sizeof(uint32_t) * ((size_t)grid->num_active + 1) +
+                                                    sizeof(ae__lg_split) * grid->num_splits
+                                              : 0);
+  info.learning_bytes =
+      visited * lg_acc_bytes(grid) + reported * lg_ext_bytes(grid) + sub_bytes;
   info.bytes = sizeof *grid + (2 * sizeof(double) + 4 * sizeof(float)) * grid->num_tiles +
                (sizeof(*grid->acc) + sizeof(*grid->ext_of) + sizeof(*grid->dirty)) * (size_t)grid->num_cells +
                info.committed_bytes + info.learning_bytes;

@@ -112,6 +112,11 @@ ae_status ae_light_grid_save(const ae_light_grid *grid, void *buffer, size_t cap
   if (!grid->committed)
     return ae_report_error(AE_ERROR_INVALID_ARGUMENT,
                            "ae_light_grid_save: nothing committed (call ae_light_grid_commit)");
+  if (grid->num_splits)
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "ae_light_grid_save: %u split tiles are not part of the blob format "
+                           "(create the grid with split_tiles = 0 to save it)",
+                           grid->num_splits);
   const uint32_t nc = grid->num_cells, nt = grid->num_tiles;
   size_t size = lg_blob_size(AE_LG_VERSION, nc, nt, grid->num_active);
   *out_size = size;

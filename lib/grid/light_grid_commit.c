@@ -26,6 +26,9 @@ typedef struct {
      cells' sums, which from the accumulators would be nine cells' report
      lines (4 B of 32 used) per candidate */
   double *const *sums;
+  ae__lg_split *splits;  /* per candidate: split_tiles of them */
+  uint32_t *num_splits;  /* per candidate */
+  uint8_t *retracked;    /* per candidate: changed the tiles it tracks */
 } lg_commit_job;
 
 typedef struct {
@@ -44,6 +47,276 @@ static void lg_sum_cell(void *context, uint32_t index, uint32_t worker) {
   double *out = job->sums[c];
   for (uint32_t t = 0; t < g->num_tiles; ++t)
     out[t] = ae__lg_tile_sum(a, e, t, g->report_weight);
+}
+
+/* Distinct neighbour columns of column cx (wrapping), at most 3. */
+static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
+  uint32_t k = 0;
+  cols[k++] = cx;
+  if (n >= 2)
+    cols[k++] = (cx + 1) % n;
+  if (n >= 3)
+    cols[k++] = (cx + n - 1) % n;
+  return k;
+}
+
+/* A split's rect distribution mixes the learned one with this share of the
+   rects' luminance (the candidate with the lowest held-out second moment),
+   so that every direction with radiance keeps pdf > 0. At least 0.25: a
+   wrong split costs a rect at most 4x its density (with 0.1 and unpooled
+   sums, the interior under the night sky lost half its equal-spp ratio). */
+static const double lg_split_betas[] = {0.25, 0.5};
+#define AE_LG_SPLIT_BETAS (sizeof lg_split_betas / sizeof lg_split_betas[0])
+/* Reports per half a tracked tile needs before it may split, and the
+   held-out reduction of the tile's second moment that a split must show. */
+#define AE_LG_SPLIT_MIN_REPORTS 16u
+#define AE_LG_SPLIT_MIN_GAIN 0.1
+/* ... and what that is worth to the cell: the reduction times the tile's
+   share of the cell's second moment must pay for the split's extra cost,
+   AE_LG_SPLIT_COST of a sample's (the rect search reads the table where a
+   whole tile's reads its row sums) times the tile's probability. */
+#define AE_LG_SPLIT_COST 0.15
+
+/* The rect distribution (1 - beta) f / sum f + beta B of a tracked tile
+   (B: the rects' luminance shares; rects without luminance get 0). */
+static void lg_split_mix(const double *f, const double *B, uint32_t nr, double beta, double *q) {
+  double sum = 0.0;
+  for (uint32_t r = 0; r < nr; ++r)
+    sum += B[r] > 0.0 ? f[r] : 0.0;
+  for (uint32_t r = 0; r < nr; ++r)
+    q[r] = !(B[r] > 0.0) ? 0.0 : (sum > 0.0 ? (1.0 - beta) * f[r] / sum + beta * B[r] : B[r]);
+}
+
+static double lg_split_moment(const double *s, const double *q, uint32_t nr) {
+  double m = 0.0;
+  for (uint32_t r = 0; r < nr; ++r)
+    if (s[r] > 0.0 && q[r] > 0.0)
+      m += s[r] / q[r];
+  return m;
+}
+
+/* Whether tracked tile k of sub splits, and if so its CDF in *out: the
+   held-out second moment (each half's mixture judged on the other half's
+   reports) of the best beta against the luminance's, from every report. */
+static int lg_split_tile(const ae_light_grid *g, uint32_t cell, const ae__lg_sub *sub,
+                         uint32_t k, double share, double prob, ae__lg_split *out) {
+  const ae__tables *tb = &g->sampler->tables;
+  const uint32_t t = sub->tile[k], n = g->cfg.split_size, nr = n * n;
+  const ae__tile *tl = &tb->tiles[t];
+  /* Neighbours that track the tile too lend their rect sums to the fits
+     (not to the judging: that stays the cell's own other half). */
+  double fn[AE_LG_SPLIT_MAX_RECTS];
+  for (uint32_t r = 0; r < nr; ++r)
+    fn[r] = 0.0;
+  if (g->cfg.pool_points > 0.0f) {
+    const uint32_t cx = cell % g->cells_x, cy = cell / g->cells_x;
+    uint32_t cols[3];
+    const uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
+    for (int dy = -1; dy <= 1; ++dy) {
+      const int64_t y = (int64_t)cy + dy;
+      if (y < 0 || y >= (int64_t)g->cells_y)
+        continue;
+      for (uint32_t j = 0; j < ncols; ++j) {
+        const uint32_t c = (uint32_t)y * g->cells_x + cols[j];
+        const ae__lg_acc *na = atomic_load_explicit(&g->acc[c], memory_order_acquire);
+        const ae__lg_sub *ns = na && c != cell ? na->sub : NULL;
+        uint32_t m = 0;
+        while (ns && m < ns->count && ns->tile[m] != t)
+          ++m;
+        if (!ns || m == ns->count)
+          continue;
+        for (uint32_t r = 0; r < nr; ++r) {
+          const _Atomic uint64_t *v = ns->v + AE_LG_SUB_STRIDE * ((size_t)m * nr + r);
+          fn[r] += (double)(atomic_load_explicit(&v[0], memory_order_relaxed) +
+                            atomic_load_explicit(&v[1], memory_order_relaxed));
+        }
+      }
+    }
+  }
+  if (atomic_load_explicit(&sub->n[k][0], memory_order_relaxed) < AE_LG_SPLIT_MIN_REPORTS ||
+      atomic_load_explicit(&sub->n[k][1], memory_order_relaxed) < AE_LG_SPLIT_MIN_REPORTS ||
+      tl->units == 0)
+    return 0;
+  double f0[AE_LG_SPLIT_MAX_RECTS], f1[AE_LG_SPLIT_MAX_RECTS], f[AE_LG_SPLIT_MAX_RECTS];
+  double s0[AE_LG_SPLIT_MAX_RECTS], s1[AE_LG_SPLIT_MAX_RECTS], s[AE_LG_SPLIT_MAX_RECTS];
+  double B[AE_LG_SPLIT_MAX_RECTS], q0[AE_LG_SPLIT_MAX_RECTS], q1[AE_LG_SPLIT_MAX_RECTS];
+  for (uint32_t r = 0; r < nr; ++r) {
+    const _Atomic uint64_t *v = sub->v + AE_LG_SUB_STRIDE * ((size_t)k * nr + r);
+    f0[r] = (double)atomic_load_explicit(&v[0], memory_order_relaxed) + fn[r];
+    f1[r] = (double)atomic_load_explicit(&v[1], memory_order_relaxed) + fn[r];
+    s0[r] = (double)atomic_load_explicit(&v[2], memory_order_relaxed);
+    s1[r] = (double)atomic_load_explicit(&v[3], memory_order_relaxed);
+    f[r] = f0[r] + f1[r] - fn[r];
+    s[r] = s0[r] + s1[r];
+    uint32_t x0, y0, x1, y1;
+    ae__lg_split_rect(tl, n, r, &x0, &y0, &x1, &y1);
+    B[r] = x1 > x0 && y1 > y0
+               ? ae__units_d(ae__rect_units(tb, tl, x0, y0, x1, y1)) / ae__units_d(tl->units)
+               : 0.0;
+  }
+  const double m_lum = lg_split_moment(s, B, nr);
+  if (!(m_lum > 0.0))
+    return 0;
+  double best = 0.0, beta = lg_split_betas[0];
+  for (uint32_t i = 0; i < AE_LG_SPLIT_BETAS; ++i) {
+    lg_split_mix(f0, B, nr, lg_split_betas[i], q0);
+    lg_split_mix(f1, B, nr, lg_split_betas[i], q1);
+    const double m = lg_split_moment(s1, q0, nr) + lg_split_moment(s0, q1, nr);
+    if (i == 0 || m < best) {
+      best = m;
+      beta = lg_split_betas[i];
+    }
+  }
+  if (!(best <= (1.0 - AE_LG_SPLIT_MIN_GAIN) * m_lum) ||
+      !((1.0 - best / m_lum) * share >= AE_LG_SPLIT_COST * prob))
+    return 0;
+  lg_split_mix(f, B, nr, beta, q0);
+  uint32_t units[AE_LG_SPLIT_MAX_RECTS], total = 0;
+  if (ae__quantize_weights(q0, nr, units, &total) != AE_SUCCESS || total == 0)
+    return 0;
+  out->tile = t;
+  uint32_t run = 0;
+  for (uint32_t r = 0; r < AE_LG_SPLIT_MAX_RECTS; ++r) {
+    run += r < nr ? units[r] : 0u;
+    out->cdf[r] = run;
+  }
+  return 1;
+}
+
+/* Adaptive cell `cell`'s split tiles into out (returns how many), from the
+   counters of the tiles it tracked (tu: its tiles' new units, total their
+   sum). */
+static uint32_t lg_commit_splits(const ae_light_grid *g, uint32_t cell, const ae__lg_acc *a,
+                                 const double *tu, double total, ae__lg_split *out) {
+  const ae__lg_sub *old = a->sub;
+  const ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+  uint32_t made = 0;
+  if (!g->cfg.split_tiles || g->sampler->tables.constant || !old || !e)
+    return 0;
+  /* the cell's second moment under its new distribution, per tile
+     s_t / P_c(t) (the total units cancel in the shares) */
+  double m_cell = 0.0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t)
+    if (tu[t] > 0.0)
+      m_cell += (double)(atomic_load_explicit(&e->v[AE_LG_EXT_STRIDE * (size_t)t + 2],
+                                              memory_order_relaxed) +
+                         atomic_load_explicit(&e->v[AE_LG_EXT_STRIDE * (size_t)t + 3],
+                                              memory_order_relaxed)) /
+                tu[t];
+  if (!(m_cell > 0.0))
+    return 0;
+  for (uint32_t k = 0; k < old->count; ++k) {
+    const uint32_t t = old->tile[k];
+    if (!(tu[t] > 0.0))
+      continue;
+    const double m_t = (double)(atomic_load_explicit(&e->v[AE_LG_EXT_STRIDE * (size_t)t + 2],
+                                                     memory_order_relaxed) +
+                                atomic_load_explicit(&e->v[AE_LG_EXT_STRIDE * (size_t)t + 3],
+                                                     memory_order_relaxed)) /
+                        tu[t];
+    if (lg_split_tile(g, cell, old, k, m_t / m_cell, tu[t] / total, &out[made]))
+      ++made;
+  }
+  return made;
+}
+
+/* Then (every cell's splits made: no one reads the counters any more) the
+   tiles an adaptive cell tracks next: the split_tiles heaviest in its
+   second moment under its new distribution (tu: its tiles' units, total
+   their sum), or by weight before any report. Counters of tiles tracked
+   before carry over. */
+static int lg_track_tiles(ae_light_grid *g, ae__lg_acc *a, const double *tu, double total) {
+  const uint32_t K = g->cfg.split_tiles, n = g->cfg.split_size, nr = n * n;
+  const ae__tables *tb = &g->sampler->tables;
+  if (!K || tb->constant)
+    return 0;
+  ae__lg_sub *old = a->sub;
+  /* the next tracked set: top K by score, ties to the lower tile */
+  const ae__lg_ext *e = atomic_load_explicit(&a->ext, memory_order_acquire);
+  uint32_t pick[AE_LG_SPLIT_MAX_TILES];
+  double score[AE_LG_SPLIT_MAX_TILES];
+  uint32_t np = 0;
+  for (uint32_t t = 0; t < g->num_tiles; ++t) {
+    const ae__tile *tl = &tb->tiles[t];
+    if (!(tu[t] > 0.0) || tl->units == 0 || tl->w < n || tl->h < n)
+      continue;
+    double sc = tu[t];
+    if (e) {
+      const _Atomic uint64_t *v = e->v + AE_LG_EXT_STRIDE * (size_t)t;
+      sc = (double)(atomic_load_explicit(&v[2], memory_order_relaxed) +
+                    atomic_load_explicit(&v[3], memory_order_relaxed)) /
+           (tu[t] / total);
+      if (!(sc > 0.0))
+        continue;
+    }
+    if (np == K && !(sc > score[np - 1]))
+      continue;
+    uint32_t j = np < K ? np++ : K - 1;
+    while (j > 0 && sc > score[j - 1]) {
+      score[j] = score[j - 1];
+      pick[j] = pick[j - 1];
+      --j;
+    }
+    score[j] = sc;
+    pick[j] = t;
+  }
+  /* increasing tile order */
+  for (uint32_t i = 1; i < np; ++i)
+    for (uint32_t j = i; j > 0 && pick[j] < pick[j - 1]; --j) {
+      const uint32_t tmp = pick[j];
+      pick[j] = pick[j - 1];
+      pick[j - 1] = tmp;
+    }
+  int same = old && old->count == np;
+  for (uint32_t i = 0; same && i < np; ++i)
+    same = old->tile[i] == pick[i];
+  if (same || !np)
+    return 0;
+  const size_t nv = AE_LG_SUB_STRIDE * (size_t)np * nr;
+  ae__lg_sub *fresh = (ae__lg_sub *)malloc(sizeof(ae__lg_sub) + sizeof(uint64_t) * nv);
+  if (!fresh)
+    return 0; /* keeps tracking the old set: only learning is lost */
+  fresh->count = np;
+  for (uint32_t i = 0; i < AE_LG_SPLIT_MAX_TILES; ++i) {
+    fresh->tile[i] = i < np ? pick[i] : 0u;
+    atomic_init(&fresh->n[i][0], 0);
+    atomic_init(&fresh->n[i][1], 0);
+  }
+  for (size_t i = 0; i < nv; ++i)
+    atomic_init(&fresh->v[i], 0);
+  for (uint32_t i = 0, j = 0; old && i < np; ++i) {
+    while (j < old->count && old->tile[j] < pick[i])
+      ++j;
+    if (j == old->count || old->tile[j] != pick[i])
+      continue;
+    for (int h = 0; h < 2; ++h)
+      atomic_init(&fresh->n[i][h], atomic_load_explicit(&old->n[j][h], memory_order_relaxed));
+    for (size_t r = 0; r < AE_LG_SUB_STRIDE * (size_t)nr; ++r)
+      atomic_init(&fresh->v[AE_LG_SUB_STRIDE * (size_t)i * nr + r],
+                  atomic_load_explicit(&old->v[AE_LG_SUB_STRIDE * (size_t)j * nr + r],
+                                       memory_order_relaxed));
+  }
+  free(old);
+  a->sub = fresh;
+  return 1;
+}
+
+static void lg_track_cell(void *context, uint32_t index, uint32_t worker) {
+  lg_commit_job *job = (lg_commit_job *)context;
+  ae_light_grid *g = job->g;
+  const uint32_t cell = job->cells[index], nt = g->num_tiles;
+  if (g->state[cell] != AE_CELL_ADAPTIVE)
+    return;
+  const uint32_t *L = job->units + (size_t)index * nt;
+  double *tu = job->scratch[worker];
+  uint32_t below = 0;
+  for (uint32_t t = 0; t < nt; ++t) {
+    const uint32_t cum = ae__lg_cum(L, nt, t);
+    tu[t] = (double)(cum - below);
+    below = cum;
+  }
+  job->retracked[index] = (uint8_t)lg_track_tiles(
+      g, atomic_load_explicit(&g->acc[cell], memory_order_acquire), tu, (double)below);
 }
 
 
@@ -66,16 +339,6 @@ static double lg_now(void) {
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Distinct neighbour columns of column cx (wrapping), at most 3. */
-static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
-  uint32_t k = 0;
-  cols[k++] = cx;
-  if (n >= 2)
-    cols[k++] = (cx + 1) % n;
-  if (n >= 3)
-    cols[k++] = (cx + n - 1) % n;
-  return k;
-}
 
 #define LG_NUM_CANDIDATES (AE_LG_NUM_ALPHAS + 1u)
 
@@ -283,6 +546,9 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   /* Cumulative units in the two-level layout (w is free now: park the units there). */
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = (double)units[t];
+  job->num_splits[index] =
+      lg_commit_splits(g, cell, a, w, (double)total,
+                       job->splits + (size_t)index * g->cfg.split_tiles);
   uint32_t run = 0;
   for (uint32_t t = 0; t < nt; ++t) {
     run += (uint32_t)w[t];
@@ -367,9 +633,14 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   }
   uint32_t *units = ncand ? (uint32_t *)malloc(sizeof(uint32_t) * (size_t)ncand * nt) : NULL;
   ae_status *status = ncand ? (ae_status *)calloc(ncand, sizeof(ae_status)) : NULL;
+  const uint32_t K = g->cfg.split_tiles;
+  ae__lg_split *csplits =
+      ncand && K ? (ae__lg_split *)malloc(sizeof(ae__lg_split) * (size_t)ncand * K) : NULL;
+  uint32_t *cnsplits = ncand ? (uint32_t *)calloc(ncand, sizeof(uint32_t)) : NULL;
+  uint8_t *retracked = ncand ? (uint8_t *)calloc(ncand, 1) : NULL;
   uint32_t workers = ae__parallel_workers(g->cfg.num_threads, ncand ? ncand : 1);
   double **scratch = (double **)calloc(workers, sizeof(double *));
-  int ok = (!ncand || (units && status)) && scratch;
+  int ok = (!ncand || (units && status && cnsplits && retracked && (!K || csplits))) && scratch;
   for (uint32_t w = 0; ok && w < workers; ++w)
     ok = (scratch[w] = (double *)malloc(sizeof(double) * 5 * (size_t)nt)) != NULL;
   ae_status st = ok ? AE_SUCCESS
@@ -423,8 +694,11 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     g->state = state;
     g->gain = gain;
     g->alpha = alpha;
-    lg_commit_job job = {g, cells, units, scratch, status, by_reports, sums};
+    lg_commit_job job = {g,          cells,   units,    scratch,  status,
+                         by_reports, sums,    csplits,  cnsplits, retracked};
     ae__parallel_for(workers, ncand, lg_commit_cell, &job);
+    if (K && !g->sampler->tables.constant)
+      ae__parallel_for(workers, ncand, lg_track_cell, &job);
     g->state = old_state;
     g->gain = old_gain;
     g->alpha = old_alpha;
@@ -443,6 +717,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   free(by_reports);
   if (st != AE_SUCCESS) {
     free(state); free(gain); free(alpha); free(slot); free(cells); free(units); free(kept);
+    free(csplits); free(cnsplits); free(retracked);
     return st;
   }
   /* The adaptive cells' CDFs, in cell order, each at its slot's place
@@ -459,6 +734,7 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     cdf = (uint32_t *)ae__alloc_large(sizeof(uint32_t) * ae__lg_layout_entries(nt, active));
     if (!cdf) {
       free(state); free(gain); free(alpha); free(slot); free(cells); free(units); free(kept);
+      free(csplits); free(cnsplits); free(retracked);
       return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
                              "ae_light_grid_commit: out of memory for %u cell CDFs", active);
     }
@@ -475,7 +751,51 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
                g->cdf + ae__lg_layout_offset(nt, g->slot[c]), sizeof(uint32_t) * nt);
     ae__lg_clear_spare_lines(cdf, nt, active);
   }
-  free(cells);
+  /* The split tiles, in slot order: the rebuilt cells' new ones, the kept
+     cells' from the previous commit. */
+  uint32_t nsplit = 0;
+  for (uint32_t c = 0, i = 0; c < nc; ++c) {
+    while (i < ncand && cells[i] < c)
+      ++i;
+    if (state[c] != AE_CELL_ADAPTIVE)
+      continue;
+    if (kept[c])
+      nsplit += g->split_first ? g->split_first[g->slot[c] + 1] - g->split_first[g->slot[c]] : 0u;
+    else if (i < ncand && cells[i] == c)
+      nsplit += cnsplits[i];
+  }
+  uint32_t *split_first = NULL;
+  ae__lg_split *splits = NULL;
+  if (nsplit) {
+    split_first = (uint32_t *)malloc(sizeof(uint32_t) * ((size_t)active + 1));
+    splits = (ae__lg_split *)malloc(sizeof(ae__lg_split) * nsplit);
+    if (!split_first || !splits) {
+      free(split_first); free(splits);
+      free(state); free(gain); free(alpha); free(slot); free(cells); free(units); free(kept);
+      free(csplits); free(cnsplits); free(retracked); free(cdf);
+      return ae_report_error(AE_ERROR_OUT_OF_MEMORY,
+                             "ae_light_grid_commit: out of memory for %u split tiles", nsplit);
+    }
+    uint32_t at = 0;
+    for (uint32_t c = 0, i = 0; c < nc; ++c) {
+      while (i < ncand && cells[i] < c)
+        ++i;
+      if (state[c] != AE_CELL_ADAPTIVE)
+        continue;
+      split_first[slot[c]] = at;
+      if (kept[c]) {
+        if (g->split_first)
+          for (uint32_t j = g->split_first[g->slot[c]]; j < g->split_first[g->slot[c] + 1]; ++j)
+            splits[at++] = g->splits[j];
+      } else if (i < ncand && cells[i] == c) {
+        for (uint32_t j = 0; j < cnsplits[i]; ++j)
+          splits[at++] = csplits[(size_t)i * K + j];
+      }
+    }
+    split_first[active] = at;
+  }
+  free(csplits);
+  free(cnsplits);
   free(units);
   free(kept);
   ae__lg_free_committed(g);
@@ -485,11 +805,21 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
   g->slot = slot;
   g->cdf = cdf;
   g->num_active = active;
+  g->split_first = split_first;
+  g->splits = splits;
+  g->num_splits = nsplit;
   g->committed = 1;
   g->force_full = 0;
   g->cells_rebuilt = rebuilt;
   for (uint32_t c = 0; c < nc; ++c)
     atomic_store_explicit(&g->dirty[c], 0, memory_order_relaxed);
+  /* A cell that changed the tiles it tracks changed what its splits and its
+     neighbours' read: the next commit rebuilds them, as a full one would. */
+  for (uint32_t i = 0; i < ncand; ++i)
+    if (retracked[i])
+      atomic_store_explicit(&g->dirty[cells[i]], 1, memory_order_relaxed);
+  free(retracked);
+  free(cells);
   ae__lg_build_search_hints(g);
   g->commit_seconds = lg_now() - start;
   return AE_SUCCESS;

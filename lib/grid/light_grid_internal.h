@@ -43,11 +43,32 @@ typedef struct ae__lg_ext {
 } ae__lg_ext;
 #define AE_LG_EXT_STRIDE 4u
 
+/* Sub-rectangles of a split tile: split_size x split_size, row-major, at
+   most AE_LG_SPLIT_MAX_RECTS; a cell tracks at most AE_LG_SPLIT_MAX_TILES. */
+#define AE_LG_SPLIT_MAX_TILES 16u
+#define AE_LG_SPLIT_MAX_RECTS 16u
+#define AE_LG_SUB_STRIDE 4u
+
+/* A cell's sub-rectangle counters for the tiles a commit chose (its heaviest
+   ones), filled by later reports. Only the commit (which runs alone) sets
+   or replaces them, so reports read a fixed set. */
+typedef struct ae__lg_sub {
+  uint32_t count;                       /* tracked tiles */
+  uint32_t tile[AE_LG_SPLIT_MAX_TILES]; /* their indices, increasing */
+  _Atomic uint64_t n[AE_LG_SPLIT_MAX_TILES][2]; /* reports per half */
+  /* per tracked tile k and rect r at v[AE_LG_SUB_STRIDE * (k * rects + r)],
+     32.32 fixed point: f0, f1 (each half's sum of x, as the tile sums) and
+     s0, s1 (each half's x^2 P_used(r | t): sum_r s[r] / Q(r) / reports
+     estimates the tile's second moment under rect distribution Q) */
+  _Atomic uint64_t v[];
+} ae__lg_sub;
+
 /* Learning accumulators of one visited cell. */
 typedef struct ae__lg_acc {
   _Atomic uint64_t points;
   _Atomic uint64_t rays;
   _Atomic(ae__lg_ext *) ext; /* NULL until the cell's first next-event report */
+  ae__lg_sub *sub;           /* NULL unless a commit chose tiles to split */
   _Atomic uint64_t a[];     /* num_tiles, 32.32 fixed point (learning points; reports: ext) */
 } ae__lg_acc;
 
@@ -110,8 +131,21 @@ struct ae_light_grid {
      distribution (0 for the others, and for cells loaded from a blob of
      format version 1, which did not carry it) */
   double *alpha;
+  /* Split tiles: adaptive slot a's are splits[split_first[a] ..
+     split_first[a + 1] - 1], increasing tile; both NULL when no cell has
+     one. */
+  uint32_t *split_first;
+  struct ae__lg_split *splits;
+  uint32_t num_splits;
   double commit_seconds;
 };
+
+/* One committed split tile: the inclusive cumulative units of its rects
+   (split_size^2 of them, row-major; a rect without luminance has none). */
+typedef struct ae__lg_split {
+  uint32_t tile;
+  uint32_t cdf[AE_LG_SPLIT_MAX_RECTS];
+} ae__lg_split;
 
 /* Hashing (ae__lg_mix, ae__lg_hash): adaptenv/opencl/shared_math.h. */
 
@@ -260,6 +294,73 @@ static inline double ae__lg_in_tile_density(const ae_sampler *s, uint32_t tile, 
   return ae__pixel_density(ae__units_d(q), ae__units_d(t->units), s->tables.map->row_omega[y]);
 }
 
+/* ---- split tiles ------------------------------------------------------- */
+
+/* Rect r of a tile split n x n: tile-local [x0, x1) x [y0, y1), the
+   boundaries floor(i w / n) (empty where the tile is narrower than n). */
+static inline void ae__lg_split_rect(const ae__tile *t, uint32_t n, uint32_t r, uint32_t *x0,
+                                     uint32_t *y0, uint32_t *x1, uint32_t *y1) {
+  const uint32_t rx = r % n, ry = r / n;
+  *x0 = rx * t->w / n;
+  *x1 = (rx + 1) * t->w / n;
+  *y0 = ry * t->h / n;
+  *y1 = (ry + 1) * t->h / n;
+}
+
+/* The rect holding tile-local pixel (lx, ly): the largest i with
+   floor(i w / n) <= lx, per axis. */
+static inline uint32_t ae__lg_split_index(const ae__tile *t, uint32_t n, uint32_t lx,
+                                          uint32_t ly) {
+  const uint32_t rx = ((lx + 1) * n - 1) / t->w, ry = ((ly + 1) * n - 1) / t->h;
+  return ry * n + rx;
+}
+
+/* Adaptive slot `slot`'s split of `tile`, or NULL (a short scan: a cell has
+   at most AE_LG_SPLIT_MAX_TILES). */
+static inline const ae__lg_split *ae__lg_find_split(const ae_light_grid *g, uint32_t slot,
+                                                    uint32_t tile) {
+  if (!g->split_first)
+    return NULL;
+  for (uint32_t i = g->split_first[slot], e = g->split_first[slot + 1]; i < e; ++i)
+    if (g->splits[i].tile == tile)
+      return &g->splits[i];
+  return NULL;
+}
+
+/* Density of a pixel of a split tile: P_c(t) (width / total) * P(r | t)
+   (qr / qtot) * its share q of the rect's units ur / Omega. The one
+   expression of both the sample and the pdf. */
+static inline double ae__lg_split_density(uint32_t width, uint32_t total, uint32_t qr,
+                                          uint32_t qtot, uint64_t q, uint64_t ur, double omega) {
+  return (double)width / (double)total *
+         ((double)qr / (double)qtot * ae__pixel_density(ae__units_d(q), ae__units_d(ur), omega));
+}
+
+/* Draws a pixel of split tile `tile`: its rect from the split's CDF at U0,
+   then the pixel in the rect with the SAT's rectangle search. */
+static inline void ae__lg_sample_in_split(const ae_sampler *s, const ae__lg_split *sp,
+                                          uint32_t n, uint32_t tile, uint32_t U0, uint32_t U1,
+                                          float dir[3], uint32_t *px, uint32_t *py,
+                                          uint64_t *pq, uint64_t *pur, uint32_t *pqr,
+                                          uint32_t *pqtot) {
+  const ae__tile *t = &s->tables.tiles[tile];
+  uint32_t rest;
+  const uint32_t nr = n * n;
+  const uint32_t r = ae__lg_pick_cdf(sp->cdf, nr, U0, &rest);
+  uint32_t x0, y0, x1, y1;
+  ae__lg_split_rect(t, n, r, &x0, &y0, &x1, &y1);
+  const uint64_t ur = ae__rect_units(&s->tables, t, x0, y0, x1, y1);
+  ae__pick p;
+  ae__pick_pixel(&s->tables, t, x0, y0, x1, y1, ur, rest, U1, &p);
+  *px = t->x0 + p.x;
+  *py = t->y0 + p.y;
+  *pq = p.q;
+  *pur = ur;
+  *pqr = sp->cdf[r] - (r ? sp->cdf[r - 1] : 0u);
+  *pqtot = sp->cdf[nr - 1];
+  ae__pixel_direction(s->tables.map, *px, *py, p.ua, p.ub, dir);
+}
+
 static inline const uint32_t *ae__lg_cell_cdf(const ae_light_grid *g, uint32_t cell) {
   if (!g->committed)
     return NULL;
@@ -315,6 +416,24 @@ static inline uint32_t ae__lg_cell_of_world_point(const ae_light_grid *g, const 
   return ae__lg_cell_of_camera_dir(g, d);
 }
 
+/* The rest of a sample whose tile search picked split tile `tile` (rest,
+   width and total as the search found them): shared by the single sample
+   and the SIMD batch's lanes that land in a split tile. */
+static inline void ae__lg_sample_split_tail(const ae_light_grid *g, const ae__lg_split *sp,
+                                            uint32_t tile, uint32_t rest, uint32_t U1,
+                                            uint32_t width, uint32_t total, ae_sample *out) {
+  const ae_sampler *s = g->sampler;
+  uint32_t x, y, qr, qtot;
+  uint64_t q, ur;
+  ae__lg_sample_in_split(s, sp, g->cfg.split_size, tile, rest, U1, out->direction, &x, &y, &q,
+                         &ur, &qr, &qtot);
+  out->pdf =
+      (float)ae__lg_split_density(width, total, qr, qtot, q, ur, s->tables.map->row_omega[y]);
+  out->tile = tile;
+  out->pixel_x = x;
+  out->pixel_y = y;
+}
+
 /* ae_light_grid_sample after its checks (cell in range, U from valid u). */
 static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uint32_t U0,
                                       uint32_t U1, ae_sample *out) {
@@ -330,6 +449,11 @@ static inline void ae__lg_sample_bits(const ae_light_grid *g, uint32_t cell, uin
                                        ae__lg_cell_guide(g, cell), total, &rest, &width);
   uint32_t x, y;
   uint64_t q;
+  const ae__lg_split *sp = ae__lg_find_split(g, g->slot[cell], tile);
+  if (sp) {
+    ae__lg_sample_split_tail(g, sp, tile, rest, U1, width, total, out);
+    return;
+  }
   ae__lg_sample_in_tile(s, tile, rest, U1, out->direction, &x, &y, &q);
   if (s->tables.constant) {
     uint32_t in = ae__tile_of(&s->tables, x, y);
@@ -361,6 +485,21 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
     return 0.0f;
   uint32_t lx = x - t->x0, ly = y - t->y0;
   uint64_t q = ae__rect_units(&s->tables, t, lx, ly, lx + 1, ly + 1);
+  const ae__lg_split *sp = ae__lg_find_split(g, g->slot[cell], tile);
+  if (sp) {
+    const uint32_t n = g->cfg.split_size, nr = n * n;
+    const uint32_t r = ae__lg_split_index(t, n, lx, ly);
+    const uint32_t qr = sp->cdf[r] - (r ? sp->cdf[r - 1] : 0u);
+    if (qr == 0)
+      return 0.0f;
+    uint32_t x0, y0, x1, y1;
+    ae__lg_split_rect(t, n, r, &x0, &y0, &x1, &y1);
+    const uint64_t ur = ae__rect_units(&s->tables, t, x0, y0, x1, y1);
+    const uint32_t total = ae__lg_cell_total(g, cell, cdf);
+    const uint32_t below = tile ? ae__lg_cum(cdf, g->num_tiles, tile - 1) : 0u;
+    return (float)ae__lg_split_density(ae__lg_cum(cdf, g->num_tiles, tile) - below, total, qr,
+                                       sp->cdf[nr - 1], q, ur, s->tables.map->row_omega[y]);
+  }
   return (float)(p * ae__lg_in_tile_density(s, tile, q, y));
 }
 
@@ -417,8 +556,10 @@ static inline ae__lg_ext *ae__lg_report_ext(ae_light_grid *g, uint32_t cell) {
 }
 
 static inline void ae__lg_free_acc(ae__lg_acc *a) {
-  if (a)
+  if (a) {
     free(atomic_load_explicit(&a->ext, memory_order_acquire));
+    free(a->sub);
+  }
   free(a);
 }
 

@@ -236,6 +236,7 @@ typedef struct lg_cell_run {
   ae__lg_ext *e;
   const uint32_t *L;
   uint32_t L_total;
+  ae__lg_sub *sub; /* its tracked tiles' rect counters, or NULL */
   uint64_t n[2], occluded, skipped;
 } lg_cell_run;
 
@@ -254,6 +255,49 @@ static void lg_flush_cells(ae_light_grid *g, lg_cell_run *runs) {
     if (n) ae__lg_mark_dirty(g, c->cell);
     c->cell = UINT32_MAX;
   }
+}
+
+/* A report in a tile whose sub-rectangles its cell tracks: adds its
+   estimate x (f, as added to the tile) and x^2 P_used(r | t) to the rect it
+   landed in (x, y: its pixel, x == UINT32_MAX when not found yet). */
+static void lg_report_sub(const ae_light_grid *g, uint32_t cell, const uint32_t *L,
+                          ae__lg_sub *sub, uint32_t t, const float dir[3], uint32_t x, uint32_t y,
+                          uint64_t f, uint32_t half) {
+  uint32_t k = 0;
+  while (k < sub->count && sub->tile[k] != t)
+    ++k;
+  if (k == sub->count)
+    return;
+  if (!f) { /* adds nothing to any rect: only counted, and no pixel to find */
+    atomic_fetch_add_explicit(&sub->n[k][half], 1, memory_order_relaxed);
+    return;
+  }
+  const ae__tables *tb = &g->sampler->tables;
+  const ae__tile *tl = &tb->tiles[t];
+  if (x == UINT32_MAX)
+    ae__world_dir_to_pixel(tb->map, dir, &x, &y);
+  if (x < tl->x0 || x >= tl->x0 + tl->w || y < tl->y0 || y >= tl->y0 + tl->h)
+    return; /* a caller's tile that does not hold the direction */
+  const uint32_t n = g->cfg.split_size, nr = n * n;
+  const uint32_t r = ae__lg_split_index(tl, n, x - tl->x0, y - tl->y0);
+  /* the rect probability it was drawn with: the committed split's, else
+     the rect's share of the tile's luminance */
+  const ae__lg_split *sp = L ? ae__lg_find_split(g, g->slot[cell], t) : NULL;
+  double p_r;
+  if (sp) {
+    p_r = (double)(sp->cdf[r] - (r ? sp->cdf[r - 1] : 0u)) / (double)sp->cdf[nr - 1];
+  } else {
+    uint32_t x0, y0, x1, y1;
+    ae__lg_split_rect(tl, n, r, &x0, &y0, &x1, &y1);
+    p_r = ae__units_d(ae__rect_units(tb, tl, x0, y0, x1, y1)) / ae__units_d(tl->units);
+  }
+  _Atomic uint64_t *v = sub->v + AE_LG_SUB_STRIDE * ((size_t)k * nr + r);
+  atomic_fetch_add_explicit(&sub->n[k][half], 1, memory_order_relaxed);
+  const double value = (double)f / AE_LG_FIXED_SCALE;
+  const uint64_t f2 = ae__lg_fixed(value * value * p_r);
+  atomic_fetch_add_explicit(&v[half], f, memory_order_relaxed);
+  if (f2)
+    atomic_fetch_add_explicit(&v[2 + half], f2, memory_order_relaxed);
 }
 
 ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_report *reports,
@@ -312,6 +356,7 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
         c->closed = grid->committed && grid->state[r->cell] == AE_CELL_UNOCCLUDED;
         c->L = ae__lg_cell_cdf(grid, r->cell);
         c->L_total = c->L ? ae__lg_cell_total(grid, r->cell, c->L) : 0;
+        c->sub = atomic_load_explicit(&grid->acc[r->cell], memory_order_acquire)->sub;
         c->n[0] = c->n[1] = c->occluded = c->skipped = 0;
       }
     }
@@ -319,11 +364,10 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
       ++c->skipped;
       continue;
     }
-    uint32_t t = r->tile;
+    uint32_t t = r->tile, px = UINT32_MAX, py = 0;
     if (t == AE_REPORT_TILE_UNKNOWN) {
-      uint32_t x, y;
-      ae__world_dir_to_pixel(s->tables.map, r->direction, &x, &y);
-      t = ae__tile_of(&s->tables, x, y);
+      ae__world_dir_to_pixel(s->tables.map, r->direction, &px, &py);
+      t = ae__tile_of(&s->tables, px, py);
     }
     const uint32_t half =
         ae__lg_report_half(r->cell, r->direction[0], r->direction[1], r->direction[2], r->pdf);
@@ -339,6 +383,8 @@ ae_status ae_light_grid_report_samples(ae_light_grid *grid, const ae_light_repor
       __builtin_prefetch(d->v, 1);
       ++ninc;
     }
+    if (c->sub && p_used > 0.0)
+      lg_report_sub(grid, r->cell, c->L, c->sub, t, r->direction, px, py, d->f, half);
     ++c->n[half];
     c->occluded += (uint64_t)occ;
   }

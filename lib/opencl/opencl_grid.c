@@ -7,6 +7,11 @@
 static ae_status grid_upload_committed(ae_opencl_grid *dg, const ae_light_grid *g,
                                        const char *fn) {
   ae_opencl *cl = dg->cl;
+  if (g->num_splits)
+    return ae_report_error(AE_ERROR_UNSUPPORTED,
+                           "%s: the grid has %u split tiles, which the device code does not "
+                           "sample (create the grid with split_tiles = 0)",
+                           fn, g->num_splits);
   ae_cl_grid hg;
   memset(&hg, 0, sizeof hg);
   for (int i = 0; i < 9; ++i)

@@ -57,6 +57,17 @@ def test_cell_info_and_states(sky_sampler, sky_map):
     assert ae.LIGHT_GRID_DEFAULTS["adaptive_cost"] == pytest.approx(1.05)
 
 
+def test_split_config(sky_sampler):
+    assert ae.LIGHT_GRID_DEFAULTS["split_tiles"] == 0
+    assert ae.LIGHT_GRID_DEFAULTS["split_size"] == 2
+    ae.LightGrid(sky_sampler, split_tiles=0)
+    ae.LightGrid(sky_sampler, split_tiles=16, split_size=4)
+    with pytest.raises(ae.InvalidArgumentError):
+        ae.LightGrid(sky_sampler, split_size=3)
+    with pytest.raises(ae.InvalidArgumentError):
+        ae.LightGrid(sky_sampler, split_tiles=17)
+
+
 def test_tile_from_direction_same_as_given(sky_sampler, sky_map):
     blobs = []
     for given in (True, False):

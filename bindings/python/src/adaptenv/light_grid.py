@@ -140,6 +140,9 @@ class LightGrid(c.Owned):
             learning (0: never).
         adaptive_cost: cost of a learned cell's next-event sample relative to
             a classical one; a cell adapts only when it gains more.
+        split_tiles: tiles per adaptive cell that may split into learned
+            sub-rectangles (0: off; at most 16).
+        split_size: sub-rectangles per side of a split tile (2 or 4).
 
     Every default is the C library's (``ae_light_grid_config_init``); see
     light_grid.h for the reasons behind them.
@@ -161,7 +164,9 @@ class LightGrid(c.Owned):
                  mis_compensation: Union[bool, int] = bool(_D["mis_compensation"]),
                  min_reports: int = _D["min_reports"],
                  unoccluded_reports: int = _D["unoccluded_reports"],
-                 adaptive_cost: float = _D["adaptive_cost"]) -> None:
+                 adaptive_cost: float = _D["adaptive_cost"],
+                 split_tiles: int = _D["split_tiles"],
+                 split_size: int = _D["split_size"]) -> None:
         if not isinstance(sampler, Sampler):
             raise TypeError(f"sampler: expected an adaptenv.Sampler, got {type(sampler).__name__}")
         cfg = c.new_config("ae_light_grid_config", lib.ae_light_grid_config_init, {
@@ -173,7 +178,8 @@ class LightGrid(c.Owned):
             "num_threads": num_threads,
             "mis_compensation": int(mis_compensation) if mis_compensation else 0,
             "min_reports": min_reports, "unoccluded_reports": unoccluded_reports,
-            "adaptive_cost": adaptive_cost})
+            "adaptive_cost": adaptive_cost, "split_tiles": split_tiles,
+            "split_size": split_size})
         sampler_h = sampler._h()
         out = ffi.new("ae_light_grid **")
         c.check(lib.ae_light_grid_create(sampler_h, cfg, out))

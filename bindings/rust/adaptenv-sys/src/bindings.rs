@@ -518,12 +518,14 @@ pub struct ae_light_grid_config {
     pub min_reports: u32,
     pub unoccluded_reports: u32,
     pub adaptive_cost: f32,
+    pub split_tiles: u32,
+    pub split_size: u32,
 }
 #[allow(clippy::unnecessary_operation, clippy::identity_op)]
 const _: () = {
     [
         "Size of ae_light_grid_config",
-    ][::core::mem::size_of::<ae_light_grid_config>() - 112usize];
+    ][::core::mem::size_of::<ae_light_grid_config>() - 120usize];
     [
         "Alignment of ae_light_grid_config",
     ][::core::mem::align_of::<ae_light_grid_config>() - 8usize];
@@ -578,6 +580,12 @@ const _: () = {
     [
         "Offset of field: ae_light_grid_config::adaptive_cost",
     ][::core::mem::offset_of!(ae_light_grid_config, adaptive_cost) - 108usize];
+    [
+        "Offset of field: ae_light_grid_config::split_tiles",
+    ][::core::mem::offset_of!(ae_light_grid_config, split_tiles) - 112usize];
+    [
+        "Offset of field: ae_light_grid_config::split_size",
+    ][::core::mem::offset_of!(ae_light_grid_config, split_size) - 116usize];
 };
 unsafe extern "C" {
     pub fn ae_light_grid_config_init(config: *mut ae_light_grid_config);

@@ -126,6 +126,16 @@ impl LightGridConfig {
         self.raw.adaptive_cost = c;
         self
     }
+    /// Tiles per adaptive cell that may split into learned sub-rectangles (0: off; <= 16).
+    pub fn split_tiles(mut self, n: u32) -> Self {
+        self.raw.split_tiles = n;
+        self
+    }
+    /// Sub-rectangles per side of a split tile (2 or 4).
+    pub fn split_size(mut self, n: u32) -> Self {
+        self.raw.split_size = n;
+        self
+    }
 
     pub fn get_camera_position(&self) -> [f32; 3] {
         self.raw.camera_position
@@ -175,6 +185,12 @@ impl LightGridConfig {
     }
     pub fn get_adaptive_cost(&self) -> f32 {
         self.raw.adaptive_cost
+    }
+    pub fn get_split_tiles(&self) -> u32 {
+        self.raw.split_tiles
+    }
+    pub fn get_split_size(&self) -> u32 {
+        self.raw.split_size
     }
     /// The C struct.
     pub fn as_raw(&self) -> &sys::ae_light_grid_config {

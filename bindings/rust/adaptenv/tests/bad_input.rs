@@ -137,6 +137,11 @@ fn light_grid_misuse() {
     let sampler = Sampler::with_config(&map, &SamplerConfig::new().tile_rows(4).tile_cols(8)).unwrap();
     assert!(LightGrid::with_config(&sampler, &LightGridConfig::new().cells(0, 4)).is_err());
     assert!(LightGrid::with_config(&sampler, &LightGridConfig::new().alpha(0.0)).is_err());
+    assert!(LightGrid::with_config(&sampler, &LightGridConfig::new().split_size(3)).is_err());
+    assert!(LightGrid::with_config(&sampler, &LightGridConfig::new().split_tiles(17)).is_err());
+    let split = LightGridConfig::new();
+    assert_eq!((split.get_split_tiles(), split.get_split_size()), (0, 2));
+    assert!(LightGrid::with_config(&sampler, &split.split_tiles(16).split_size(4)).is_ok());
     let mut grid = LightGrid::with_config(&sampler, &LightGridConfig::new().cells(8, 4)).unwrap();
     let rays = grid.learning_rays_vec(1).unwrap();
     assert!(!rays.is_empty());
