@@ -139,7 +139,6 @@ typedef __m256 MF;
 
 static inline VF vf_set1(float x) { return _mm256_set1_ps(x); }
 static inline VF vf_load(const float *p) { return _mm256_loadu_ps(p); }
-static inline void vf_store(float *p, VF v) { _mm256_storeu_ps(p, v); }
 static inline VF vf_add(VF a, VF b) { return _mm256_add_ps(a, b); }
 static inline VF vf_sub(VF a, VF b) { return _mm256_sub_ps(a, b); }
 static inline VF vf_mul(VF a, VF b) { return _mm256_mul_ps(a, b); }
@@ -162,7 +161,6 @@ static inline unsigned mf_bits(MF m) { return (unsigned)_mm256_movemask_ps(m); }
 static inline VF vf_gather(const float *base, VI idx) { return _mm256_i32gather_ps(base, idx, 4); }
 /* integral floats in [0, 2^31) <-> 32-bit integers */
 static inline VI vi_from_vf(VF a) { return _mm256_cvttps_epi32(a); }
-static inline VF vf_bits(VI a) { return _mm256_castsi256_ps(a); }
 static inline VI vi_bits(VF a) { return _mm256_castps_si256(a); }
 /* the lanes of m, 0 (and no read) elsewhere */
 static inline VI vi_gather_m(const uint32_t *base, VI idx, MI m) {

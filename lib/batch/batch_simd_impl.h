@@ -18,7 +18,7 @@
                         cell lookups only)
      AE_SIMD_VECTORS    integer vectors processed in lockstep per block
    Optional: AE_SIMD_FLOAT with float vectors VF, MF of AE_NLV lanes (vf_*,
-   mf_*, vi_from_vf, vf_bits, vi_bits, vi_or, vi_eq, mi_any, vi_gather_m,
+   mf_*, vi_from_vf, vi_bits, vi_or, vi_eq, mi_any, vi_gather_m,
    vf_gather, vf_load3, vf_load3_rows, vd_round_unsure): the classical pdf's
    float path and the vector argument check (AVX2 only so far).
 

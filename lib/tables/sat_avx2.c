@@ -25,22 +25,12 @@ static inline VQ vq_srl(VQ a, int n) { return _mm256_srli_epi64(a, n); }
 static inline VQ vq_sll(VQ a, int n) { return _mm256_slli_epi64(a, n); }
 static inline VQ vq_mul32(VQ a, VQ b) { return _mm256_mul_epu32(a, b); }
 static inline MQ vq_gt_s(VQ a, VQ b) { return _mm256_cmpgt_epi64(a, b); }
-static inline MQ vq_eq(VQ a, VQ b) { return _mm256_cmpeq_epi64(a, b); }
 static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm256_blendv_epi8(b, a, m); }
-static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm256_add_epi64(acc, _mm256_and_si256(m, v)); }
-static inline MQ mq_andnot(MQ a, MQ b) { return _mm256_andnot_si256(a, b); }
 static inline MQ mq_and(MQ a, MQ b) { return _mm256_and_si256(a, b); }
 static inline int mq_any(MQ m) { return !_mm256_testz_si256(m, m); }
 static inline MQ mq_from_md(__m256d m) { return _mm256_castpd_si256(m); }
 static inline VD vq_as_d(VQ a) { return _mm256_castsi256_pd(a); }
 static inline VQ vd_as_q(VD a) { return _mm256_castpd_si256(a); }
-static inline VQ vq_load_u32(const uint32_t *p) {
-  return _mm256_cvtepu32_epi64(_mm_loadu_si128((const __m128i *)(const void *)p));
-}
-static inline void vq_store_lo32(uint32_t *p, VQ v) {
-  const __m256i lo = _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6));
-  _mm_storeu_si128((__m128i *)(void *)p, _mm256_castsi256_si128(lo));
-}
 /* inclusive prefix sum of the 4 lanes: shifted in by one lane, then two */
 static inline VQ vq_scan(VQ x) {
   const __m256i z = _mm256_setzero_si256();
@@ -122,14 +112,7 @@ static inline VS vs_from_q(VQ v) {
   return _mm256_castsi256_si128(
       _mm256_permutevar8x32_epi32(v, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
 }
-static inline VS vs_scan(VS x) {
-  x = _mm_add_epi32(x, _mm_slli_si128(x, 4));
-  return _mm_add_epi32(x, _mm_slli_si128(x, 8));
-}
 static inline VS vs_add(VS a, VS b) { return _mm_add_epi32(a, b); }
-static inline VS vs_sub(VS a, VS b) { return _mm_sub_epi32(a, b); }
-static inline VS vs_set1(uint32_t x) { return _mm_set1_epi32((int)x); }
-static inline uint32_t vs_last(VS v) { return (uint32_t)_mm_extract_epi32(v, 3); }
 static inline VS vs_load(const uint32_t *p) { return _mm_loadu_si128((const __m128i *)(const void *)p); }
 static inline void vs_store(uint32_t *p, VS v) { _mm_storeu_si128((__m128i *)(void *)p, v); }
 

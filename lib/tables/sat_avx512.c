@@ -25,21 +25,12 @@ static inline VQ vq_srl(VQ a, int n) { return _mm512_srli_epi64(a, (unsigned)n);
 static inline VQ vq_sll(VQ a, int n) { return _mm512_slli_epi64(a, (unsigned)n); }
 static inline VQ vq_mul32(VQ a, VQ b) { return _mm512_mul_epu32(a, b); }
 static inline MQ vq_gt_s(VQ a, VQ b) { return _mm512_cmpgt_epi64_mask(a, b); }
-static inline MQ vq_eq(VQ a, VQ b) { return _mm512_cmpeq_epi64_mask(a, b); }
 static inline VQ vq_sel(MQ m, VQ a, VQ b) { return _mm512_mask_blend_epi64(m, b, a); }
-static inline VQ vq_add_masked(VQ acc, MQ m, VQ v) { return _mm512_mask_add_epi64(acc, m, acc, v); }
-static inline MQ mq_andnot(MQ a, MQ b) { return (MQ)(~a & b); }
 static inline MQ mq_and(MQ a, MQ b) { return (MQ)(a & b); }
 static inline int mq_any(MQ m) { return m != 0; }
 static inline MQ mq_from_md(__mmask8 m) { return m; }
 static inline VD vq_as_d(VQ a) { return _mm512_castsi512_pd(a); }
 static inline VQ vd_as_q(VD a) { return _mm512_castpd_si512(a); }
-static inline VQ vq_load_u32(const uint32_t *p) {
-  return _mm512_cvtepu32_epi64(_mm256_loadu_si256((const __m256i *)(const void *)p));
-}
-static inline void vq_store_lo32(uint32_t *p, VQ v) {
-  _mm256_storeu_si256((__m256i *)(void *)p, _mm512_cvtepi64_epi32(v));
-}
 /* inclusive prefix sum of the 8 lanes: shifted in by 1, 2, then 4 lanes */
 static inline VQ vq_scan(VQ x) {
   const __m512i z = _mm512_setzero_si512();
@@ -86,16 +77,7 @@ static inline VQ vq_and(VQ a, VQ b) { return _mm512_and_si512(a, b); }
 static inline VQ vq_and_m(MQ m, VQ v) { return _mm512_maskz_mov_epi64(m, v); }
 static inline VQ vq_eq_m(VQ a, VQ b) { return _mm512_movm_epi64(_mm512_cmpeq_epi64_mask(a, b)); }
 static inline VS vs_from_q(VQ v) { return _mm512_cvtepi64_epi32(v); }
-static inline VS vs_scan(VS x) {
-  const __m256i z = _mm256_setzero_si256();
-  x = _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 7));
-  x = _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 6));
-  return _mm256_add_epi32(x, _mm256_alignr_epi32(x, z, 4));
-}
 static inline VS vs_add(VS a, VS b) { return _mm256_add_epi32(a, b); }
-static inline VS vs_sub(VS a, VS b) { return _mm256_sub_epi32(a, b); }
-static inline VS vs_set1(uint32_t x) { return _mm256_set1_epi32((int)x); }
-static inline uint32_t vs_last(VS v) { return (uint32_t)_mm256_extract_epi32(v, 7); }
 static inline VS vs_load(const uint32_t *p) { return _mm256_loadu_si256((const __m256i *)(const void *)p); }
 static inline void vs_store(uint32_t *p, VS v) { _mm256_storeu_si256((__m256i *)(void *)p, v); }
 

@@ -4,10 +4,10 @@
 
    Required: AE_SAT_FN(name); AE_QLV lanes; VQ (u64), MQ (its mask), VD (double)
    with vq_load vq_store vq_set1 vq_add vq_sub vq_and vq_or vq_srl vq_sll
-   vq_mul32 vq_gt_s vq_eq vq_sel vq_add_masked vq_scan (inclusive prefix sum)
-   vq_bcast_last vq_last mq_from_md vq_as_d vd_as_q vq_hsum vd_set1 vd_add
-   vd_sub vd_mul vd_max vd_hmax vd_floor vd_gt vd_load_f32 vd_load_rgb; VS
-   (AE_QLV lanes of u32) with vs_from_q vs_add vs_sub vs_set1 vs_load
+   vq_mul32 vq_gt_s vq_sel vq_and_m vq_eq_m vq_scan (inclusive prefix sum)
+   vq_bcast_last vq_last mq_and mq_any mq_from_md vq_as_d vd_as_q vq_hsum
+   vd_set1 vd_add vd_sub vd_mul vd_max vd_hmax vd_floor vd_gt vd_load_f32
+   vd_load_rgb; VS (AE_QLV lanes of u32) with vs_from_q vs_add vs_load
    vs_store.
 
    Same IEEE operations as the scalar loops (no FMA), exact integers. */
