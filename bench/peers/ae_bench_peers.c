@@ -42,6 +42,9 @@
      grid_batch_sample_random_cells_over_classical: a full 100 x 50 light grid
      (every cell learned a different half-space visibility) sampled with
      random cells, rate over the classical sampler's on the same u;
+     grid_pdf_random_cells_over_classical and
+     grid_batch_pdf_random_cells_over_classical: its pdfs of the random
+     directions with those cells, over the classical pdfs of them;
    - table_bytes_per_px_{adaptenv,pbrt}.
    Last, summary_* lines: the worst ratio of each kind over every map and
    size, against the targets (sample, pdf >= 1.5x pbrt; build <= 0.7x pbrt
@@ -153,6 +156,8 @@ static worst g_worst[] = {
     {"build_over_floor_wall", 0, 2.0, 0, "", 0},
     {"grid_sample_random_cells_over_classical", 1, 0.8, 0, "", 0},
     {"grid_batch_sample_random_cells_over_classical", 1, 0.8, 0, "", 0},
+    {"grid_pdf_random_cells_over_classical", 1, 0.8, 0, "", 0},
+    {"grid_batch_pdf_random_cells_over_classical", 1, 0.8, 0, "", 0},
 };
 #define NWORST (sizeof g_worst / sizeof g_worst[0])
 
@@ -548,7 +553,7 @@ static void bench_map(const char *map_name, uint32_t w, uint32_t h, const opts *
     CHECK(ae_light_grid_get_info(g, &gi));
     fig1("grid_cells_adaptive", gi.cells_adaptive);
     for (uint32_t i = 0; i < N; ++i) cells[i] = (uint32_t)(aet_rng_next_u64(&rng) % gi.num_cells);
-    double rs[MAX_REPEAT], rbt[MAX_REPEAT];
+    double rs[MAX_REPEAT], rbt[MAX_REPEAT], rps[MAX_REPEAT], rpb[MAX_REPEAT];
     for (int r = 0; r < R; ++r) {
       double tc = 0, tg = 0;
       float acc = 0;
@@ -581,10 +586,43 @@ static void bench_map(const char *map_name, uint32_t w, uint32_t h, const opts *
         }
       }
       rbt[r] = tc / tg;
+      /* pdfs of the random directions, the same cells */
+      for (int k = 0; k < 2; ++k) {
+        double c0 = cpu_now();
+        if ((k + r) % 2 == 0) {
+          for (uint32_t i = 0; i < N; ++i) {
+            float p;
+            ae_sampler_pdf(s, rnd + 3 * i, &p);
+            acc += p;
+          }
+          tc = cpu_now() - c0;
+        } else {
+          for (uint32_t i = 0; i < N; ++i) {
+            float p;
+            ae_light_grid_pdf(g, cells[i], rnd + 3 * i, &p);
+            acc += p;
+          }
+          tg = cpu_now() - c0;
+        }
+      }
+      rps[r] = tc / tg;
+      for (int k = 0; k < 2; ++k) {
+        double c0 = cpu_now();
+        if ((k + r) % 2 == 0) {
+          CHECK(ae_sampler_pdf_batch(s, N, &bd_rnd, back, 1, NULL));
+          tc = cpu_now() - c0;
+        } else {
+          CHECK(ae_light_grid_pdf_batch(g, N, cells, 1, &bd_rnd, back, 1, NULL));
+          tg = cpu_now() - c0;
+        }
+      }
+      rpb[r] = tc / tg;
       g_sink += acc + back[N / 3];
     }
     ratio_figs("grid_sample_random_cells_over_classical", rs, R);
     ratio_figs("grid_batch_sample_random_cells_over_classical", rbt, R);
+    ratio_figs("grid_pdf_random_cells_over_classical", rps, R);
+    ratio_figs("grid_batch_pdf_random_cells_over_classical", rpb, R);
     ae_light_grid_release(g);
   }
 
