@@ -476,6 +476,24 @@ static inline float ae__lg_pdf_of(const ae_light_grid *g, uint32_t cell, const f
     return ae__pdf_of(s, dir);
   uint32_t x, y;
   ae__world_dir_to_pixel(s->tables.map, dir, &x, &y);
+  if (s->pdf_tiles) {
+    /* the classical pdf's lookups (no divisions; 32-bit, non-constant
+       tables): the same tile, units and operations as below */
+    const ae__pdf_col c = s->pdf_cols[x];
+    const ae__pdf_row r = s->pdf_rows[y];
+    const uint32_t tile = r.tile + c.tile;
+    const ae__pdf_tile *pt = &s->pdf_tiles[tile];
+    if (!(pt->units > 0.0))
+      return 0.0f;
+    const double p =
+        ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
+    if (!(p > 0.0))
+      return 0.0f;
+    if (!ae__lg_find_split(g, g->slot[cell], tile)) {
+      const uint32_t q = ae__pdf_lookup_units(&s->tables, pt, c.local, r.local);
+      return (float)(p * (((double)q / pt->units) / r.omega));
+    }
+  }
   uint32_t tile = ae__tile_of(&s->tables, x, y);
   double p = ae__lg_tile_prob_t(cdf, g->num_tiles, tile, ae__lg_cell_total(g, cell, cdf));
   if (s->tables.constant)

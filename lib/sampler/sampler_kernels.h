@@ -340,6 +340,24 @@ static inline void ae__sample_bits(const ae_sampler *s, uint32_t U0, uint32_t U1
   out->pixel_y = y;
 }
 
+/* Units of tile-local pixel (lx, ly) of a tile with units, through its pdf
+   lookup record (32-bit tables): ae__rect_units' integer from the pixel's
+   own prefix-sum entries. */
+static inline uint32_t ae__pdf_lookup_units(const ae__tables *tb, const ae__pdf_tile *pt,
+                                            uint32_t lx, uint32_t ly) {
+  const uint32_t w = pt->w;
+  const uint32_t *e = tb->table + pt->offset + (uint64_t)ly * w + lx;
+  uint32_t q = e[0]; /* inclusive prefix sums: wrapping arithmetic is exact */
+  if (lx)
+    q -= e[-1];
+  if (ly) {
+    q -= e[-(int64_t)w];
+    if (lx)
+      q += e[-(int64_t)w - 1];
+  }
+  return q;
+}
+
 /* The whole of ae_sampler_pdf after its argument checks (dir finite, non-zero). */
 static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
   const ae__tables *tb = &s->tables;
@@ -354,16 +372,7 @@ static inline float ae__pdf_of(const ae_sampler *s, const float dir[3]) {
     const ae__pdf_tile *pt = &s->pdf_tiles[r.tile + c.tile];
     if (!(pt->units > 0.0))
       return 0.0f;
-    const uint32_t w = pt->w;
-    const uint32_t *e = tb->table + pt->offset + (uint64_t)r.local * w + c.local;
-    uint32_t q = e[0]; /* inclusive prefix sums: wrapping arithmetic is exact */
-    if (c.local)
-      q -= e[-1];
-    if (r.local) {
-      q -= e[-(int64_t)w];
-      if (c.local)
-        q += e[-(int64_t)w - 1];
-    }
+    const uint32_t q = ae__pdf_lookup_units(tb, pt, c.local, r.local);
     return (float)(pt->tile_p * ((double)q / pt->units) / r.omega);
   }
   uint32_t tile = ae__tile_of(tb, x, y);
