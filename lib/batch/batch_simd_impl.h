@@ -562,11 +562,147 @@ static const uint32_t *AE_SIMD_FN(grid_tops)(const ae_light_grid *g) {
   return g->cell_total ? g->cell_total : g->cdf;
 }
 
+#ifdef AE_SIMD_FLOAT
+/* ---- direction -> pixel in float lanes (the classical and the grid's pdf) ---- */
+
+/* atan(num / den) for 0 <= num <= den, den > 0: Cephes' atanf (reduced
+   by pi/4 above tan(pi/8)), within 2e-7 rad (NaN where den is 0). */
+static inline VF AE_SIMD_FN(atanf01)(VF num, VF den) {
+  const MF big = vf_gt(num, vf_mul(vf_set1(0.41421356237f), den));
+  const VF xr = vf_div(vf_sel(big, vf_sub(num, den), num), vf_sel(big, vf_add(num, den), den));
+  const VF z = vf_mul(xr, xr);
+  VF p = vf_fma(z, vf_set1(8.05374449538e-2f), vf_set1(-1.38776856032e-1f));
+  p = vf_fma(z, p, vf_set1(1.99777106478e-1f));
+  p = vf_fma(z, p, vf_set1(-3.33329491539e-1f));
+  const VF a = vf_fma(vf_mul(p, z), xr, xr);
+  return vf_add(a, vf_keep(big, vf_set1(0.785398163397f)));
+}
+
+/* Whether the float path may map this map's directions: unrotated, sizes
+   where the tile arithmetic below is exact in float (tiles x size < 2^22)
+   and the margins stay small, a table of at least two entries (the
+   zero-tile lanes read entry 1). */
+static int AE_SIMD_FN(pdf_float_ok)(const ae_sampler *s) {
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  return s->batch_pdf_tiles && !m->rotated && m->width <= (1u << 20) && m->height <= (1u << 20) &&
+         (uint64_t)m->width * tb->tile_cols < (1u << 22) &&
+         (uint64_t)m->height * tb->tile_rows < (1u << 22) && tb->table_entries >= 2;
+}
+
+/* The map's constants of pdff_map, as vectors made once per call. */
+typedef struct AE_SIMD_FN(pdff_consts) {
+  VF mu, mu1, mv, mv1, k, nk, kh, nkh, w, w14, w12, w34, h, h12, wm1, hm1;
+  VF tr, trh, tc, tch, inv_w, inv_h, inv_tr, inv_tc, wh, hh;
+  VI cols;
+} AE_SIMD_FN(pdff_consts);
+
+static inline AE_SIMD_FN(pdff_consts) AE_SIMD_FN(pdff_init)(const ae_sampler *s) {
+  AE_SIMD_FN(pdff_consts) c, *k = &c;
+  const ae__tables *tb = &s->tables;
+  const ae_envmap *m = tb->map;
+  const float W = (float)m->width, H = (float)m->height;
+  const float TR = (float)tb->tile_rows, TC = (float)tb->tile_cols;
+  /* Error bounds (radians, then pixels): atan within 2e-7, its argument
+     and hyp within 3 float roundings (under 2e-7 rad more); fu = c W +- a K
+     with c W exact adds K's rounding and one of its own (6e-8 W each): fu
+     within 1.1e-7 W, fv within 1.7e-7 H. The margins take twice those. */
+  const float Mu = 2.2e-7f * W + 0x1p-20f, Mv = 3.4e-7f * H + 0x1p-20f;
+  const float K = (float)(W / (2.0 * AE_PI)), KH = (float)(H / AE_PI);
+  k->mu = vf_set1(Mu);
+  k->mu1 = vf_set1(1.0f - Mu);
+  k->mv = vf_set1(Mv);
+  k->mv1 = vf_set1(1.0f - Mv);
+  k->k = vf_set1(K);
+  k->nk = vf_set1(-K);
+  k->kh = vf_set1(KH);
+  k->nkh = vf_set1(-KH);
+  k->w = vf_set1(W);
+  k->w14 = vf_set1(0.25f * W);
+  k->w12 = vf_set1(0.5f * W);
+  k->w34 = vf_set1(0.75f * W);
+  k->h = vf_set1(H);
+  k->h12 = vf_set1(0.5f * H);
+  k->wm1 = vf_set1(W - 1.0f);
+  k->hm1 = vf_set1(H - 1.0f);
+  k->tr = vf_set1(TR);
+  k->trh = vf_set1(TR - 0.5f);
+  k->tc = vf_set1(TC);
+  k->tch = vf_set1(TC - 0.5f);
+  k->inv_w = vf_set1(1.0f / W);
+  k->inv_h = vf_set1(1.0f / H);
+  k->inv_tr = vf_set1(1.0f / TR);
+  k->inv_tc = vf_set1(1.0f / TC);
+  k->wh = vf_set1(W + 0.5f);
+  k->hh = vf_set1(0.5f);
+  k->cols = vi_set1(tb->tile_cols);
+  return c;
+}
+
+/* Direction -> pixel and tile of one vector in float lanes: the pixel
+   (0, 0 where not ok), its tile row and column; ok: lanes whose float
+   pixel is the scalar one. */
+typedef struct {
+  VF px, py, tr, tc;
+  MF ok;
+} AE_SIMD_FN(pdff_pix);
+
+static inline AE_SIMD_FN(pdff_pix) AE_SIMD_FN(pdff_pixel)(const AE_SIMD_FN(pdff_consts) *k,
+                                                          VF x, VF y, VF z) {
+  const VF zerof = vf_set1(0.0f);
+  const VF ax = vf_abs(x), ay = vf_abs(y), az = vf_abs(z);
+  /* no square below overflows there, and one that underflows is too small
+     to move hyp (where hyp itself is that small the row margin fails) */
+  const VF mx = vf_max(vf_max(ax, ay), az);
+  const MF inr = mf_and(vf_gt(mx, vf_set1(0x1p-30f)), vf_lt(mx, vf_set1(0x1p30f)));
+  const MF xneg = vf_lt(x, zerof), yneg = vf_lt(y, zerof), zneg = vf_lt(z, zerof);
+  /* u = 0.5 - atan2(x, z) / 2 pi as c + s a / 2 pi, a = atan(min / max) of
+     |x|, |z|: c in {0, 1/4, 1/2, 3/4, 1}, s = +1 where an odd number of
+     (|x| > |z|, z < 0, x < 0) hold */
+  const MF swap = vf_gt(ax, az);
+  const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
+  const VF cu = vf_sel(swap, vf_sel(xneg, k->w34, k->w14),
+                       vf_sel(zneg, vf_keep(xneg, k->w), k->w12));
+  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), k->k, k->nk);
+  const VF fu = vf_fma(a, su, cu);
+  /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
+     hyp > |y| and y < 0 both hold or neither */
+  const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
+  const MF tswap = vf_gt(hyp, ay);
+  const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
+  const VF cv = vf_sel(tswap, k->h12, vf_keep(yneg, k->h));
+  const VF sv = vf_sel(mf_xor(tswap, yneg), k->nkh, k->kh);
+  const VF fv = vf_fma(b, sv, cv);
+  const VF fx = vf_floor(fu), fy = vf_floor(fv);
+  const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
+  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, k->mu), vf_lt(ru, k->mu1)),
+                              mf_and(vf_gt(rv, k->mv), vf_lt(rv, k->mv1))),
+                       inr);
+  /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
+  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), k->wm1));
+  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), k->hm1));
+  /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
+     (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
+     an integer, the two roundings move it less); the tile's first column
+     floor(c W / cols) the same way */
+  const VF tr = vf_floor(vf_mul(vf_fma(py, k->tr, k->trh), k->inv_h));
+  const VF tc = vf_floor(vf_mul(vf_fma(px, k->tc, k->tch), k->inv_w));
+  AE_SIMD_FN(pdff_pix) P = {px, py, tr, tc, ok};
+  return P;
+}
+
+#endif
+
+struct AE_SIMD_FN(pdff_consts); /* defined where AE_SIMD_FLOAT */
+
 /* Direction -> pixel -> table entries of a block of directions
-   [i0, i0 + cnt); lanes past cnt repeat lane 0. */
+   [i0, i0 + cnt); lanes past cnt repeat lane 0. fk: the float lanes'
+   constants where pdf_float_ok (their ok lanes' pixels are the scalar
+   ones), or NULL for the double lanes. */
 static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
                                   const uint32_t *cells, size_t cs, size_t i0, size_t cnt,
                                   const ae_batch_directions *d, size_t ds,
+                                  const struct AE_SIMD_FN(pdff_consts) *fk,
                                   AE_SIMD_FN(pdf_block) *B) {
   const ae__tables *tb = &s->tables;
   const ae_envmap *m = tb->map;
@@ -577,7 +713,7 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
   /* whole blocks of packed arrays are read by vector loads */
   const int packed = ds == 1 && cnt == AE_NL;
   double w[3][AE_NL];
-  if (!packed)
+  if (!packed && !fk)
     for (size_t k = 0; k < AE_NL; ++k) {
       const size_t i = (i0 + (k < cnt ? k : 0)) * ds;
       w[0][k] = (double)d->x[i];
@@ -586,57 +722,87 @@ static void AE_SIMD_FN(pdf_front)(const ae_sampler *s, const ae_light_grid *g,
     }
   uint32_t px[AE_NL];
   uint64_t okm = 0;
-  for (int c = 0; c < AE_NL; c += AE_DLV) {
-    VD a0, a1, a2;
-    if (packed) {
-      a0 = vd_load_f(d->x + i0 + c);
-      a1 = vd_load_f(d->y + i0 + c);
-      a2 = vd_load_f(d->z + i0 + c);
-    } else {
-      a0 = vd_load(w[0] + c);
-      a1 = vd_load(w[1] + c);
-      a2 = vd_load(w[2] + c);
+#ifdef AE_SIMD_FLOAT
+  if (fk)
+    for (int v = 0; v < AE_NL; v += AE_NLV) {
+      VF x, y, z;
+      if (packed) {
+        x = vf_load(d->x + i0 + v);
+        y = vf_load(d->y + i0 + v);
+        z = vf_load(d->z + i0 + v);
+      } else {
+        float f[3][AE_NLV];
+        for (int k = 0; k < AE_NLV; ++k) {
+          const size_t i = (i0 + ((size_t)(v + k) < cnt ? (size_t)(v + k) : 0)) * ds;
+          f[0][k] = d->x[i];
+          f[1][k] = d->y[i];
+          f[2][k] = d->z[i];
+        }
+        x = vf_load(f[0]);
+        y = vf_load(f[1]);
+        z = vf_load(f[2]);
+      }
+      const AE_SIMD_FN(pdff_pix) P = AE_SIMD_FN(pdff_pixel)(fk, x, y, z);
+      okm |= (uint64_t)mf_bits(P.ok) << v;
+      vi_store(px + v, vi_from_vf(P.px));
+      vi_store(B->py + v, vi_from_vf(P.py));
+      vi_store(B->tile + v, vi_add(vi_mullo(vi_from_vf(P.tr), fk->cols), vi_from_vf(P.tc)));
     }
-    if (rotated) {
-      VD b[3];
-      for (int k = 0; k < 3; ++k)
-        b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
-                             vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
-                      vd_mul(vd_set1((double)R[3 * k + 2]), a2));
-      a0 = b[0];
-      a1 = b[1];
-      a2 = b[2];
+  else
+#endif
+  {
+    for (int c = 0; c < AE_NL; c += AE_DLV) {
+      VD a0, a1, a2;
+      if (packed) {
+        a0 = vd_load_f(d->x + i0 + c);
+        a1 = vd_load_f(d->y + i0 + c);
+        a2 = vd_load_f(d->z + i0 + c);
+      } else {
+        a0 = vd_load(w[0] + c);
+        a1 = vd_load(w[1] + c);
+        a2 = vd_load(w[2] + c);
+      }
+      if (rotated) {
+        VD b[3];
+        for (int k = 0; k < 3; ++k)
+          b[k] = vd_add(vd_add(vd_mul(vd_set1((double)R[3 * k]), a0),
+                               vd_mul(vd_set1((double)R[3 * k + 1]), a1)),
+                        vd_mul(vd_set1((double)R[3 * k + 2]), a2));
+        a0 = b[0];
+        a1 = b[1];
+        a2 = b[2];
+      }
+      const VD phi = AE_SIMD_FN(atan2)(a0, a2);
+      const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
+      const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
+      const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
+      /* multiplications by the reciprocals: lanes this could move across a
+         pixel edge fail the margin test below and take the scalar path */
+      const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
+      const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
+      const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
+      const VD fx = vd_floor(fu), fy = vd_floor(fv);
+      const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
+      const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
+      const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
+                                  md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
+                           md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
+      okm |= (uint64_t)md_bits(ok) << c;
+      /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
+      VD x = vd_max(fx, vd_set1(0.0));
+      x = vd_keep(md_and(ok, vd_lt(x, vd_set1(W))), x);
+      VD y = vd_max(fy, vd_set1(0.0));
+      y = vd_keep(ok, vd_min(y, vd_set1(H - 1.0)));
+      /* tile_of: floor(((y + 1) * rows - 1) / H), the same for columns (all
+         products exact) */
+      const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
+                                            vd_set1(0.5)), 1.0 / H);
+      const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
+                                            vd_set1(0.5)), 1.0 / W);
+      vd_store_u32(px + c, x);
+      vd_store_u32(B->py + c, y);
+      vd_store_u32(B->tile + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
     }
-    const VD phi = AE_SIMD_FN(atan2)(a0, a2);
-    const VD h2 = vd_add(vd_mul(a0, a0), vd_mul(a2, a2));
-    const VD hyp = vd_mul(h2, vd_rsqrt(h2)); /* NaN or 0 where h2 is 0 or tiny: scalar path */
-    const VD theta = AE_SIMD_FN(atan2)(hyp, a1);
-    /* multiplications by the reciprocals: lanes this could move across a
-       pixel edge fail the margin test below and take the scalar path */
-    const VD uu = vd_sub(vd_set1(0.5), vd_mul(phi, vd_set1(1.0 / (2.0 * AE_PI))));
-    const VD vv = vd_mul(theta, vd_set1(1.0 / AE_PI));
-    const VD fu = vd_mul(uu, vd_set1(W)), fv = vd_mul(vv, vd_set1(H));
-    const VD fx = vd_floor(fu), fy = vd_floor(fv);
-    const VD ru = vd_sub(fu, fx), rv = vd_sub(fv, fy);
-    const VD lo = vd_set1(AE_PIXEL_MARGIN), hi = vd_set1(1.0 - AE_PIXEL_MARGIN);
-    const MD ok = md_and(md_and(md_and(vd_gt(ru, lo), vd_lt(ru, hi)),
-                                md_and(vd_gt(rv, lo), vd_lt(rv, hi))),
-                         md_and(vd_gt(hyp, vd_set1(1e-300)), AE_SIMD_FN(in_range)(a0, a1, a2)));
-    okm |= (uint64_t)md_bits(ok) << c;
-    /* the scalar clamps: x in [0, W) with W -> 0, y in [0, H - 1] */
-    VD x = vd_max(fx, vd_set1(0.0));
-    x = vd_keep(md_and(ok, vd_lt(x, vd_set1(W))), x);
-    VD y = vd_max(fy, vd_set1(0.0));
-    y = vd_keep(ok, vd_min(y, vd_set1(H - 1.0)));
-    /* tile_of: floor(((y + 1) * rows - 1) / H), the same for columns (all
-       products exact) */
-    const VD tr = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(y, vd_set1(1.0)), vd_set1(TR)),
-                                          vd_set1(0.5)), 1.0 / H);
-    const VD tc = AE_SIMD_FN(idiv)(vd_sub(vd_mul(vd_add(x, vd_set1(1.0)), vd_set1(TC)),
-                                          vd_set1(0.5)), 1.0 / W);
-    vd_store_u32(px + c, x);
-    vd_store_u32(B->py + c, y);
-    vd_store_u32(B->tile + c, vd_add(vd_mul(tr, vd_set1(TC)), tc));
   }
   B->ok = okm;
   /* the pixel's entry in its tile's table and the one above it (lanes of a
@@ -788,10 +954,20 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
                                  const ae_batch_directions *d, float *pdf, size_t pdf_stride) {
   const size_t ds = d->stride ? d->stride : 1, ps = pdf_stride ? pdf_stride : 1;
   AE_SIMD_FN(pdf_block) blk[AE_PDF_AHEAD + 1];
+  const struct AE_SIMD_FN(pdff_consts) *fk = NULL;
+#ifdef AE_SIMD_FLOAT
+  /* the grid's lanes map directions to pixels as the classical float path
+     does (the classical pdf comes here only where that path may not) */
+  AE_SIMD_FN(pdff_consts) K;
+  if (AE_SIMD_FN(pdf_float_ok)(s)) {
+    K = AE_SIMD_FN(pdff_init)(s);
+    fk = &K;
+  }
+#endif
   for (size_t step = 0;; ++step) {
     const size_t f0 = begin + step * AE_NL;
     if (f0 < end)
-      AE_SIMD_FN(pdf_front)(s, g, cells, cs, f0, end - f0 < AE_NL ? end - f0 : AE_NL, d, ds,
+      AE_SIMD_FN(pdf_front)(s, g, cells, cs, f0, end - f0 < AE_NL ? end - f0 : AE_NL, d, ds, fk,
                             &blk[step % (AE_PDF_AHEAD + 1)]);
     if (step < AE_PDF_AHEAD)
       continue;
@@ -815,31 +991,6 @@ static void AE_SIMD_FN(pdf_impl)(const ae_sampler *s, const ae_light_grid *g,
    against the scalar path's rounding (pdff_eval): bit-identical to
    ae__pdf_of. */
 
-/* atan(num / den) for 0 <= num <= den, den > 0: Cephes' atanf (reduced
-   by pi/4 above tan(pi/8)), within 2e-7 rad (NaN where den is 0). */
-static inline VF AE_SIMD_FN(atanf01)(VF num, VF den) {
-  const MF big = vf_gt(num, vf_mul(vf_set1(0.41421356237f), den));
-  const VF xr = vf_div(vf_sel(big, vf_sub(num, den), num), vf_sel(big, vf_add(num, den), den));
-  const VF z = vf_mul(xr, xr);
-  VF p = vf_fma(z, vf_set1(8.05374449538e-2f), vf_set1(-1.38776856032e-1f));
-  p = vf_fma(z, p, vf_set1(1.99777106478e-1f));
-  p = vf_fma(z, p, vf_set1(-3.33329491539e-1f));
-  const VF a = vf_fma(vf_mul(p, z), xr, xr);
-  return vf_add(a, vf_keep(big, vf_set1(0.785398163397f)));
-}
-
-/* Whether the float path may map this map's directions: unrotated, sizes
-   where the tile arithmetic below is exact in float (tiles x size < 2^22)
-   and the margins stay small, a table of at least two entries (the
-   zero-tile lanes read entry 1). */
-static int AE_SIMD_FN(pdf_float_ok)(const ae_sampler *s) {
-  const ae__tables *tb = &s->tables;
-  const ae_envmap *m = tb->map;
-  return s->batch_pdf_tiles && !m->rotated && m->width <= (1u << 20) && m->height <= (1u << 20) &&
-         (uint64_t)m->width * tb->tile_cols < (1u << 22) &&
-         (uint64_t)m->height * tb->tile_rows < (1u << 22) && tb->table_entries >= 2;
-}
-
 /* One vector of directions mapped to its pixel's table entries. */
 typedef struct {
   VI a;       /* the pixel's entry (entry 1 in a tile without energy) */
@@ -851,98 +1002,14 @@ typedef struct {
   unsigned ok; /* bit k: lane k's float pixel is the scalar one */
 } AE_SIMD_FN(pdff_lanes);
 
-/* The map's constants of pdff_map, as vectors made once per call. */
-typedef struct {
-  VF mu, mu1, mv, mv1, k, nk, kh, nkh, w, w14, w12, w34, h, h12, wm1, hm1;
-  VF tr, trh, tc, tch, inv_w, inv_h, inv_tr, inv_tc, wh, hh;
-  VI cols;
-} AE_SIMD_FN(pdff_consts);
-
-static inline AE_SIMD_FN(pdff_consts) AE_SIMD_FN(pdff_init)(const ae_sampler *s) {
-  AE_SIMD_FN(pdff_consts) c, *k = &c;
-  const ae__tables *tb = &s->tables;
-  const ae_envmap *m = tb->map;
-  const float W = (float)m->width, H = (float)m->height;
-  const float TR = (float)tb->tile_rows, TC = (float)tb->tile_cols;
-  /* Error bounds (radians, then pixels): atan within 2e-7, its argument
-     and hyp within 3 float roundings (under 2e-7 rad more); fu = c W +- a K
-     with c W exact adds K's rounding and one of its own (6e-8 W each): fu
-     within 1.1e-7 W, fv within 1.7e-7 H. The margins take twice those. */
-  const float Mu = 2.2e-7f * W + 0x1p-20f, Mv = 3.4e-7f * H + 0x1p-20f;
-  const float K = (float)(W / (2.0 * AE_PI)), KH = (float)(H / AE_PI);
-  k->mu = vf_set1(Mu);
-  k->mu1 = vf_set1(1.0f - Mu);
-  k->mv = vf_set1(Mv);
-  k->mv1 = vf_set1(1.0f - Mv);
-  k->k = vf_set1(K);
-  k->nk = vf_set1(-K);
-  k->kh = vf_set1(KH);
-  k->nkh = vf_set1(-KH);
-  k->w = vf_set1(W);
-  k->w14 = vf_set1(0.25f * W);
-  k->w12 = vf_set1(0.5f * W);
-  k->w34 = vf_set1(0.75f * W);
-  k->h = vf_set1(H);
-  k->h12 = vf_set1(0.5f * H);
-  k->wm1 = vf_set1(W - 1.0f);
-  k->hm1 = vf_set1(H - 1.0f);
-  k->tr = vf_set1(TR);
-  k->trh = vf_set1(TR - 0.5f);
-  k->tc = vf_set1(TC);
-  k->tch = vf_set1(TC - 0.5f);
-  k->inv_w = vf_set1(1.0f / W);
-  k->inv_h = vf_set1(1.0f / H);
-  k->inv_tr = vf_set1(1.0f / TR);
-  k->inv_tc = vf_set1(1.0f / TC);
-  k->wh = vf_set1(W + 0.5f);
-  k->hh = vf_set1(0.5f);
-  k->cols = vi_set1(tb->tile_cols);
-  return c;
-}
-
 static inline AE_SIMD_FN(pdff_lanes) AE_SIMD_FN(pdff_map)(const ae_sampler *s,
                                                           const AE_SIMD_FN(pdff_consts) *k,
                                                           VF x, VF y, VF z) {
   const VF zerof = vf_set1(0.0f);
-  const VF ax = vf_abs(x), ay = vf_abs(y), az = vf_abs(z);
-  /* no square below overflows there, and one that underflows is too small
-     to move hyp (where hyp itself is that small the row margin fails) */
-  const VF mx = vf_max(vf_max(ax, ay), az);
-  const MF inr = mf_and(vf_gt(mx, vf_set1(0x1p-30f)), vf_lt(mx, vf_set1(0x1p30f)));
-  const MF xneg = vf_lt(x, zerof), yneg = vf_lt(y, zerof), zneg = vf_lt(z, zerof);
-  /* u = 0.5 - atan2(x, z) / 2 pi as c + s a / 2 pi, a = atan(min / max) of
-     |x|, |z|: c in {0, 1/4, 1/2, 3/4, 1}, s = +1 where an odd number of
-     (|x| > |z|, z < 0, x < 0) hold */
-  const MF swap = vf_gt(ax, az);
-  const VF a = AE_SIMD_FN(atanf01)(vf_min(ax, az), vf_max(ax, az));
-  const VF cu = vf_sel(swap, vf_sel(xneg, k->w34, k->w14),
-                       vf_sel(zneg, vf_keep(xneg, k->w), k->w12));
-  const VF su = vf_sel(mf_xor(mf_xor(swap, zneg), xneg), k->k, k->nk);
-  const VF fu = vf_fma(a, su, cu);
-  /* theta = atan2(hyp, y) as c + s b, c in {0, pi/2, pi}, s = +1 where
-     hyp > |y| and y < 0 both hold or neither */
-  const VF hyp = vf_sqrt(vf_fma(ax, ax, vf_mul(az, az)));
-  const MF tswap = vf_gt(hyp, ay);
-  const VF b = AE_SIMD_FN(atanf01)(vf_min(hyp, ay), vf_max(hyp, ay));
-  const VF cv = vf_sel(tswap, k->h12, vf_keep(yneg, k->h));
-  const VF sv = vf_sel(mf_xor(tswap, yneg), k->nkh, k->kh);
-  const VF fv = vf_fma(b, sv, cv);
-  const VF fx = vf_floor(fu), fy = vf_floor(fv);
-  const VF ru = vf_sub(fu, fx), rv = vf_sub(fv, fy);
-  const MF ok = mf_and(mf_and(mf_and(vf_gt(ru, k->mu), vf_lt(ru, k->mu1)),
-                              mf_and(vf_gt(rv, k->mv), vf_lt(rv, k->mv1))),
-                       inr);
+  const AE_SIMD_FN(pdff_pix) P = AE_SIMD_FN(pdff_pixel)(k, x, y, z);
+  const VF px = P.px, py = P.py, tr = P.tr, tc = P.tc;
   AE_SIMD_FN(pdff_lanes) L;
-  L.ok = mf_bits(ok);
-  /* pixel (0, 0) for the scalar path's lanes: valid reads, replaced later */
-  const VF px = vf_keep(ok, vf_min(vf_max(fx, zerof), k->wm1));
-  const VF py = vf_keep(ok, vf_min(vf_max(fy, zerof), k->hm1));
-  /* tile_of: floor(((y + 1) rows - 1) / H) as floor(((y + 1) rows - 1/2) *
-     (1 / H)), exact while rows * H < 2^22 (the quotient lies 1 / 2H from
-     an integer, the two roundings move it less); the tile's first column
-     floor(c W / cols) the same way */
-  const VF tr = vf_floor(vf_mul(vf_fma(py, k->tr, k->trh), k->inv_h));
-  const VF tc = vf_floor(vf_mul(vf_fma(px, k->tc, k->tch), k->inv_w));
+  L.ok = mf_bits(P.ok);
   const VF x0 = vf_floor(vf_mul(vf_fma(tc, k->w, k->hh), k->inv_tc));
   const VF x1 = vf_floor(vf_mul(vf_fma(tc, k->w, k->wh), k->inv_tc));
   const VF y0 = vf_floor(vf_mul(vf_fma(tr, k->h, k->hh), k->inv_tr));
