@@ -451,6 +451,23 @@ static void test_range(void) {
     for (uint32_t x = 0; x < W; ++x)
       g[y * W + x] = x < W / 2 ? FLT_MAX : FLT_TRUE_MIN;
   run_map("FLT_MAX tiles beside denormal tiles", g, W, H, 1, 0, 0, NULL);
+  /* A tile's maximum that grows row after row, towards and away from the
+     equator (the build's fixed-point scale moves while it goes: rows made
+     again, then the whole tile again), and one bright row late in a tile
+     of tiny weights, some of them small (one unit each). */
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x)
+      g[y * W + x] = (float)ldexp(1.0 + (double)(x % 5) / 5.0, (int)(y % 24) * 3 - 30);
+  run_map("maximum doubling by rows", g, W, H, 1, 2, 3, NULL);
+  run_map("maximum doubling by rows, one tile", g, W, H, 1, 1, 1, NULL);
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x)
+      g[y * W + x] = (float)ldexp(1.0 + (double)(x % 5) / 5.0, 30 - (int)(y % 24) * 3);
+  run_map("maximum halving by rows", g, W, H, 1, 2, 3, NULL);
+  for (uint32_t y = 0; y < H; ++y)
+    for (uint32_t x = 0; x < W; ++x)
+      g[y * W + x] = y % 24 == 17 ? 1e6f : (x + y) % 3 ? 1e-3f : 1e-9f * (float)(x % 4);
+  run_map("one bright row late in a tile", g, W, H, 1, 2, 3, NULL);
   free(g);
   /* Negative, NaN and Inf pixels under AE_NONFINITE_ZERO around one positive pixel. */
   g = gray(W, H, -1.0f);

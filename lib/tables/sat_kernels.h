@@ -8,29 +8,33 @@
 #include "tables/quantize.h"
 #include "tables/tables.h"
 
-/* The small-weight flag of a packed fixed-point weight (fixed_pack). */
+/* The small-weight flag of a packed entry of the cumulative pass. */
 #define AE_CUM_SMALL (1ull << 48)
+
+/* The cumulative pass's packed entry of a fixed-point weight f (<= 2^40):
+   AE_CUM_SMALL for 0 < f < small, else f. */
+static inline uint64_t ae__cum_entry(uint64_t f, uint64_t small) {
+  return f != 0 && f < small ? AE_CUM_SMALL : f;
+}
 
 typedef struct ae__sat_kernels {
   /* out[x] = bits of the importance weight of pixel x of a row of w pixels
      (channels 1 or 3) times omega; returns the largest of max_in and them. */
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
                         double omega, uint64_t *out, double max_in);
-  /* The sum of f_k = ae__to_fixed(the double whose bits f[k] holds, scale)
-     over k; f[k] becomes f_k + AE_CUM_SMALL [0 < f_k < small] (f_k <= 2^40),
-     and *count the number of flagged ones. */
-  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t small,
-                         uint32_t *count);
-  /* The cumulative rule's packed form (quantize.h) from those entries:
-     AE_CUM_SMALL for 0 < f < small, else f; returns the sum of those small
-     f, *count how many there are. */
-  uint64_t (*flag_small)(uint64_t *g, uint32_t n, uint64_t small, uint32_t *count);
-  /* A tile's table by the cumulative rule (quantize.h), from its w x h
-     packed entries g (f, or AE_CUM_SMALL for a small weight): q = the inclusive 2D prefix sums, rows[y] = the last
+  /* f[k] becomes f_k = ae__to_fixed(the double whose bits f[k] holds,
+     scale); returns their sum, *min_positive the smallest of it and the
+     positive f_k. */
+  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t *min_positive);
+  /* The sum of the f[k] with 0 < f[k] < small; *count how many there are. */
+  uint64_t (*small_sum)(const uint64_t *f, uint32_t n, uint64_t small, uint32_t *count);
+  /* A tile's table by the cumulative rule (quantize.h) from its w x h
+     fixed-point weights f, those with 0 < f < small (none for small 0) held
+     to one unit: q = the inclusive 2D prefix sums, rows[y] = the last
      column; s where the pass stands (all 0 before), advanced past the
      tile. */
-  void (*cum_tile)(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r, uint32_t *q,
-                   uint32_t *rows, ae__cum_state *s);
+  void (*cum_tile)(const uint64_t *f, uint32_t w, uint32_t h, const ae__cum_rule *r,
+                   uint64_t small, uint32_t *q, uint32_t *rows, ae__cum_state *s);
 } ae__sat_kernels;
 
 extern const ae__sat_kernels ae__sat_kernels_avx2;

@@ -58,62 +58,63 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
   return max;
 }
 
-static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t small,
-                                      uint32_t *count) {
+/* ae__to_fixed lane by lane: r + [r = 0] where v > 0, else 0 (r < 2^41). */
+static inline __attribute__((always_inline)) VQ AE_SAT_FN(to_fixed)(VD v, VD S, VD BIG, VD ZERO,
+                                                                     VQ BIGBITS, VQ zq) {
+  const VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
+  return vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(r, vq_eq_m(r, zq)));
+}
+
+static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale,
+                                      uint64_t *min_positive) {
   const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
-  const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0),
-           FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
-           SMALL = vq_set1(small); /* <= 2^41 */
-  VQ tot = zq, cnt = zq;
+  const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0), one = vq_set1(1),
+           ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
+  VQ tot = zq, lo = ABS;
   uint32_t k = 0;
   for (; k + AE_QLV <= n; k += AE_QLV) {
-    /* ae__to_fixed lane by lane (r + [r = 0] where v > 0, else 0), plus the
-       flag where it is below `small` */
-    const VD v = vq_as_d(vq_load(f + k));
-    VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
-    r = vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(r, vq_eq_m(r, zq)));
-    /* r < 2^41 and 0 < small: signed compares are exact; 0 is not flagged */
-    const VQ g = vq_add(r, vq_and_m(mq_and(vq_gt_s(SMALL, r), vq_gt_s(r, zq)), FLAG));
-    tot = vq_add(tot, vq_and(g, LOW));
-    cnt = vq_add(cnt, vq_srl(g, 48));
-    vq_store(f + k, g);
+    const VQ r = AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S, BIG, ZERO, BIGBITS, zq);
+    vq_store(f + k, r);
+    tot = vq_add(tot, r);
+    /* the smallest r - 1 with 0 - 1 taken as 2^63 - 1: signed compares
+       are exact (r < 2^41) */
+    const VQ rm = vq_and(vq_sub(r, one), ABS);
+    lo = vq_sel(vq_gt_s(lo, rm), rm, lo);
   }
   uint64_t total = vq_hsum(tot);
-  uint32_t c = (uint32_t)vq_hsum(cnt);
+  uint64_t lanes[AE_QLV], m = *min_positive;
+  vq_store(lanes, lo);
+  for (uint32_t i = 0; i < AE_QLV; ++i)
+    m = lanes[i] != 0x7FFFFFFFFFFFFFFFull && lanes[i] + 1 < m ? lanes[i] + 1 : m;
   for (; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     const uint64_t r = ae__to_fixed(v, scale);
-    const int flag = r != 0 && r < small;
+    f[k] = r;
     total += r;
-    c += (uint32_t)flag;
-    f[k] = r + (flag ? AE_CUM_SMALL : 0);
+    m = r != 0 && r < m ? r : m;
   }
-  *count = c;
+  *min_positive = m;
   return total;
 }
 
-static uint64_t AE_SAT_FN(flag_small)(uint64_t *g, uint32_t n, uint64_t small,
-                                      uint32_t *count) {
-  const VQ zq = vq_set1(0), FLAG = vq_set1(AE_CUM_SMALL), LOW = vq_set1(AE_CUM_SMALL - 1),
-           SMALL = vq_set1(small); /* <= 2^41 */
+static uint64_t AE_SAT_FN(small_sum)(const uint64_t *f, uint32_t n, uint64_t small,
+                                     uint32_t *count) {
+  const VQ zq = vq_set1(0), one = vq_set1(1), SMALL = vq_set1(small); /* <= 2^41 */
   VQ cnt = zq, sum = zq;
   uint32_t k = 0;
   for (; k + AE_QLV <= n; k += AE_QLV) {
-    const VQ f = vq_and(vq_load(g + k), LOW);
-    const MQ m = mq_and(vq_gt_s(SMALL, f), vq_gt_s(f, zq));
-    cnt = vq_add(cnt, vq_srl(vq_and_m(m, FLAG), 48));
-    sum = vq_add(sum, vq_and_m(m, f));
-    vq_store(g + k, vq_sel(m, FLAG, f));
+    const VQ r = vq_load(f + k);
+    const MQ m = mq_and(vq_gt_s(SMALL, r), vq_gt_s(r, zq));
+    cnt = vq_add(cnt, vq_and_m(m, one));
+    sum = vq_add(sum, vq_and_m(m, r));
   }
   uint64_t s = vq_hsum(sum);
   uint32_t c = (uint32_t)vq_hsum(cnt);
   for (; k < n; ++k) {
-    const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
-    const int flag = f != 0 && f < small;
+    const int flag = f[k] != 0 && f[k] < small;
     c += (uint32_t)flag;
-    s += flag ? f : 0;
-    g[k] = flag ? AE_CUM_SMALL : f;
+    s += flag ? f[k] : 0;
   }
   *count = c;
   return s;
@@ -127,14 +128,15 @@ static uint64_t AE_SAT_FN(flag_small)(uint64_t *g, uint32_t n, uint64_t small,
    estimate is at least 2^-16 from an integer, else the exact floor step.
    Either way the floors are exact, so the integers are the scalar loop's. */
 static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
-    const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *cr, uint32_t *q,
-    uint32_t *rows, ae__cum_state *st, int first) {
+    const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *cr, uint64_t small,
+    uint32_t *q, uint32_t *rows, ae__cum_state *st, int first, int flags) {
   const VD R = vd_set1(cr->ratio), BIG = vd_set1(0x1p52), HALF = vd_set1(0.5),
            NEAR = vd_set1(0.5 - 0x1p-16);
   const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0), one = vq_set1(1),
            BUD = vq_set1(cr->budget), TLO = vq_set1(cr->total & 0xFFFFFFFFull),
            THI = vq_set1(cr->total >> 32), TOTM1 = vq_set1(cr->total - 1),
            LOW = vq_set1(AE_CUM_SMALL - 1), ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
+  const VQ FLAG = vq_set1(AE_CUM_SMALL), SMALL = vq_set1(small); /* <= 2^41 */
   uint64_t sum = st->sum;
   uint32_t flagged = st->small, units = st->units;
   for (uint32_t y = 0; y < h; ++y) {
@@ -154,7 +156,11 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
       const uint32_t end = w - x > 2048 ? x + 2048 : w;
       VQ Ob = zq, Ov = zq;
       for (; x + AE_QLV <= end; x += AE_QLV) {
-        const VQ sc = vq_scan(vq_load(gr + x));
+        /* the packed entries (sat_kernels.h); flags: a constant, as first */
+        VQ r = vq_load(gr + x);
+        if (flags)
+          r = vq_sel(mq_and(vq_gt_s(SMALL, r), vq_gt_s(r, zq)), FLAG, r);
+        const VQ sc = vq_scan(r);
         Ov = vq_add(vq_and(sc, LOW), Ob);
         const VQ Pv = vq_add(vq_srl(sc, 48), Pb);
         const VD xd = vd_mul(vd_add(vd_sub(vq_as_d(vq_or(Ov, BIGBITS)), BIG), BASE), R);
@@ -185,8 +191,9 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
       units = (uint32_t)vq_last(Cv) + start;
     }
     for (; x < w; ++x) {
-      sum += gr[x] & (AE_CUM_SMALL - 1);
-      flagged += (uint32_t)(gr[x] >> 48);
+      const uint64_t e = ae__cum_entry(gr[x], small);
+      sum += e & (AE_CUM_SMALL - 1);
+      flagged += (uint32_t)(e >> 48);
       units = ae__cum_units(cr, sum, flagged);
       out[x] = units - start + (above ? above[x] : 0u);
     }
@@ -198,14 +205,20 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
 }
 
 static void AE_SAT_FN(cum_tile)(const uint64_t *g, uint32_t w, uint32_t h,
-                                const ae__cum_rule *cr, uint32_t *q, uint32_t *rows,
-                                ae__cum_state *st) {
+                                const ae__cum_rule *cr, uint64_t small, uint32_t *q,
+                                uint32_t *rows, ae__cum_state *st) {
   /* the first row has nothing above it: on its own, so that the loop over
      the others has no test of it */
-  AE_SAT_FN(cum_rows)(g, w, 1, cr, q, rows, st, 1);
-  if (h > 1)
-    AE_SAT_FN(cum_rows)(g + w, w, h - 1, cr, q + w, rows + 1, st, 0);
+  if (small) {
+    AE_SAT_FN(cum_rows)(g, w, 1, cr, small, q, rows, st, 1, 1);
+    if (h > 1)
+      AE_SAT_FN(cum_rows)(g + w, w, h - 1, cr, small, q + w, rows + 1, st, 0, 1);
+  } else {
+    AE_SAT_FN(cum_rows)(g, w, 1, cr, 0, q, rows, st, 1, 0);
+    if (h > 1)
+      AE_SAT_FN(cum_rows)(g + w, w, h - 1, cr, 0, q + w, rows + 1, st, 0, 0);
+  }
 }
 
 const ae__sat_kernels AE_SAT_FN(ae__sat_kernels) = {
-    AE_SAT_FN(weights_row), AE_SAT_FN(fixed_pack), AE_SAT_FN(flag_small), AE_SAT_FN(cum_tile)};
+    AE_SAT_FN(weights_row), AE_SAT_FN(fixed_pack), AE_SAT_FN(small_sum), AE_SAT_FN(cum_tile)};

@@ -36,39 +36,36 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale, uint64_t small,
-                                  uint32_t *count) {
-  uint64_t total = 0;
-  uint32_t c = 0;
+static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale,
+                                  uint64_t *min_positive) {
+  uint64_t total = 0, m = *min_positive;
   for (uint32_t k = 0; k < n; ++k) {
     double v;
     memcpy(&v, &f[k], sizeof v);
     const uint64_t r = ae__to_fixed(v, scale);
-    const int flag = r != 0 && r < small;
+    f[k] = r;
     total += r;
-    c += (uint32_t)flag;
-    f[k] = r + (flag ? AE_CUM_SMALL : 0);
+    m = r != 0 && r < m ? r : m;
   }
-  *count = c;
+  *min_positive = m;
   return total;
 }
 
-static uint64_t flag_small_scalar(uint64_t *g, uint32_t n, uint64_t small, uint32_t *count) {
+static uint64_t small_sum_scalar(const uint64_t *f, uint32_t n, uint64_t small,
+                                 uint32_t *count) {
   uint64_t sum = 0;
   uint32_t c = 0;
   for (uint32_t k = 0; k < n; ++k) {
-    const uint64_t f = g[k] & (AE_CUM_SMALL - 1);
-    const int flag = f != 0 && f < small;
+    const int flag = f[k] != 0 && f[k] < small;
     c += (uint32_t)flag;
-    sum += flag ? f : 0;
-    g[k] = flag ? AE_CUM_SMALL : f;
+    sum += flag ? f[k] : 0;
   }
   *count = c;
   return sum;
 }
 
 static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae__cum_rule *r,
-                            uint32_t *q, uint32_t *rows, ae__cum_state *s) {
+                            uint64_t small, uint32_t *q, uint32_t *rows, ae__cum_state *s) {
   uint64_t sum = s->sum;
   uint32_t flagged = s->small, units = s->units;
   for (uint32_t y = 0; y < h; ++y) {
@@ -76,8 +73,9 @@ static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae_
     uint32_t *out = q + (size_t)y * w;
     const uint32_t start = units;
     for (uint32_t x = 0; x < w; ++x) {
-      sum += gr[x] & (AE_CUM_SMALL - 1);
-      flagged += (uint32_t)(gr[x] >> 48);
+      const uint64_t e = ae__cum_entry(gr[x], small);
+      sum += e & (AE_CUM_SMALL - 1);
+      flagged += (uint32_t)(e >> 48);
       units = ae__cum_units(r, sum, flagged);
       out[x] = units - start + (y ? out[x - (size_t)w] : 0u);
     }
@@ -89,7 +87,7 @@ static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae_
 }
 
 static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_pack_scalar,
-                                                     flag_small_scalar, cum_tile_scalar};
+                                                   small_sum_scalar, cum_tile_scalar};
 
 static void build_tile(void *context, uint32_t index, uint32_t worker) {
   build_job *job = (build_job *)context;
@@ -100,11 +98,46 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
   const uint32_t n = t->w * t->h;
 
   const ae__sat_kernels *K = job->k;
-  /* Weights (their double bits parked in the buffer) and their maximum. */
-  double max = 0.0;
-  for (uint32_t y = 0; y < t->h; ++y)
-    max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), t->w, m->channels, m->coeff,
-                         m->row_omega[t->y0 + y], f + (size_t)y * t->w, max);
+  /* Row by row while the row is in cache: the weights, their maximum, and
+     their fixed point at the scale of the maximum so far. When that scale
+     moves, the rows done are made again from the pixels, up to n pixels in
+     all; past that, the whole tile once more at the end. The row of larger
+     solid angle first (towards the equator), where the maximum usually is. */
+  const uint32_t bits = ae__fixed_bits(n), w = t->w, h = t->h;
+  const int down = m->row_omega[t->y0] >= m->row_omega[t->y0 + h - 1];
+  double max = 0.0, scale = ae__fixed_scale(0.0, bits);
+  uint64_t total = 0, low = UINT64_MAX, again = n;
+  int packed = 1;
+  for (uint32_t i = 0; i < h; ++i) {
+    const uint32_t y = down ? i : h - 1 - i;
+    const double before = max;
+    max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), w, m->channels, m->coeff,
+                         m->row_omega[t->y0 + y], f + (size_t)y * w, max);
+    if (!packed)
+      continue;
+    uint32_t first = y, count = 1; /* the rows to pack */
+    if (max != before) {
+      const double s = ae__fixed_scale(max, bits);
+      /* rows of weights <= 0 are 0 at any scale */
+      if (s != scale && before > 0.0) {
+        if ((uint64_t)i * w > again) {
+          packed = 0;
+          continue;
+        }
+        again -= (uint64_t)i * w;
+        first = down ? 0 : y;
+        count = i + 1;
+        for (uint32_t r = first; r < first + count; ++r)
+          if (r != y)
+            (void)K->weights_row(ae__pixel(m, t->x0, t->y0 + r), w, m->channels, m->coeff,
+                                 m->row_omega[t->y0 + r], f + (size_t)r * w, 0.0);
+        total = 0;
+        low = UINT64_MAX;
+      }
+      scale = s;
+    }
+    total += K->fixed_pack(f + (size_t)first * w, count * w, scale, &low);
+  }
   uint32_t *q = tb->table + t->offset;
   uint32_t *rows = tb->row_cdf + t->row_offset;
   if (!(max > 0.0)) {
@@ -113,25 +146,31 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
     memset(rows, 0, sizeof(uint32_t) * t->h);
     return;
   }
-  const double scale = ae__fixed_scale(max, ae__fixed_bits(n));
-  /* The small weights by a bound first: with F <= n m (m the largest f)
-     none is below min(ceil(F / (2^32 - 1 - n)), m) when none is below the
-     bound's threshold, the common case; else they are found exactly. */
-  const uint64_t top = ae__to_fixed(max, scale);
-  const uint64_t bound = ae__cum_small(n, (uint64_t)n * top);
-  uint32_t count = 0;
-  const uint64_t total = K->fixed_pack(f, n, scale, bound < top ? bound : top, &count);
-  uint64_t shared = total; /* F': the weights that are not small */
-  if (count) {
-    const uint64_t c = ae__cum_small(n, total);
-    shared -= K->flag_small(f, n, c < top ? c : top, &count);
+  if (!packed) {
+    scale = ae__fixed_scale(max, bits);
+    for (uint32_t r = 0; r < t->h; ++r)
+      (void)K->weights_row(ae__pixel(m, t->x0, t->y0 + r), t->w, m->channels, m->coeff,
+                           m->row_omega[t->y0 + r], f + (size_t)r * t->w, 0.0);
+    low = UINT64_MAX;
+    total = K->fixed_pack(f, n, scale, &low);
   }
+  /* The small weights: below min(ceil(F / (2^32 - 1 - n)), m), m the
+     largest f; the smallest positive f says whether there are any. */
+  const uint64_t top = ae__to_fixed(max, scale);
+  const uint64_t c = ae__cum_small(n, total);
+  uint64_t small = c < top ? c : top;
+  uint32_t count = 0;
+  uint64_t shared = total; /* F': the weights that are not small */
+  if (low < small)
+    shared -= K->small_sum(f, n, small, &count);
+  else
+    small = 0; /* none: the pass without the test */
   /* E_t from the exact integer sum, so it does not depend on summation order. */
   t->energy = (double)total / scale;
   /* One pass of the cumulative rule: the inclusive 2D prefix sums directly. */
   const ae__cum_rule rule = ae__cum_rule_make(shared, count);
   ae__cum_state state = {0, 0, 0};
-  K->cum_tile(f, t->w, t->h, &rule, q, rows, &state);
+  K->cum_tile(f, t->w, t->h, &rule, small, q, rows, &state);
   t->units = state.units; /* 2^32 - 1 */
 }
 
