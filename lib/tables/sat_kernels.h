@@ -17,15 +17,25 @@ static inline uint64_t ae__cum_entry(uint64_t f, uint64_t small) {
   return f != 0 && f < small ? AE_CUM_SMALL : f;
 }
 
+/* ae__to_fixed where w * scale < 2^52, else 0: a weight above the maximum
+   the scale was made for gives a value the caller throws away. */
+static inline uint64_t ae__to_fixed_row(double w, double scale) {
+  return w * scale < 0x1p52 ? ae__to_fixed(w, scale) : 0;
+}
+
 typedef struct ae__sat_kernels {
   /* out[x] = bits of the importance weight of pixel x of a row of w pixels
      (channels 1 or 3) times omega; returns the largest of max_in and them. */
   double (*weights_row)(const float *px, uint32_t w, uint32_t channels, const double coeff[3],
                         double omega, uint64_t *out, double max_in);
-  /* f[k] becomes f_k = ae__to_fixed(the double whose bits f[k] holds,
-     scale); returns their sum, *min_positive the smallest of it and the
-     positive f_k. */
-  uint64_t (*fixed_pack)(uint64_t *f, uint32_t n, double scale, uint64_t *min_positive);
+  /* As weights_row, but out[x] = ae__to_fixed(the weight, scale), *total
+     += their sum, *min_positive = the smallest of it and the positive ones:
+     where the largest weight (the return value) has fixed scale `scale`;
+     else they are to be thrown away. */
+  double (*weights_fixed_row)(const float *px, uint32_t w, uint32_t channels,
+                              const double coeff[3], double omega, double scale,
+                              uint64_t *out, double max_in, uint64_t *total,
+                              uint64_t *min_positive);
   /* The sum of the f[k] with 0 < f[k] < small; *count how many there are. */
   uint64_t (*small_sum)(const uint64_t *f, uint32_t n, uint64_t small, uint32_t *count);
   /* A tile's table by the cumulative rule (quantize.h) from its w x h

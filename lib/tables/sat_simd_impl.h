@@ -12,16 +12,43 @@
 
    Same IEEE operations as the scalar loops (no FMA), exact integers. */
 
-static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t channels,
-                                     const double coeff[3], double omega, uint64_t *row,
-                                     double max) {
+/* ae__to_fixed lane by lane: r + [r = 0] where v > 0, else 0 (r < 2^41). */
+static inline __attribute__((always_inline)) VQ AE_SAT_FN(to_fixed)(VD v, VD S, VD BIG, VD ZERO,
+                                                                     VQ BIGBITS, VQ zq) {
+  const VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
+  return vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(r, vq_eq_m(r, zq)));
+}
+
+/* One vector of weights out: their bits, or (pack) their fixed point at S
+   with its sum and smallest positive value (as r - 1, 0 - 1 taken as
+   2^63 - 1: signed compares are exact, r < 2^41). */
+#define AE_SAT_EMIT(o, v)                                                        \
+  do {                                                                           \
+    if (pack) {                                                                  \
+      const VQ r_ = AE_SAT_FN(to_fixed)(v, S, BIG, ZERO, BIGBITS, zq);           \
+      vq_store(o, r_);                                                           \
+      tot = vq_add(tot, r_);                                                     \
+      const VQ rm_ = vq_and(vq_sub(r_, one), ABS);                               \
+      lo = vq_sel(vq_gt_s(lo, rm_), rm_, lo);                                    \
+    } else {                                                                     \
+      vq_store(o, vd_as_q(v));                                                   \
+    }                                                                            \
+  } while (0)
+
+static inline __attribute__((always_inline)) double AE_SAT_FN(weights_body)(
+    const float *px, uint32_t w, uint32_t channels, const double coeff[3], double omega,
+    uint64_t *row, double max, int pack, double scale, uint64_t *total, uint64_t *min_positive) {
   const VD om = vd_set1(omega);
+  const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
+  const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0), one = vq_set1(1),
+           ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
+  VQ tot = zq, lo = ABS;
   VD vmax = vd_set1(max);
   uint32_t x = 0;
   if (channels == 1) {
     for (; x + AE_QLV <= w; x += AE_QLV) {
       const VD v = vd_mul(vd_load_f32(px + x), om);
-      vq_store(row + x, vd_as_q(v));
+      AE_SAT_EMIT(row + x, v);
       vmax = vd_max(vmax, v);
     }
   } else {
@@ -35,8 +62,8 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
       vd_load_rgb_pair(p, &R0, &G0, &B0, &R1, &G1, &B1);
       const VD v0 = vd_mul(vd_add(vd_add(vd_mul(c0, R0), vd_mul(c1, G0)), vd_mul(c2, B0)), om);
       const VD v1 = vd_mul(vd_add(vd_add(vd_mul(c0, R1), vd_mul(c1, G1)), vd_mul(c2, B1)), om);
-      vq_store(o, vd_as_q(v0));
-      vq_store(o + AE_QLV, vd_as_q(v1));
+      AE_SAT_EMIT(o, v0);
+      AE_SAT_EMIT(o + AE_QLV, v1);
       vmax = vd_max(vmax, vd_max(v0, v1));
     }
 #endif
@@ -44,58 +71,53 @@ static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t chann
       VD R, G, B;
       vd_load_rgb(p, &R, &G, &B);
       const VD v = vd_mul(vd_add(vd_add(vd_mul(c0, R), vd_mul(c1, G)), vd_mul(c2, B)), om);
-      vq_store(o, vd_as_q(v));
+      AE_SAT_EMIT(o, v);
       vmax = vd_max(vmax, v);
     }
   }
   max = vd_hmax(vmax);
+  uint64_t t = 0, m = UINT64_MAX;
+  if (pack) {
+    uint64_t lanes[AE_QLV];
+    t = vq_hsum(tot);
+    vq_store(lanes, lo);
+    m = *min_positive;
+    for (uint32_t i = 0; i < AE_QLV; ++i)
+      m = lanes[i] != 0x7FFFFFFFFFFFFFFFull && lanes[i] + 1 < m ? lanes[i] + 1 : m;
+  }
   for (; x < w; ++x) {
     double v = channels == 1 ? (double)px[x] * omega
                              : ae__importance3(coeff, px + (size_t)x * 3) * omega;
-    memcpy(&row[x], &v, sizeof v);
     max = v > max ? v : max;
+    if (pack) {
+      const uint64_t r = ae__to_fixed_row(v, scale);
+      row[x] = r;
+      t += r;
+      m = r != 0 && r < m ? r : m;
+    } else {
+      memcpy(&row[x], &v, sizeof v);
+    }
+  }
+  if (pack) {
+    *total += t;
+    *min_positive = m;
   }
   return max;
 }
+#undef AE_SAT_EMIT
 
-/* ae__to_fixed lane by lane: r + [r = 0] where v > 0, else 0 (r < 2^41). */
-static inline __attribute__((always_inline)) VQ AE_SAT_FN(to_fixed)(VD v, VD S, VD BIG, VD ZERO,
-                                                                     VQ BIGBITS, VQ zq) {
-  const VQ r = vq_sub(vd_as_q(vd_add(vd_mul(v, S), BIG)), BIGBITS);
-  return vq_and_m(mq_from_md(vd_gt(v, ZERO)), vq_sub(r, vq_eq_m(r, zq)));
+static double AE_SAT_FN(weights_row)(const float *px, uint32_t w, uint32_t channels,
+                                     const double coeff[3], double omega, uint64_t *row,
+                                     double max) {
+  return AE_SAT_FN(weights_body)(px, w, channels, coeff, omega, row, max, 0, 1.0, NULL, NULL);
 }
 
-static uint64_t AE_SAT_FN(fixed_pack)(uint64_t *f, uint32_t n, double scale,
-                                      uint64_t *min_positive) {
-  const VD S = vd_set1(scale), BIG = vd_set1(0x1p52), ZERO = vd_set1(0.0);
-  const VQ BIGBITS = vq_set1(0x4330000000000000ull), zq = vq_set1(0), one = vq_set1(1),
-           ABS = vq_set1(0x7FFFFFFFFFFFFFFFull);
-  VQ tot = zq, lo = ABS;
-  uint32_t k = 0;
-  for (; k + AE_QLV <= n; k += AE_QLV) {
-    const VQ r = AE_SAT_FN(to_fixed)(vq_as_d(vq_load(f + k)), S, BIG, ZERO, BIGBITS, zq);
-    vq_store(f + k, r);
-    tot = vq_add(tot, r);
-    /* the smallest r - 1 with 0 - 1 taken as 2^63 - 1: signed compares
-       are exact (r < 2^41) */
-    const VQ rm = vq_and(vq_sub(r, one), ABS);
-    lo = vq_sel(vq_gt_s(lo, rm), rm, lo);
-  }
-  uint64_t total = vq_hsum(tot);
-  uint64_t lanes[AE_QLV], m = *min_positive;
-  vq_store(lanes, lo);
-  for (uint32_t i = 0; i < AE_QLV; ++i)
-    m = lanes[i] != 0x7FFFFFFFFFFFFFFFull && lanes[i] + 1 < m ? lanes[i] + 1 : m;
-  for (; k < n; ++k) {
-    double v;
-    memcpy(&v, &f[k], sizeof v);
-    const uint64_t r = ae__to_fixed(v, scale);
-    f[k] = r;
-    total += r;
-    m = r != 0 && r < m ? r : m;
-  }
-  *min_positive = m;
-  return total;
+static double AE_SAT_FN(weights_fixed_row)(const float *px, uint32_t w, uint32_t channels,
+                                           const double coeff[3], double omega, double scale,
+                                           uint64_t *row, double max, uint64_t *total,
+                                           uint64_t *min_positive) {
+  return AE_SAT_FN(weights_body)(px, w, channels, coeff, omega, row, max, 1, scale, total,
+                                 min_positive);
 }
 
 static uint64_t AE_SAT_FN(small_sum)(const uint64_t *f, uint32_t n, uint64_t small,
@@ -161,8 +183,9 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
         if (flags)
           r = vq_sel(mq_and(vq_gt_s(SMALL, r), vq_gt_s(r, zq)), FLAG, r);
         const VQ sc = vq_scan(r);
-        Ov = vq_add(vq_and(sc, LOW), Ob);
-        const VQ Pv = vq_add(vq_srl(sc, 48), Pb);
+        /* without small weights the entries are below 2^41 and P stays */
+        Ov = vq_add(flags ? vq_and(sc, LOW) : sc, Ob);
+        const VQ Pv = flags ? vq_add(vq_srl(sc, 48), Pb) : Pb;
         const VD xd = vd_mul(vd_add(vd_sub(vq_as_d(vq_or(Ov, BIGBITS)), BIG), BASE), R);
         const VD fl = vd_floor(xd);
         VQ e = vq_sub(vd_as_q(vd_add(fl, BIG)), BIGBITS); /* < 2^32 */
@@ -182,7 +205,8 @@ static inline __attribute__((always_inline)) void AE_SAT_FN(cum_rows)(
           o = vs_add(o, vs_load(above + x));
         vs_store(out + x, o);
         Ob = vq_bcast_last(Ov);
-        Pb = vq_bcast_last(Pv);
+        if (flags)
+          Pb = vq_bcast_last(Pv);
       }
       sum = base + vq_last(Ov);
     }
@@ -221,4 +245,5 @@ static void AE_SAT_FN(cum_tile)(const uint64_t *g, uint32_t w, uint32_t h,
 }
 
 const ae__sat_kernels AE_SAT_FN(ae__sat_kernels) = {
-    AE_SAT_FN(weights_row), AE_SAT_FN(fixed_pack), AE_SAT_FN(small_sum), AE_SAT_FN(cum_tile)};
+    AE_SAT_FN(weights_row), AE_SAT_FN(weights_fixed_row), AE_SAT_FN(small_sum),
+    AE_SAT_FN(cum_tile)};

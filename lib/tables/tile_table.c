@@ -36,19 +36,23 @@ double ae__weights_row_scalar(const float *px, uint32_t w, uint32_t channels,
   return max;
 }
 
-static uint64_t fixed_pack_scalar(uint64_t *f, uint32_t n, double scale,
-                                  uint64_t *min_positive) {
-  uint64_t total = 0, m = *min_positive;
-  for (uint32_t k = 0; k < n; ++k) {
-    double v;
-    memcpy(&v, &f[k], sizeof v);
-    const uint64_t r = ae__to_fixed(v, scale);
-    f[k] = r;
-    total += r;
+static double weights_fixed_row_scalar(const float *px, uint32_t w, uint32_t channels,
+                                       const double coeff[3], double omega, double scale,
+                                       uint64_t *row, double max, uint64_t *total,
+                                       uint64_t *min_positive) {
+  uint64_t t = 0, m = *min_positive;
+  for (uint32_t x = 0; x < w; ++x) {
+    const double v = channels == 1 ? (double)px[x] * omega
+                                   : ae__importance3(coeff, px + (size_t)x * 3) * omega;
+    max = v > max ? v : max;
+    const uint64_t r = ae__to_fixed_row(v, scale);
+    row[x] = r;
+    t += r;
     m = r != 0 && r < m ? r : m;
   }
+  *total += t;
   *min_positive = m;
-  return total;
+  return max;
 }
 
 static uint64_t small_sum_scalar(const uint64_t *f, uint32_t n, uint64_t small,
@@ -86,8 +90,9 @@ static void cum_tile_scalar(const uint64_t *g, uint32_t w, uint32_t h, const ae_
   s->units = units;
 }
 
-static const ae__sat_kernels sat_kernels_scalar = {ae__weights_row_scalar, fixed_pack_scalar,
-                                                   small_sum_scalar, cum_tile_scalar};
+static const ae__sat_kernels sat_kernels_scalar = {
+    ae__weights_row_scalar, weights_fixed_row_scalar, small_sum_scalar,
+    cum_tile_scalar};
 
 static void build_tile(void *context, uint32_t index, uint32_t worker) {
   build_job *job = (build_job *)context;
@@ -110,33 +115,37 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
   int packed = 1;
   for (uint32_t i = 0; i < h; ++i) {
     const uint32_t y = down ? i : h - 1 - i;
-    const double before = max;
-    max = K->weights_row(ae__pixel(m, t->x0, t->y0 + y), w, m->channels, m->coeff,
-                         m->row_omega[t->y0 + y], f + (size_t)y * w, max);
-    if (!packed)
+    const float *px = ae__pixel(m, t->x0, t->y0 + y);
+    const double omega = m->row_omega[t->y0 + y], before = max;
+    if (!packed) {
+      max = K->weights_row(px, w, m->channels, m->coeff, omega, f + (size_t)y * w, max);
       continue;
-    uint32_t first = y, count = 1; /* the rows to pack */
-    if (max != before) {
-      const double s = ae__fixed_scale(max, bits);
-      /* rows of weights <= 0 are 0 at any scale */
-      if (s != scale && before > 0.0) {
-        if ((uint64_t)i * w > again) {
-          packed = 0;
-          continue;
-        }
-        again -= (uint64_t)i * w;
-        first = down ? 0 : y;
-        count = i + 1;
-        for (uint32_t r = first; r < first + count; ++r)
-          if (r != y)
-            (void)K->weights_row(ae__pixel(m, t->x0, t->y0 + r), w, m->channels, m->coeff,
-                                 m->row_omega[t->y0 + r], f + (size_t)r * w, 0.0);
-        total = 0;
-        low = UINT64_MAX;
-      }
-      scale = s;
     }
-    total += K->fixed_pack(f + (size_t)first * w, count * w, scale, &low);
+    max = K->weights_fixed_row(px, w, m->channels, m->coeff, omega, scale, f + (size_t)y * w,
+                               max, &total, &low);
+    if (max == before)
+      continue;
+    const double s = ae__fixed_scale(max, bits);
+    if (s == scale)
+      continue;
+    scale = s;
+    /* the rows done before, unless they are all 0 (0 at any scale), and this one */
+    uint32_t first = y, count = 1;
+    if (before > 0.0) {
+      if ((uint64_t)i * w > again) {
+        packed = 0;
+        continue;
+      }
+      again -= (uint64_t)i * w;
+      first = down ? 0 : y;
+      count = i + 1;
+    }
+    total = 0;
+    low = UINT64_MAX;
+    for (uint32_t r = first; r < first + count; ++r)
+      (void)K->weights_fixed_row(ae__pixel(m, t->x0, t->y0 + r), w, m->channels, m->coeff,
+                                 m->row_omega[t->y0 + r], scale, f + (size_t)r * w, 0.0,
+                                 &total, &low);
   }
   uint32_t *q = tb->table + t->offset;
   uint32_t *rows = tb->row_cdf + t->row_offset;
@@ -148,11 +157,12 @@ static void build_tile(void *context, uint32_t index, uint32_t worker) {
   }
   if (!packed) {
     scale = ae__fixed_scale(max, bits);
-    for (uint32_t r = 0; r < t->h; ++r)
-      (void)K->weights_row(ae__pixel(m, t->x0, t->y0 + r), t->w, m->channels, m->coeff,
-                           m->row_omega[t->y0 + r], f + (size_t)r * t->w, 0.0);
+    total = 0;
     low = UINT64_MAX;
-    total = K->fixed_pack(f, n, scale, &low);
+    for (uint32_t r = 0; r < h; ++r)
+      (void)K->weights_fixed_row(ae__pixel(m, t->x0, t->y0 + r), w, m->channels, m->coeff,
+                                 m->row_omega[t->y0 + r], scale, f + (size_t)r * w, 0.0,
+                                 &total, &low);
   }
   /* The small weights: below min(ceil(F / (2^32 - 1 - n)), m), m the
      largest f; the smallest positive f says whether there are any. */
