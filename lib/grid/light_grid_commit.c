@@ -546,9 +546,11 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   /* Cumulative units in the two-level layout (w is free now: park the units there). */
   for (uint32_t t = 0; t < nt; ++t)
     w[t] = (double)units[t];
+  /* no splits configured: no array (NULL + 0 is undefined) */
   job->num_splits[index] =
-      lg_commit_splits(g, cell, a, w, (double)total,
-                       job->splits + (size_t)index * g->cfg.split_tiles);
+      job->splits ? lg_commit_splits(g, cell, a, w, (double)total,
+                                     job->splits + (size_t)index * g->cfg.split_tiles)
+                  : 0;
   uint32_t run = 0;
   for (uint32_t t = 0; t < nt; ++t) {
     run += (uint32_t)w[t];
