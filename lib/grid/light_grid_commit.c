@@ -49,14 +49,25 @@ static void lg_sum_cell(void *context, uint32_t index, uint32_t worker) {
     out[t] = ae__lg_tile_sum(a, e, t, g->report_weight);
 }
 
-/* Distinct neighbour columns of column cx (wrapping), at most 3. */
-static uint32_t lg_neighbour_cols(uint32_t cx, uint32_t n, uint32_t cols[3]) {
-  uint32_t k = 0;
-  cols[k++] = cx;
+/* The cells of cell c's pooling neighbourhood: the 3 x 3 block around it,
+   columns wrapping (distinct ones only), rows clipped; in a fixed order
+   (rows top to bottom; columns c, c + 1, c - 1), so sums over it are
+   deterministic. */
+static uint32_t lg_neighbours(const ae_light_grid *g, uint32_t c, uint32_t out[9]) {
+  const uint32_t n = g->cells_x, cx = c % n, cy = c / n;
+  uint32_t cols[3], ncols = 0, k = 0;
+  cols[ncols++] = cx;
   if (n >= 2)
-    cols[k++] = (cx + 1) % n;
+    cols[ncols++] = (cx + 1) % n;
   if (n >= 3)
-    cols[k++] = (cx + n - 1) % n;
+    cols[ncols++] = (cx + n - 1) % n;
+  for (int dy = -1; dy <= 1; ++dy) {
+    const int64_t y = (int64_t)cy + dy;
+    if (y < 0 || y >= (int64_t)g->cells_y)
+      continue;
+    for (uint32_t j = 0; j < ncols; ++j)
+      out[k++] = (uint32_t)y * n + cols[j];
+  }
   return k;
 }
 
@@ -109,27 +120,21 @@ static int lg_split_tile(const ae_light_grid *g, uint32_t cell, const ae__lg_sub
   for (uint32_t r = 0; r < nr; ++r)
     fn[r] = 0.0;
   if (g->cfg.pool_points > 0.0f) {
-    const uint32_t cx = cell % g->cells_x, cy = cell / g->cells_x;
-    uint32_t cols[3];
-    const uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
-    for (int dy = -1; dy <= 1; ++dy) {
-      const int64_t y = (int64_t)cy + dy;
-      if (y < 0 || y >= (int64_t)g->cells_y)
+    uint32_t nb[9];
+    const uint32_t nn = lg_neighbours(g, cell, nb);
+    for (uint32_t i = 0; i < nn; ++i) {
+      const uint32_t c = nb[i];
+      const ae__lg_acc *na = atomic_load_explicit(&g->acc[c], memory_order_acquire);
+      const ae__lg_sub *ns = na && c != cell ? na->sub : NULL;
+      uint32_t m = 0;
+      while (ns && m < ns->count && ns->tile[m] != t)
+        ++m;
+      if (!ns || m == ns->count)
         continue;
-      for (uint32_t j = 0; j < ncols; ++j) {
-        const uint32_t c = (uint32_t)y * g->cells_x + cols[j];
-        const ae__lg_acc *na = atomic_load_explicit(&g->acc[c], memory_order_acquire);
-        const ae__lg_sub *ns = na && c != cell ? na->sub : NULL;
-        uint32_t m = 0;
-        while (ns && m < ns->count && ns->tile[m] != t)
-          ++m;
-        if (!ns || m == ns->count)
-          continue;
-        for (uint32_t r = 0; r < nr; ++r) {
-          const _Atomic uint64_t *v = ns->v + AE_LG_SUB_STRIDE * ((size_t)m * nr + r);
-          fn[r] += (double)(atomic_load_explicit(&v[0], memory_order_relaxed) +
-                            atomic_load_explicit(&v[1], memory_order_relaxed));
-        }
+      for (uint32_t r = 0; r < nr; ++r) {
+        const _Atomic uint64_t *v = ns->v + AE_LG_SUB_STRIDE * ((size_t)m * nr + r);
+        fn[r] += (double)(atomic_load_explicit(&v[0], memory_order_relaxed) +
+                          atomic_load_explicit(&v[1], memory_order_relaxed));
       }
     }
   }
@@ -376,7 +381,6 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   ae_light_grid *g = job->g;
   const uint32_t nt = g->num_tiles;
   const uint32_t cell = job->cells[index];
-  const uint32_t cx = cell % g->cells_x, cy = cell / g->cells_x;
   double *own = job->scratch[worker], *pool = own + nt, *w = pool + nt;
   double *own0 = w + nt, *own1 = own0 + nt;
   uint32_t *units = job->units + (size_t)index * nt;
@@ -390,23 +394,17 @@ static void lg_commit_cell(void *context, uint32_t index, uint32_t worker) {
   const double k = g->cfg.pool_points;
   double scale = 0.0;
   if (k > 0.0) {
-    uint32_t cols[3];
-    uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
+    uint32_t nb[9];
+    const uint32_t nn = lg_neighbours(g, cell, nb);
     double pool_points = 0.0;
-    for (int dy = -1; dy <= 1; ++dy) {
-      int64_t y = (int64_t)cy + dy;
-      if (y < 0 || y >= (int64_t)g->cells_y)
+    for (uint32_t i = 0; i < nn; ++i) {
+      const ae__lg_acc *n = atomic_load_explicit(&g->acc[nb[i]], memory_order_acquire);
+      if (!n)
         continue;
-      for (uint32_t j = 0; j < ncols; ++j) {
-        const ae__lg_acc *n =
-            atomic_load_explicit(&g->acc[(uint32_t)y * g->cells_x + cols[j]], memory_order_acquire);
-        if (!n)
-          continue;
-        pool_points += lg_estimates(n, g->report_weight);
-        const double *ns = job->sums[(uint32_t)y * g->cells_x + cols[j]];
-        for (uint32_t t = 0; t < nt; ++t)
-          pool[t] += ns[t];
-      }
+      pool_points += lg_estimates(n, g->report_weight);
+      const double *ns = job->sums[nb[i]];
+      for (uint32_t t = 0; t < nt; ++t)
+        pool[t] += ns[t];
     }
     scale = pool_points > 0.0 ? k / pool_points : 0.0;
     for (uint32_t t = 0; t < nt; ++t)
@@ -565,18 +563,11 @@ static int lg_needs_rebuild(const ae_light_grid *g, uint32_t c) {
     return 1;
   if (!(g->cfg.pool_points > 0.0f))
     return 0;
-  const uint32_t cx = c % g->cells_x, cy = c / g->cells_x;
-  uint32_t cols[3];
-  const uint32_t ncols = lg_neighbour_cols(cx, g->cells_x, cols);
-  for (int dy = -1; dy <= 1; ++dy) {
-    const int64_t y = (int64_t)cy + dy;
-    if (y < 0 || y >= (int64_t)g->cells_y)
-      continue;
-    for (uint32_t j = 0; j < ncols; ++j)
-      if (atomic_load_explicit(&g->dirty[(uint32_t)y * g->cells_x + cols[j]],
-                               memory_order_relaxed))
-        return 1;
-  }
+  uint32_t nb[9];
+  const uint32_t nn = lg_neighbours(g, c, nb);
+  for (uint32_t i = 0; i < nn; ++i)
+    if (atomic_load_explicit(&g->dirty[nb[i]], memory_order_relaxed))
+      return 1;
   return 0;
 }
 
@@ -658,20 +649,14 @@ ae_status ae_light_grid_commit(ae_light_grid *grid) {
     uint32_t nsum = 0;
     const int pooled = g->cfg.pool_points > 0.0f;
     for (uint32_t i = 0; ok && i < ncand; ++i) {
-      const uint32_t c = cells[i], cx = c % g->cells_x, cy = c / g->cells_x;
-      uint32_t cols[3] = {cx, cx, cx};
-      const uint32_t ncols = pooled ? lg_neighbour_cols(cx, g->cells_x, cols) : 1;
-      for (int dy = pooled ? -1 : 0; dy <= (pooled ? 1 : 0); ++dy) {
-        const int64_t y = (int64_t)cy + dy;
-        if (y < 0 || y >= (int64_t)g->cells_y)
+      uint32_t nb[9] = {cells[i]};
+      const uint32_t nn = pooled ? lg_neighbours(g, cells[i], nb) : 1;
+      for (uint32_t j = 0; j < nn; ++j) {
+        const uint32_t n = nb[j];
+        if (sums[n] || !atomic_load_explicit(&g->acc[n], memory_order_acquire))
           continue;
-        for (uint32_t j = 0; j < ncols; ++j) {
-          const uint32_t n = (uint32_t)y * g->cells_x + cols[j];
-          if (sums[n] || !atomic_load_explicit(&g->acc[n], memory_order_acquire))
-            continue;
-          sums[n] = (double *)(uintptr_t)1; /* marked; its place follows */
-          summed[nsum++] = n;
-        }
+        sums[n] = (double *)(uintptr_t)1; /* marked; its place follows */
+        summed[nsum++] = n;
       }
     }
     sum_block = ok ? (double *)malloc(sizeof(double) * (size_t)nt * (nsum ? nsum : 1)) : NULL;
