@@ -282,12 +282,14 @@ AE_CL_INLINE uint ae_cl_fast_pixels8(__global const ae_cl_map *restrict map,
 /* The tiles of the lanes ae_cl_fast_pixels8 decided (0 for the others),
    with their table lines requested at once on CPU devices, before any lane
    reads them, so that the lanes' cache misses overlap. */
-AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, uint nl, const uint *x,
-                                    const uint *y, const int *ok, uint *tile) {
+AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, __global const uint *restrict look,
+                                    uint nl, const uint *x, const uint *y, const int *ok,
+                                    uint *tile) {
+  const uint W = s->map->width;
   for (uint l = 0; l < nl; ++l) {
     tile[l] = 0u;
     if (ok[l]) {
-      tile[l] = ae_cl_tile_of(s, x[l], y[l]);
+      tile[l] = look ? look[x[l]] + look[W + y[l]] : ae_cl_tile_of(s, x[l], y[l]);
       ae_cl_prefetch_pixel(s, tile[l], x[l], y[l]);
     }
   }
@@ -297,22 +299,40 @@ AE_CL_INLINE void ae_cl_lane_tiles8(const ae_cl_sampler *s, uint nl, const uint 
    8 * AE_CL_PDF_GROUPS directions from q0, every group's table lines
    requested before the second half reads any. Returns how many there are
    (query q0 + j in entry j). */
-AE_CL_INLINE uint ae_cl_pdf_front(const ae_cl_sampler *s, __global const float *restrict dir,
-                                  ulong q0, uint count, uint *x, uint *y, uint *tile, int *ok) {
+AE_CL_INLINE uint ae_cl_pdf_front(const ae_cl_sampler *s, __global const uint *restrict look,
+                                  __global const float *restrict dir, ulong q0, uint count,
+                                  uint *x, uint *y, uint *tile, int *ok) {
   uint n = 0;
   for (uint h = 0; h < AE_CL_PDF_GROUPS && q0 + 8 * h < count; ++h) {
     const uint o = 8 * h;
     const uint nl = ae_cl_fast_pixels8(s->map, dir, q0 + o, count, x + o, y + o, ok + o);
-    ae_cl_lane_tiles8(s, nl, x + o, y + o, ok + o, tile + o);
+    ae_cl_lane_tiles8(s, look, nl, x + o, y + o, ok + o, tile + o);
     n += nl;
   }
   return n;
 }
 #endif
 
+/* ae_cl_pdf_of_tile_pixel with the tile's P(t) read from tile_p (the
+   library's own per-tile buffer, the quotient ae_cl_pixel_probability
+   computes) instead of its two CDF entries, the total and a division; the
+   same bits. */
+AE_CL_INLINE float ae_cl_pdf_of_tile_pixel_p(const ae_cl_sampler *s,
+                                             __global const double *restrict tile_p, uint tile,
+                                             uint x, uint y) {
+  if (s->map->is_constant)
+    return (float)AE_INV_4PI;
+  __global const ae_cl_tile *t = &s->tiles[tile];
+  if (t->units == 0)
+    return 0.0f;
+  const uint q = ae_cl_pixel_units(s, t, x - t->x0, y - t->y0);
+  return (float)(tile_p[tile] * ((double)q / (double)t->units) / s->row_omega[y]);
+}
+
 __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *restrict dir,
                        __global float *restrict pdf, __global uint *restrict pixel,
-                       __global uint *restrict fix) {
+                       __global uint *restrict fix, __global const double *restrict tile_p,
+                       __global const uint *restrict look) {
 #if AE_CL_LANES == 8
   const ulong q0 = (ulong)get_global_id(0) * (8 * AE_CL_PDF_GROUPS);
   if (q0 >= count)
@@ -320,7 +340,7 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
   AE_CL_SAMPLER_INIT(s);
   uint x[8 * AE_CL_PDF_GROUPS], y[8 * AE_CL_PDF_GROUPS], tl[8 * AE_CL_PDF_GROUPS];
   int gd[8 * AE_CL_PDF_GROUPS];
-  const uint nq = ae_cl_pdf_front(&s, dir, q0, count, x, y, tl, gd);
+  const uint nq = ae_cl_pdf_front(&s, look, dir, q0, count, x, y, tl, gd);
   for (uint l = 0; l < nq; ++l) {
     const ulong i = q0 + l;
     if (!gd[l]) {
@@ -328,7 +348,7 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
       fix[1 + k] = (uint)i;
       continue;
     }
-    pdf[i] = ae_cl_pdf_of_tile_pixel(&s, tl[l], x[l], y[l]);
+    pdf[i] = ae_cl_pdf_of_tile_pixel_p(&s, tile_p, tl[l], x[l], y[l]);
     if (pixel) {
       pixel[2 * i] = x[l];
       pixel[2 * i + 1] = y[l];
@@ -348,7 +368,7 @@ __kernel void ae_k_pdf(AE_CL_SAMPLER_ARGS, uint count, __global const float *res
     fix[1 + k] = i;
     return;
   }
-  pdf[i] = ae_cl_pdf_of_pixel(&s, x, y);
+  pdf[i] = ae_cl_pdf_of_tile_pixel_p(&s, tile_p, look[x] + look[map->width + y], x, y);
   if (pixel) {
     pixel[2 * (ulong)i] = x;
     pixel[2 * (ulong)i + 1] = y;
@@ -398,7 +418,7 @@ __kernel void ae_k_grid_pdf(AE_CL_SAMPLER_ARGS, AE_CL_GRID_ARGS, uint count,
   AE_CL_GRID_INIT(g);
   uint x[8 * AE_CL_PDF_GROUPS], y[8 * AE_CL_PDF_GROUPS], tl[8 * AE_CL_PDF_GROUPS];
   int gd[8 * AE_CL_PDF_GROUPS];
-  const uint nq = ae_cl_pdf_front(&s, dir, q0, count, x, y, tl, gd);
+  const uint nq = ae_cl_pdf_front(&s, NULL, dir, q0, count, x, y, tl, gd);
   for (uint l = 0; l < nq; ++l) {
     const ulong i = q0 + l;
     if (!gd[l]) {
@@ -1209,7 +1229,7 @@ __kernel void ae_k_sat_build(__global const float *pixels, uint width, uint chan
    PoCL's barrier analysis on the same code shape as ae_k_sat_build. */
 __kernel void ae_k_tile_cdf(__global const double *energy, uint n, uint rows_count,
                             __global const float *pixels, __global ulong *scratch,
-                            __global uint *cdf) {
+                            __global uint *cdf, __global double *tile_p) {
   __local double lred[AE_CL_SAT_WG];
   __local ulong lsum[AE_CL_SAT_WG];
   __local uint lcnt[AE_CL_SAT_WG];
@@ -1223,6 +1243,10 @@ __kernel void ae_k_tile_cdf(__global const double *energy, uint n, uint rows_cou
   barrier(CLK_GLOBAL_MEM_FENCE);
   if (get_local_id(0) == 0)
     cdf[0] = 0;
+  barrier(CLK_GLOBAL_MEM_FENCE);
+  /* ae_k_pdf's P(t), the quotient ae_cl_pixel_probability computes */
+  for (uint i = get_local_id(0); i < n; i += get_local_size(0))
+    tile_p[i] = (double)(cdf[i + 1] - cdf[i]) / (double)cdf[n];
 }
 
 #ifndef AE_CL_NO_LEARNING

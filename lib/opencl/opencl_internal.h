@@ -58,6 +58,9 @@ struct ae_opencl_sampler {
   uint64_t table_entries, row_entries;
   size_t bytes;
   ae__io io;
+  /* ae_k_pdf's lookups: per tile P(t), rounded as ae_cl_pixel_prob rounds it;
+     W tile columns of the pixel columns, then H first tiles of the rows */
+  cl_mem tile_p, tile_look;
   cl_mem fix;        /* ae_k_pdf's list of directions near a pixel edge */
   size_t fix_size;
 };

@@ -84,6 +84,8 @@ ae_status ae_opencl_pdf_batch_mem(ae_opencl_sampler *d, size_t count, cl_mem dir
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 9, pdf, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 10, pixel, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 11, d->fix, fn);
+  if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 12, d->tile_p, fn);
+  if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 13, d->tile_look, fn);
   if (st == AE_SUCCESS) st = ae__cl_run(cl, k, ae__cl_pdf_work_items(cl, count), 0, fn);
   if (st == AE_SUCCESS) st = ae__cl_read(cl, d->fix, sizeof nfix, &nfix, fn);
   if (st == AE_SUCCESS && nfix) {

@@ -25,7 +25,7 @@ static ae_opencl_sampler *sampler_new(ae_opencl *cl) {
   return s;
 }
 
-/* Common buffers: map, cos_edge, row_omega. */
+/* Common buffers: map, cos_edge, row_omega, tile_look. */
 static ae_status sampler_common(ae_opencl_sampler *d, const ae_envmap *m, const char *fn) {
   ae_status st = ae__cl_buffer(d->cl, fn, CL_MEM_READ_ONLY, sizeof d->host_map, &d->host_map,
                                &d->map, &d->bytes);
@@ -35,6 +35,20 @@ static ae_status sampler_common(ae_opencl_sampler *d, const ae_envmap *m, const 
   if (st == AE_SUCCESS)
     st = ae__cl_buffer(d->cl, fn, CL_MEM_READ_ONLY, sizeof(double) * m->height, m->row_omega,
                        &d->row_omega, &d->bytes);
+  if (st == AE_SUCCESS) { /* ae_k_pdf's tile of (x, y): look[x] + look[W + y] */
+    const ae_cl_map *hm = &d->host_map;
+    const size_t n = (size_t)m->width + m->height;
+    uint32_t *look = (uint32_t *)malloc(sizeof(uint32_t) * n);
+    if (!look)
+      return ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
+    for (uint32_t x = 0; x < m->width; ++x)
+      look[x] = ae__tile_index(x, 0, hm->tile_rows, hm->tile_cols, m->width, m->height);
+    for (uint32_t y = 0; y < m->height; ++y)
+      look[m->width + y] = ae__tile_index(0, y, hm->tile_rows, hm->tile_cols, m->width, m->height);
+    st = ae__cl_buffer(d->cl, fn, CL_MEM_READ_ONLY, sizeof(uint32_t) * n, look, &d->tile_look,
+                       &d->bytes);
+    free(look);
+  }
   return st;
 }
 
@@ -73,6 +87,19 @@ ae_status ae_opencl_sampler_upload(ae_opencl *cl, const ae_sampler *s, ae_opencl
   }
   if (st == AE_SUCCESS)
     st = sampler_common(d, m, fn);
+  /* ae_k_pdf's P(t) per tile, rounded as ae_cl_pixel_probability rounds it */
+  if (st == AE_SUCCESS && !tb->constant) {
+    double *tp = (double *)malloc(sizeof(double) * tb->num_tiles);
+    if (!tp)
+      st = ae_report_error(AE_ERROR_OUT_OF_MEMORY, "%s: out of memory", fn);
+    for (uint32_t i = 0; tp && i < tb->num_tiles; ++i)
+      tp[i] = (double)(uint32_t)(tb->tile_cdf[i + 1] - tb->tile_cdf[i]) /
+              (double)(uint32_t)tb->tile_cdf[tb->num_tiles];
+    if (tp)
+      st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof(double) * tb->num_tiles, tp,
+                         &d->tile_p, &d->bytes);
+    free(tp);
+  }
   if (st == AE_SUCCESS)
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_ONLY, sizeof *tiles * tb->num_tiles, tiles, &d->tiles,
                        &d->bytes);
@@ -106,6 +133,7 @@ static ae_status run_tile_cdf(ae_opencl_sampler *d, cl_mem energy, cl_mem scratc
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 3, NULL, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 4, scratch, fn);
   if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 5, d->tile_cdf, fn);
+  if (st == AE_SUCCESS) st = ae__cl_set_mem(k, 6, d->tile_p, fn);
   uint32_t L = ae__cl_wg(cl, k);
   if (st == AE_SUCCESS) st = ae__cl_run(cl, k, L, L, fn);
   return st;
@@ -193,6 +221,9 @@ static ae_status sampler_build_impl(ae_opencl *cl, const ae_envmap *m,
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_WRITE, sizeof(uint32_t) * ((size_t)nt + 1), NULL,
                        &d->tile_cdf, &d->bytes);
   if (st == AE_SUCCESS)
+    st = ae__cl_buffer(cl, fn, CL_MEM_READ_WRITE, sizeof(double) * nt, NULL, &d->tile_p,
+                       &d->bytes);
+  if (st == AE_SUCCESS)
     st = ae__cl_buffer(cl, fn, CL_MEM_READ_WRITE, sizeof(uint32_t) * offset, NULL, &d->table,
                        &d->bytes);
   if (st == AE_SUCCESS)
@@ -278,6 +309,8 @@ void ae_opencl_sampler_release(ae_opencl_sampler *d) {
   ae_opencl *cl = d->cl;
   ae__cl_io_free(cl, &d->io);
   ae__cl_release_mem(cl, &d->fix);
+  ae__cl_release_mem(cl, &d->tile_p);
+  ae__cl_release_mem(cl, &d->tile_look);
   cl_mem *ms[7] = {&d->map, &d->tiles, &d->tile_cdf, &d->table, &d->row_cdf, &d->cos_edge,
                    &d->row_omega};
   for (int i = 0; i < 7; ++i)
