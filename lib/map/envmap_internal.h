@@ -72,24 +72,15 @@ static inline void ae__map_dir_to_pixel(const ae_envmap *m, const double d[3], u
    rational approximation, within a few ulp of libm's) with plain products,
    which the host compiles without FMA calls. */
 static inline double ae__atan2_poly(double y, double x) {
-  const double ax = fabs(x), ay = fabs(y);
-  const int swap = ay > ax;
-  const double num = swap ? ax : ay, den = swap ? ay : ax;
-  const int big = num > AE_ATAN_SPLIT * den;
-  const double xr = (big ? num - den : num) / (big ? num + den : den);
+  int big, swap;
+  const double xr = ae__atan_reduce(y, x, &big, &swap);
   const double z = xr * xr;
   const double p = (((AE_ATAN_P4 * z + AE_ATAN_P3) * z + AE_ATAN_P2) * z + AE_ATAN_P1) * z +
                    AE_ATAN_P0;
   const double q =
       ((((z + AE_ATAN_Q4) * z + AE_ATAN_Q3) * z + AE_ATAN_Q2) * z + AE_ATAN_Q1) * z + AE_ATAN_Q0;
   double a = xr + xr * ((z * p) / q);
-  if (big)
-    a = AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO);
-  if (swap)
-    a = (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO;
-  if (signbit(x))
-    a = (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO;
-  return signbit(y) ? -a : a;
+  return ae__atan_unreduce(a, big, swap, y, x);
 }
 
 /* ae__map_dir_to_pixel with the polynomial atan2, libm's only where the

@@ -364,12 +364,30 @@ AE_SHARED_FN void AE_SHARED(sincos_fast)(double phi, double *out_sin, double *ou
   *out_cos = (two || (odd && n > 0.5)) ? -cv : cv;
 }
 
-AE_SHARED_FN double AE_SHARED(atan2_fast)(double y, double x) {
+/* atan2's argument reduction (Cephes): the octant flags and xr in
+   [0, tan(pi/8)] whose atan the caller's rational approximation gives. */
+AE_SHARED_FN double AE_SHARED(atan_reduce)(double y, double x, int *big, int *swap) {
   const double ax = fabs(x), ay = fabs(y);
-  const int swap = ay > ax;
-  const double num = swap ? ax : ay, den = swap ? ay : ax;
-  const int big = num > AE_ATAN_SPLIT * den;
-  const double xr = (big ? num - den : num) / (big ? num + den : den);
+  *swap = ay > ax;
+  const double num = *swap ? ax : ay, den = *swap ? ay : ax;
+  *big = num > AE_ATAN_SPLIT * den;
+  return (*big ? num - den : num) / (*big ? num + den : den);
+}
+
+/* atan2 from atan(xr) and the flags atan_reduce set. */
+AE_SHARED_FN double AE_SHARED(atan_unreduce)(double a, int big, int swap, double y, double x) {
+  if (big)
+    a = AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO);
+  if (swap)
+    a = (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO;
+  if (signbit(x))
+    a = (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO;
+  return signbit(y) ? -a : a;
+}
+
+AE_SHARED_FN double AE_SHARED(atan2_fast)(double y, double x) {
+  int big, swap;
+  const double xr = AE_SHARED(atan_reduce)(y, x, &big, &swap);
   const double z = xr * xr;
   double p = fma(z, AE_ATAN_P4, AE_ATAN_P3);
   p = fma(z, p, AE_ATAN_P2);
@@ -381,13 +399,7 @@ AE_SHARED_FN double AE_SHARED(atan2_fast)(double y, double x) {
   q = fma(z, q, AE_ATAN_Q1);
   q = fma(z, q, AE_ATAN_Q0);
   double a = fma(xr, (z * p) / q, xr);
-  if (big)
-    a = AE_ATAN_PIO4_HI + (a + AE_ATAN_PIO4_LO);
-  if (swap)
-    a = (AE_ATAN_PIO2_HI - a) + AE_ATAN_PIO2_LO;
-  if (signbit(x))
-    a = (AE_ATAN_PI_HI - a) + AE_ATAN_PI_LO;
-  return signbit(y) ? -a : a;
+  return AE_SHARED(atan_unreduce)(a, big, swap, y, x);
 }
 
 /* Map-space unit direction inside pixel (x, y) of a map `width` pixels wide,
